@@ -1,0 +1,56 @@
+"""The ``muscle-ros`` command: a thin layer of typed functions returning exit codes.
+
+Each command module registers its sub-commands with ``register(subparsers)``
+and sets ``func`` (a callable taking the parsed namespace, returning int).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Callable, Sequence
+
+__all__ = ["main", "build_parser"]
+
+# Command modules, in help order.  Each has register(subparsers) -> None.
+_MODULES = ("model_cmds", "ros_cmds", "bag_cmds")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="muscle-ros",
+        description="Multi-part fusiform muscle models (DES/IDE) as ROS 2 nodes, with MCAP recording.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    import importlib
+
+    for name in _MODULES:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:  # a layer not present in this checkout
+            if exc.name != f"{__name__}.{name}":
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    # ROS-style arguments (--ros-args ...) are passed through untouched to the
+    # node command; argparse must not see them.
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in args_in:
+        i = args_in.index("--ros-args")
+        args_in, ros_args = args_in[:i], args_in[i:]
+    parser = build_parser()
+    ns = parser.parse_args(args_in)
+    ns.ros_args = ros_args
+    func: Callable[[argparse.Namespace], int] = ns.func
+    try:
+        return int(func(ns))
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
