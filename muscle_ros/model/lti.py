@@ -21,7 +21,7 @@ from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
+from scipy.linalg import expm, matrix_balance
 
 from .chain import Chain
 from .errors import ConfigError
@@ -49,13 +49,24 @@ class ContinuousModel:
 
 
 def discretise(a: Array, b: Array, h: float) -> tuple[Array, Array]:
-    """(Φ, Γ) of the zero-order-hold discretisation over h (Van Loan's block exponential)."""
-    nz, nu = b.shape
-    gen = np.zeros((nz + nu, nz + nu))
-    gen[:nz, :nz] = a * h
-    gen[:nz, nz:] = b * h
-    e = expm(gen)
-    return e[:nz, :nz].copy(), e[:nz, nz:].copy()
+    """(Φ, Γ) of the zero-order-hold discretisation over h.
+
+    Van Loan:  expm([[A, I], [0, 0]] h) = [[Φ, Γ_1], [0, I]],  Γ_1 = ∫_0^h e^{Aτ} dτ.
+    We use Φ = I + Γ_1 A (since Φ - I = A Γ_1 = Γ_1 A) and Γ = Γ_1 B rather than
+    the top-left block: then every fixed point of the map, Γ_1 (A z + B u) = 0,
+    is exactly the continuous static state A z = -B u whatever the rounding in
+    Γ_1, and the statics do not pick up the 1/(1 - e^{λ_min h}) ≈ 100 amplified
+    Padé error.  The generator is balanced (diagonal similarity T, LAPACK gebal)
+    first: the chain's entries span ~10 decades (K/m ≈ 4·10^7, IDE B_i/m_0 ≈ 10^17).
+    """
+    nz = a.shape[0]
+    _, (scale, _perm) = matrix_balance(a, permute=False, separate=True)
+    balanced = a * scale[None, :] / scale[:, None]          # T⁻¹ A T, T = diag(scale)
+    gen = np.zeros((2 * nz, 2 * nz))
+    gen[:nz, :nz] = balanced * h
+    gen[:nz, nz:] = np.eye(nz) * h
+    gamma1 = expm(gen)[:nz, nz:] * scale[:, None] / scale[None, :]   # T Γ_1' T⁻¹
+    return np.eye(nz) + gamma1 @ a, gamma1 @ b
 
 
 class Stepper:
