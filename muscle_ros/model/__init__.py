@@ -8,11 +8,15 @@ from __future__ import annotations
 from .chain import Chain, chain_from_dict, form, form_names, load_chain
 from .errors import ConfigError, ModelError
 from .lti import Stepper
+from .scenario import Phase, Scenario, ScenarioSamples, scenario_names
+from .simulate import PhaseValue, SimulationResult, run_samples, simulate
 from .types import Drive, Solver
 
 __all__ = [
     "Chain", "chain_from_dict", "form", "form_names", "load_chain",
     "ConfigError", "ModelError", "Stepper", "Drive", "Solver", "make_stepper",
+    "Phase", "Scenario", "ScenarioSamples", "scenario_names",
+    "PhaseValue", "SimulationResult", "run_samples", "simulate",
 ]
 
 

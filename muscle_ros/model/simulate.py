@@ -1,0 +1,134 @@
+"""Run a chain through a scenario with one solver; the result and its files."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .chain import Chain
+from .errors import ConfigError
+from .lti import Stepper
+from .scenario import Scenario
+from .types import Drive, Solver
+
+__all__ = ["SimulationResult", "simulate", "run_samples", "PhaseValue"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PhaseValue:
+    """A phase's output at its last sample (its static state)."""
+
+    phase: str
+    drive: Drive
+    quantity: str          # "x0" [m] in force drive, "p_kurcz" [N] in displacement drive
+    value: float
+    index: int             # sample index in the result
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Samples at t = 0, h, 2h, ...; row 0 is the initial rest state.
+
+    Input columns of row k > 0 are the inputs of the step that ended there.
+    """
+
+    chain: str
+    solver: Solver
+    rate_hz: float
+    t: Array                     # (S,)
+    x: Array                     # (S, n) [m]
+    v: Array                     # (S, n) [m/s]
+    element_force: Array         # (S, n) [N]
+    p_kurcz: Array               # (S,) [N]
+    f_origin: Array              # (S,) [N]
+    external_force: Array        # (S,) [N]
+    activation: Array            # (S,)
+    insertion_displacement: Array  # (S,) commanded x_0 [m] (displacement drive)
+    drive: tuple[Drive, ...]     # (S,)
+    phase: NDArray[np.int64]     # (S,), row 0 belongs to the first phase
+    phase_names: tuple[str, ...]
+
+    def phase_values(self) -> list[PhaseValue]:
+        out = []
+        for i, name in enumerate(self.phase_names):
+            idx = int(np.flatnonzero(self.phase == i)[-1])
+            drive = self.drive[idx]
+            if drive is Drive.FORCE:
+                out.append(PhaseValue(name, drive, "x0", float(self.x[idx, 0]), idx))
+            else:
+                out.append(PhaseValue(name, drive, "p_kurcz", float(self.p_kurcz[idx]), idx))
+        return out
+
+    def columns(self) -> dict[str, Array]:
+        cols: dict[str, Array] = {"t": self.t}
+        n = self.x.shape[1]
+        for j in range(n):
+            cols[f"x{j}"] = self.x[:, j]
+        for j in range(n):
+            cols[f"v{j}"] = self.v[:, j]
+        for j in range(n):
+            cols[f"element_force{j}"] = self.element_force[:, j]
+        cols.update(p_kurcz=self.p_kurcz, f_origin=self.f_origin, external_force=self.external_force,
+                    activation=self.activation, insertion_displacement=self.insertion_displacement,
+                    drive=np.array([d is Drive.DISPLACEMENT for d in self.drive], dtype=float),
+                    phase=self.phase.astype(float))
+        return cols
+
+    def save(self, path: str | Path) -> Path:
+        """``.csv`` (header row, SI units) or ``.npz`` (named arrays)."""
+        path = Path(path)
+        cols = self.columns()
+        if path.suffix == ".npz":
+            np.savez_compressed(path, **cols, phase_names=np.array(self.phase_names),
+                                chain=np.array(self.chain), solver=np.array(self.solver.value))
+        elif path.suffix == ".csv":
+            data = np.column_stack(list(cols.values()))
+            np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+        else:
+            raise ConfigError("out", f"unknown file type {path.suffix!r}", ".csv, .npz")
+        return path
+
+
+def run_samples(stepper: Stepper, samples_drive: tuple[Drive, ...], external_force: Array,
+                activation: Array, insertion_displacement: Array,
+                reset: NDArray[np.bool_] | None = None) -> dict[str, Array]:
+    """Step ``stepper`` once per input row; returns the stacked outputs (with a row 0 at rest)."""
+    steps = len(samples_drive)
+    n = stepper.n
+    out = np.zeros((steps + 1, 3 * n + 2))
+    out[0] = 0.0
+    step = stepper.step
+    for k in range(steps):
+        if reset is not None and reset[k]:
+            stepper.reset()
+        out[k + 1] = step(external_force[k], activation[k], insertion_displacement[k], samples_drive[k])
+    return {"x": out[:, :n], "v": out[:, n:2 * n], "element_force": out[:, 2 * n:3 * n],
+            "p_kurcz": out[:, 3 * n], "f_origin": out[:, 3 * n + 1]}
+
+
+def simulate(chain: Chain, scenario: Scenario, solver: Solver | str = Solver.DES,
+             rate_hz: float = 1000.0, stepper: Stepper | None = None) -> SimulationResult:
+    """Simulate ``chain`` through ``scenario`` with the exact fixed-step stepper."""
+    from . import make_stepper
+
+    solver = Solver.parse(solver)
+    st = stepper or make_stepper(chain, solver, rate_hz)
+    st.reset()
+    smp = scenario.sample(rate_hz)
+    res = run_samples(st, smp.drive, smp.external_force, smp.activation, smp.insertion_displacement, smp.reset)
+
+    def pad(a: Array) -> Array:
+        return np.concatenate([[0.0], a])
+
+    return SimulationResult(
+        chain=chain.name, solver=solver, rate_hz=float(rate_hz),
+        t=np.arange(smp.steps + 1) / rate_hz, x=res["x"], v=res["v"], element_force=res["element_force"],
+        p_kurcz=res["p_kurcz"], f_origin=res["f_origin"], external_force=pad(smp.external_force),
+        activation=pad(smp.activation), insertion_displacement=pad(smp.insertion_displacement),
+        drive=(smp.drive[0], *smp.drive), phase=np.concatenate([[0], smp.phase]),
+        phase_names=smp.phase_names)
