@@ -1,0 +1,113 @@
+"""``muscle-ros bench``: step cost per solver and model size, and the exact stepper
+against scipy's ``solve_ivp`` on the same scenario, in one run (ratios, not absolutes)."""
+
+from __future__ import annotations
+
+import gc
+import time
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .chain import form
+from .des import des_models
+from .scenario import Scenario
+from .simulate import simulate
+from .types import Drive, Solver
+from . import make_stepper
+
+__all__ = ["step_costs", "ivp_comparison", "run_benchmark"]
+
+
+def _time_steps(stepper: Any, steps: int, drive: Drive) -> float:
+    """Best of 5 runs, µs per step, GC paused as in the node's loop."""
+    best = float("inf")
+    step = stepper.step
+    gc.disable()
+    try:
+        for _ in range(5):
+            stepper.reset()
+            t0 = time.perf_counter()
+            for k in range(steps):
+                step(10.0, 0.5, -1e-6 * k, drive)
+            best = min(best, time.perf_counter() - t0)
+    finally:
+        gc.enable()
+    return best / steps * 1e6
+
+
+def step_costs(forms: tuple[str, ...] = ("M2_I_A1", "M1_I_A1", "M3_I_A1"), steps: int = 20000) -> list[dict[str, Any]]:
+    rows = []
+    for name in forms:
+        chain = form(name)
+        for solver in Solver:
+            st = make_stepper(chain, solver, 1000.0)
+            for drive in Drive:
+                rows.append({"form": name, "n_points": chain.n, "solver": solver.value, "drive": drive.value,
+                             "states": st.nz, "us_per_step": _time_steps(st, steps, drive)})
+    return rows
+
+
+# (method, rtol, atol): every method at a tight tolerance, and LSODA (the
+# fastest here) pushed to the tightest tolerances where it still converges.
+IVP_RUNS: tuple[tuple[str, float, float], ...] = (
+    ("BDF", 1e-10, 1e-14), ("Radau", 1e-10, 1e-14),
+    ("LSODA", 1e-10, 1e-14), ("LSODA", 1e-12, 1e-16), ("LSODA", 1e-13, 1e-18))
+
+
+def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric", rate_hz: float = 1000.0,
+                   runs: tuple[tuple[str, float, float], ...] = IVP_RUNS) -> dict[str, Any]:
+    """The scenario (force drive) solved by the exact stepper and by solve_ivp, phase by phase.
+
+    Accuracy is measured against the exact solution at the sample times (the
+    exact ZOH discretisation, itself checked against a 40-digit matrix
+    exponential in the tests), as max |Δx| / max |x| over all points.
+    """
+    chain = form(name)
+    sc = Scenario.load(scenario)
+    if any(p.drive is not Drive.FORCE for p in sc.phases):
+        raise ValueError("ivp_comparison needs a force-drive scenario")
+    model = des_models(chain)[Drive.FORCE]
+    a, b = model.a, model.b
+    n = chain.n
+
+    t0 = time.perf_counter()
+    stepper = make_stepper(chain, Solver.DES, rate_hz)
+    t_setup = time.perf_counter() - t0
+    t_exact = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        exact = simulate(chain, sc, Solver.DES, rate_hz, stepper=stepper)
+        t_exact = min(t_exact, time.perf_counter() - t0)
+    reference = exact.x
+    scale = float(np.max(np.abs(reference)))
+    result: dict[str, Any] = {"form": name, "scenario": sc.name, "rate_hz": rate_hz, "samples": len(exact.t),
+                              "exact": {"seconds": t_exact, "setup_seconds": t_setup}, "solve_ivp": []}
+    for method, rtol, atol in runs:
+        z = np.zeros(2 * n)
+        xs = [z[:n].copy()]
+        t_start = 0.0
+        t0 = time.perf_counter()
+        nfev = 0
+        for ph in sc.phases:
+            u = np.array([ph.external_force, ph.activation])
+            steps = int(round(ph.duration * rate_hz))
+            t_eval = t_start + np.arange(1, steps + 1) / rate_hz
+            bu = b @ u
+            sol = solve_ivp(lambda _t, y: a @ y + bu, (t_start, t_eval[-1]), z, method=method,
+                            t_eval=t_eval, rtol=rtol, atol=atol, jac=lambda _t, _y: a)
+            nfev += int(sol.nfev)
+            xs.extend(sol.y[:n].T)
+            z = sol.y[:, -1]
+            t_start = float(t_eval[-1])
+        seconds = time.perf_counter() - t0
+        err = float(np.max(np.abs(np.asarray(xs) - reference))) / scale
+        result["solve_ivp"].append({"method": method, "rtol": rtol, "atol": atol, "seconds": seconds,
+                                    "ratio_to_exact": seconds / t_exact, "max_rel_error": err, "nfev": nfev})
+    return result
+
+
+def run_benchmark(quick: bool = False) -> dict[str, Any]:
+    runs = IVP_RUNS[2:4] if quick else IVP_RUNS
+    return {"step_costs": step_costs(steps=2000 if quick else 20000), "ivp": ivp_comparison(runs=runs)}

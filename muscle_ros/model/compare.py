@@ -1,0 +1,65 @@
+"""DES against IDE: static states per phase and the whole-run difference."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from .chain import Chain, form
+from .scenario import Scenario
+from .simulate import SimulationResult, simulate
+from .types import Solver
+
+__all__ = ["FormComparison", "compare_form", "compare_forms", "relative_error_percent"]
+
+
+def relative_error_percent(des: float, ide: float) -> float:
+    """(DES - IDE)/DES · 100 %, the study's measure (0 where both are 0)."""
+    if des == 0.0:
+        return 0.0 if ide == 0.0 else float("inf")
+    return (des - ide) / des * 100.0
+
+
+def max_relative_difference(a: SimulationResult, b: SimulationResult) -> float:
+    """max over output signals of max_t |a - b| / max_t |a| (signals that are not all zero)."""
+    worst = 0.0
+    signals = [a.x.T, a.v.T, a.element_force.T, [a.p_kurcz], [a.f_origin]]
+    others = [b.x.T, b.v.T, b.element_force.T, [b.p_kurcz], [b.f_origin]]
+    for group_a, group_b in zip(signals, others):
+        for sa, sb in zip(group_a, group_b):
+            scale = float(np.max(np.abs(sa)))
+            if scale > 0.0:
+                worst = max(worst, float(np.max(np.abs(sa - sb))) / scale)
+    return worst
+
+
+@dataclass(frozen=True)
+class FormComparison:
+    form: str
+    phases: dict[str, dict[str, float]]     # phase -> des, ide, error_percent
+    max_rel_dynamic_error: float
+    des: SimulationResult
+    ide: SimulationResult
+
+    def to_json(self) -> dict[str, Any]:
+        return {"form": self.form, "phases": self.phases, "max_rel_dynamic_error": self.max_rel_dynamic_error}
+
+    @property
+    def max_static_error_percent(self) -> float:
+        return max(abs(p["error_percent"]) for p in self.phases.values())
+
+
+def compare_form(chain: Chain, scenario: Scenario, rate_hz: float = 1000.0) -> FormComparison:
+    des = simulate(chain, scenario, Solver.DES, rate_hz)
+    ide = simulate(chain, scenario, Solver.IDE, rate_hz)
+    phases = {}
+    for pd, pi in zip(des.phase_values(), ide.phase_values()):
+        phases[pd.phase] = {"quantity": pd.quantity, "des": pd.value, "ide": pi.value,
+                            "error_percent": relative_error_percent(pd.value, pi.value)}
+    return FormComparison(chain.name, phases, max_relative_difference(des, ide), des, ide)
+
+
+def compare_forms(names: Iterable[str], scenario: Scenario, rate_hz: float = 1000.0) -> list[FormComparison]:
+    return [compare_form(form(name), scenario, rate_hz) for name in names]
