@@ -1,0 +1,83 @@
+"""rosbag2 ``metadata.yaml`` (version 9, Jazzy) for an MCAP bag."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from .errors import RecordingError
+from .qos import QosProfile, qos_to_dicts
+from .schema import type_hash
+
+__all__ = ["TopicSummary", "bag_metadata_dict", "metadata_yaml", "write_metadata_yaml",
+           "BAG_VERSION", "ROS_DISTRO"]
+
+BAG_VERSION = 9
+ROS_DISTRO = "jazzy"
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    name: str
+    msgtype: str
+    qos: tuple[QosProfile, ...]
+    message_count: int
+
+
+def bag_metadata_dict(mcap_name: str, topics: Sequence[TopicSummary], start_ns: int, end_ns: int,
+                      custom_data: Mapping[str, str] | None = None) -> dict[str, Any]:
+    count = sum(t.message_count for t in topics)
+    start = start_ns if count else 0
+    duration = max(0, end_ns - start_ns) if count else 0
+    return {
+        "rosbag2_bagfile_information": {
+            "version": BAG_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": t.name,
+                        "type": t.msgtype,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": qos_to_dicts(t.qos),
+                        "type_description_hash": type_hash(t.msgtype),
+                    },
+                    "message_count": t.message_count,
+                }
+                for t in topics
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [mcap_name],
+            "files": [
+                {
+                    "path": mcap_name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": count,
+                }
+            ],
+            "custom_data": dict(custom_data) if custom_data else None,
+            "ros_distro": ROS_DISTRO,
+        }
+    }
+
+
+def metadata_yaml(meta: Mapping[str, Any]) -> str:
+    return yaml.safe_dump(dict(meta), sort_keys=False, default_flow_style=False)
+
+
+def write_metadata_yaml(bag_dir: Path, text: str) -> None:
+    """Atomic write of ``metadata.yaml`` (tmp + rename)."""
+    tmp = bag_dir / "metadata.yaml.tmp"
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(bag_dir / "metadata.yaml")
+    except OSError as exc:
+        raise RecordingError(f"cannot write {bag_dir / 'metadata.yaml'}: {exc.strerror or exc}") from exc

@@ -1,0 +1,374 @@
+"""``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``), SPEC §7.
+
+The caller's ``write`` only validates and puts a tuple on a queue (~1 µs); a writer
+thread owns the ``mcap`` Writer, closes a zstd/lz4 chunk every ``chunk_size`` bytes or
+``chunk_interval_s`` seconds, whichever comes first, and writes each chunk straight to the
+file descriptor (no user-space buffering), so after a kill -9 only the open chunk is
+lost.  The thread yields the GIL every few messages so that a real-time caller is not
+held up.  An I/O error (disk full, file size limit) stops the recording; it is reported
+by ``error``, by the next ``write`` and by ``close`` as a ``RecordingError`` — never by
+an exception in the caller's thread at an arbitrary time.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from mcap.writer import CompressionType, IndexType, Writer
+
+from .bagmeta import TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml, ROS_DISTRO
+from .errors import RecordingError, RecordingInputError
+from .qos import QosProfile, dump_qos_yaml, parse_qos
+from .schema import definition_text, normalize_type, type_hash
+
+__all__ = ["BagWriter", "Compression", "WriterStats", "mcap_file_name"]
+
+LIBRARY = "muscle_ros.recording (mcap python)"
+
+
+class Compression(Enum):
+    ZSTD = "zstd"
+    LZ4 = "lz4"
+    NONE = "none"
+
+    @classmethod
+    def parse(cls, value: "str | Compression") -> "Compression":
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            raise RecordingInputError("compression", value, "one of zstd, lz4, none") from None
+
+    def mcap_type(self) -> CompressionType:
+        return {Compression.ZSTD: CompressionType.ZSTD, Compression.LZ4: CompressionType.LZ4,
+                Compression.NONE: CompressionType.NONE}[self]
+
+
+@dataclass(frozen=True)
+class WriterStats:
+    messages_queued: int
+    messages_written: int
+    messages_dropped: int
+    log_times_clamped: int
+    timed_chunk_flushes: int
+    bytes_written: int
+
+
+def mcap_file_name(bag_dir: Path) -> str:
+    return f"{bag_dir.name}_0.mcap"
+
+
+class _FdStream:
+    """Unbuffered file stream for the mcap Writer: every write goes to the kernel."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        self.pos = 0
+
+    def write(self, data: bytes) -> int:
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            view = view[n:]
+            self.pos += n
+        return len(data)
+
+    def tell(self) -> int:
+        return self.pos
+
+    def flush(self) -> None:
+        pass
+
+
+@dataclass
+class _Topic:
+    name: str
+    msgtype: str
+    qos: tuple[QosProfile, ...]
+    index: int
+    count: int = 0
+
+
+_MSG, _TOPIC, _META, _CLOSE = 0, 1, 2, 3
+_YIELD_EVERY = 16
+
+
+class BagWriter:
+    def __init__(self, path: "str | os.PathLike[str]", compression: "str | Compression" = "zstd", *,
+                 chunk_size: int = 64 * 1024, chunk_interval_s: float = 0.25,
+                 max_pending: int = 200_000) -> None:
+        self.compression = Compression.parse(compression)
+        if not isinstance(chunk_size, int) or chunk_size < 1024:
+            raise RecordingInputError("chunk_size", chunk_size, "an integer >= 1024 bytes")
+        if not chunk_interval_s > 0:
+            raise RecordingInputError("chunk_interval_s", chunk_interval_s, "a number > 0 seconds")
+        self.path = Path(path)
+        self.mcap_path = self.path / mcap_file_name(self.path)
+        self._open_dir()
+        try:
+            fd = os.open(self.mcap_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            raise RecordingError(f"cannot create bag file {self.mcap_path}: {exc.strerror or exc}") from None
+        self._fd = fd
+        self._stream = _FdStream(fd)
+        self._mcap = Writer(self._stream, chunk_size=chunk_size, compression=self.compression.mcap_type(),
+                            index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
+                            use_summary_offsets=True, enable_crcs=True)
+        try:
+            self._mcap.start(profile="ros2", library=LIBRARY)
+        except OSError as exc:
+            os.close(fd)
+            raise RecordingError(f"cannot write bag file {self.mcap_path}: {exc.strerror or exc}") from None
+        self._chunk_interval = float(chunk_interval_s)
+        self._max_pending = max_pending
+        self._topics: dict[str, _Topic] = {}
+        self._queue: "queue.SimpleQueue[tuple[Any, ...]]" = queue.SimpleQueue()
+        self._error: RecordingError | None = None
+        self._closed = False
+        self._close_lock = threading.Lock()
+        # Counters: each written by one thread only.
+        self._put = 0
+        self._dropped_caller = 0
+        self._got = 0
+        self._written = 0
+        self._dropped_writer = 0
+        self._clamped = 0
+        self._chunks = 0
+        self._start_ns = 0
+        self._end_ns = 0
+        self._custom: dict[str, str] = {}
+        self._thread = threading.Thread(target=self._run, name=f"bag-writer:{self.path.name}", daemon=True)
+        self._thread.start()
+
+    # ---------------------------------------------------------------- caller side
+    def _open_dir(self) -> None:
+        p = self.path
+        try:
+            if p.exists():
+                if not p.is_dir():
+                    raise RecordingError(f"bag path {p} exists and is not a directory; not overwriting")
+                if any(p.iterdir()):
+                    raise RecordingError(f"bag directory {p} exists and is not empty; not overwriting")
+            else:
+                p.mkdir(parents=True)
+        except OSError as exc:
+            raise RecordingError(f"cannot create bag directory {p}: {exc.strerror or exc}") from None
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise RecordingError(f"bag directory {p} is not writable")
+
+    @property
+    def error(self) -> RecordingError | None:
+        """The I/O error that stopped the recording, if any."""
+        return self._error
+
+    @property
+    def topics(self) -> dict[str, str]:
+        return {t.name: t.msgtype for t in self._topics.values()}
+
+    def add_topic(self, name: str, msgtype: str,
+                  qos: "str | Sequence[QosProfile] | QosProfile | None" = None) -> None:
+        """Declare a topic (and its schema) before writing to it.  Idempotent for the same type."""
+        if not isinstance(name, str) or not name:
+            raise RecordingInputError("topic", name, "a non-empty topic name")
+        if not isinstance(msgtype, str):
+            raise RecordingInputError("msgtype", msgtype, "a type name pkg/msg/Type")
+        msgtype = normalize_type(msgtype)
+        existing = self._topics.get(name)
+        if existing is not None:
+            if existing.msgtype != msgtype:
+                raise RecordingInputError(f"type of topic {name}", msgtype, f"{existing.msgtype} (as first added)")
+            return
+        self._check_open()
+        text = definition_text(msgtype)  # SchemaError now, in the caller, if unknown
+        profiles = parse_qos(qos)  # type: ignore[arg-type]
+        topic = _Topic(name, msgtype, profiles, len(self._topics))
+        self._topics[name] = topic
+        self._queue.put((_TOPIC, topic, text))
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Queue one CDR message.  Cheap; raises RecordingError if the recording has failed."""
+        if self._error is not None:
+            raise self._error
+        if self._closed:
+            raise RecordingError(f"bag {self.path} is closed")
+        t = self._topics.get(topic)
+        if t is None:
+            raise RecordingInputError("topic", topic, "a topic declared with add_topic: " + ", ".join(self._topics))
+        if type(log_time_ns) is not int or log_time_ns <= 0:
+            raise RecordingInputError("log_time_ns", log_time_ns, "an integer > 0 (receive time in ns)")
+        if type(publish_time_ns) is not int or publish_time_ns < 0:
+            raise RecordingInputError("publish_time_ns", publish_time_ns, "an integer >= 0 (send time in ns)")
+        if type(data) is not bytes:
+            if not isinstance(data, (bytearray, memoryview)):
+                raise RecordingInputError("data", type(data).__name__, "bytes (CDR)")
+            data = bytes(data)
+        if self._put - self._got >= self._max_pending:
+            self._dropped_caller += 1
+            return
+        self._put += 1
+        self._queue.put((_MSG, t.index, data, log_time_ns, publish_time_ns))
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """An MCAP metadata record (written at once, outside chunks, so it survives a crash)."""
+        if not isinstance(name, str) or not name or name == "rosbag2":
+            raise RecordingInputError("metadata name", name, "a non-empty name other than 'rosbag2'")
+        if not isinstance(data, Mapping):
+            raise RecordingInputError("metadata", type(data).__name__, "a mapping str -> str")
+        for k, v in data.items():
+            if not isinstance(k, str) or not isinstance(v, str):
+                raise RecordingInputError(f"metadata {name}[{k!r}]", v, "str keys and str values")
+        self._check_open()
+        self._queue.put((_META, name, dict(data)))
+
+    def set_custom_data(self, data: Mapping[str, str]) -> None:
+        """``custom_data`` of metadata.yaml (written at close)."""
+        for k, v in data.items():
+            if not isinstance(k, str) or not isinstance(v, str):
+                raise RecordingInputError(f"custom_data[{k!r}]", v, "str keys and str values")
+        self._custom.update(data)
+
+    def stats(self) -> WriterStats:
+        return WriterStats(self._put, self._written, self._dropped_caller + self._dropped_writer,
+                           self._clamped, self._chunks, self._stream.pos)
+
+    def _check_open(self) -> None:
+        if self._error is not None:
+            raise self._error
+        if self._closed:
+            raise RecordingError(f"bag {self.path} is closed")
+
+    def close(self, timeout_s: float | None = None) -> None:
+        """Finish the file (summary, indexes, footer) and write metadata.yaml.  Idempotent.
+        Raises RecordingError if the recording failed (the file is then recoverable)."""
+        with self._close_lock:
+            if self._closed:
+                return
+            self._closed = True
+        self._queue.put((_CLOSE,))
+        self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            raise RecordingError(f"bag writer for {self.path} did not finish within {timeout_s} s")
+        if self._error is not None:
+            raise self._error
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---------------------------------------------------------------- writer thread
+    def _fail(self, what: str, exc: BaseException) -> None:
+        reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        self._error = RecordingError(f"recording to {self.mcap_path} stopped: {what}: {reason}")
+
+    def _run(self) -> None:
+        channels: dict[int, int] = {}
+        schemas: dict[str, int] = {}
+        by_index: dict[int, _Topic] = {}
+        mcap = self._mcap
+        q = self._queue
+        last_log = 0
+        unflushed = 0
+        last_flush = time.monotonic()
+        interval = self._chunk_interval
+        processed = 0
+        while True:
+            timeout = max(0.0, last_flush + interval - time.monotonic()) if unflushed else None
+            try:
+                item = q.get(timeout=timeout)
+            except queue.Empty:
+                item = None
+            if item is not None:
+                kind = item[0]
+                if kind == _MSG:
+                    self._got += 1
+                    if self._error is not None:
+                        self._dropped_writer += 1
+                        continue
+                    _, index, data, log, pub = item
+                    if log < last_log:
+                        log = last_log
+                        self._clamped += 1
+                    last_log = log
+                    try:
+                        mcap.add_message(channels[index], log, data, pub, by_index[index].count)
+                    except OSError as exc:
+                        self._fail("write failed", exc)
+                        continue
+                    by_index[index].count += 1
+                    self._written += 1
+                    if self._start_ns == 0:
+                        self._start_ns = log
+                    self._end_ns = log
+                    unflushed += 1
+                    processed += 1
+                    if processed % _YIELD_EVERY == 0:
+                        time.sleep(0)  # let a real-time caller take the GIL
+                elif kind == _TOPIC:
+                    _, topic, text = item
+                    by_index[topic.index] = topic
+                    if self._error is None:
+                        try:
+                            sid = schemas.get(topic.msgtype)
+                            if sid is None:
+                                sid = mcap.register_schema(topic.msgtype, "ros2msg", text.encode("utf-8"))
+                                schemas[topic.msgtype] = sid
+                            channels[topic.index] = mcap.register_channel(
+                                topic.name, "cdr", sid,
+                                {"offered_qos_profiles": dump_qos_yaml(topic.qos),
+                                 "topic_type_hash": type_hash(topic.msgtype)})
+                        except OSError as exc:
+                            self._fail("write failed", exc)
+                elif kind == _META:
+                    if self._error is None:
+                        try:
+                            mcap.add_metadata(item[1], item[2])
+                        except OSError as exc:
+                            self._fail("write failed", exc)
+                elif kind == _CLOSE:
+                    self._finish(by_index)
+                    return
+            if unflushed and self._error is None and time.monotonic() - last_flush >= interval:
+                try:
+                    mcap.flush()
+                except OSError as exc:
+                    self._fail("write failed", exc)
+                unflushed = 0
+                last_flush = time.monotonic()
+                self._chunks += 1
+            elif not unflushed:
+                last_flush = time.monotonic()
+
+    def _finish(self, by_index: dict[int, _Topic]) -> None:
+        try:
+            if self._error is None:
+                topics = [TopicSummary(t.name, t.msgtype, t.qos, t.count)
+                          for t in sorted(by_index.values(), key=lambda t: t.index)]
+                meta = bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
+                                         self._custom)
+                text = metadata_yaml(meta)
+                try:
+                    self._mcap.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
+                    self._mcap.finish()
+                    os.fsync(self._fd)
+                except OSError as exc:
+                    self._fail("finishing the file failed", exc)
+                else:
+                    try:
+                        write_metadata_yaml(self.path, text)
+                    except RecordingError as exc:
+                        self._error = exc
+        finally:
+            try:
+                os.close(self._fd)
+            except OSError:
+                pass
