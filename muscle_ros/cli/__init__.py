@@ -50,6 +50,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(func(ns))
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:       # e.g. piped into head
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

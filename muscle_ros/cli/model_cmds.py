@@ -1,0 +1,224 @@
+"""Model commands: forms, info, simulate, compare, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..model import ConfigError, Scenario, Solver, form_names, load_chain, simulate
+from ..model.errors import ModelError
+
+__all__ = ["register", "cmd_forms", "cmd_info", "cmd_simulate", "cmd_compare", "cmd_bench"]
+
+
+def _fail(exc: Exception) -> int:
+    print(f"muscle-ros: error: {exc}", file=sys.stderr)
+    return 2
+
+
+def cmd_forms(ns: argparse.Namespace) -> int:
+    for name in form_names():
+        print(name)
+    return 0
+
+
+def info_dict(spec: str) -> dict[str, Any]:
+    from ..model.des import des_eigenvalues
+    from ..model.ide import ide_eigenvalues
+    from ..model.ide_coefficients import ide_coefficients
+
+    chain = load_chain(spec)
+    des_ev = des_eigenvalues(chain)
+    coef = ide_coefficients(chain)
+    ide_ev = ide_eigenvalues(coef)
+    re = np.abs(des_ev.real)
+    return {
+        "form": chain.name,
+        "n_points": chain.n,
+        "masses": list(chain.masses),
+        "stiffness": list(chain.stiffness),
+        "damping": list(chain.damping),
+        "damping_factor": chain.damping_factor,
+        "contractile": list(chain.contractile),
+        "contractile_weights": list(chain.internal_force_weights()),
+        "max_internal_force": chain.max_internal_force,
+        "des_eigenvalues": [[float(e.real), float(e.imag)] for e in des_ev],
+        "ide_eigenvalues": [[float(e.real), float(e.imag)] for e in ide_ev],
+        "stiffness_ratio": float(re.max() / re.min()),
+        "ide": {"A2": coef.a2, "A1": coef.a1, "A0": coef.a0, "q": coef.q,
+                "static_stiffness": coef.static_stiffness,
+                "B": [[float(b.real), float(b.imag)] for b in coef.b]},
+    }
+
+
+def cmd_info(ns: argparse.Namespace) -> int:
+    try:
+        info = info_dict(ns.form)
+    except (ConfigError, ModelError) as exc:
+        return _fail(exc)
+    if ns.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"{info['form']}: {info['n_points']} points")
+    print(f"  masses [kg]      {info['masses']}")
+    print(f"  stiffness [N/m]  {info['stiffness']}")
+    print(f"  damping [N s/m]  {info['damping']}")
+    print(f"  P_j at a=1 [N]   {[round(p, 6) for p in info['contractile_weights']]}")
+    print(f"  DES eigenvalues  {info['des_eigenvalues'][0][0]:.6g} .. {info['des_eigenvalues'][-1][0]:.6g} 1/s"
+          f"  (stiffness ratio {info['stiffness_ratio']:.3g})")
+    ide = info["ide"]
+    print(f"  IDE A2={ide['A2']:.6g} A1={ide['A1']:.6g} A0={ide['A0']:.6g}  "
+          f"static stiffness {ide['static_stiffness']:.6g} N/m")
+    return 0
+
+
+def cmd_simulate(ns: argparse.Namespace) -> int:
+    try:
+        chain = load_chain(ns.form)
+        scenario = Scenario.load(ns.scenario)
+        t0 = time.perf_counter()
+        result = simulate(chain, scenario, Solver.parse(ns.solver), ns.rate)
+        seconds = time.perf_counter() - t0
+        if ns.out:
+            result.save(ns.out)
+    except (ConfigError, ModelError) as exc:
+        return _fail(exc)
+    print(f"{chain.name}, {result.solver.value.upper()}, scenario {scenario.name}, {ns.rate:g} Hz: "
+          f"{len(result.t) - 1} steps in {seconds:.3f} s")
+    print(f"  {'phase':<12} {'drive':<13} {'static value':>22}")
+    for pv in result.phase_values():
+        unit = "m" if pv.quantity == "x0" else "N"
+        print(f"  {pv.phase:<12} {pv.drive.value:<13} {pv.quantity:>8} = {pv.value: .10g} {unit}")
+    if ns.out:
+        print(f"  samples written to {ns.out}")
+    if ns.plot:
+        from ..plots import plot_simulation
+
+        plot_simulation([result], ns.plot)
+        print(f"  plot written to {ns.plot}")
+    return 0
+
+
+def _is_recording(arg: str) -> bool:
+    p = Path(arg)
+    return p.is_dir() or p.suffix == ".mcap"
+
+
+def cmd_compare(ns: argparse.Namespace) -> int:
+    targets = ns.targets or ["all"]
+    if len(targets) == 1 and _is_recording(targets[0]):
+        return _compare_bag(targets[0], ns)
+    from ..model.compare import compare_forms
+
+    names = list(form_names()) if targets == ["all"] else targets
+    try:
+        scenario = Scenario.load(ns.scenario)
+        for name in names:
+            load_chain(name)
+        t0 = time.perf_counter()
+        comparisons = compare_forms(names, scenario, ns.rate)
+        seconds = time.perf_counter() - t0
+    except (ConfigError, ModelError) as exc:
+        return _fail(exc)
+    if ns.json:
+        print(json.dumps({"scenario": scenario.name, "rate_hz": ns.rate, "seconds": seconds,
+                          "forms": [c.to_json() for c in comparisons]}, indent=2))
+    else:
+        phases = list(comparisons[0].phases)
+        print(f"DES vs IDE, scenario {scenario.name}, {ns.rate:g} Hz, {len(names)} forms in {seconds:.1f} s")
+        print(f"static error (DES-IDE)/DES [%] at each phase end; dynamic = max|IDE-DES|/max|DES| over the run")
+        print(f"{'form':<10}" + "".join(f"{p:>13}" for p in phases) + f"{'dynamic':>11}")
+        for c in comparisons:
+            print(f"{c.form:<10}" + "".join(f"{c.phases[p]['error_percent']:>13.2e}" for p in phases)
+                  + f"{c.max_rel_dynamic_error:>11.2e}")
+        worst_s = max(c.max_static_error_percent for c in comparisons)
+        worst_d = max(c.max_rel_dynamic_error for c in comparisons)
+        print(f"worst static error {worst_s:.3e} %, worst dynamic error {worst_d:.3e}")
+    if ns.plot:
+        from ..plots import plot_static_errors
+
+        plot_static_errors(comparisons, ns.plot)
+        print(f"plot written to {ns.plot}", file=sys.stderr if ns.json else sys.stdout)
+    return 0
+
+
+def _compare_bag(path: str, ns: argparse.Namespace) -> int:
+    try:
+        from ..recording.compare import compare_bag, plot_bag_comparison
+    except ImportError as exc:
+        return _fail(RuntimeError(f"comparing recordings needs muscle_ros.recording.compare ({exc})"))
+    try:
+        result = compare_bag(path)
+    except (ConfigError, ModelError, OSError, ValueError) as exc:
+        return _fail(exc)
+    summary = result if isinstance(result, dict) else getattr(result, "to_json")()
+    print(json.dumps(summary, indent=2, default=str) if ns.json else _text(summary))
+    if ns.plot:
+        plot_bag_comparison(result, ns.plot)
+        print(f"plot written to {ns.plot}", file=sys.stderr if ns.json else sys.stdout)
+    return 0
+
+
+def _text(summary: dict[str, Any]) -> str:
+    return "\n".join(f"{k}: {v}" for k, v in summary.items() if not isinstance(v, (list, dict))) or str(summary)
+
+
+def cmd_bench(ns: argparse.Namespace) -> int:
+    from ..model.benchmark import run_benchmark
+
+    result = run_benchmark(quick=ns.quick)
+    if ns.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print("Step cost (best of 5, GC paused), µs per step:")
+    print(f"  {'form':<9} {'n':>2} {'solver':<6} {'drive':<13} {'states':>6} {'µs/step':>8}")
+    for r in result["step_costs"]:
+        print(f"  {r['form']:<9} {r['n_points']:>2} {r['solver']:<6} {r['drive']:<13} {r['states']:>6}"
+              f" {r['us_per_step']:>8.2f}")
+    ivp = result["ivp"]
+    ex = ivp["exact"]
+    print(f"\n{ivp['form']}, scenario {ivp['scenario']} ({ivp['samples']} samples at {ivp['rate_hz']:g} Hz):")
+    print(f"  exact stepper: {ex['seconds'] * 1e3:.2f} ms (+ {ex['setup_seconds'] * 1e3:.1f} ms discretisation)")
+    for r in ivp["solve_ivp"]:
+        print(f"  solve_ivp {r['method']:<6} rtol={r['rtol']:.0e}: {r['seconds']:8.3f} s = "
+              f"{r['ratio_to_exact']:8.0f}x the exact stepper, max rel error {r['max_rel_error']:.1e}"
+              f" ({r['nfev']} evaluations)")
+    return 0
+
+
+def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    p = sub.add_parser("forms", help="list the 54 named forms")
+    p.set_defaults(func=cmd_forms)
+
+    p = sub.add_parser("info", help="parameters, eigenvalues and IDE coefficients of a form")
+    p.add_argument("form", help="form name (e.g. M1_I_A1) or chain YAML file")
+    p.add_argument("--json", action="store_true", help="one JSON object")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("simulate", help="run a form through a scenario with one solver")
+    p.add_argument("form", nargs="?", default="M1_I_A1", help="form name or chain YAML (default M1_I_A1)")
+    p.add_argument("--solver", default="des", choices=[s.value for s in Solver])
+    p.add_argument("--scenario", default="complex", help="name in config/scenarios/ or YAML path (default complex)")
+    p.add_argument("--rate", type=float, default=1000.0, help="step rate [Hz] (default 1000)")
+    p.add_argument("--out", help="write samples to FILE.csv or FILE.npz")
+    p.add_argument("--plot", help="write a PNG plot")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("compare", help="DES vs IDE for forms (default all), or for a recording (bag path)")
+    p.add_argument("targets", nargs="*", metavar="FORM|all|BAG")
+    p.add_argument("--scenario", default="complex")
+    p.add_argument("--rate", type=float, default=1000.0)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plot", help="write a PNG plot")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("bench", help="step cost per solver/model and exact stepper vs solve_ivp")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quick", action="store_true", help="fewer steps, LSODA only (a smoke run)")
+    p.set_defaults(func=cmd_bench)
