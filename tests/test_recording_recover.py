@@ -15,14 +15,14 @@ import yaml
 
 from muscle_ros.recording import BagReader, BagWriter, recover
 
-from _bag_helpers import float64_cdr, read_all_rosbags
+from test_recording_support import float64_cdr, read_all_rosbags
 
 RATE = 4000  # messages per second written by the child (two topics)
 
 CHILD = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, sys.argv[2])
-    from _bag_helpers import float64_cdr, joint_state_cdr
+    from test_recording_support import float64_cdr, joint_state_cdr
     from muscle_ros.recording import BagWriter
     w = BagWriter(sys.argv[1], chunk_size=32 * 1024, chunk_interval_s=0.2)
     w.add_topic("/a", "std_msgs/msg/Float64")

@@ -19,7 +19,7 @@ from muscle_ros.recording import (BagReader, BagWriter, QosProfile, RecordingErr
                                   SchemaError, definition_text)
 from muscle_ros.recording.qos import Durability, Reliability, parse_qos
 
-from _bag_helpers import float64_cdr, joint_state_cdr, read_all_rosbags
+from test_recording_support import float64_cdr, joint_state_cdr, read_all_rosbags
 
 T0 = 1_700_000_000_000_000_000
 
@@ -170,7 +170,7 @@ def test_unwritable_or_existing_path_raises(tmp_path):
 DISK_FULL_CHILD = textwrap.dedent("""
     import resource, signal, sys, time
     sys.path.insert(0, sys.argv[2])
-    from _bag_helpers import joint_state_cdr
+    from test_recording_support import joint_state_cdr
     from muscle_ros.recording import BagWriter, RecordingError
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)       # get EFBIG instead of being killed
     resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))   # the "disk" holds 150 kB

@@ -1,4 +1,4 @@
-"""Shared helpers for the recording tests (no rclpy)."""
+"""Shared helpers for the recording tests (no rclpy; no tests in this module)."""
 
 from __future__ import annotations
 
