@@ -127,6 +127,7 @@ def test_bad_calls_give_clear_errors(tmp_path):
     w.add_topic("/t", "std_msgs/Float64")  # idempotent
     with pytest.raises(RecordingInputError, match="type of topic /t"):
         w.add_topic("/t", "std_msgs/msg/Float32")
+    assert parse_qos({"reliability": "best_effort"})[0].reliability is Reliability.BEST_EFFORT
     with pytest.raises(RecordingInputError, match="topic"):
         w.write("/other", float64_cdr(1.0), T0, T0)
     with pytest.raises(RecordingInputError, match="log_time_ns"):

@@ -200,13 +200,16 @@ def dump_qos_yaml(profiles: Iterable[QosProfile]) -> str:
     return yaml.safe_dump(dicts, sort_keys=False, default_flow_style=False).rstrip("\n")
 
 
-def parse_qos(value: "str | Sequence[QosProfile] | Sequence[Mapping[str, Any]] | None"
+def parse_qos(value: "str | QosProfile | Mapping[str, Any] | Sequence[QosProfile] | Sequence[Mapping[str, Any]] | None"
               ) -> tuple[QosProfile, ...]:
-    """Profiles from YAML text, a list of mappings, QosProfile objects, or None (the default)."""
+    """Profiles from YAML text, one mapping, a list of mappings, QosProfile objects, or None
+    (the default profile: reliable, volatile, keep_last 10)."""
     if value is None:
         return (DEFAULT_QOS,)
     if isinstance(value, QosProfile):
         return (value,)
+    if isinstance(value, Mapping):  # one profile; missing keys take the defaults
+        return (QosProfile.from_dict(value),)
     if isinstance(value, str):
         if not value.strip():
             return ()
