@@ -127,13 +127,13 @@ def test_bad_calls_give_clear_errors(tmp_path):
     w.add_topic("/t", "std_msgs/Float64")  # idempotent
     with pytest.raises(RecordingInputError, match="type of topic /t"):
         w.add_topic("/t", "std_msgs/msg/Float32")
-    assert parse_qos({"reliability": "best_effort"})[0].reliability is Reliability.BEST_EFFORT
     with pytest.raises(RecordingInputError, match="topic"):
         w.write("/other", float64_cdr(1.0), T0, T0)
     with pytest.raises(RecordingInputError, match="log_time_ns"):
         w.write("/t", float64_cdr(1.0), 0, 0)
     with pytest.raises(RecordingInputError, match="qos reliability"):
         parse_qos([{"reliability": "sometimes"}])
+    assert parse_qos({"reliability": "best_effort"})[0].reliability is Reliability.BEST_EFFORT
     assert parse_qos("- durability: transient_local\n  depth: 1")[0].durability is Durability.TRANSIENT_LOCAL
     w.write("/t", float64_cdr(1.0), T0 + 5, T0)
     w.write("/t", float64_cdr(2.0), T0 + 1, T0)  # out of order: clamped so log times stay monotonic
