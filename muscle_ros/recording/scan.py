@@ -109,7 +109,7 @@ def scan_mcap(path: Path, result: ScanResult) -> Iterator[Message]:
                             yield rec
                 elif opcode == Opcode.FOOTER:
                     result.has_footer = True
-                    result.data_end = pos
+                    result.data_end = pos + len(MAGIC) if buf[pos:pos + len(MAGIC)] == MAGIC else pos
                     break
                 result.data_end = pos
         finally:

@@ -1,0 +1,162 @@
+"""Bag sub-commands: ``record``, ``replay``, ``recover`` (and ``demo``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _domain_note() -> str:
+    return f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM set a flag (rclpy's own handlers are disabled so that we close the bag)."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signum = 0
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        self.signum = signum
+        self.event.set()
+
+    def __call__(self) -> bool:
+        return self.event.is_set()
+
+
+def _init_ros(ns: argparse.Namespace, node_name: str) -> tuple[Any, Any, Any]:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=["muscle-ros", *getattr(ns, "ros_args", [])], signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(node_name)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    return rclpy, node, executor
+
+
+def _cmd_record(ns: argparse.Namespace) -> int:
+    from ..recording import BagWriter, RecordingError
+
+    stop = _StopFlag()
+    try:
+        writer = BagWriter(ns.output, compression=ns.compression)
+    except RecordingError as exc:
+        print(f"muscle-ros record: {exc}", file=sys.stderr)
+        return 2
+    rclpy, node, executor = _init_ros(ns, "muscle_ros_recorder")
+    from ..ros.recorder import TopicRecorder
+
+    code = 0
+    try:
+        rec = TopicRecorder(node, writer, ns.topics)
+        print(f"recording {len(ns.topics)} topic(s) to {ns.output} ({_domain_note()}); Ctrl-C to stop", flush=True)
+        t_end = time.monotonic() + ns.duration if ns.duration else None
+        while not stop() and (t_end is None or time.monotonic() < t_end):
+            executor.spin_once(timeout_sec=0.05)
+            if rec.error is not None:
+                print(f"muscle-ros record: {rec.error}", file=sys.stderr)
+                code = 1
+                break
+        st = rec.stats()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        try:
+            writer.close()
+        except RecordingError as exc:
+            print(f"muscle-ros record: {exc}", file=sys.stderr)
+            code = 1
+    for t, n in st.received.items():
+        print(f"  {t} [{st.topics[t]}]: {n} messages")
+    for t in st.waiting_for:
+        print(f"  {t}: never appeared in the graph (nothing recorded)")
+    print(f"bag: {ns.output}", flush=True)
+    return code
+
+
+def _cmd_replay(ns: argparse.Namespace) -> int:
+    from ..recording import RecordingError
+    from ..ros.replay import ReplayOptions, replay_bag
+
+    stop = _StopFlag()
+    try:
+        opts = ReplayOptions(rate=ns.rate, loop=ns.loop, topics=tuple(ns.topics) if ns.topics else None,
+                             clock_hz=ns.clock, wait_s=ns.wait)
+    except RecordingError as exc:
+        print(f"muscle-ros replay: {exc}", file=sys.stderr)
+        return 2
+    rclpy, node, _executor = _init_ros(ns, "muscle_ros_player")
+    try:
+        stats = replay_bag(node, ns.bag, opts, should_stop=stop, log=lambda s: print(s, flush=True))
+    except RecordingError as exc:
+        print(f"muscle-ros replay: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    out = {"published": stats.published, "loops": stats.loops, "clock_messages": stats.clock_messages,
+           "max_lateness_ms": round(stats.max_lateness_s * 1e3, 3), "wall_duration_s": round(stats.wall_duration_s, 3)}
+    print(json.dumps(out), flush=True)
+    return 0
+
+
+def _cmd_recover(ns: argparse.Namespace) -> int:
+    from ..recording import RecordingError, recover
+
+    try:
+        summary = recover(ns.path, keep_original=not ns.no_backup)
+    except RecordingError as exc:
+        print(f"muscle-ros recover: {exc}", file=sys.stderr)
+        return 2
+    if ns.json:
+        print(json.dumps(summary.to_dict(), indent=2))
+    else:
+        state = "already complete" if summary.was_complete else "rebuilt"
+        print(f"{summary.mcap_path}: {state}; {summary.messages} messages from {summary.complete_chunks} complete "
+              f"chunks ({summary.bad_chunks} corrupt, {summary.truncated_bytes} truncated bytes dropped)")
+        for t, n in summary.topics.items():
+            print(f"  {t}: {n}")
+        if summary.original_kept:
+            print(f"original kept as {summary.original_kept}")
+    return 0
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("record", help="record topics to a rosbag2 MCAP bag (types from the graph)")
+    p.add_argument("-o", "--output", required=True, help="bag directory to create")
+    p.add_argument("topics", nargs="+", metavar="TOPIC")
+    p.add_argument("--compression", default="zstd", choices=["zstd", "lz4", "none"])
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    p.set_defaults(func=_cmd_record)
+
+    p = sub.add_parser("replay", help="publish a bag's (input) topics with their original timing")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
+    p.add_argument("--loop", action="store_true", help="repeat until Ctrl-C")
+    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
+                   help="topics to publish (default: a muscle recording's inputs, else all)")
+    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
+                   help="publish /clock at HZ (default 40, as ros2 bag play --clock)")
+    p.add_argument("--wait", type=float, default=2.0, metavar="S",
+                   help="wait up to S seconds for subscribers before starting (default 2)")
+    p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser("recover", help="rebuild a complete, indexed bag after a crash")
+    p.add_argument("path", help="bag directory or .mcap file")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-backup", action="store_true", help="do not keep the damaged file as .mcap.orig")
+    p.set_defaults(func=_cmd_recover)
+

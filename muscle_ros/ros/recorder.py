@@ -1,0 +1,134 @@
+"""Stand-alone recorder of any topics (``muscle-ros record``), for installs without rosbag2.
+
+Types are discovered from the ROS graph; each topic gets a raw subscription (the CDR
+bytes exactly as received, no deserialisation) whose QoS matches every publisher seen
+(best effort if any publisher is best effort, transient local only if all are), and the
+publishers' offered QoS profiles are stored in the bag as ``ros2 bag record`` does.
+log_time = the DDS reception timestamp, publish_time = the source timestamp.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+from ..recording import BagWriter, RecordingError
+from ..recording.qos import (Durability, History, Liveliness, QosDuration, QosProfile, Reliability)
+
+__all__ = ["TopicRecorder", "RecorderStats", "qos_from_rclpy", "subscription_qos", "message_class"]
+
+
+def message_class(msgtype: str) -> type:
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _duration(d: Any) -> QosDuration:
+    ns = int(getattr(d, "nanoseconds", 0))
+    return QosDuration.from_ns(min(ns, 2**63 - 1))
+
+
+def qos_from_rclpy(q: Any) -> QosProfile:
+    """Our QosProfile from an rclpy QoSProfile (as the graph reports a publisher's)."""
+    return QosProfile(
+        history=History.parse(int(q.history), "history"),  # type: ignore[arg-type]
+        depth=int(q.depth),
+        reliability=Reliability.parse(int(q.reliability), "reliability"),  # type: ignore[arg-type]
+        durability=Durability.parse(int(q.durability), "durability"),  # type: ignore[arg-type]
+        deadline=_duration(q.deadline),
+        lifespan=_duration(q.lifespan),
+        liveliness=Liveliness.parse(int(q.liveliness), "liveliness"),  # type: ignore[arg-type]
+        liveliness_lease_duration=_duration(q.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
+    )
+
+
+def subscription_qos(offered: Sequence[QosProfile], depth: int = 100) -> Any:
+    """A reader QoS that matches all offered writer profiles (rosbag2's adaptive rule)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    best_effort = any(p.reliability is Reliability.BEST_EFFORT for p in offered)
+    transient = bool(offered) and all(p.durability is Durability.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+@dataclass(frozen=True)
+class RecorderStats:
+    topics: dict[str, str]
+    received: dict[str, int]
+    waiting_for: tuple[str, ...]
+
+
+class TopicRecorder:
+    """Subscribes to ``topics`` as they appear in the graph and writes them to ``writer``."""
+
+    def __init__(self, node: Any, writer: BagWriter, topics: Sequence[str],
+                 discovery_period_s: float = 0.2, log: Callable[[str], None] | None = None) -> None:
+        self.node = node
+        self.writer = writer
+        self._wanted = [self._resolve(t) for t in topics]
+        self._subs: dict[str, Any] = {}
+        self.received: dict[str, int] = {}
+        self.error: RecordingError | None = None
+        self._log = log or (lambda s: node.get_logger().info(s))
+        self._timer = node.create_timer(discovery_period_s, self.discover)
+        self.discover()
+
+    def _resolve(self, topic: str) -> str:
+        if not topic:
+            raise RecordingError("topic '' is invalid: expected a topic name")
+        return self.node.resolve_topic_name(topic)
+
+    def discover(self) -> None:
+        missing = [t for t in self._wanted if t not in self._subs]
+        if not missing:
+            return
+        graph = dict(self.node.get_topic_names_and_types())
+        for topic in missing:
+            types = graph.get(topic)
+            if not types:
+                continue
+            msgtype = types[0]
+            if len(types) > 1:
+                self._log(f"topic {topic} has several types {types}; recording {msgtype}")
+            offered = tuple(qos_from_rclpy(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic))
+            try:
+                cls = message_class(msgtype)
+                self.writer.add_topic(topic, msgtype, qos=list(offered))
+            except (ImportError, AttributeError, RecordingError) as exc:
+                self._log(f"cannot record {topic} ({msgtype}): {exc}")
+                self._wanted.remove(topic)
+                continue
+            self.received[topic] = 0
+            self._subs[topic] = self.node.create_subscription(
+                cls, topic, self._callback(topic), subscription_qos(offered), raw=True)
+            self._log(f"recording {topic} [{msgtype}]")
+
+    def _callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
+        write = self.writer.write
+        received = self.received
+
+        def on_message(data: bytes, info: dict[str, Any]) -> None:
+            if self.error is not None:
+                return
+            log = int(info.get("received_timestamp") or 0) or time.time_ns()
+            pub = int(info.get("source_timestamp") or 0)
+            try:
+                write(topic, data, log, pub)
+            except RecordingError as exc:
+                self.error = exc
+                self.node.get_logger().error(f"recording stopped: {exc}")
+                return
+            received[topic] += 1
+
+        return on_message
+
+    def stats(self) -> RecorderStats:
+        return RecorderStats({t: self.writer.topics[t] for t in self._subs}, dict(self.received),
+                             tuple(t for t in self._wanted if t not in self._subs))

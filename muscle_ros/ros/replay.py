@@ -1,0 +1,142 @@
+"""``muscle-ros replay``: publish a bag's messages with their original relative timing.
+
+Messages go out raw (the recorded CDR bytes) in log-time order at
+``start + (log_time - first_log_time) / rate``.  With ``clock_hz`` the bag time is
+published on /clock (rosgraph_msgs/Clock, best effort, keep last 1 — rclcpp's ClockQoS,
+as ``ros2 bag play --clock`` does) so ``use_sim_time`` nodes follow the recording.
+Default topics: a muscle node's recording replays only its input topics (so the bag
+drives a live node again); any other bag replays every topic.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from ..recording import BagReader, RecordingError
+from ..recording.qos import Durability, QosProfile, Reliability
+from .recorder import message_class
+
+__all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "INPUT_TOPICS"]
+
+INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    rate: float = 1.0
+    loop: bool = False
+    topics: tuple[str, ...] | None = None
+    clock_hz: float | None = None
+    wait_s: float = 2.0   # wait up to this long for every publisher to be matched before starting
+
+    def __post_init__(self) -> None:
+        if not (self.rate > 0):
+            raise RecordingError(f"rate={self.rate!r} is invalid: expected a number > 0")
+        if self.clock_hz is not None and not (self.clock_hz > 0):
+            raise RecordingError(f"clock={self.clock_hz!r} is invalid: expected a frequency > 0 Hz")
+        if self.wait_s < 0:
+            raise RecordingError(f"wait={self.wait_s!r} is invalid: expected seconds >= 0")
+
+
+@dataclass
+class ReplayStats:
+    published: dict[str, int] = field(default_factory=dict)
+    loops: int = 0
+    clock_messages: int = 0
+    max_lateness_s: float = 0.0
+    wall_duration_s: float = 0.0
+
+
+def default_topics(reader: BagReader) -> list[str]:
+    if "muscle_ros" in reader.metadata:
+        inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
+        if inputs:
+            return inputs
+    return list(reader.topics)
+
+
+def _publisher_qos(profiles: Sequence[QosProfile]) -> Any:
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    p = profiles[0] if profiles else QosProfile()
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(p.depth, 10),
+        reliability=ReliabilityPolicy.BEST_EFFORT if p.reliability is Reliability.BEST_EFFORT
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if p.durability is Durability.TRANSIENT_LOCAL
+        else DurabilityPolicy.VOLATILE)
+
+
+def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
+               should_stop: Callable[[], bool] = lambda: False,
+               log: Callable[[str], None] | None = None) -> ReplayStats:
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    say = log or (lambda s: node.get_logger().info(s))
+    reader = BagReader(bag)
+    topics = list(options.topics) if options.topics else default_topics(reader)
+    unknown = [t for t in topics if t not in reader.topics]
+    if unknown:
+        raise RecordingError(f"topics {unknown} are not in {bag}; it has {sorted(reader.topics)}")
+    pubs: dict[str, Any] = {}
+    for t in topics:
+        info = reader.topics[t]
+        try:
+            cls = message_class(info.msgtype)
+        except (ImportError, AttributeError, ValueError) as exc:
+            raise RecordingError(f"cannot publish {t}: type {info.msgtype!r} is not installed ({exc})") from None
+        pubs[t] = node.create_publisher(cls, t, _publisher_qos(info.qos))
+    clock_pub = None
+    if options.clock_hz:
+        clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    # Discovery: start when every publisher has a subscriber, or after wait_s.
+    deadline = time.monotonic() + options.wait_s
+    while time.monotonic() < deadline and not should_stop():
+        if all(p.get_subscription_count() > 0 for p in pubs.values()):
+            time.sleep(0.05)
+            break
+        time.sleep(0.02)
+
+    messages = list(reader.messages(topics))
+    stats = ReplayStats(published={t: 0 for t in topics})
+    if not messages:
+        say(f"{bag}: no messages on {topics}")
+        return stats
+    say(f"replaying {len(messages)} messages on {topics} at rate {options.rate}")
+    t_first = messages[0].log_time
+    clock_msg = Clock()
+    clock_period = 1.0 / options.clock_hz if options.clock_hz else 0.0
+    wall0 = time.monotonic()
+    while True:
+        start = time.monotonic()
+        next_clock = start
+        for m in messages:
+            due = start + (m.log_time - t_first) / 1e9 / options.rate
+            while True:
+                if should_stop():
+                    stats.wall_duration_s = time.monotonic() - wall0
+                    return stats
+                now = time.monotonic()
+                if clock_pub is not None and now >= next_clock:
+                    bag_ns = t_first + int((now - start) * options.rate * 1e9)
+                    clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
+                    clock_pub.publish(clock_msg)
+                    stats.clock_messages += 1
+                    next_clock += clock_period
+                wake = due if clock_pub is None else min(due, next_clock)
+                if now >= due:
+                    break
+                time.sleep(max(0.0, min(wake - now, 0.05)))
+            pubs[m.topic].publish(bytes(m.data))
+            stats.published[m.topic] += 1
+            stats.max_lateness_s = max(stats.max_lateness_s, time.monotonic() - due)
+        stats.loops += 1
+        if not options.loop:
+            break
+    stats.wall_duration_s = time.monotonic() - wall0
+    return stats
