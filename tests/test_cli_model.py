@@ -69,3 +69,4 @@ def test_bench_quick_json(capsys) -> None:
     assert len(sizes) == 6 and all(r["us_per_step"] > 0 for r in data["step_costs"])
     assert {r["method"] for r in data["ivp"]["solve_ivp"]} == {"LSODA"}
     assert all(r["max_rel_error"] < 1e-6 for r in data["ivp"]["solve_ivp"])
+    assert data["ivp"]["exact"]["max_rel_error"] < 1e-12

@@ -184,7 +184,8 @@ def cmd_bench(ns: argparse.Namespace) -> int:
     ivp = result["ivp"]
     ex = ivp["exact"]
     print(f"\n{ivp['form']}, scenario {ivp['scenario']} ({ivp['samples']} samples at {ivp['rate_hz']:g} Hz):")
-    print(f"  exact stepper: {ex['seconds'] * 1e3:.2f} ms (+ {ex['setup_seconds'] * 1e3:.1f} ms discretisation)")
+    print(f"  exact stepper: {ex['seconds'] * 1e3:.2f} ms (+ {ex['setup_seconds'] * 1e3:.1f} ms discretisation),"
+          f" max rel error {ex['max_rel_error']:.1e} against a 30-digit reference")
     for r in ivp["solve_ivp"]:
         print(f"  solve_ivp {r['method']:<6} rtol={r['rtol']:.0e}: {r['seconds']:8.3f} s = "
               f"{r['ratio_to_exact']:8.0f}x the exact stepper, max rel error {r['max_rel_error']:.1e}"

@@ -56,13 +56,33 @@ IVP_RUNS: tuple[tuple[str, float, float], ...] = (
     ("LSODA", 1e-10, 1e-14), ("LSODA", 1e-12, 1e-16), ("LSODA", 1e-13, 1e-18))
 
 
+def _reference(a: np.ndarray, b: np.ndarray, phases: list[tuple[np.ndarray, int]], rate_hz: float,
+               n: int, dps: int = 30) -> np.ndarray:
+    """x at every sample from a 30-digit matrix exponential and 30-digit stepping."""
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        nz, nu = b.shape
+        gen = np.zeros((nz + nu, nz + nu))
+        gen[:nz, :nz], gen[:nz, nz:] = a / rate_hz, b / rate_hz
+        e = mp.expm(mp.matrix(gen.tolist()))
+        phi, gam = e[:nz, :nz], e[:nz, nz:]
+        z = mp.matrix(nz, 1)
+        xs = [[0.0] * n]
+        for u, steps in phases:
+            gu = gam * mp.matrix(u.tolist())
+            for _ in range(steps):
+                z = phi * z + gu
+                xs.append([float(z[i]) for i in range(n)])
+    return np.asarray(xs)
+
+
 def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric", rate_hz: float = 1000.0,
                    runs: tuple[tuple[str, float, float], ...] = IVP_RUNS) -> dict[str, Any]:
     """The scenario (force drive) solved by the exact stepper and by solve_ivp, phase by phase.
 
-    Accuracy is measured against the exact solution at the sample times (the
-    exact ZOH discretisation, itself checked against a 40-digit matrix
-    exponential in the tests), as max |Δx| / max |x| over all points.
+    Accuracy of both is measured against a 30-digit reference (mpmath matrix
+    exponential and stepping) at the sample times, as max |Δx| / max |x| over all points.
     """
     chain = form(name)
     sc = Scenario.load(scenario)
@@ -80,10 +100,13 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
         t0 = time.perf_counter()
         exact = simulate(chain, sc, Solver.DES, rate_hz, stepper=stepper)
         t_exact = min(t_exact, time.perf_counter() - t0)
-    reference = exact.x
+    plan = [(np.array([ph.external_force, ph.activation]), int(round(ph.duration * rate_hz))) for ph in sc.phases]
+    reference = _reference(a, b, plan, rate_hz, n)
     scale = float(np.max(np.abs(reference)))
+    exact_err = float(np.max(np.abs(exact.x - reference))) / scale
     result: dict[str, Any] = {"form": name, "scenario": sc.name, "rate_hz": rate_hz, "samples": len(exact.t),
-                              "exact": {"seconds": t_exact, "setup_seconds": t_setup}, "solve_ivp": []}
+                              "exact": {"seconds": t_exact, "setup_seconds": t_setup,
+                                                                  "max_rel_error": exact_err}, "solve_ivp": []}
     for method, rtol, atol in runs:
         z = np.zeros(2 * n)
         xs = [z[:n].copy()]
