@@ -25,7 +25,6 @@ from typing import Any
 
 import mpmath as mp
 import numpy as np
-import sympy as sp
 from numpy.typing import NDArray
 
 from .chain import Chain
@@ -86,16 +85,22 @@ class IdeCoefficients:
                    static_gain=np.asarray(d["static_gain"], dtype=float))
 
 
-def _poly(expr: Any, s: sp.Symbol) -> sp.Poly:
+# sympy is imported where the derivation runs: a node that finds its
+# coefficients in the cache starts without paying for the import.
+def _poly(expr: Any, s: Any) -> Any:
+    import sympy as sp
+
     return sp.Poly(expr, s, domain="QQ")
 
 
 def _mpf(r: Any) -> mp.mpf:
+    import sympy as sp
+
     r = sp.Rational(r)
     return mp.mpf(int(r.p)) / mp.mpf(int(r.q))
 
 
-def _roots(det: sp.Poly) -> list[mp.mpc]:
+def _roots(det: Any) -> list[mp.mpc]:
     """Simple roots of det in high precision (Durand-Kerner, then Newton polish)."""
     coeffs = [_mpf(c) for c in det.all_coeffs()]
     lead = coeffs[0]
@@ -120,6 +125,8 @@ def _roots(det: sp.Poly) -> list[mp.mpc]:
 
 def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
     """The exact derivation (seconds for the largest presets); see ``ide_coefficients`` for the cache."""
+    import sympy as sp
+
     mp.mp.dps = _DPS
     s = sp.Symbol("s")
     n = chain.n
@@ -138,7 +145,7 @@ def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
         phi[i] = diag[i] * phi[i + 1] - z[i] ** 2 * phi[i + 2]
     det = theta[nin]
 
-    def gnum(i: int, j: int) -> sp.Poly:
+    def gnum(i: int, j: int) -> Any:
         """θ_N · G_ij (inner indices 1..N)."""
         i, j = min(i, j), max(i, j)
         out = theta[i - 1] * phi[j + 1]
@@ -146,7 +153,7 @@ def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
             out = out * z[k]
         return out
 
-    def gf(mm: int, j: int) -> sp.Poly:
+    def gf(mm: int, j: int) -> Any:
         """θ_N · (G f_j)_m: P_j acts +1 on point j (inner if j >= 1) and -1 on point j+1."""
         out = -gnum(mm, j + 1)
         if j >= 1:
@@ -158,7 +165,7 @@ def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
     dcoef = [_mpf(c) for c in ddet.all_coeffs()]
     ddet_at = [mp.polyval(dcoef, r) for r in roots]
 
-    def residues(num: sp.Poly) -> list[mp.mpc]:
+    def residues(num: Any) -> list[mp.mpc]:
         if num.degree() >= det.degree():
             raise ModelError("IDE: kernel is not strictly proper")
         coef = [_mpf(c) for c in num.all_coeffs()]
