@@ -3,39 +3,38 @@
 from __future__ import annotations
 
 from enum import Enum
+from typing import TypeVar
 
 from .errors import ConfigError
 
 __all__ = ["Solver", "Drive"]
 
+_E = TypeVar("_E", bound="_Parsable")
 
-class Solver(str, Enum):
+
+class _Parsable(str, Enum):
+    @classmethod
+    def parse(cls: type[_E], value: "str | _E", field: str | None = None) -> _E:
+        """The member named by ``value`` (case-insensitive); ConfigError naming the allowed values."""
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            allowed = ", ".join(m.value for m in cls)
+            raise ConfigError(field or cls.__name__.lower(), f"unknown {cls.__name__.lower()} {value!r}",
+                              allowed) from None
+
+
+class Solver(_Parsable):
     """DES: the full 2n-state system.  IDE: the insertion-point integro-differential equation."""
 
     DES = "des"
     IDE = "ide"
 
-    @classmethod
-    def parse(cls, value: "str | Solver", field: str = "solver") -> "Solver":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ConfigError(field, f"unknown solver {value!r}", "des, ide") from None
 
-
-class Drive(str, Enum):
+class Drive(_Parsable):
     """FORCE: external force P_zew drives the insertion.  DISPLACEMENT: x_0(t) is imposed."""
 
     FORCE = "force"
     DISPLACEMENT = "displacement"
-
-    @classmethod
-    def parse(cls, value: "str | Drive", field: str = "drive") -> "Drive":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ConfigError(field, f"unknown drive {value!r}", "force, displacement") from None
