@@ -120,6 +120,7 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
             while True:
                 if should_stop():
                     stats.wall_duration_s = time.monotonic() - wall0
+                    _flush(pubs.values())
                     return stats
                 now = time.monotonic()
                 if clock_pub is not None and now >= next_clock:
@@ -139,4 +140,16 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
         if not options.loop:
             break
     stats.wall_duration_s = time.monotonic() - wall0
+    _flush(pubs.values())
     return stats
+
+
+def _flush(pubs: Any) -> None:
+    """Let reliable readers acknowledge the last messages before the publishers go away."""
+    from rclpy.duration import Duration
+
+    for p in pubs:
+        try:
+            p.wait_for_all_acked(Duration(seconds=1))
+        except Exception:  # best-effort publishers or an rmw without the call: nothing to wait for
+            pass

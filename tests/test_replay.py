@@ -1,0 +1,163 @@
+"""muscle-ros replay over real DDS: a replay process, this process subscribes."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from muscle_ros.recording import BagWriter  # noqa: E402
+from test_recording_support import float64_cdr, joint_state_cdr  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+DOMAIN = str(os.getpid() % 200 + 20)
+T0 = 1_700_000_000_000_000_000
+# Irregular gaps (ms) between the recorded activation messages.
+GAPS_MS = [0, 50, 150, 20, 200, 80, 100, 30, 170, 100]
+OFFSETS_MS = [sum(GAPS_MS[: i + 1]) for i in range(len(GAPS_MS))]
+
+
+@pytest.fixture(scope="module")
+def ros():
+    os.environ["ROS_DOMAIN_ID"] = DOMAIN
+    rclpy.init()
+    node = rclpy.create_node("replay_test_listener")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.01)
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    yield node
+    stop.set()
+    th.join(2)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("replay") / "muscle_run"
+    w = BagWriter(path)
+    w.add_topic("/m1/activation", "std_msgs/msg/Float64")
+    w.add_topic("/m1/surface_points", "sensor_msgs/msg/JointState")
+    w.add_metadata("muscle_ros", {"form": "M1_I_A1"})
+    for i, off in enumerate(OFFSETS_MS):
+        t = T0 + off * 1_000_000
+        w.write("/m1/activation", float64_cdr(float(i)), t, t)
+        w.write("/m1/surface_points", joint_state_cdr(i), t + 1000, t)  # an output: not replayed by default
+    w.close()
+    return path
+
+
+def run_replay(bag: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
+    return subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(bag), *args],
+                          capture_output=True, text=True, timeout=60, env=env)
+
+
+def listen(node, topic, msg_type, qos=10):
+    got: list[tuple[float, object]] = []
+    sub = node.create_subscription(msg_type, topic, lambda m: got.append((time.monotonic(), m)), qos)
+    return sub, got
+
+
+def check_timing(got, rate):
+    assert [m.data for _, m in got] == [float(i) for i in range(len(GAPS_MS))]
+    t = [g[0] for g in got]
+    rel = [(x - t[0]) * 1e3 for x in t]
+    expected = [(o - OFFSETS_MS[0]) / rate for o in OFFSETS_MS]
+    errors = [abs(a - b) for a, b in zip(rel, expected)]
+    assert max(errors) < 25.0, (rel, expected)  # ms; loaded 2-core machine
+    return errors
+
+
+def test_replay_original_timing_and_rate(ros, bag):
+    sub, got = listen(ros, "/m1/activation", Float64)
+    sub_out, got_out = listen(ros, "/m1/surface_points", JointState)  # an output: must not be replayed
+    try:
+        proc = run_replay(bag)
+        assert proc.returncode == 0, proc.stderr
+        time.sleep(0.2)
+        err1 = check_timing(got, 1.0)
+        assert got_out == []
+        assert '"/m1/activation": 10' in proc.stdout
+        got.clear()
+        proc = run_replay(bag, "--rate", "2")
+        assert proc.returncode == 0, proc.stderr
+        time.sleep(0.2)
+        err2 = check_timing(got, 2.0)
+        total1 = OFFSETS_MS[-1] - OFFSETS_MS[0]
+        span2 = (got[-1][0] - got[0][0]) * 1e3
+        assert span2 == pytest.approx(total1 / 2, abs=25)
+        print(f"max timing error: rate 1 {max(err1):.2f} ms, rate 2 {max(err2):.2f} ms")
+    finally:
+        ros.destroy_subscription(sub)
+        ros.destroy_subscription(sub_out)
+
+
+def test_replay_clock_and_topics(ros, bag):
+    sub, got = listen(ros, "/clock", Clock, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    sub2, got_sp = listen(ros, "/m1/surface_points", JointState)
+    try:
+        proc = run_replay(bag, "--clock", "50", "--topics", "/m1/surface_points")
+        assert proc.returncode == 0, proc.stderr
+        time.sleep(0.2)
+        assert len(got_sp) == len(GAPS_MS) and got_sp[3][1].name[0] == "x0"
+        stamps = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for _, m in got]
+        assert len(stamps) >= 30  # ~0.9 s at 50 Hz
+        assert stamps == sorted(stamps)
+        assert T0 <= stamps[0] <= T0 + 60_000_000 and stamps[-1] <= T0 + (OFFSETS_MS[-1] + 60) * 1_000_000
+        # bag time advances with wall time
+        wall = got[-1][0] - got[0][0]
+        assert (stamps[-1] - stamps[0]) / 1e9 == pytest.approx(wall, abs=0.03)
+    finally:
+        ros.destroy_subscription(sub)
+        ros.destroy_subscription(sub2)
+
+
+def test_replay_loop_until_sigint(ros, bag):
+    import json
+    import signal
+
+    sub, got = listen(ros, "/m1/activation", Float64)
+    try:
+        env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
+        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--loop", "--rate", "4"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        deadline = time.monotonic() + 20
+        while len(got) < 25 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=10)
+        assert proc.returncode == 0, err
+        stats = json.loads(out.strip().splitlines()[-1])
+        assert stats["loops"] >= 2
+        values = [m.data for _, m in got]
+        assert values[:20] == [float(i % 10) for i in range(20)]
+    finally:
+        ros.destroy_subscription(sub)
+
+
+def test_replay_bad_arguments(bag):
+    proc = run_replay(bag, "--rate", "0")
+    assert proc.returncode == 2 and "rate=0.0 is invalid" in proc.stderr
+    proc = run_replay(bag, "--topics", "/nope")
+    assert proc.returncode == 2 and "/nope" in proc.stderr
