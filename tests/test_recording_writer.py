@@ -209,3 +209,24 @@ def test_disk_full_stops_recording_not_the_caller(tmp_path):
     summary = recover(tmp_path / "bag")
     assert summary.messages > 100
     assert len(read_all_rosbags(tmp_path / "bag")) == summary.messages
+
+
+def test_write_is_cheap_for_the_caller(tmp_path):
+    """The node writes ~6 messages per 1 ms tick: write() must stay far below the tick."""
+    w = BagWriter(tmp_path / "perf")
+    w.add_topic("/sp", "sensor_msgs/msg/JointState")
+    data = joint_state_cdr(3)
+    costs = []
+    for i in range(6000):
+        t = time.perf_counter()
+        w.write("/sp", data, T0 + i, T0 + i)
+        costs.append(time.perf_counter() - t)
+        if i % 6 == 5:
+            time.sleep(0.0005)
+    w.close()
+    costs.sort()
+    mean_us = sum(costs) / len(costs) * 1e6
+    p99_us = costs[int(0.99 * len(costs))] * 1e6
+    print(f"write(): mean {mean_us:.2f} us, p99 {p99_us:.2f} us")
+    assert mean_us < 10.0 and p99_us < 50.0  # measured ~0.6 / ~3 us on the 2-core CI box
+    assert w.stats().messages_written == 6000

@@ -1,6 +1,6 @@
 """MCAP / rosbag2 recording (SPEC §7).  Pure Python: never imports rclpy at import time."""
 
-from .cdr import fix_cdr, serialize_cdr
+from .cdr import fix_cdr, prepare_cdr, serialize_cdr
 from .errors import BagFormatError, CdrError, RecordingError, RecordingInputError, SchemaError
 from .qos import DEFAULT_QOS, QosProfile, dump_qos_yaml, parse_qos
 from .reader import BagMessage, BagReader, TopicInfo
@@ -12,7 +12,7 @@ __all__ = [
     "BagWriter", "Compression", "WriterStats",
     "BagReader", "BagMessage", "TopicInfo",
     "recover", "RecoverSummary",
-    "serialize_cdr", "fix_cdr",
+    "serialize_cdr", "fix_cdr", "prepare_cdr",
     "QosProfile", "DEFAULT_QOS", "dump_qos_yaml", "parse_qos",
     "definition_text", "type_hash",
     "RecordingError", "RecordingInputError", "SchemaError", "CdrError", "BagFormatError",

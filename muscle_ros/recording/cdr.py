@@ -25,7 +25,7 @@ from typing import Any, Callable
 from .errors import CdrError, SchemaError
 from .schema import PRIMITIVE_SIZES, Field, normalize_type, parse_fields
 
-__all__ = ["fix_cdr", "cdr_fixer", "serialize_cdr", "msgtype_of"]
+__all__ = ["fix_cdr", "cdr_fixer", "serialize_cdr", "prepare_cdr", "msgtype_of"]
 
 _CDR_LE_HEADER = b"\x00\x01\x00\x00"
 _ZEROS = bytes(8)
@@ -242,3 +242,10 @@ def serialize_cdr(msg: Any) -> bytes:
 
         _serialize = serialize_message
     return entry[1](_serialize(msg))
+
+
+def prepare_cdr(*msg_classes: type) -> None:
+    """Do the one-time work of ``serialize_cdr`` for these classes now (rclpy import, type
+    support load, fixer compilation: tens of ms) rather than in the first real-time tick."""
+    for cls in msg_classes:
+        serialize_cdr(cls())

@@ -98,7 +98,8 @@ class _Topic:
 
 
 _MSG, _TOPIC, _META, _CLOSE = 0, 1, 2, 3
-_YIELD_EVERY = 16
+_YIELD_EVERY = 16   # messages between GIL yields of the writer thread
+_BATCH_S = 0.005    # the writer thread sleeps this long whenever its queue runs empty
 
 
 class BagWriter:
@@ -282,11 +283,17 @@ class BagWriter:
         interval = self._chunk_interval
         processed = 0
         while True:
-            timeout = max(0.0, last_flush + interval - time.monotonic()) if unflushed else None
             try:
-                item = q.get(timeout=timeout)
+                item = q.get_nowait()
             except queue.Empty:
-                item = None
+                # Idle: sleep a batch period instead of waking for every message (a
+                # real-time caller pays for each wake-up in GIL hand-overs).
+                time.sleep(_BATCH_S)
+                timeout = max(0.0, last_flush + interval - time.monotonic()) if unflushed else None
+                try:
+                    item = q.get(timeout=timeout)
+                except queue.Empty:
+                    item = None
             if item is not None:
                 kind = item[0]
                 if kind == _MSG:
