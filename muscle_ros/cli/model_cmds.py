@@ -178,10 +178,10 @@ def cmd_bench(ns: argparse.Namespace) -> int:
         return 0
     print("Step cost (best of 5, GC paused), µs per step:")
     print(f"  {'form':<9} {'n':>2} {'solver':<6} {'drive':<13} {'states':>6} {'µs/step':>8}"
-          f" {'muscles/core at 1 kHz':>22}")
+          f" {'model-only muscles/core @1kHz':>30}")
     for r in result["step_costs"]:
         print(f"  {r['form']:<9} {r['n_points']:>2} {r['solver']:<6} {r['drive']:<13} {r['states']:>6}"
-              f" {r['us_per_step']:>8.2f} {1000.0 / r['us_per_step']:>22.0f}")
+              f" {r['us_per_step']:>8.2f} {1000.0 / r['us_per_step']:>30.0f}")
     ivp = result["ivp"]
     ex = ivp["exact"]
     print(f"\n{ivp['form']}, scenario {ivp['scenario']} ({ivp['samples']} samples at {ivp['rate_hz']:g} Hz):")
