@@ -1,0 +1,274 @@
+"""Offline comparison of a muscle node's recording: re-simulate with DES and IDE.
+
+``compare_bag`` rebuilds the chain and step rate from the bag's ``muscle_ros`` metadata,
+feeds the recorded ``applied_input`` (the inputs every step used, in step order) to a DES
+and an IDE stepper, and reports the differences of both to the recorded outputs and to
+each other (max over time, and the study's relative error (DES - IDE)/DES·100 % at the
+last sample of every stretch of constant inputs, i.e. the static states).  It returns a
+JSON-able dict; ``plot_bag_comparison`` draws surface-point displacements and forces for
+both solvers and their difference.  Numerics via muscle_ros.model only; no rclpy.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .cdr_decode import decode_cdr
+from .errors import CompareError, RecordingError
+from .reader import BagReader
+
+__all__ = ["compare_bag", "plot_bag_comparison", "load_comparison", "Comparison"]
+
+OUTPUTS = ("applied_input", "contractile_force", "origin_force", "surface_points")
+MIN_SEGMENT_S = 0.2
+
+
+@dataclass(frozen=True)
+class Comparison:
+    summary: dict[str, Any]
+    t: np.ndarray                 # s since the first recorded step
+    applied: np.ndarray           # (N, 5): P_zew, a, x_0 command, drive, step
+    recorded: dict[str, np.ndarray]   # p_kurcz (N,), f_origin (N,), x (N, n); NaN where missing
+    sim: dict[str, dict[str, np.ndarray]]  # solver -> p_kurcz, f_origin, x
+
+
+_CACHE: dict[tuple[str, float], Comparison] = {}
+
+
+def _topic(reader: BagReader, suffix: str) -> str | None:
+    found = [t for t in reader.topics if t == suffix or t.endswith("/" + suffix)]
+    if len(found) > 1:
+        raise CompareError(f"{reader.path}: several {suffix} topics {found}; one muscle per bag expected")
+    return found[0] if found else None
+
+
+def _json_field(meta: dict[str, str], key: str, path: Path) -> Any:
+    if key not in meta:
+        raise CompareError(f"{path}: metadata 'muscle_ros' has no {key!r} (keys: {sorted(meta)})")
+    try:
+        return json.loads(meta[key])
+    except ValueError as exc:
+        raise CompareError(f"{path}: metadata muscle_ros.{key} is not JSON ({exc})") from None
+
+
+def _stamp_values(reader: BagReader, topic: str | None, extract: Any) -> dict[int, Any]:
+    if topic is None:
+        return {}
+    msgtype = reader.topics[topic].msgtype
+    return {m.publish_time: extract(decode_cdr(m.data, msgtype)) for m in reader.messages([topic])}
+
+
+def _metrics(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+    ok = np.isfinite(a) & np.isfinite(b)
+    if not ok.any():
+        return {"max_abs": float("nan"), "max_rel": float("nan")}
+    d = float(np.max(np.abs(a[ok] - b[ok])))
+    scale = float(np.max(np.abs(a[ok])))
+    return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
+
+
+def _rel_percent(des: float, ide: float) -> float:
+    if des == 0.0:
+        return 0.0 if ide == 0.0 else float("inf")
+    return (des - ide) / des * 100.0
+
+
+def _clean(x: Any) -> Any:
+    """JSON-safe: NaN/inf as strings."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_clean(v) for v in x]
+    return x
+
+
+def load_comparison(path: "str | os.PathLike[str]") -> Comparison:
+    try:
+        return _load(Path(path))
+    except CompareError:
+        raise
+    except RecordingError as exc:
+        raise CompareError(str(exc)) from None
+
+
+def _load(path: Path) -> Comparison:
+    from ..model import Drive, chain_from_dict, make_stepper
+
+    reader = BagReader(path)
+    key = (str(reader.mcap_path.resolve()), reader.mcap_path.stat().st_mtime)
+    if key in _CACHE:
+        return _CACHE[key]
+    meta = reader.metadata.get("muscle_ros")
+    if meta is None:
+        raise CompareError(f"{path}: no 'muscle_ros' metadata record; not a muscle node recording "
+                           f"(metadata records: {sorted(reader.metadata)})")
+    chain = chain_from_dict(_json_field(meta, "chain", path))
+    params = _json_field(meta, "parameters", path)
+    rate_hz = float(params.get("rate_hz", 1000.0))
+    recorded_solver = str(params.get("solver", "des"))
+    topics = {name: _topic(reader, name) for name in OUTPUTS}
+    if topics["applied_input"] is None:
+        raise CompareError(f"{path}: no applied_input topic; topics are {sorted(reader.topics)}")
+    applied_by_stamp = _stamp_values(reader, topics["applied_input"], lambda d: np.asarray(d["position"], float))
+    stamps = np.array(sorted(applied_by_stamp), dtype=np.int64)
+    if len(stamps) == 0:
+        raise CompareError(f"{path}: applied_input has no messages")
+    applied = np.array([applied_by_stamp[s] for s in stamps])
+    if applied.ndim != 2 or applied.shape[1] < 5:
+        raise CompareError(f"{path}: applied_input.position must hold 5 values "
+                           "(external_force, activation, insertion_displacement, drive, step)")
+    n = chain.n
+    pk_rec = _stamp_values(reader, topics["contractile_force"], lambda d: d["wrench"]["force"]["x"])
+    fo_rec = _stamp_values(reader, topics["origin_force"], lambda d: d["wrench"]["force"]["x"])
+    x_rec = _stamp_values(reader, topics["surface_points"], lambda d: np.asarray(d["position"], float))
+    N = len(stamps)
+    nan_x = np.full(n, np.nan)
+    recorded = {
+        "p_kurcz": np.array([pk_rec.get(s, np.nan) for s in stamps], float),
+        "f_origin": np.array([fo_rec.get(s, np.nan) for s in stamps], float),
+        "x": np.array([x_rec.get(s, nan_x) if len(x_rec.get(s, nan_x)) == n else nan_x for s in stamps], float),
+    }
+    steppers = {"des": make_stepper(chain, "des", rate_hz), "ide": make_stepper(chain, "ide", rate_hz)}
+    sim = {k: {"p_kurcz": np.empty(N), "f_origin": np.empty(N), "x": np.empty((N, n))} for k in steppers}
+    resets = gaps = 0
+    prev = 0
+    for k in range(N):
+        pz, a, xc, drv, step = applied[k, :5]
+        step_i = int(round(step))
+        drive = Drive.FORCE if drv < 0.5 else Drive.DISPLACEMENT
+        if k and step_i <= prev:
+            resets += 1
+            for st in steppers.values():
+                st.reset()
+            prev = 0
+        missing = step_i - prev - 1 if k else 0
+        if missing > 0:  # steps whose applied_input was not recorded: hold these inputs over them
+            gaps += missing
+        for name, st in steppers.items():
+            for _ in range(max(missing, 0) + 1):
+                st.step(pz, a, xc, drive)
+            out = sim[name]
+            out["p_kurcz"][k] = st.p_kurcz
+            out["f_origin"][k] = st.f_origin
+            out["x"][k] = st.x
+        prev = step_i
+    t = (stamps - stamps[0]) / 1e9
+
+    def block(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any]:
+        return {q: _metrics(a[q], b[q]) for q in ("p_kurcz", "f_origin", "x")}
+
+    # Static states: last sample of every stretch of constant inputs lasting >= MIN_SEGMENT_S.
+    change = np.any(np.diff(applied[:, :4], axis=0) != 0, axis=1)
+    ends = list(np.nonzero(change)[0]) + [N - 1]
+    segments = []
+    start = 0
+    for e in ends:
+        if (e - start + 1) / rate_hz >= MIN_SEGMENT_S:
+            d, i = sim["des"], sim["ide"]
+            segments.append({
+                "t_end_s": float(t[e]),
+                "inputs": {"external_force": float(applied[e, 0]), "activation": float(applied[e, 1]),
+                           "insertion_displacement": float(applied[e, 2]),
+                           "drive": "force" if applied[e, 3] < 0.5 else "displacement"},
+                "des": {"p_kurcz": float(d["p_kurcz"][e]), "f_origin": float(d["f_origin"][e]), "x0": float(d["x"][e, 0])},
+                "ide": {"p_kurcz": float(i["p_kurcz"][e]), "f_origin": float(i["f_origin"][e]), "x0": float(i["x"][e, 0])},
+                "rel_error_percent": {
+                    "p_kurcz": _rel_percent(float(d["p_kurcz"][e]), float(i["p_kurcz"][e])),
+                    "f_origin": _rel_percent(float(d["f_origin"][e]), float(i["f_origin"][e])),
+                    "x0": _rel_percent(float(d["x"][e, 0]), float(i["x"][e, 0])),
+                },
+            })
+        start = e + 1
+    summary = {
+        "bag": str(path),
+        "node": meta.get("node", ""),
+        "form": chain.name,
+        "n_points": n,
+        "rate_hz": rate_hz,
+        "recorded_solver": recorded_solver,
+        "steps": N,
+        "duration_s": float(t[-1]) if N else 0.0,
+        "first_step": int(round(applied[0, 4])),
+        "resets": resets,
+        "missing_steps": gaps,
+        "recorded_outputs": {q: int(np.isfinite(recorded[q]).all(axis=-1).sum() if recorded[q].ndim > 1
+                                    else np.isfinite(recorded[q]).sum()) for q in recorded},
+        "des_vs_recorded": block(recorded, sim["des"]),
+        "ide_vs_recorded": block(recorded, sim["ide"]),
+        "des_vs_ide": block(sim["des"], sim["ide"]),
+        "static_states": segments,
+        "max_static_rel_error_percent": max((abs(v) for s in segments for v in s["rel_error_percent"].values()),
+                                            default=0.0),
+    }
+    result = Comparison(_clean(summary), t, applied, recorded, sim)
+    _CACHE.clear()
+    _CACHE[key] = result
+    return result
+
+
+def compare_bag(path: "str | os.PathLike[str]") -> dict[str, Any]:
+    """JSON-able summary of the DES/IDE re-simulation of a muscle recording."""
+    return load_comparison(path).summary
+
+
+def plot_bag_comparison(result: "dict[str, Any] | Comparison", png_path: "str | os.PathLike[str]") -> Path:
+    """Surface-point displacements and forces over time for both solvers, and their difference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cmp = result if isinstance(result, Comparison) else load_comparison(result["bag"])
+    s, t = cmp.summary, cmp.t
+    des, ide, rec = cmp.sim["des"], cmp.sim["ide"], cmp.recorded
+    fig, axes = plt.subplots(3, 1, figsize=(11, 10), sharex=True, constrained_layout=True)
+    ax = axes[0]
+    colors = plt.cm.viridis(np.linspace(0, 0.9, s["n_points"]))
+    for j in range(s["n_points"]):
+        ax.plot(t, des["x"][:, j] * 1e3, color=colors[j], lw=1.6, label=f"x{j} DES")
+        ax.plot(t, ide["x"][:, j] * 1e3, color="k", lw=0.8, ls="--", label="IDE" if j == 0 else None)
+    stride = max(1, len(t) // 60)
+    ax.plot(t[::stride], rec["x"][::stride, 0] * 1e3, "o", ms=3, mfc="none", color="tab:red",
+            label=f"x0 recorded ({s['recorded_solver'].upper()})")
+    ax.set_ylabel("displacement [mm]")
+    ax.set_title(f"{s['form']} ({s['n_points']} points) at {s['rate_hz']:g} Hz — recording "
+                 f"{Path(s['bag']).name}, node solver {s['recorded_solver'].upper()}")
+    ax.legend(ncol=4, fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    ax.plot(t, des["p_kurcz"], color="tab:blue", lw=1.6, label="P_kurcz DES")
+    ax.plot(t, ide["p_kurcz"], color="k", lw=0.8, ls="--", label="P_kurcz IDE")
+    ax.plot(t, des["f_origin"], color="tab:orange", lw=1.6, label="F_origin DES")
+    ax.plot(t, ide["f_origin"], color="k", lw=0.8, ls=":", label="F_origin IDE")
+    ax.plot(t[::stride], rec["p_kurcz"][::stride], "o", ms=3, mfc="none", color="tab:red", label="P_kurcz recorded")
+    ax.set_ylabel("force [N]")
+    ax.legend(ncol=3, fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    ax = axes[2]
+    floor = 1e-18
+    dx = np.max(np.abs(des["x"] - ide["x"]), axis=1)
+    ax.semilogy(t, np.maximum(dx, floor), label="max_j |x_j DES − IDE| [m]", color="tab:green")
+    ax.semilogy(t, np.maximum(np.abs(des["p_kurcz"] - ide["p_kurcz"]), floor), label="|P_kurcz DES − IDE| [N]",
+                color="tab:blue")
+    ax.semilogy(t, np.maximum(np.abs(des["f_origin"] - ide["f_origin"]), floor), label="|F_origin DES − IDE| [N]",
+                color="tab:orange")
+    ax.set_ylabel("|DES − IDE| (exact 0 at 1e-18)")
+    ax.set_xlabel("time since the first recorded step [s]")
+    worst = float(s["max_static_rel_error_percent"])
+    ax.set_title(f"DES vs IDE: max rel. static error {worst:.2e} %, "
+                 f"max |ΔP_kurcz| {float(s['des_vs_ide']['p_kurcz']['max_abs']):.2e} N", fontsize=10)
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3, which="both")
+    out = Path(png_path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -1,0 +1,121 @@
+"""compare_bag on a recording laid out as the muscle node writes it (SPEC §6/§7)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from muscle_ros.model import Drive, form, make_stepper
+from muscle_ros.recording import BagWriter
+from muscle_ros.recording.compare import compare_bag, load_comparison, plot_bag_comparison
+from muscle_ros.recording.errors import CompareError
+from test_recording_support import TS, float64_cdr
+
+T0 = 1_700_000_000_000_000_000
+RATE = 1000.0
+
+
+def _wrench(stamp: int, fx: float) -> bytes:
+    m = TS.types["geometry_msgs/msg/WrenchStamped"]
+    hdr = TS.types["std_msgs/msg/Header"](
+        stamp=TS.types["builtin_interfaces/msg/Time"](sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="")
+    v3 = TS.types["geometry_msgs/msg/Vector3"]
+    msg = m(header=hdr, wrench=TS.types["geometry_msgs/msg/Wrench"](force=v3(x=fx, y=0.0, z=0.0),
+                                                                       torque=v3(x=0.0, y=0.0, z=0.0)))
+    return bytes(TS.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
+
+
+def _joints(stamp: int, names, pos, vel=(), eff=()) -> bytes:
+    hdr = TS.types["std_msgs/msg/Header"](
+        stamp=TS.types["builtin_interfaces/msg/Time"](sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="")
+    msg = TS.types["sensor_msgs/msg/JointState"](header=hdr, name=list(names), position=np.asarray(pos, float),
+                                                 velocity=np.asarray(vel, float), effort=np.asarray(eff, float))
+    return bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+
+def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at=None):
+    chain = form("M2_I_A1")
+    st = make_stepper(chain, solver, RATE)
+    w = BagWriter(path)
+    ns = "/m1/"
+    w.add_topic(ns + "activation", "std_msgs/msg/Float64")
+    for name in ("contractile_force", "origin_force"):
+        w.add_topic(ns + name, "geometry_msgs/msg/WrenchStamped")
+    for name in ("surface_points", "applied_input"):
+        w.add_topic(ns + name, "sensor_msgs/msg/JointState")
+    w.add_metadata("muscle_ros", {
+        "node": "/m1", "parameters": json.dumps({"form": chain.name, "solver": solver, "rate_hz": RATE}),
+        "chain": json.dumps(chain.to_dict()), "model": json.dumps(st.description, default=str)})
+    names = ["external_force", "activation", "insertion_displacement", "drive", "step"]
+    n_steps = int(seconds * RATE)
+    x_start = 0.0
+    for k in range(n_steps):
+        t = k / RATE
+        if reset_at is not None and k == reset_at:
+            st.reset()
+        if t < 0.8:   # eccentric then concentric in force drive
+            drive, pz, a, xc = Drive.FORCE, 10.0, (0.0 if t < 0.4 else 1.0), 0.0
+            x_start = float(st.x[0])
+        else:         # isokinetic ramp (-0.01 m/s) then hold, displacement drive; the state carries over
+            drive, pz, a = Drive.DISPLACEMENT, 0.0, 1.0
+            xc = x_start - 0.01 * (min(t, 1.2) - 0.8 + 1 / RATE)
+        st.step(pz, a, xc, drive)
+        stamp = T0 + k * 1_000_000
+        if k == 0:
+            w.write(ns + "activation", float64_cdr(a), stamp - 5, stamp - 10)
+        if drop_step is not None and k == drop_step:
+            continue
+        applied = [pz, a, xc, 0.0 if drive is Drive.FORCE else 1.0, float(st.steps)]
+        w.write(ns + "contractile_force", _wrench(stamp, st.p_kurcz), stamp + 1, stamp)
+        w.write(ns + "origin_force", _wrench(stamp, st.f_origin), stamp + 2, stamp)
+        w.write(ns + "surface_points", _joints(stamp, [f"x{j}" for j in range(chain.n)], st.x, st.v,
+                                               st.element_force), stamp + 3, stamp)
+        w.write(ns + "applied_input", _joints(stamp, names, applied), stamp + 4, stamp)
+    w.close()
+    return n_steps
+
+
+def test_compare_reproduces_recording_and_compares_solvers(tmp_path):
+    bag = tmp_path / "run"
+    n = make_node_like_bag(bag)
+    r = compare_bag(bag)
+    json.dumps(r)  # JSON-able for `muscle-ros compare --json`
+    assert r["form"] == "M2_I_A1" and r["steps"] == n and r["recorded_solver"] == "des"
+    assert r["resets"] == 0 and r["missing_steps"] == 0 and r["first_step"] == 1
+    # Same solver, same inputs: the re-simulation is the recording, bit for bit.
+    assert r["des_vs_recorded"]["p_kurcz"]["max_abs"] == 0.0
+    assert r["des_vs_recorded"]["x"]["max_abs"] == 0.0
+    # DES vs IDE agree closely (SPEC §4) and the static states are listed per input stretch.
+    assert r["des_vs_ide"]["x"]["max_rel"] < 1e-6
+    assert r["ide_vs_recorded"]["f_origin"]["max_rel"] < 1e-6
+    assert len(r["static_states"]) >= 3
+    assert r["max_static_rel_error_percent"] < 1e-4
+    first = r["static_states"][0]
+    assert first["inputs"]["activation"] == 0.0 and first["des"]["p_kurcz"] == pytest.approx(-10.0, rel=1e-9)
+    png = plot_bag_comparison(r, tmp_path / "cmp.png")
+    assert png.stat().st_size > 20_000
+
+
+def test_compare_ide_recording_resets_and_gaps(tmp_path):
+    bag = tmp_path / "ide_run"
+    make_node_like_bag(bag, solver="ide", seconds=1.0, drop_step=500, reset_at=700)
+    r = compare_bag(bag)
+    assert r["recorded_solver"] == "ide"
+    assert r["ide_vs_recorded"]["p_kurcz"]["max_abs"] == 0.0
+    assert r["missing_steps"] == 1 and r["resets"] == 1
+    cmp = load_comparison(bag)
+    assert cmp.sim["des"]["x"].shape == (999, 3)
+
+
+def test_compare_rejects_non_muscle_bag(tmp_path):
+    bag = tmp_path / "other"
+    w = BagWriter(bag)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    w.write("/x", float64_cdr(1.0), T0, T0)
+    w.close()
+    with pytest.raises(CompareError, match="muscle_ros"):
+        compare_bag(bag)
+    with pytest.raises(ValueError, match="does not exist"):
+        compare_bag(tmp_path / "nope")
