@@ -160,3 +160,148 @@ def register(sub: Any) -> None:
     p.add_argument("--no-backup", action="store_true", help="do not keep the damaged file as .mcap.orig")
     p.set_defaults(func=_cmd_recover)
 
+    p = sub.add_parser("demo", help="run a muscle node through a scenario over DDS, record it, compare DES/IDE, plot")
+    p.add_argument("--out", default=None, help="output directory (default ./muscle_ros_demo_<time>)")
+    p.add_argument("--form", default="M1_I_A1")
+    p.add_argument("--solver", default="des", choices=["des", "ide"], help="the live node's solver")
+    p.add_argument("--scenario", default="complex", help="scenario name or YAML (default complex)")
+    p.add_argument("--rate", type=float, default=1000.0, help="node and controller rate [Hz]")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.set_defaults(func=_cmd_demo)
+
+
+
+# ---------------------------------------------------------------------------- demo
+_DEMO_NS = "/muscle_demo"
+_DEMO_NODE = "muscle"
+
+
+def _call(node: Any, client: Any, request: Any, what: str, timeout_s: float = 5.0) -> Any:
+    if not client.wait_for_service(timeout_sec=timeout_s):
+        raise RuntimeError(f"{what}: service {client.srv_name} not available")
+    done = threading.Event()
+    future = client.call_async(request)
+    future.add_done_callback(lambda _f: done.set())
+    if not done.wait(timeout_s):
+        raise RuntimeError(f"{what}: no answer from {client.srv_name} within {timeout_s} s")
+    return future.result()
+
+
+def _drive_node(node: Any, samples: Any, rate_hz: float, stop: _StopFlag) -> int:
+    """Stream the scenario's inputs as a controller would; reset/switch drive at part starts."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+    from std_srvs.srv import Trigger
+
+    base = f"{_DEMO_NS}/"
+    pubs = [node.create_publisher(Float64, base + name, 10)
+            for name in ("external_force", "activation", "insertion_displacement")]
+    reset = node.create_client(Trigger, f"{base}{_DEMO_NODE}/reset")
+    set_params = node.create_client(SetParameters, f"{base}{_DEMO_NODE}/set_parameters")
+    deadline = time.monotonic() + 15.0
+    while any(p.get_subscription_count() == 0 for p in pubs):
+        if time.monotonic() > deadline or stop():
+            raise RuntimeError("the muscle node's input subscriptions did not appear within 15 s")
+        time.sleep(0.05)
+    msgs = [Float64(), Float64(), Float64()]
+    drive = None
+    period = 1.0 / rate_hz
+    t0 = time.monotonic()
+    for k in range(samples.steps):
+        if stop():
+            return k
+        values = (float(samples.external_force[k]), float(samples.activation[k]),
+                  float(samples.insertion_displacement[k]))
+        for m, v, pub in zip(msgs, values, pubs):
+            m.data = v
+            pub.publish(m)
+        if k == 0 or samples.reset[k] or samples.drive[k] is not drive:
+            if samples.drive[k] is not drive:
+                drive = samples.drive[k]
+                req = SetParameters.Request(parameters=[Parameter("drive", value=drive.value).to_parameter_msg()])
+                res = _call(node, set_params, req, "set drive")
+                if not res.results[0].successful:
+                    raise RuntimeError(f"the node refused drive={drive.value}: {res.results[0].reason}")
+            if k == 0 or samples.reset[k]:
+                _call(node, reset, Trigger.Request(), "reset")
+            t0 = time.monotonic() - k * period   # service calls take time: keep the part's own timing
+        due = t0 + (k + 1) * period
+        while True:
+            now = time.monotonic()
+            if now >= due:
+                break
+            time.sleep(min(due - now, 0.0005) if due - now > 0.0002 else 0)
+    return samples.steps
+
+
+def _cmd_demo(ns: argparse.Namespace) -> int:
+    import subprocess
+    from pathlib import Path
+
+    from ..model import Scenario
+    from ..recording.compare import compare_bag, plot_bag_comparison
+
+    out = Path(ns.out or f"muscle_ros_demo_{time.strftime('%Y%m%d_%H%M%S')}")
+    bag = out / "bag"
+    if bag.exists():
+        print(f"muscle-ros demo: {bag} exists; choose another --out", file=sys.stderr)
+        return 2
+    try:
+        samples = Scenario.load(ns.scenario).sample(ns.rate)
+    except (ValueError, OSError) as exc:
+        print(f"muscle-ros demo: {exc}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    stop = _StopFlag()
+    cmd = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", f"__ns:={_DEMO_NS}",
+           "-r", f"__node:={_DEMO_NODE}", "-p", f"form:={ns.form}", "-p", f"solver:={ns.solver}",
+           "-p", f"rate_hz:={ns.rate}", "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={bag}"]
+    log_path = out / "node.log"
+    print(f"starting the muscle node {_DEMO_NS}/{_DEMO_NODE} ({ns.form}, {ns.solver}, {ns.rate:g} Hz, "
+          f"{_domain_note()}), log {log_path}", flush=True)
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        rclpy, node, executor = _init_ros(ns, "muscle_demo_controller")
+        spin_stop = threading.Event()
+        spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.02)
+                                                   for _ in iter(spin_stop.is_set, True)], daemon=True)
+        spinner.start()
+        try:
+            print(f"driving it through '{ns.scenario}' ({samples.steps} steps, {samples.steps / ns.rate:g} s) "
+                  "over DDS ...", flush=True)
+            sent = _drive_node(node, samples, ns.rate, stop)
+            time.sleep(0.1)
+        except RuntimeError as exc:
+            print(f"muscle-ros demo: {exc}", file=sys.stderr)
+            sent = -1
+        finally:
+            spin_stop.set()
+            spinner.join(2)
+            node.destroy_node()
+            rclpy.try_shutdown()
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    if sent < 0 or proc.returncode not in (0, -signal.SIGINT):
+        print(f"muscle-ros demo: the node exited with {proc.returncode}; see {log_path}", file=sys.stderr)
+        return 1
+    result = compare_bag(bag)
+    png = plot_bag_comparison(result, out / "comparison.png")
+    (out / "comparison.json").write_text(json.dumps(result, indent=2))
+    if ns.json:
+        print(json.dumps(result, indent=2))
+    else:
+        d = result["des_vs_ide"]
+        print(f"recorded {result['steps']} steps ({result['duration_s']:.2f} s, {result['resets']} resets, "
+              f"{result['missing_steps']} missing); re-simulation with the node's solver differs by "
+              f"{result[result['recorded_solver'] + '_vs_recorded']['p_kurcz']['max_abs']:.1e} N")
+        print(f"DES vs IDE: max |dP_kurcz| {d['p_kurcz']['max_abs']:.2e} N, max |dx| {d['x']['max_abs']:.2e} m, "
+              f"max static rel. error {result['max_static_rel_error_percent']:.2e} %")
+    print(f"bag:        {bag}")
+    print(f"plot:       {png}")
+    print(f"comparison: {out / 'comparison.json'}")
+    return 0

@@ -230,7 +230,7 @@ def plot_bag_comparison(result: "dict[str, Any] | Comparison", png_path: "str | 
     cmp = result if isinstance(result, Comparison) else load_comparison(result["bag"])
     s, t = cmp.summary, cmp.t
     des, ide, rec = cmp.sim["des"], cmp.sim["ide"], cmp.recorded
-    fig, axes = plt.subplots(3, 1, figsize=(11, 10), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(3, 1, figsize=(13, 10), sharex=True, constrained_layout=True)
     ax = axes[0]
     colors = plt.cm.viridis(np.linspace(0, 0.9, s["n_points"]))
     for j in range(s["n_points"]):
@@ -241,8 +241,8 @@ def plot_bag_comparison(result: "dict[str, Any] | Comparison", png_path: "str | 
             label=f"x0 recorded ({s['recorded_solver'].upper()})")
     ax.set_ylabel("displacement [mm]")
     ax.set_title(f"{s['form']} ({s['n_points']} points) at {s['rate_hz']:g} Hz — recording "
-                 f"{Path(s['bag']).name}, node solver {s['recorded_solver'].upper()}")
-    ax.legend(ncol=4, fontsize=8, loc="best")
+                 f"{'/'.join(Path(s['bag']).parts[-2:])}, node solver {s['recorded_solver'].upper()}")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     ax = axes[1]
     ax.plot(t, des["p_kurcz"], color="tab:blue", lw=1.6, label="P_kurcz DES")
@@ -251,22 +251,29 @@ def plot_bag_comparison(result: "dict[str, Any] | Comparison", png_path: "str | 
     ax.plot(t, ide["f_origin"], color="k", lw=0.8, ls=":", label="F_origin IDE")
     ax.plot(t[::stride], rec["p_kurcz"][::stride], "o", ms=3, mfc="none", color="tab:red", label="P_kurcz recorded")
     ax.set_ylabel("force [N]")
-    ax.legend(ncol=3, fontsize=8, loc="best")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     ax = axes[2]
     floor = 1e-18
-    dx = np.max(np.abs(des["x"] - ide["x"]), axis=1)
-    ax.semilogy(t, np.maximum(dx, floor), label="max_j |x_j DES − IDE| [m]", color="tab:green")
-    ax.semilogy(t, np.maximum(np.abs(des["p_kurcz"] - ide["p_kurcz"]), floor), label="|P_kurcz DES − IDE| [N]",
-                color="tab:blue")
-    ax.semilogy(t, np.maximum(np.abs(des["f_origin"] - ide["f_origin"]), floor), label="|F_origin DES − IDE| [N]",
+    window = max(1, int(round(0.01 * s["rate_hz"])))  # 10 ms envelope keeps exact zeros from hiding the trend
+
+    def envelope(y: np.ndarray) -> np.ndarray:
+        y = np.abs(y)
+        pad = (-len(y)) % window
+        blocks = np.concatenate([y, np.zeros(pad)]).reshape(-1, window).max(axis=1)
+        return np.maximum(np.repeat(blocks, window)[: len(y)], floor)
+
+    ax.semilogy(t, envelope(np.max(np.abs(des["x"] - ide["x"]), axis=1)), label="max_j |x_j DES − IDE| [m]",
+                color="tab:green")
+    ax.semilogy(t, envelope(des["p_kurcz"] - ide["p_kurcz"]), label="|P_kurcz DES − IDE| [N]", color="tab:blue")
+    ax.semilogy(t, envelope(des["f_origin"] - ide["f_origin"]), label="|F_origin DES − IDE| [N]",
                 color="tab:orange")
-    ax.set_ylabel("|DES − IDE| (exact 0 at 1e-18)")
+    ax.set_ylabel("|DES − IDE|, max per 10 ms\n(exact 0 drawn at 1e-18)")
     ax.set_xlabel("time since the first recorded step [s]")
     worst = float(s["max_static_rel_error_percent"])
     ax.set_title(f"DES vs IDE: max rel. static error {worst:.2e} %, "
                  f"max |ΔP_kurcz| {float(s['des_vs_ide']['p_kurcz']['max_abs']):.2e} N", fontsize=10)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3, which="both")
     out = Path(png_path)
     fig.savefig(out, dpi=110)
