@@ -230,3 +230,21 @@ def test_write_is_cheap_for_the_caller(tmp_path):
     print(f"write(): mean {mean_us:.2f} us, p99 {p99_us:.2f} us")
     assert mean_us < 10.0 and p99_us < 50.0  # measured ~0.6 / ~3 us on the 2-core CI box
     assert w.stats().messages_written == 6000
+
+
+def test_exit_without_close_still_finishes_the_bag(tmp_path):
+    """An uncaught exception in the recording process: atexit closes the bag properly."""
+    code = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from test_recording_support import float64_cdr
+        from muscle_ros.recording import BagWriter
+        w = BagWriter({str(tmp_path / "bag")!r})
+        w.add_topic("/a", "std_msgs/msg/Float64")
+        for i in range(500):
+            w.write("/a", float64_cdr(float(i)), 1000 + i, 1000 + i)
+        raise SystemExit("crash without close()")
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1 and "crash without close" in proc.stderr
+    assert len(read_all_rosbags(tmp_path / "bag")) == 500

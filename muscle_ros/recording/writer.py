@@ -12,10 +12,12 @@ an exception in the caller's thread at an arbitrary time.
 
 from __future__ import annotations
 
+import atexit
 import os
 import queue
 import threading
 import time
+import weakref
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -98,6 +100,17 @@ class _Topic:
 
 
 _MSG, _TOPIC, _META, _CLOSE = 0, 1, 2, 3
+_OPEN: "weakref.WeakSet[BagWriter]" = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_writers() -> None:
+    """A normal interpreter exit (also after an uncaught exception) still finishes every bag."""
+    for w in list(_OPEN):
+        try:
+            w.close(timeout_s=10.0)
+        except RecordingError:
+            pass
 _YIELD_EVERY = 16   # messages between GIL yields of the writer thread
 _BATCH_S = 0.005    # the writer thread sleeps this long whenever its queue runs empty
 
@@ -148,6 +161,7 @@ class BagWriter:
         self._custom: dict[str, str] = {}
         self._thread = threading.Thread(target=self._run, name=f"bag-writer:{self.path.name}", daemon=True)
         self._thread.start()
+        _OPEN.add(self)
 
     # ---------------------------------------------------------------- caller side
     def _open_dir(self) -> None:
@@ -272,6 +286,18 @@ class BagWriter:
         self._error = RecordingError(f"recording to {self.mcap_path} stopped: {what}: {reason}")
 
     def _run(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:  # a bug must not leave close() waiting or the error unreported
+            self._fail("writer thread failed", exc)
+            try:
+                os.close(self._fd)
+            except OSError:
+                pass
+        finally:
+            _OPEN.discard(self)
+
+    def _loop(self) -> None:
         channels: dict[int, int] = {}
         schemas: dict[str, int] = {}
         by_index: dict[int, _Topic] = {}
