@@ -1,0 +1,83 @@
+# The muscle node's topic contract (SPEC §6) as data.  The node builds its
+# publishers and subscriptions from this file; tests/test_contract.py checks
+# that SPEC §6, this file and a running node agree.
+#
+# Topic names are relative to the node (private, '~/name'): a node biceps in
+# namespace /arm publishes /arm/biceps/contractile_force, so the node name or
+# a namespace separates muscles (plain relative names would collide for two
+# muscles in one namespace).  /diagnostics is absolute.  Units are SI (REP-103).  Signs: displacements x_j are
+# positive towards the origin; P_zew > 0 pulls the insertion away from the
+# origin (lengthens the muscle); P_kurcz is the force the insertion receives,
+# so a tensed muscle has P_kurcz < 0 (P_kurcz = -P_zew in force drive).
+#
+# QoS: inputs are BEST_EFFORT readers, so both reliable and best-effort
+# publishers match them (a reliable reader would refuse best-effort
+# controllers); outputs are RELIABLE writers, so both kinds of subscribers
+# match them.  KEEP_LAST with the given depth, VOLATILE durability.
+version: 1
+qos:
+  input:  {reliability: best_effort, history: keep_last, depth: 10, durability: volatile}
+  output: {reliability: reliable, history: keep_last, depth: 10, durability: volatile}
+topics:
+  - name: external_force
+    direction: in
+    type: std_msgs/msg/Float64
+    qos: input
+    fields:
+      data: {meaning: "external force P_zew at the insertion (used in force drive, ignored in displacement drive)", unit: N}
+  - name: activation
+    direction: in
+    type: std_msgs/msg/Float64
+    qos: input
+    fields:
+      data: {meaning: "activation a; values outside [0, 1] are clamped", unit: "1", range: [0.0, 1.0]}
+  - name: insertion_displacement
+    direction: in
+    type: std_msgs/msg/Float64
+    qos: input
+    fields:
+      data: {meaning: "imposed insertion displacement x_0 at the end of the next step (displacement drive, ignored in force drive)", unit: m}
+  - name: contractile_force
+    direction: out
+    type: geometry_msgs/msg/WrenchStamped
+    qos: output
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      wrench.force.x: {meaning: "P_kurcz, the contractile force at the insertion (-P_zew in force drive)", unit: N}
+  - name: origin_force
+    direction: out
+    type: geometry_msgs/msg/WrenchStamped
+    qos: output
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      wrench.force.x: {meaning: "F_origin = K_{n-1} x_{n-1} + L_{n-1} v_{n-1}, the force on the fixed origin", unit: N}
+  - name: surface_points
+    direction: out
+    type: sensor_msgs/msg/JointState
+    qos: output
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      name: {meaning: "x0 .. x{n-1}, point 0 = insertion"}
+      position: {meaning: "displacement x_j of point j", unit: m}
+      velocity: {meaning: "velocity of point j", unit: m/s}
+      effort: {meaning: "force transmitted by element j, K_j(x_j - x_{j+1}) + L_j(v_j - v_{j+1}) - P_j", unit: N}
+  - name: applied_input
+    direction: out
+    type: sensor_msgs/msg/JointState
+    qos: output
+    joint_names: [external_force, activation, insertion_displacement, drive, step]
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      name: {meaning: "external_force, activation, insertion_displacement, drive, step"}
+      position: {meaning: "the values the step used: P_zew [N], a (clamped) [1], x_0 command [m], drive (0 = force, 1 = displacement), model step index since start or the last reset (1 = first step from rest)"}
+  - name: /diagnostics
+    direction: out
+    type: diagnostic_msgs/msg/DiagnosticArray
+    qos: output
+    rate_hz: 1.0
+    fields:
+      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, solver, form, drive, record"}
+services:
+  - name: ~/reset
+    type: std_srvs/srv/Trigger
+    meaning: "return the muscle to rest (zero state, model time 0); inputs are kept"

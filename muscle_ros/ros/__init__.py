@@ -1,0 +1,30 @@
+"""The ROS 2 layer: the muscle node, its topic contract, the launcher.
+
+Imports rclpy (lazily for the node, so the contract and the launch plan stay
+usable without a ROS environment).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .contract import Contract, Direction, QosSpec, Reliability, TopicSpec, load_contract
+from .errors import ContractError, LaunchError, ParameterError, RecordingUnavailable, RosLayerError
+from .launcher import LaunchPlan, NodeLaunch, plan_launch, run_plan
+from .params import DEFAULTS, GcMode, LoopKind, NodeParams, parse_params
+
+__all__ = [
+    "Contract", "Direction", "QosSpec", "Reliability", "TopicSpec", "load_contract",
+    "ContractError", "LaunchError", "ParameterError", "RecordingUnavailable", "RosLayerError",
+    "LaunchPlan", "NodeLaunch", "plan_launch", "run_plan",
+    "DEFAULTS", "GcMode", "LoopKind", "NodeParams", "parse_params",
+    "MuscleNode", "main",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("MuscleNode", "main"):
+        from . import node
+
+        return getattr(node, name)
+    raise AttributeError(name)

@@ -1,0 +1,170 @@
+"""The node's pure tick logic: input validation, zero-order hold, one model step.
+
+No rclpy here: the node feeds ``offer()`` from its subscriptions and calls
+``step()`` once per tick; everything numeric is the model layer's stepper.
+``offer`` runs on the executor thread and ``step`` on the loop thread; each
+shared slot is a single Python float/int assignment (atomic under the GIL).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from ..model import Chain, Drive, Stepper, make_stepper
+from .params import NodeParams
+
+__all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES"]
+
+APPLIED_NAMES = ("external_force", "activation", "insertion_displacement", "drive", "step")
+
+
+class Channel(int, Enum):
+    EXTERNAL_FORCE = 0
+    ACTIVATION = 1
+    INSERTION_DISPLACEMENT = 2
+
+    @property
+    def topic(self) -> str:
+        return APPLIED_NAMES[self.value]
+
+
+class Verdict(str, Enum):
+    ACCEPTED = "accepted"
+    CLAMPED = "clamped"                  # activation outside [0, 1], applied clamped
+    REJECTED_NONFINITE = "non_finite"    # NaN or +-Inf, not applied
+    REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
+    REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
+
+
+@dataclass(frozen=True)
+class InputCounters:
+    received: int
+    rejected_nonfinite: int
+    rejected_range: int
+    rejected_malformed: int
+    clamped: int
+
+    @property
+    def rejected(self) -> int:
+        return self.rejected_nonfinite + self.rejected_range + self.rejected_malformed
+
+
+class MuscleCore:
+    """Holds the latest accepted inputs and steps the model once per ``step()``."""
+
+    def __init__(self, params: NodeParams, chain: Chain) -> None:
+        self.params = params
+        self.chain = chain
+        self.stepper: Stepper = make_stepper(chain, params.solver, params.rate_hz)
+        self.n = chain.n
+        self.drive: Drive = params.drive
+        self.force_limit = params.force_limit
+        self.displacement_limit = params.displacement_limit
+        self.held = [0.0, 0.0, 0.0]                  # latest accepted value per Channel
+        self.last_rx_ns = [0, 0, 0]                  # monotonic ns of the last accepted value, 0 = never
+        self.received = [0, 0, 0]
+        self.rejected_nonfinite = [0, 0, 0]
+        self.rejected_range = [0, 0, 0]
+        self.rejected_malformed = [0, 0, 0]
+        self.clamped = [0, 0, 0]
+        self.model_faults = 0                        # steps whose outputs were not finite (model reset)
+        self.resets = 0
+        self._reset_pending = False
+        self._drive_pending: Drive | None = None
+        # applied inputs of the last step: P_zew, a, x_0 command, drive code, step index
+        self.applied = np.zeros(len(APPLIED_NAMES))
+
+    # -- inputs (executor thread) -------------------------------------------------
+    def offer(self, channel: Channel, value: float, now_ns: int) -> Verdict:
+        """Validate one received value; accepted values replace the held one."""
+        i = channel.value
+        self.received[i] += 1
+        if not math.isfinite(value):
+            self.rejected_nonfinite[i] += 1
+            return Verdict.REJECTED_NONFINITE
+        verdict = Verdict.ACCEPTED
+        if channel is Channel.ACTIVATION:
+            if value < 0.0 or value > 1.0:
+                value = 0.0 if value < 0.0 else 1.0
+                self.clamped[i] += 1
+                verdict = Verdict.CLAMPED
+        else:
+            limit = self.force_limit if channel is Channel.EXTERNAL_FORCE else self.displacement_limit
+            if abs(value) > limit:
+                self.rejected_range[i] += 1
+                return Verdict.REJECTED_RANGE
+        self.held[i] = float(value)
+        self.last_rx_ns[i] = now_ns
+        return verdict
+
+    def malformed(self, channel: Channel) -> Verdict:
+        self.received[channel.value] += 1
+        self.rejected_malformed[channel.value] += 1
+        return Verdict.REJECTED_MALFORMED
+
+    def counters(self, channel: Channel) -> InputCounters:
+        i = channel.value
+        return InputCounters(self.received[i], self.rejected_nonfinite[i], self.rejected_range[i],
+                             self.rejected_malformed[i], self.clamped[i])
+
+    def total_rejected(self) -> int:
+        return sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
+
+    def total_clamped(self) -> int:
+        return sum(self.clamped)
+
+    def relevant_channels(self) -> tuple[Channel, ...]:
+        """The inputs the current drive uses."""
+        if self.drive is Drive.FORCE:
+            return (Channel.EXTERNAL_FORCE, Channel.ACTIVATION)
+        return (Channel.ACTIVATION, Channel.INSERTION_DISPLACEMENT)
+
+    def stale_channels(self, now_ns: int, timeout_s: float) -> tuple[Channel, ...]:
+        """Relevant inputs received at least once but not refreshed within ``timeout_s``."""
+        if timeout_s <= 0.0:
+            return ()
+        limit = int(timeout_s * 1e9)
+        return tuple(c for c in self.relevant_channels()
+                     if self.last_rx_ns[c.value] and now_ns - self.last_rx_ns[c.value] > limit)
+
+    # -- commands (any thread; applied at the next tick) ---------------------------
+    def request_reset(self) -> None:
+        self._reset_pending = True
+
+    def request_drive(self, drive: Drive) -> None:
+        self._drive_pending = drive
+
+    # -- the tick (loop thread) -------------------------------------------------------
+    def step(self) -> np.ndarray:
+        """One model step with the held inputs; returns the stepper's output vector."""
+        if self._reset_pending:
+            self._reset_pending = False
+            self.stepper.reset()
+            self.resets += 1
+        pending = self._drive_pending
+        if pending is not None:
+            self._drive_pending = None
+            self.drive = pending
+        st = self.stepper
+        held = self.held
+        drive = self.drive
+        if drive is Drive.FORCE:
+            p_zew, a, x_cmd = held[0], held[1], 0.0
+        else:
+            p_zew, a, x_cmd = 0.0, held[1], held[2]
+        out = st.step(p_zew, a, x_cmd, drive)
+        if not np.isfinite(out).all():          # cannot happen with bounded inputs; never publish it
+            self.model_faults += 1
+            st.reset()
+            out = st.out
+        ap = self.applied
+        ap[0] = p_zew
+        ap[1] = a
+        ap[2] = x_cmd
+        ap[3] = 0.0 if drive is Drive.FORCE else 1.0
+        ap[4] = st.steps
+        return out

@@ -1,0 +1,210 @@
+"""One node process per muscle from one ROS 2 params file.
+
+``plan_launch`` is pure: it reads the params file (standard ROS 2 layout: one
+top-level key per node, ``/**`` for parameters every node shares, each with
+``ros__parameters``), validates every node's effective parameters and returns
+the plan.  ``muscle-ros launch`` runs it with ``run_plan``;
+``launch/muscles.launch.py`` turns the same plan into launch_ros Nodes, so the
+two cannot drift apart.  Each node gets the params file itself, exactly as
+``ros2 run ... --ros-args --params-file`` would.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence, TextIO
+
+import yaml
+
+from .errors import LaunchError, ParameterError
+from .params import DEFAULTS, parse_params
+
+__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLE"]
+
+NODE_MODULE = "muscle_ros.node"
+EXECUTABLE = "muscle_node"          # lib/muscle_ros/muscle_node in a colcon install
+_WILDCARDS = ("/**", "**")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    name: str
+    namespace: str                          # "/" or "/arm"
+    parameters: Mapping[str, Any]           # effective values (shared /** merged with the section)
+    params_file: Path
+    ros_args: tuple[str, ...] = ()
+
+    @property
+    def fqn(self) -> str:
+        return f"{self.namespace.rstrip('/')}/{self.name}"
+
+    def argv(self, python: str = sys.executable) -> list[str]:
+        return [python, "-m", NODE_MODULE, *self.node_ros_args()]
+
+    def node_ros_args(self) -> list[str]:
+        args = ["--ros-args", "-r", f"__node:={self.name}"]
+        if self.namespace != "/":
+            args += ["-r", f"__ns:={self.namespace}"]
+        args += ["--params-file", str(self.params_file), *self.ros_args]
+        return args
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    params_file: Path
+    nodes: tuple[NodeLaunch, ...] = field(default_factory=tuple)
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(n.fqn for n in self.nodes)
+
+
+def _split(key: str) -> tuple[str, str]:
+    """'biceps' -> ('/', 'biceps'); '/arm/biceps' -> ('/arm', 'biceps')."""
+    parts = [p for p in key.split("/") if p]
+    if not parts:
+        raise LaunchError(f"section {key!r}: empty node name")
+    for p in parts:
+        if not _NAME.match(p):
+            raise LaunchError(f"section {key!r}: {p!r} is not a valid ROS name "
+                              "(letters, digits, underscores; wildcards only as /**)")
+    return "/" + "/".join(parts[:-1]), parts[-1]
+
+
+def plan_launch(params_file: str | Path, ros_args: Sequence[str] = ()) -> LaunchPlan:
+    """The nodes of ``params_file`` with their validated effective parameters."""
+    path = Path(params_file).resolve()
+    if not path.is_file():
+        raise LaunchError(f"params file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise LaunchError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, Mapping) or not data:
+        raise LaunchError(f"{path}: expected node sections 'NAME: {{ros__parameters: {{...}}}}'")
+    shared: dict[str, Any] = {}
+    sections: list[tuple[str, Mapping[str, Any]]] = []
+    for key, body in data.items():
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise LaunchError(f"{path}: section {key!r} has no 'ros__parameters' mapping")
+        params = body["ros__parameters"]
+        if not isinstance(params, Mapping):
+            raise LaunchError(f"{path}: {key}.ros__parameters must be a mapping")
+        if str(key) in _WILDCARDS:
+            shared.update(params)
+        elif "*" in str(key):
+            raise LaunchError(f"{path}: section {key!r}: only the /** wildcard is supported")
+        else:
+            sections.append((str(key), params))
+    if not sections:
+        raise LaunchError(f"{path}: no node sections (only /**); add one section per muscle")
+    known = set(DEFAULTS.as_ros()) | {"use_sim_time"}
+    nodes = []
+    seen: set[str] = set()
+    for key, params in sections:
+        namespace, name = _split(key)
+        effective = {**shared, **params}
+        unknown = sorted(set(effective) - known)
+        if unknown:
+            raise LaunchError(f"{path}: section {key!r}: unknown parameter {unknown[0]!r} "
+                              f"(allowed: {', '.join(sorted(known))})")
+        try:
+            parse_params({k: v for k, v in effective.items() if k != "use_sim_time"})
+        except ParameterError as exc:
+            raise LaunchError(f"{path}: section {key!r}: {exc}") from None
+        node = NodeLaunch(name, namespace, dict(effective), path, tuple(ros_args))
+        if node.fqn in seen:
+            raise LaunchError(f"{path}: node {node.fqn} appears twice")
+        seen.add(node.fqn)
+        nodes.append(node)
+    return LaunchPlan(path, tuple(nodes))
+
+
+# -- running a plan ---------------------------------------------------------------------------
+def _die_with_parent() -> None:
+    """Child pre-exec: get SIGTERM if the launcher dies, even by kill -9."""
+    try:
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock) -> None:
+    for line in stream:
+        with lock:
+            out.write(f"[{name}] {line}" if line.endswith("\n") else f"[{name}] {line}\n")
+            out.flush()
+
+
+def run_plan(plan: LaunchPlan, out: TextIO = sys.stdout, grace_s: float = 5.0,
+             python: str = sys.executable) -> int:
+    """Start every node, prefix their output, stop all on SIGINT/SIGTERM or when one dies.
+
+    Returns 0 after a requested stop, 1 if a node died (its name and exit code are printed).
+    """
+    lock = threading.Lock()
+    stop = threading.Event()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0"}
+    procs: list[tuple[NodeLaunch, subprocess.Popen[str]]] = []
+    pumps: list[threading.Thread] = []
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    died: list[tuple[str, int]] = []
+    try:
+        for node in plan.nodes:
+            p = subprocess.Popen(node.argv(python), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                 text=True, env=env, start_new_session=True, preexec_fn=_die_with_parent)
+            procs.append((node, p))
+            assert p.stdout is not None
+            t = threading.Thread(target=_pump, args=(node.fqn, p.stdout, out, lock), daemon=True)
+            t.start()
+            pumps.append(t)
+        with lock:
+            out.write(f"[launch] started {len(procs)} node(s): {', '.join(plan.names())}\n")
+            out.flush()
+        while not stop.is_set():
+            for node, p in procs:
+                rc = p.poll()
+                if rc is not None:
+                    died.append((node.fqn, rc))
+            if died:
+                break
+            stop.wait(0.1)
+    finally:
+        for _node, p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for _node, p in procs:
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for t in pumps:
+            t.join(timeout=1.0)
+        for s, h in old.items():
+            signal.signal(s, h)
+    if died:
+        with lock:
+            for fqn, rc in died:
+                out.write(f"[launch] node {fqn} died (exit code {rc}); stopped the others\n")
+            out.flush()
+        return 1
+    with lock:
+        codes = ", ".join(f"{n.fqn}={p.returncode}" for n, p in procs)
+        out.write(f"[launch] stopped all nodes ({codes})\n")
+        out.flush()
+    return 0

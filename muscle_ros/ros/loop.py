@@ -1,0 +1,170 @@
+"""The node's fixed-rate loops.  Each calls ``tick(stamp_ns)`` once per grid tick.
+
+THREAD (default): a dedicated thread sleeps to absolute deadlines of the
+monotonic clock (timer slack set to 1 ns; optional SCHED_FIFO), the executor
+thread only handles inputs, services and diagnostics.  Stamps are the ROS
+(system) time of each deadline.
+
+TIMER / EVENTS: an rclpy timer on the node's ROS clock under a
+SingleThreadedExecutor / the EventsExecutor; the tick runs in the executor.
+With ``use_sim_time`` the node always uses an rclpy timer (ticks follow
+/clock) — a wall-clock thread cannot follow simulated time.
+
+In every loop the shared ``Scheduler`` decides how many ticks are due, so a
+late wake-up is caught up tick by tick (up to ``max_catch_up``) or counted as
+skipped ticks; ``TickStats`` records lateness, period and work of every tick.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+import time
+from typing import Any, Callable
+
+from rclpy.executors import Executor, SingleThreadedExecutor
+
+from .params import LoopKind, NodeParams
+from .timing import Scheduler, TickStats
+
+__all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "make_loop"]
+
+Tick = Callable[[int], None]
+_PR_SET_TIMERSLACK = 29
+
+
+def _set_timer_slack_ns(ns: int) -> bool:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+class TickLoop:
+    kind: LoopKind
+
+    def __init__(self, node: Any, params: NodeParams, tick: Tick) -> None:
+        self.node = node
+        self.params = params
+        self.tick = tick
+        self.scheduler = Scheduler(params.rate_hz, 0, params.max_catch_up)
+        self.stats = TickStats(self.scheduler.period_ns, capacity=max(4096, int(4 * params.rate_hz)))
+        self.error: BaseException | None = None
+        self.realtime_priority = 0
+
+    def make_executor(self) -> Executor:
+        return SingleThreadedExecutor()
+
+    def start(self) -> None:
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        raise NotImplementedError
+
+    def _fail(self, exc: BaseException) -> None:
+        if not self.node.context.ok():      # shutting down (SIGINT/SIGTERM): publishing stops, not an error
+            return
+        self.error = exc
+        self.node.get_logger().fatal(f"tick failed: {exc!r}; shutting down")
+        self.node.context.try_shutdown()
+
+
+class ThreadLoop(TickLoop):
+    kind = LoopKind.THREAD
+
+    def __init__(self, node: Any, params: NodeParams, tick: Tick) -> None:
+        super().__init__(node, params, tick)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
+        self._offset_ns = 0
+
+    def start(self) -> None:
+        mono = time.monotonic_ns()
+        ros = self.node.get_clock().now().nanoseconds
+        self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
+        self.scheduler.t0_ns = mono + self.scheduler.period_ns   # first tick one period from now
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        _set_timer_slack_ns(1)
+        prio = self.params.realtime_priority
+        if prio > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+                self.realtime_priority = prio
+            except (OSError, AttributeError) as exc:
+                self.node.get_logger().warning(f"realtime_priority {prio}: SCHED_FIFO refused ({exc}); "
+                                               "running with normal scheduling")
+        sched, stats, tick, offset = self.scheduler, self.stats, self.tick, self._offset_ns
+        mono = time.monotonic_ns
+        sleep = time.sleep
+        stop = self._stop
+        try:
+            while not stop.is_set():
+                wait = sched.next_deadline() - mono()
+                if wait > 0:
+                    sleep(wait * 1e-9)
+                due = sched.due(mono())
+                for k in range(due.first_index, due.first_index + due.run):
+                    deadline = sched.deadline(k)
+                    start = mono()
+                    tick(deadline + offset)
+                    stats.record(deadline, start, mono())
+        except BaseException as exc:  # noqa: BLE001 - report and stop the node
+            self._fail(exc)
+
+
+class TimerLoop(TickLoop):
+    """An rclpy timer on the node's clock (ROS time, or /clock with use_sim_time)."""
+
+    def __init__(self, node: Any, params: NodeParams, tick: Tick, kind: LoopKind) -> None:
+        super().__init__(node, params, tick)
+        self.kind = kind
+        self._timer: Any = None
+        self._started = False
+
+    def make_executor(self) -> Executor:
+        if self.kind is LoopKind.EVENTS:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor()  # type: ignore[no-any-return]
+        return SingleThreadedExecutor()
+
+    def start(self) -> None:
+        self._timer = self.node.create_timer(1.0 / self.params.rate_hz, self._on_timer)
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def _on_timer(self) -> None:
+        clock = self.node.get_clock()
+        now = clock.now().nanoseconds
+        sched = self.scheduler
+        if not self._started:
+            self._started = True
+            sched.t0_ns = now
+        try:
+            due = sched.due(now)
+            for k in range(due.first_index, due.first_index + due.run):
+                deadline = sched.deadline(k)
+                start = clock.now().nanoseconds
+                self.tick(deadline)
+                self.stats.record(deadline, start, clock.now().nanoseconds)
+        except Exception as exc:  # noqa: BLE001 - report and stop the node
+            self._fail(exc)
+
+
+def make_loop(node: Any, params: NodeParams, sim_time: bool, tick: Tick) -> TickLoop:
+    if sim_time and params.loop is LoopKind.THREAD:
+        return TimerLoop(node, params, tick, LoopKind.TIMER)
+    if params.loop is LoopKind.THREAD:
+        return ThreadLoop(node, params, tick)
+    return TimerLoop(node, params, tick, params.loop)

@@ -1,0 +1,325 @@
+"""The real-time muscle node (SPEC §6).
+
+The Node subclass only declares parameters, publishers, subscriptions, timers
+and the reset service, and calls the pure ``MuscleCore.step()`` once per tick.
+Ticks are timed by ``muscle_ros.ros.loop`` (a dedicated thread sleeping to
+absolute deadlines by default; rclpy timers when ``use_sim_time`` is set or
+``loop`` asks for them).
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import sys
+import time
+from typing import Any, Sequence
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ..model import Drive
+from .contract import INPUT_TOPICS, Contract, load_contract, message_class
+from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
+from .diagnostics import HealthInputs, assess, build_status
+from .errors import ParameterError, RecordingUnavailable
+from .loop import TickLoop, make_loop
+from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, build_chain, parse_params
+from .record_sink import RecordSink
+
+__all__ = ["MuscleNode", "main"]
+
+_EXIT_BAD_PARAM = 2
+
+
+class MuscleNode(Node):
+    """One muscle: inputs -> zero-order hold -> one model step per tick -> outputs."""
+
+    def __init__(self, node_name: str = "muscle", *, contract: Contract | None = None,
+                 **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.contract = contract or load_contract()
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        for name, value in DEFAULTS.as_ros().items():
+            self.declare_parameter(name, value, dyn)
+        raw = {name: self.get_parameter(name).value for name in DEFAULTS.as_ros()}
+        self.params: NodeParams = parse_params(raw)           # ParameterError -> exit 2
+        p = self.params
+        self.chain = build_chain(p)                             # ParameterError (form)
+        self.core = MuscleCore(p, self.chain)
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.frame_id = p.frame_id or self.get_name()
+        self.recording_error_logged = False
+
+        # -- publishers and subscriptions, from msgs_spec ---------------------------
+        self.pubs: dict[str, Any] = {}
+        for t in self.contract.outputs():
+            self.pubs[t.name] = self.create_publisher(message_class(t.type), t.ros_name, t.qos.to_rclpy())
+        self.subs = []
+        for t in self.contract.inputs():
+            channel = Channel(INPUT_TOPICS.index(t.name))
+            if message_class(t.type) is not Float64:
+                raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64 for the input topics")
+            self.subs.append(self.create_subscription(
+                Float64, t.ros_name, self._input_callback(channel), t.qos.to_rclpy(), raw=True))
+        srv = self.contract.services[0]
+        self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
+
+        # -- preallocated messages (one stamp object shared by every output) ---------
+        self._wrench_k = WrenchStamped()
+        self._wrench_o = WrenchStamped()
+        self._points = JointState()
+        self._applied = JointState()
+        self._stamp = self._wrench_k.header.stamp
+        for msg in (self._wrench_k, self._wrench_o, self._points, self._applied):
+            msg.header.frame_id = self.frame_id
+            msg.header.stamp = self._stamp
+        self._points.name = [f"x{j}" for j in range(self.chain.n)]
+        applied_names = list(self.contract.topic("applied_input").joint_names)
+        if tuple(applied_names) != APPLIED_NAMES:
+            raise ParameterError("msgs_spec", applied_names, ", ".join(APPLIED_NAMES))
+        self._applied.name = applied_names
+        self._p_pubs = tuple(self.pubs[n] for n in ("contractile_force", "origin_force",
+                                                   "surface_points", "applied_input"))
+
+        # -- recording ----------------------------------------------------------------
+        self.recorder: RecordSink | None = None
+        if p.record:
+            resolved = {t.name: self.resolve_topic_name(t.ros_name)
+                        for t in self.contract.topics}
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
+
+        # -- loop and diagnostics ------------------------------------------------------
+        self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
+        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics,
+                                            clock=steady)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f"muscle {self.get_fully_qualified_name()}: form {self.chain.name} (n={self.chain.n}), "
+            f"solver {p.solver.value}, drive {p.drive.value}, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
+            + (f", recording to {p.record}" if p.record else ""))
+
+    # -- inputs -----------------------------------------------------------------------
+    def _input_callback(self, channel: Channel) -> Any:
+        topic = channel.topic
+        core = self.core
+        log = self.get_logger()
+
+        def callback(data: bytes) -> None:
+            now = time.monotonic_ns()
+            rec = self.recorder
+            if rec is not None:
+                t = time.time_ns()
+                rec.write_raw(topic, data, t, t)
+            try:
+                value = deserialize_message(data, Float64).data
+            except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
+                core.malformed(channel)
+                log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+                return
+            verdict = core.offer(channel, value, now)
+            if verdict is Verdict.ACCEPTED:
+                return
+            if verdict is Verdict.CLAMPED:
+                log.warning(f"{topic}: {value!r} outside [0, 1], clamped", throttle_duration_sec=1.0)
+            else:
+                log.warning(f"{topic}: {value!r} rejected ({verdict.value}); holding the last valid value",
+                            throttle_duration_sec=1.0)
+
+        return callback
+
+    # -- the tick -------------------------------------------------------------------------
+    def _tick(self, stamp_ns: int) -> None:
+        """Step once and publish every output with ``stamp_ns`` (ROS time)."""
+        core = self.core
+        core.step()
+        st = core.stepper
+        stamp = self._stamp
+        stamp.sec = stamp_ns // 1_000_000_000
+        stamp.nanosec = stamp_ns % 1_000_000_000
+        self._wrench_k.wrench.force.x = st.p_kurcz
+        self._wrench_o.wrench.force.x = st.f_origin
+        pts = self._points
+        pts.position = st.x.tolist()
+        pts.velocity = st.v.tolist()
+        pts.effort = st.element_force.tolist()
+        self._applied.position = core.applied.tolist()
+        msgs = (self._wrench_k, self._wrench_o, pts, self._applied)
+        for pub, msg in zip(self._p_pubs, msgs):
+            pub.publish(msg)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            for name, msg in zip(("contractile_force", "origin_force", "surface_points", "applied_input"), msgs):
+                rec.write_msg(name, msg, t, stamp_ns)
+
+    # -- services and parameters --------------------------------------------------------
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.core.request_reset()
+        response.success = True
+        response.message = "muscle returned to rest at the next tick (state zero, model time 0)"
+        self.get_logger().info("reset requested")
+        return response
+
+    def _on_set_parameters(self, params: Sequence[Any]) -> SetParametersResult:
+        updates = {}
+        for prm in params:
+            if prm.name == "use_sim_time":
+                return SetParametersResult(successful=False, reason="use_sim_time is fixed at start-up")
+            if prm.name not in RUNTIME_SETTABLE:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"parameter '{prm.name}' is read-only at run time (settable: "
+                           f"{', '.join(sorted(RUNTIME_SETTABLE))}); restart the node to change it")
+            updates[prm.name] = prm.value
+        try:
+            new = parse_params(updates, self.params)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if new.drive is not self.params.drive:
+            self.core.request_drive(new.drive)
+            self.get_logger().info(f"drive -> {new.drive.value} (state carries over)")
+        self.core.force_limit = new.force_limit
+        self.core.displacement_limit = new.displacement_limit
+        self.params = new
+        return SetParametersResult(successful=True)
+
+    # -- diagnostics ------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        core, loop = self.core, self.loop
+        w = loop.stats.window()
+        last = self._diag_last
+        now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped,
+               "rejected": core.total_rejected(), "faults": core.model_faults}
+        delta = {k: now[k] - last[k] for k in now}
+        self._diag_last = now
+        stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
+        wrong = self._wrong_type_publishers()
+        rec_err = self.recorder.error if self.recorder else ""
+        if rec_err and not self.recording_error_logged:
+            self.recording_error_logged = True
+            self.get_logger().error(f"recording to {self.params.record} failed: {rec_err}; "
+                                    "publishing continues, the bag ends here")
+        health = assess(HealthInputs(self.params.rate_hz, w, delta["overruns"], delta["skipped"],
+                                     delta["rejected"], stale, wrong, rec_err, delta["faults"]))
+        values: dict[str, object] = {
+            "rate_hz_configured": self.params.rate_hz,
+            "rate_hz_achieved": w.rate_hz,
+            "period_jitter_p99_ms": w.period_error_p99_ms,
+            "period_jitter_max_ms": w.period_error_max_ms,
+            "lateness_p99_ms": w.lateness_p99_ms,
+            "step_time_p99_us": w.step_time_p99_us,
+            "step_time_max_us": w.step_time_max_us,
+            "ticks": loop.stats.count,
+            "ticks_window": w.ticks,
+            "overruns": loop.stats.overruns,
+            "skipped_ticks": loop.scheduler.skipped,
+            "rejected_inputs": core.total_rejected(),
+            "clamped_inputs": core.total_clamped(),
+            "stale_inputs": len(stale),
+            "stale_topics": ",".join(stale),
+            "wrong_type_publishers": wrong,
+            "model_faults": core.model_faults,
+            "resets": core.resets,
+            "model_time_s": core.stepper.time,
+            "solver": self.params.solver.value,
+            "form": self.chain.name,
+            "drive": core.drive.value,
+            "loop": loop.kind.value,
+            "realtime_priority": loop.realtime_priority,
+            "record": self.params.record,
+            "recording_error": rec_err,
+        }
+        for c in Channel:
+            cnt = core.counters(c)
+            values[f"{c.topic}.received"] = cnt.received
+            values[f"{c.topic}.rejected"] = cnt.rejected
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
+        self.pubs["/diagnostics"].publish(arr)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_msg("/diagnostics", arr, t, t)
+
+    def _wrong_type_publishers(self) -> int:
+        n = 0
+        for sub in self.subs:
+            try:
+                infos = self.get_publishers_info_by_topic(sub.topic_name)
+            except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
+                return 0
+            n += sum(1 for i in infos if i.topic_type != "std_msgs/msg/Float64")
+        return n
+
+    def _metadata(self) -> dict[str, Any]:
+        desc = dict(self.core.stepper.description)
+        return {"node": self.get_fully_qualified_name(),
+                "parameters": json.dumps(self.params.as_ros()),
+                "chain": json.dumps(self.chain.to_dict()),
+                "model": json.dumps(desc, default=str),
+                "contract_version": str(self.contract.version)}
+
+    # -- lifecycle ----------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start ticking (after the executor exists); freeze the GC first if asked."""
+        if self.params.gc_mode is not GcMode.DEFAULT:
+            gc.collect()
+            gc.freeze()
+            if self.params.gc_mode is GcMode.DISABLE:
+                gc.disable()
+        self.loop.start()
+
+    def stop(self) -> None:
+        self.loop.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+            if self.recorder.error:
+                self.get_logger().error(f"recording ended with an error: {self.recorder.error}")
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """rclpy.init, spin until SIGINT/SIGTERM, shutdown.  Returns the exit code."""
+    argv = list(sys.argv if args is None else ["muscle_ros_node", *args])
+    rclpy.init(args=argv)
+    node: MuscleNode | None = None
+    code = 0
+    try:
+        try:
+            node = MuscleNode()
+        except (ParameterError, RecordingUnavailable) as exc:
+            print(f"muscle_ros node: {exc}", file=sys.stderr)
+            return _EXIT_BAD_PARAM
+        executor = node.loop.make_executor()
+        executor.add_node(node)
+        node.start()
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+            pass
+        if node.loop.error is not None:
+            print(f"muscle_ros node: loop failed: {node.loop.error!r}", file=sys.stderr)
+            code = 1
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""The node's parameters: names, defaults, validation.  Pure (no rclpy).
+
+Every invalid value raises ParameterError naming the parameter and what is
+allowed, so start-up stops with a clear message.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from enum import Enum
+from typing import Any, Mapping
+
+from ..model import Chain, ConfigError, Drive, Solver, load_chain
+from .errors import ParameterError
+
+__all__ = ["LoopKind", "GcMode", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE", "parse_params", "build_chain"]
+
+
+class LoopKind(str, Enum):
+    """How ticks are timed.  THREAD: a dedicated thread sleeping to absolute
+    deadlines (default, chosen by measurement); TIMER: an rclpy timer under a
+    SingleThreadedExecutor; EVENTS: an rclpy timer under the EventsExecutor."""
+
+    THREAD = "thread"
+    TIMER = "timer"
+    EVENTS = "events"
+
+
+class GcMode(str, Enum):
+    """FREEZE: gc.freeze() after start-up (full collections only scan objects
+    made afterwards); DISABLE: no automatic collection during the run;
+    DEFAULT: Python's defaults."""
+
+    FREEZE = "freeze"
+    DISABLE = "disable"
+    DEFAULT = "default"
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    form: str = "M1_I_A1"
+    solver: Solver = Solver.DES
+    drive: Drive = Drive.FORCE
+    rate_hz: float = 1000.0
+    max_internal_force: float = 20.0
+    record: str = ""
+    loop: LoopKind = LoopKind.THREAD
+    gc_mode: GcMode = GcMode.FREEZE
+    realtime_priority: int = 0          # SCHED_FIFO priority of the loop thread, 0 = normal scheduling
+    max_catch_up: int = 10              # ticks run back-to-back after a late wake-up; beyond: skipped
+    stale_timeout_s: float = 0.1        # an input not refreshed for this long is stale (0 = never)
+    force_limit: float = 1.0e4          # |P_zew| above this is rejected [N]
+    displacement_limit: float = 1.0     # |x_0| above this is rejected [m]
+    diagnostics_rate_hz: float = 1.0
+    frame_id: str = ""                  # header.frame_id of the outputs; empty = the node name
+
+    def as_ros(self) -> dict[str, Any]:
+        """Plain values (str/float/int) as ROS parameters carry them."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.value if isinstance(v, Enum) else v
+        return out
+
+
+DEFAULTS = NodeParams()
+RUNTIME_SETTABLE = frozenset({"drive", "stale_timeout_s", "force_limit", "displacement_limit"})
+
+
+def _enum(cls: type[Enum], name: str, value: Any) -> Any:
+    try:
+        return cls(str(value).lower())
+    except ValueError:
+        raise ParameterError(name, value, ", ".join(str(m.value) for m in cls)) from None  # type: ignore[attr-defined]
+
+
+def _number(name: str, value: Any, *, positive: bool = False, non_negative: bool = False,
+            integer: bool = False, allowed: str) -> Any:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, allowed)
+    if integer and (not isinstance(value, int)):
+        if not float(value).is_integer():
+            raise ParameterError(name, value, allowed)
+        value = int(value)
+    if not math.isfinite(value) or (positive and value <= 0) or (non_negative and value < 0):
+        raise ParameterError(name, value, allowed)
+    return int(value) if integer else float(value)
+
+
+def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodeParams:
+    """Validate ``raw`` (name -> value) over ``base``; unknown names are ignored by the caller."""
+    kw: dict[str, Any] = {}
+    for name, value in raw.items():
+        if name == "form":
+            if not isinstance(value, str) or not value:
+                raise ParameterError(name, value, "a form name M{1,2,3}_{I,II}_{A,B,C}{1,2,3} or a chain YAML path")
+            kw[name] = value
+        elif name == "solver":
+            try:
+                kw[name] = Solver.parse(str(value))
+            except ConfigError:
+                raise ParameterError(name, value, ", ".join(s.value for s in Solver)) from None
+        elif name == "drive":
+            try:
+                kw[name] = Drive.parse(str(value))
+            except ConfigError:
+                raise ParameterError(name, value, ", ".join(d.value for d in Drive)) from None
+        elif name == "rate_hz":
+            kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
+        elif name == "max_internal_force":
+            kw[name] = _number(name, value, non_negative=True, allowed="a finite force >= 0 N")
+        elif name in ("record", "frame_id"):
+            if not isinstance(value, str):
+                raise ParameterError(name, value, "a string" + (" (MCAP bag path, empty = off)" if name == "record" else ""))
+            kw[name] = value
+        elif name == "loop":
+            kw[name] = _enum(LoopKind, name, value)
+        elif name == "gc_mode":
+            kw[name] = _enum(GcMode, name, value)
+        elif name == "realtime_priority":
+            v = _number(name, value, non_negative=True, integer=True, allowed="an integer 0 (off) .. 99")
+            if v > 99:
+                raise ParameterError(name, value, "an integer 0 (off) .. 99")
+            kw[name] = v
+        elif name == "max_catch_up":
+            kw[name] = _number(name, value, non_negative=True, integer=True, allowed="an integer >= 0 (ticks)")
+        elif name == "stale_timeout_s":
+            kw[name] = _number(name, value, non_negative=True, allowed="a finite time >= 0 s (0 = never stale)")
+        elif name in ("force_limit", "displacement_limit"):
+            kw[name] = _number(name, value, positive=True, allowed="a finite limit > 0")
+        elif name == "diagnostics_rate_hz":
+            kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
+    return replace(base, **kw)
+
+
+def build_chain(p: NodeParams) -> Chain:
+    """The chain of ``p.form`` (preset name or chain YAML) with ``max_internal_force`` applied."""
+    try:
+        chain = load_chain(p.form)
+    except ConfigError as exc:
+        allowed = exc.allowed if exc.field == "form" and exc.allowed else f"a form name or a valid chain YAML ({exc})"
+        raise ParameterError("form", p.form, allowed) from None
+    except (OSError, ValueError) as exc:
+        raise ParameterError("form", p.form, f"a form name or a readable chain YAML ({exc})") from None
+    return chain.with_max_internal_force(p.max_internal_force)

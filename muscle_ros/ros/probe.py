@@ -1,0 +1,170 @@
+"""A client of muscle nodes for tests and benchmarks: publishes inputs, records outputs.
+
+Runs its own rclpy context and executor thread in the calling process.
+Outputs are taken raw (bytes + receive time) so the client keeps up at 1 kHz;
+``messages(topic)`` deserializes afterwards.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from .contract import load_contract, message_class
+
+__all__ = ["Probe", "Received"]
+
+
+@dataclass(frozen=True)
+class Received:
+    recv_ns: int            # time.time_ns() at the callback
+    data: bytes
+
+
+class Probe:
+    """Publish to and listen on the topics of one or more muscle nodes (fully qualified names)."""
+
+    def __init__(self, domain_id: int, nodes: Iterable[str] = ("/muscle",),
+                 listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
+                 diagnostics: bool = True, name: str = "muscle_probe") -> None:
+        self.contract = load_contract()
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id, args=[])
+        self.node = Node(name, context=self.context)
+        self.nodes = tuple(nodes)
+        self.received: dict[str, list[Received]] = {}
+        self._lock = threading.Lock()
+        self.pubs: dict[str, Any] = {}
+        self._subs = []
+        reader_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        writer_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        for fqn in self.nodes:
+            for t in self.contract.inputs():
+                self.pubs[f"{fqn}/{t.name}"] = self.node.create_publisher(
+                    message_class(t.type), f"{fqn}/{t.name}", writer_qos)
+            for topic in listen:
+                t = self.contract.topic(topic)
+                full = f"{fqn}/{topic}"
+                self.received[full] = []
+                self._subs.append(self.node.create_subscription(
+                    message_class(t.type), full, self._recorder(full), reader_qos, raw=True))
+        if diagnostics:
+            self.received["/diagnostics"] = []
+            self._subs.append(self.node.create_subscription(
+                message_class("diagnostic_msgs/msg/DiagnosticArray"), "/diagnostics",
+                self._recorder("/diagnostics"), reader_qos, raw=True))
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown races end the thread
+            pass
+
+    def _recorder(self, topic: str) -> Any:
+        store = self.received[topic]
+        now = time.time_ns
+
+        def cb(data: bytes) -> None:
+            store.append(Received(now(), data))
+
+        return cb
+
+    # -- inputs --------------------------------------------------------------------------------
+    def publish(self, topic: str, value: float) -> int:
+        """Publish Float64 ``value`` on ``/node/topic`` (or a full name); returns the send time (ns)."""
+        from std_msgs.msg import Float64
+
+        pub = self.pubs[topic if topic.count("/") > 1 else f"{self.nodes[0]}/{topic.lstrip('/')}"]
+        t = time.time_ns()
+        pub.publish(Float64(data=float(value)))
+        return t
+
+    def wait_connected(self, timeout: float = 15.0) -> None:
+        """Until every input publisher has a subscriber and every output has a publisher."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            ok = all(p.get_subscription_count() > 0 for p in self.pubs.values())
+            ok = ok and all(s.topic_name == "/diagnostics" or self.node.count_publishers(s.topic_name) > 0
+                            for s in self._subs)
+            if ok and all(self.received[s.topic_name] for s in self._subs if s.topic_name != "/diagnostics"):
+                return
+            time.sleep(0.05)
+        raise TimeoutError(f"nodes {self.nodes} not connected within {timeout} s")
+
+    # -- outputs -------------------------------------------------------------------------------
+    def messages(self, topic: str, since_ns: int = 0) -> list[tuple[int, Any]]:
+        full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
+        typ = message_class("diagnostic_msgs/msg/DiagnosticArray") if full == "/diagnostics" else \
+            message_class(self.contract.topic(full.rsplit("/", 1)[1]).type)
+        rows = list(self.received[full])
+        return [(r.recv_ns, deserialize_message(r.data, typ)) for r in rows if r.recv_ns >= since_ns]
+
+    def count(self, topic: str) -> int:
+        full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
+        return len(self.received[full])
+
+    def clear(self) -> None:
+        for v in self.received.values():
+            v.clear()
+
+    def diagnostics(self, node_fqn: str | None = None) -> list[dict[str, str]]:
+        """Key/values (plus level and message) of every received status of ``node_fqn``."""
+        fqn = node_fqn or self.nodes[0]
+        out = []
+        for _t, arr in self.messages("/diagnostics"):
+            for st in arr.status:
+                if st.name == f"{fqn}: muscle":
+                    d = {kv.key: kv.value for kv in st.values}
+                    d["_level"] = str(int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else st.level)
+                    d["_message"] = st.message
+                    out.append(d)
+        return out
+
+    def call_reset(self, node_fqn: str | None = None, timeout: float = 5.0) -> Any:
+        from std_srvs.srv import Trigger
+
+        cli = self.node.create_client(Trigger, f"{node_fqn or self.nodes[0]}/reset")
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError("reset service not available")
+        return self._call(cli, Trigger.Request(), timeout)
+
+    def set_parameters(self, values: dict[str, Any], node_fqn: str | None = None, timeout: float = 5.0) -> Any:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        cli = self.node.create_client(SetParameters, f"{node_fqn or self.nodes[0]}/set_parameters")
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError("set_parameters service not available")
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        return self._call(cli, req, timeout)
+
+    def _call(self, cli: Any, req: Any, timeout: float) -> Any:
+        fut = cli.call_async(req)
+        end = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > end:
+                raise TimeoutError("service call timed out")
+            time.sleep(0.01)
+        return fut.result()
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
