@@ -69,7 +69,8 @@ def bag(tmp_path_factory) -> Path:
 
 def run_replay(bag: Path, *args: str) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
-    return subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(bag), *args],
+    # --wait 10: start as soon as this process's subscriptions are matched (slow discovery under load)
+    return subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--wait", "10", *args],
                           capture_output=True, text=True, timeout=60, env=env)
 
 
@@ -140,7 +141,8 @@ def test_replay_loop_until_sigint(ros, bag):
     sub, got = listen(ros, "/m1/activation", Float64)
     try:
         env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
-        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--loop", "--rate", "4"],
+        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--loop", "--rate", "4",
+                                 "--wait", "10"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         deadline = time.monotonic() + 20
         while len(got) < 25 and time.monotonic() < deadline:
@@ -151,6 +153,7 @@ def test_replay_loop_until_sigint(ros, bag):
         stats = json.loads(out.strip().splitlines()[-1])
         assert stats["loops"] >= 2
         values = [m.data for _, m in got]
+        values = values[values.index(0.0):]  # a late message of an earlier replay may come first
         assert values[:20] == [float(i % 10) for i in range(20)]
     finally:
         ros.destroy_subscription(sub)
