@@ -164,3 +164,46 @@ def test_replay_bad_arguments(bag):
     assert proc.returncode == 2 and "rate=0.0 is invalid" in proc.stderr
     proc = run_replay(bag, "--topics", "/nope")
     assert proc.returncode == 2 and "/nope" in proc.stderr
+
+
+def test_replay_drives_a_live_muscle_node(tmp_path):
+    """A muscle recording's inputs, replayed, drive a fresh node (which records what it applied)."""
+    import signal
+
+    src = tmp_path / "inputs"
+    w = BagWriter(src)
+    w.add_topic("/rm/external_force", "std_msgs/msg/Float64")
+    w.add_topic("/rm/activation", "std_msgs/msg/Float64")
+    w.add_metadata("muscle_ros", {"form": "M2_I_A1"})
+    acts = [round(0.05 * k, 2) for k in range(1, 21)]
+    for k, a in enumerate(acts):  # 20 values, 30 ms apart
+        t = T0 + k * 30_000_000
+        w.write("/rm/external_force", float64_cdr(5.0), t, t)
+        w.write("/rm/activation", float64_cdr(a), t + 1000, t)
+    w.close()
+    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
+    out = tmp_path / "node_run"
+    node = subprocess.Popen([sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", "__ns:=/rm",
+                             "-r", "__node:=muscle", "-p", "form:=M2_I_A1", "-p", f"record:={out}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        proc = run_replay(src)
+        assert proc.returncode == 0, proc.stderr
+        time.sleep(0.3)
+    finally:
+        node.send_signal(signal.SIGINT)
+        log, _ = node.communicate(timeout=30)
+    assert node.returncode in (0, -signal.SIGINT), log
+    from muscle_ros.recording import BagReader
+    from muscle_ros.recording.cdr_decode import decode_cdr
+
+    r = BagReader(out)
+    received = [decode_cdr(m.data, "std_msgs/msg/Float64")["data"] for m in r.messages(["/rm/activation"])]
+    assert received == acts  # the node recorded its inputs as received
+    applied = [decode_cdr(m.data, "sensor_msgs/msg/JointState")["position"] for m in r.messages(["/rm/applied_input"])]
+    seq = []
+    for p in applied:
+        if p[1] != 0.0 and (not seq or seq[-1] != p[1]):
+            seq.append(float(p[1]))
+    assert seq == acts  # every replayed activation was applied, in order, for ~30 ticks each
+    assert all(p[0] == 5.0 for p in applied if p[1] != 0.0)

@@ -98,7 +98,9 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
     deadline = time.monotonic() + options.wait_s
     while time.monotonic() < deadline and not should_stop():
         if all(p.get_subscription_count() > 0 for p in pubs.values()):
-            time.sleep(0.05)
+            # The writer sees the match before every reader has finished matching; a best-effort
+            # reader (the muscle node's inputs) would miss the first messages without this settle.
+            time.sleep(0.25)
             break
         time.sleep(0.02)
 
