@@ -123,3 +123,42 @@ def test_recover_truncated_mid_chunk(tmp_path):
     assert 0 < summary.messages < full.message_count and summary.truncated_bytes > 0
     values = [m.data for _, _, m in read_all_rosbags(bag)]
     assert values == [float(i) for i in range(summary.messages)]
+
+
+@pytest.fixture(scope="module")
+def small_chunk_bag(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("cuts") / "src"
+    w = BagWriter(bag, chunk_size=2048)
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    w.add_metadata("muscle_ros", {"k": "v"})
+    for i in range(2000):
+        w.write("/a", float64_cdr(float(i)), 100 + i, 100 + i)
+    w.close()
+    from mcap.reader import make_reader
+
+    data = (bag / "src_0.mcap").read_bytes()
+    with open(bag / "src_0.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    chunks = sorted((ci.chunk_start_offset + ci.chunk_length, ci) for ci in summary.chunk_indexes)
+    return data, chunks
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.floats(0.02, 1.0))
+def test_recover_any_cut_gives_exactly_the_complete_chunks(tmp_path_factory, small_chunk_bag, frac):
+    data, chunks = small_chunk_bag
+    cut = int(len(data) * frac)
+    bag = tmp_path_factory.mktemp("cut") / "b"
+    bag.mkdir()
+    (bag / "b_0.mcap").write_bytes(data[:cut])
+    summary = recover(bag)
+    # messages of every chunk that ends before the cut (and of the last one if the cut is at the end)
+    expected = sum(1 for i in range(2000) if any(end <= cut and ci.message_start_time <= 100 + i <= ci.message_end_time
+                                                 for end, ci in chunks))
+    assert summary.messages == expected
+    values = [m.data for _, _, m in read_all_rosbags(bag)]
+    assert values == [float(i) for i in range(expected)]
+    assert BagReader(bag).metadata["muscle_ros"] == {"k": "v"}

@@ -59,6 +59,9 @@ def test_round_trip_all_readers(tmp_path, compression):
     assert len(decoded) == 4000
     assert decoded[3].ros_msg.position[3] == pytest.approx(3.0)  # i = 1
 
+    with open(bag / "run1_0.mcap", "rb") as f:  # chunk CRCs and indexes check out
+        assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == 4000
+
     r = BagReader(bag)
     assert r.complete and r.message_count == 4000
     assert r.types == {"/m/activation": "std_msgs/msg/Float64", "/m/surface_points": "sensor_msgs/msg/JointState"}
