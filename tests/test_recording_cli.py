@@ -88,3 +88,45 @@ def test_record_unwritable_output():
     proc = subprocess.run([sys.executable, "-m", "muscle_ros", "record", "-o", "/proc/nope_bag", "/x"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "cannot create bag directory /proc/nope_bag" in proc.stderr
+
+
+LATE_PUBLISHER = textwrap.dedent("""
+    import sys, time, rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+    rclpy.init()
+    node = rclpy.create_node("late_publisher_" + sys.argv[1])
+    rel = ReliabilityPolicy.BEST_EFFORT if sys.argv[1] == "best_effort" else ReliabilityPolicy.RELIABLE
+    pub = node.create_publisher(Float64, "/rec_test/late", QoSProfile(depth=10, reliability=rel))
+    base = float(sys.argv[2])
+    t_end = time.monotonic() + float(sys.argv[3])
+    i = 0
+    while time.monotonic() < t_end:
+        pub.publish(Float64(data=base + i))
+        i += 1
+        time.sleep(0.01)
+""")
+
+
+def test_record_follows_a_late_best_effort_publisher(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 200 + 20))
+    bag = tmp_path / "late"
+    reliable = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "reliable", "0", "12"], env=env)
+    rec = subprocess.Popen([sys.executable, "-m", "muscle_ros", "record", "-o", str(bag), "/rec_test/late"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        time.sleep(2.0)
+        # participant discovery of the late process took 2.3 s under load: give it time
+        late = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "best_effort", "100000", "5"], env=env)
+        late.wait(30)
+        rec.send_signal(signal.SIGINT)
+        out, err = rec.communicate(timeout=20)
+    finally:
+        reliable.kill()
+        reliable.wait(10)
+        if rec.poll() is None:
+            rec.kill()
+    assert rec.returncode == 0, err
+    assert "now subscribed best effort" in err
+    values = [m.data for _, _, m in read_all_rosbags(bag)]
+    assert any(v < 100000 for v in values) and sum(v >= 100000 for v in values) > 50

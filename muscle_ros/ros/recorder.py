@@ -74,6 +74,8 @@ class TopicRecorder:
         self.writer = writer
         self._wanted = [self._resolve(t) for t in topics]
         self._subs: dict[str, Any] = {}
+        self._classes: dict[str, type] = {}
+        self._best_effort: dict[str, bool] = {}
         self.received: dict[str, int] = {}
         self.error: RecordingError | None = None
         self._log = log or (lambda s: node.get_logger().info(s))
@@ -86,6 +88,7 @@ class TopicRecorder:
         return self.node.resolve_topic_name(topic)
 
     def discover(self) -> None:
+        self._downgrade_if_needed()
         missing = [t for t in self._wanted if t not in self._subs]
         if not missing:
             return
@@ -98,6 +101,8 @@ class TopicRecorder:
             if len(types) > 1:
                 self._log(f"topic {topic} has several types {types}; recording {msgtype}")
             offered = tuple(qos_from_rclpy(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic))
+            if not offered:
+                continue  # only subscribers so far: wait for a publisher to know its QoS
             try:
                 cls = message_class(msgtype)
                 self.writer.add_topic(topic, msgtype, qos=list(offered))
@@ -106,9 +111,24 @@ class TopicRecorder:
                 self._wanted.remove(topic)
                 continue
             self.received[topic] = 0
+            self._classes[topic] = cls
+            self._best_effort[topic] = any(p.reliability is Reliability.BEST_EFFORT for p in offered)
             self._subs[topic] = self.node.create_subscription(
                 cls, topic, self._callback(topic), subscription_qos(offered), raw=True)
             self._log(f"recording {topic} [{msgtype}]")
+
+    def _downgrade_if_needed(self) -> None:
+        """A best-effort publisher that joins later cannot feed a reliable reader: resubscribe."""
+        for topic, sub in list(self._subs.items()):
+            if self._best_effort[topic]:
+                continue
+            offered = [qos_from_rclpy(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic)]
+            if any(p.reliability is Reliability.BEST_EFFORT for p in offered):
+                self.node.destroy_subscription(sub)
+                self._best_effort[topic] = True
+                self._subs[topic] = self.node.create_subscription(
+                    self._classes[topic], topic, self._callback(topic), subscription_qos(offered), raw=True)
+                self._log(f"{topic}: a best-effort publisher joined; now subscribed best effort")
 
     def _callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
         write = self.writer.write
