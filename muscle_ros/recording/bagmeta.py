@@ -63,7 +63,8 @@ def bag_metadata_dict(mcap_name: str, topics: Sequence[TopicSummary], start_ns: 
                     "message_count": count,
                 }
             ],
-            "custom_data": dict(custom_data) if custom_data else None,
+            # {} rather than null: rosbag2 (yaml-cpp) decodes custom_data as a map and rejects null
+            "custom_data": dict(custom_data) if custom_data else {},
             "ros_distro": ROS_DISTRO,
         }
     }
