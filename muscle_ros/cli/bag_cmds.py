@@ -204,28 +204,55 @@ def _drive_node(node: Any, samples: Any, rate_hz: float, stop: _StopFlag) -> int
         if time.monotonic() > deadline or stop():
             raise RuntimeError("the muscle node's input subscriptions did not appear within 15 s")
         time.sleep(0.05)
+    from ..model import Drive
+
     msgs = [Float64(), Float64(), Float64()]
-    drive = None
+    drive: Any = None
+    last_x = 0.0
     period = 1.0 / rate_hz
     t0 = time.monotonic()
+
+    def publish(values: tuple[float, float, float]) -> None:
+        for m, v, pub in zip(msgs, values, pubs):
+            m.data = v
+            pub.publish(m)
+
+    def set_drive(d: Any) -> None:
+        req = SetParameters.Request(parameters=[Parameter("drive", value=d.value).to_parameter_msg()])
+        res = _call(node, set_params, req, "set drive")
+        if not res.results[0].successful:
+            raise RuntimeError(f"the node refused drive={d.value}: {res.results[0].reason}")
+
     for k in range(samples.steps):
         if stop():
             return k
         values = (float(samples.external_force[k]), float(samples.activation[k]),
                   float(samples.insertion_displacement[k]))
-        for m, v, pub in zip(msgs, values, pubs):
-            m.data = v
-            pub.publish(m)
-        if k == 0 or samples.reset[k] or samples.drive[k] is not drive:
+        if k == 0 or samples.reset[k]:
+            # A part starting from rest.  Reset and drive are separate calls applied at later
+            # ticks, so go through states where their timing does not matter: release (zero
+            # forces, the imposed x_0 kept, force drive: no displacement jump), reset to rest,
+            # x_0 command 0, then the part's drive at rest.
+            publish((0.0, 0.0, last_x))
+            if drive is not Drive.FORCE:
+                drive = Drive.FORCE
+                set_drive(drive)
+            time.sleep(0.02)
+            _call(node, reset, Trigger.Request(), "reset")
+            publish((0.0, 0.0, 0.0))
+            time.sleep(0.02)
             if samples.drive[k] is not drive:
                 drive = samples.drive[k]
-                req = SetParameters.Request(parameters=[Parameter("drive", value=drive.value).to_parameter_msg()])
-                res = _call(node, set_params, req, "set drive")
-                if not res.results[0].successful:
-                    raise RuntimeError(f"the node refused drive={drive.value}: {res.results[0].reason}")
-            if k == 0 or samples.reset[k]:
-                _call(node, reset, Trigger.Request(), "reset")
-            t0 = time.monotonic() - k * period   # service calls take time: keep the part's own timing
+                set_drive(drive)
+                time.sleep(0.02)
+            t0 = time.monotonic() - k * period   # keep the part's own timing
+        elif samples.drive[k] is not drive:      # a drive change within a part: the state carries over
+            publish(values)
+            drive = samples.drive[k]
+            set_drive(drive)
+            t0 = time.monotonic() - k * period
+        publish(values)
+        last_x = values[2]
         due = t0 + (k + 1) * period
         while True:
             now = time.monotonic()
