@@ -2,10 +2,11 @@
 # publishers and subscriptions from this file; tests/test_contract.py checks
 # that SPEC §6, this file and a running node agree.
 #
-# Topic names are relative to the node (private, '~/name'): a node biceps in
-# namespace /arm publishes /arm/biceps/contractile_force, so the node name or
-# a namespace separates muscles (plain relative names would collide for two
-# muscles in one namespace).  /diagnostics is absolute.  Units are SI (REP-103).  Signs: displacements x_j are
+# Topic names are relative (SPEC §6): node biceps in namespace /arm uses
+# /arm/contractile_force.  With the node parameter topic_scope:=private they
+# resolve under the node name instead (~/name: /arm/biceps/contractile_force),
+# so several muscles can share one namespace; the launcher refuses a plan whose
+# muscles' topics would collide.  /diagnostics is always absolute.  Units are SI (REP-103).  Signs: displacements x_j are
 # positive towards the origin; P_zew > 0 pulls the insertion away from the
 # origin (lengthens the muscle); P_kurcz is the force the insertion receives,
 # so a tensed muscle has P_kurcz < 0 (P_kurcz = -P_zew in force drive).

@@ -65,10 +65,16 @@ class TopicSpec:
     def relative(self) -> bool:
         return not self.name.startswith("/")
 
-    @property
-    def ros_name(self) -> str:
-        """The name the node uses: private ('~/name') for relative topics."""
-        return f"~/{self.name}" if self.relative else self.name
+    def ros_name(self, private: bool = False) -> str:
+        """The name the node uses: as given, or private ('~/name') for relative topics."""
+        return f"~/{self.name}" if private and self.relative else self.name
+
+    def resolved(self, namespace: str, node: str, private: bool = False) -> str:
+        """The fully qualified name for a node ``node`` in ``namespace``."""
+        if not self.relative:
+            return self.name
+        base = namespace.rstrip("/") + ("/" + node if private else "")
+        return f"{base}/{self.name}"
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,12 @@ class NodeLaunch:
     def fqn(self) -> str:
         return f"{self.namespace.rstrip('/')}/{self.name}"
 
+    @property
+    def topic_base(self) -> str:
+        """Prefix of the node's relative topics ("" for namespace / with relative scope)."""
+        private = str(self.parameters.get("topic_scope", DEFAULTS.topic_scope.value)).lower() == "private"
+        return self.fqn if private else self.namespace.rstrip("/")
+
     def argv(self, python: str = sys.executable) -> list[str]:
         return [python, "-m", NODE_MODULE, *self.node_ros_args()]
 
@@ -126,7 +132,26 @@ def plan_launch(params_file: str | Path, ros_args: Sequence[str] = ()) -> Launch
             raise LaunchError(f"{path}: node {node.fqn} appears twice")
         seen.add(node.fqn)
         nodes.append(node)
+    _check_topic_collisions(path, nodes)
     return LaunchPlan(path, tuple(nodes))
+
+
+def _check_topic_collisions(path: Path, nodes: Sequence[NodeLaunch]) -> None:
+    """Two muscles must not share an input or output topic (relative scope in one namespace)."""
+    from .contract import load_contract
+
+    owner: dict[str, str] = {}
+    for node in nodes:
+        private = str(node.parameters.get("topic_scope", DEFAULTS.topic_scope.value)).lower() == "private"
+        for t in load_contract().topics:
+            if not t.relative:
+                continue
+            full = t.resolved(node.namespace, node.name, private)
+            if full in owner:
+                raise LaunchError(
+                    f"{path}: muscles {owner[full]} and {node.fqn} would both use {full}; give them "
+                    "different namespaces or set topic_scope: private (topics under the node name)")
+            owner[full] = node.fqn
 
 
 # -- running a plan ---------------------------------------------------------------------------

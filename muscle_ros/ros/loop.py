@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import sys
 import threading
 import time
 from typing import Any, Callable
@@ -81,6 +82,9 @@ class ThreadLoop(TickLoop):
         self._offset_ns = 0
 
     def start(self) -> None:
+        # The executor thread runs Python between waits; a waiting loop thread gets the GIL
+        # only after the switch interval (default 5 ms).  Keep it well below one period.
+        sys.setswitchinterval(min(sys.getswitchinterval(), float(os.environ.get("MUSCLE_ROS_SWITCH_S", "0.00005"))))
         mono = time.monotonic_ns()
         ros = self.node.get_clock().now().nanoseconds
         self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
@@ -150,7 +154,9 @@ class TimerLoop(TickLoop):
         sched = self.scheduler
         if not self._started:
             self._started = True
-            sched.t0_ns = now
+            # half a period of phase margin: a timer firing a little early or late still
+            # finds exactly one tick due (no flapping between 0 and 2)
+            sched.t0_ns = now - sched.period_ns // 2
         try:
             due = sched.due(now)
             for k in range(due.first_index, due.first_index + due.run):

@@ -31,7 +31,7 @@ from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop
-from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, build_chain, parse_params
+from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
 
 __all__ = ["MuscleNode", "main"]
@@ -59,16 +59,17 @@ class MuscleNode(Node):
         self.recording_error_logged = False
 
         # -- publishers and subscriptions, from msgs_spec ---------------------------
+        private = p.topic_scope is TopicScope.PRIVATE
         self.pubs: dict[str, Any] = {}
         for t in self.contract.outputs():
-            self.pubs[t.name] = self.create_publisher(message_class(t.type), t.ros_name, t.qos.to_rclpy())
+            self.pubs[t.name] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
         self.subs = []
         for t in self.contract.inputs():
             channel = Channel(INPUT_TOPICS.index(t.name))
             if message_class(t.type) is not Float64:
                 raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64 for the input topics")
             self.subs.append(self.create_subscription(
-                Float64, t.ros_name, self._input_callback(channel), t.qos.to_rclpy(), raw=True))
+                Float64, t.ros_name(private), self._input_callback(channel), t.qos.to_rclpy(), raw=True))
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
@@ -92,7 +93,7 @@ class MuscleNode(Node):
         # -- recording ----------------------------------------------------------------
         self.recorder: RecordSink | None = None
         if p.record:
-            resolved = {t.name: self.resolve_topic_name(t.ros_name)
+            resolved = {t.name: self.resolve_topic_name(t.ros_name(private))
                         for t in self.contract.topics}
             self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
 

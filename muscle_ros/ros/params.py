@@ -14,7 +14,7 @@ from typing import Any, Mapping
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from .errors import ParameterError
 
-__all__ = ["LoopKind", "GcMode", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE", "parse_params", "build_chain"]
+__all__ = ["LoopKind", "GcMode", "TopicScope", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE", "parse_params", "build_chain"]
 
 
 class LoopKind(str, Enum):
@@ -37,6 +37,14 @@ class GcMode(str, Enum):
     DEFAULT = "default"
 
 
+class TopicScope(str, Enum):
+    """RELATIVE: topics resolve in the node's namespace (SPEC §6); PRIVATE: under
+    the node name (~/topic), so muscles can share a namespace."""
+
+    RELATIVE = "relative"
+    PRIVATE = "private"
+
+
 @dataclass(frozen=True)
 class NodeParams:
     form: str = "M1_I_A1"
@@ -54,6 +62,7 @@ class NodeParams:
     displacement_limit: float = 1.0     # |x_0| above this is rejected [m]
     diagnostics_rate_hz: float = 1.0
     frame_id: str = ""                  # header.frame_id of the outputs; empty = the node name
+    topic_scope: TopicScope = TopicScope.RELATIVE
 
     def as_ros(self) -> dict[str, Any]:
         """Plain values (str/float/int) as ROS parameters carry them."""
@@ -116,6 +125,8 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = value
         elif name == "loop":
             kw[name] = _enum(LoopKind, name, value)
+        elif name == "topic_scope":
+            kw[name] = _enum(TopicScope, name, value)
         elif name == "gc_mode":
             kw[name] = _enum(GcMode, name, value)
         elif name == "realtime_priority":

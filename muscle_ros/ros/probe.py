@@ -31,16 +31,20 @@ class Received:
 
 
 class Probe:
-    """Publish to and listen on the topics of one or more muscle nodes (fully qualified names)."""
+    """Publish to and listen on the topics of one or more muscle nodes.
 
-    def __init__(self, domain_id: int, nodes: Iterable[str] = ("/muscle",),
+    ``bases`` are the topic prefixes of the nodes: "" for a node in "/" with
+    relative topics, "/arm" for namespace /arm, "/arm/biceps" for a private-scope node.
+    """
+
+    def __init__(self, domain_id: int, bases: Iterable[str] = ("",),
                  listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
                  diagnostics: bool = True, name: str = "muscle_probe") -> None:
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
         self.node = Node(name, context=self.context)
-        self.nodes = tuple(nodes)
+        self.nodes = tuple(b.rstrip("/") for b in bases)
         self.received: dict[str, list[Received]] = {}
         self._lock = threading.Lock()
         self.pubs: dict[str, Any] = {}
@@ -89,7 +93,7 @@ class Probe:
         """Publish Float64 ``value`` on ``/node/topic`` (or a full name); returns the send time (ns)."""
         from std_msgs.msg import Float64
 
-        pub = self.pubs[topic if topic.count("/") > 1 else f"{self.nodes[0]}/{topic.lstrip('/')}"]
+        pub = self.pubs[topic if topic in self.pubs else f"{self.nodes[0]}/{topic.lstrip('/')}"]
         t = time.time_ns()
         pub.publish(Float64(data=float(value)))
         return t
@@ -104,7 +108,7 @@ class Probe:
             if ok and all(self.received[s.topic_name] for s in self._subs if s.topic_name != "/diagnostics"):
                 return
             time.sleep(0.05)
-        raise TimeoutError(f"nodes {self.nodes} not connected within {timeout} s")
+        raise TimeoutError(f"muscle topics under {self.nodes} not connected within {timeout} s")
 
     # -- outputs -------------------------------------------------------------------------------
     def messages(self, topic: str, since_ns: int = 0) -> list[tuple[int, Any]]:
@@ -122,9 +126,9 @@ class Probe:
         for v in self.received.values():
             v.clear()
 
-    def diagnostics(self, node_fqn: str | None = None) -> list[dict[str, str]]:
+    def diagnostics(self, node_fqn: str = "/muscle") -> list[dict[str, str]]:
         """Key/values (plus level and message) of every received status of ``node_fqn``."""
-        fqn = node_fqn or self.nodes[0]
+        fqn = node_fqn
         out = []
         for _t, arr in self.messages("/diagnostics"):
             for st in arr.status:
@@ -135,19 +139,19 @@ class Probe:
                     out.append(d)
         return out
 
-    def call_reset(self, node_fqn: str | None = None, timeout: float = 5.0) -> Any:
+    def call_reset(self, node_fqn: str = "/muscle", timeout: float = 5.0) -> Any:
         from std_srvs.srv import Trigger
 
-        cli = self.node.create_client(Trigger, f"{node_fqn or self.nodes[0]}/reset")
+        cli = self.node.create_client(Trigger, f"{node_fqn}/reset")
         if not cli.wait_for_service(timeout_sec=timeout):
             raise TimeoutError("reset service not available")
         return self._call(cli, Trigger.Request(), timeout)
 
-    def set_parameters(self, values: dict[str, Any], node_fqn: str | None = None, timeout: float = 5.0) -> Any:
+    def set_parameters(self, values: dict[str, Any], node_fqn: str = "/muscle", timeout: float = 5.0) -> Any:
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
-        cli = self.node.create_client(SetParameters, f"{node_fqn or self.nodes[0]}/set_parameters")
+        cli = self.node.create_client(SetParameters, f"{node_fqn}/set_parameters")
         if not cli.wait_for_service(timeout_sec=timeout):
             raise TimeoutError("set_parameters service not available")
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])

@@ -1,0 +1,83 @@
+"""Sub-commands ``node``, ``launch`` and ``bench-node`` (thin: parse, call, exit code)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _cmd_node(ns: argparse.Namespace) -> int:
+    from ..ros.node import main
+
+    return main(list(ns.ros_args))
+
+
+def _cmd_launch(ns: argparse.Namespace) -> int:
+    from ..ros.errors import LaunchError
+    from ..ros.launcher import plan_launch, run_plan
+
+    try:
+        plan = plan_launch(ns.params_file, ros_args=tuple(ns.ros_args[1:]) if ns.ros_args else ())
+    except LaunchError as exc:
+        print(f"muscle-ros launch: {exc}", file=sys.stderr)
+        return 2
+    if ns.dry_run:
+        for node in plan.nodes:
+            print(" ".join(node.argv()))
+        return 0
+    return run_plan(plan, grace_s=ns.grace)
+
+
+def _cmd_bench(ns: argparse.Namespace) -> int:
+    from ..ros.bench import BenchConfig, figures_json, format_figures, run_bench
+    from ..ros.params import GcMode, LoopKind
+
+    loops = [LoopKind(v) for v in ns.loop.split(",")]
+    out: list[Any] = []
+    for loop in loops:
+        cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
+                          gc_mode=GcMode(ns.gc), realtime_priority=ns.rt_priority,
+                          input_rate_hz=ns.input_rate, solver=ns.solver,
+                          domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
+        figs = run_bench(cfg)
+        print(format_figures(figs), flush=True)
+        out.extend(figs)
+    if ns.json:
+        with open(ns.json, "w") as fh:
+            fh.write(figures_json(out))
+    return 0
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("node", help="run one real-time muscle node (ROS 2); parameters via --ros-args",
+                       description="Run one muscle node. All ROS arguments go after --ros-args, e.g. "
+                                   "muscle-ros node --ros-args -p form:=M2_I_B1 -r __node:=biceps "
+                                   "--params-file config/arm_muscles.yaml")
+    p.set_defaults(func=_cmd_node)
+
+    p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",
+                       description="Start one node per section of PARAMS_FILE; logs are prefixed with the "
+                                   "muscle name; Ctrl-C stops all; exits 1 (naming it) if a node dies.")
+    p.add_argument("params_file", help="ROS 2 params file, e.g. config/arm_muscles.yaml")
+    p.add_argument("--dry-run", action="store_true", help="print the node command lines and exit")
+    p.add_argument("--grace", type=float, default=5.0, help="seconds to wait for nodes after SIGINT")
+    p.set_defaults(func=_cmd_launch)
+
+    p = sub.add_parser("bench-node", help="measure node rate, jitter and latency over real DDS",
+                       description="Start N muscle nodes (N>1 through `muscle-ros launch`), stream unique "
+                                   "inputs, report published ticks, period error and input latency.")
+    p.add_argument("--nodes", type=int, default=1)
+    p.add_argument("--duration", type=float, default=30.0, help="measured seconds (after 1 s warm-up)")
+    p.add_argument("--rate", type=float, default=1000.0)
+    p.add_argument("--loop", default="thread", help="thread, timer, events or a comma list to compare")
+    p.add_argument("--gc", default="freeze", choices=["freeze", "disable", "default"])
+    p.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority of the loop thread (0 = off)")
+    p.add_argument("--input-rate", type=float, default=100.0, help="input messages per second per node")
+    p.add_argument("--solver", default="des", choices=["des", "ide"])
+    p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
+    p.add_argument("--json", default="", help="also write the figures to this JSON file")
+    p.set_defaults(func=_cmd_bench)

@@ -1,0 +1,195 @@
+"""``muscle-ros bench-node``: measure muscle nodes over real DDS.
+
+Starts N node processes (one directly, several through ``muscle-ros launch``),
+streams activation values that are unique per message to each, and listens to
+``applied_input``.  Per node it reports:
+
+- published: distinct tick stamps received / grid ticks between the first
+  and the last (skipped ticks and lost messages both count as missing);
+- period error p99: |Δ receive time − P| at the client, and the node's own
+  per-second p99 of |Δ tick start − P| from /diagnostics (worst second);
+- latency: from sending an input to receiving the first applied_input that
+  used it (and to that tick's stamp), in periods.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .params import GcMode, LoopKind
+
+__all__ = ["BenchConfig", "NodeFigures", "run_bench", "format_figures"]
+
+_FORMS = ("M1_I_A1", "M2_II_B2", "M3_I_C3", "M1_II_A1")
+_SOLVERS = ("des", "des", "des", "des")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    nodes: int = 1
+    duration_s: float = 30.0
+    rate_hz: float = 1000.0
+    loop: LoopKind = LoopKind.THREAD
+    gc_mode: GcMode = GcMode.FREEZE
+    realtime_priority: int = 0
+    input_rate_hz: float = 100.0
+    solver: str = "des"
+    domain_id: int = 0
+
+
+@dataclass(frozen=True)
+class NodeFigures:
+    node: str
+    loop: str
+    gc_mode: str
+    seconds: float
+    grid_ticks: int
+    received_ticks: int
+    published_percent: float
+    client_period_error_p99_ms: float
+    client_period_error_max_ms: float
+    node_period_error_p99_ms_worst_second: float
+    node_period_error_p99_ms_median_second: float
+    node_step_time_p99_us_worst_second: float
+    node_overruns: int
+    node_skipped: int
+    inputs_sent: int
+    inputs_seen: int
+    latency_p50_periods: float
+    latency_p99_periods: float
+    latency_max_periods: float
+    latency_to_stamp_p99_periods: float
+
+
+def _params_file(cfg: BenchConfig, path: Path) -> list[tuple[str, str]]:
+    """A launch params file of cfg.nodes muscles under /bench (private topics); returns (fqn, base)."""
+    lines = ["/**:", "  ros__parameters:", f"    rate_hz: {cfg.rate_hz}", f"    loop: {cfg.loop.value}",
+             f"    gc_mode: {cfg.gc_mode.value}", f"    realtime_priority: {cfg.realtime_priority}",
+             "    topic_scope: private", "    stale_timeout_s: 1.0"]
+    out = []
+    for i in range(cfg.nodes):
+        name = f"m{i}"
+        lines += [f"/bench/{name}:", "  ros__parameters:", f"    form: {_FORMS[i % len(_FORMS)]}",
+                  f"    solver: {cfg.solver}"]
+        out.append((f"/bench/{name}", f"/bench/{name}"))
+    path.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def _pct(a: np.ndarray, q: float) -> float:
+    return float(np.percentile(a, q)) if a.size else float("nan")
+
+
+def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
+    from .probe import Probe
+
+    env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
+    tmp = Path(tempfile.mkdtemp(prefix="muscle_bench_"))
+    nodes = _params_file(cfg, tmp / "bench.yaml")
+    if cfg.nodes == 1:
+        argv = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", "__node:=m0", "-r", "__ns:=/bench",
+                "--params-file", str(tmp / "bench.yaml")]
+    else:
+        argv = [sys.executable, "-m", "muscle_ros", "launch", str(tmp / "bench.yaml")]
+    logf = open(tmp / "nodes.log", "w")
+    proc = subprocess.Popen(argv, env=env, stdout=logf, stderr=subprocess.STDOUT)
+    probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench")
+    period = 1.0 / cfg.rate_hz
+    sent: dict[str, list[tuple[float, int]]] = {fqn: [] for fqn, _ in nodes}
+    try:
+        probe.wait_connected(timeout=30.0)
+        time.sleep(1.0)                              # warm-up
+        probe.clear()
+        t_start = time.time_ns()
+        k = 0
+        next_t = time.monotonic()
+        end = next_t + cfg.duration_s
+        while time.monotonic() < end:
+            k += 1
+            for fqn, base in nodes:
+                value = k * 1e-7
+                sent[fqn].append((value, probe.publish(f"{base}/activation", value)))
+            next_t += 1.0 / cfg.input_rate_hz
+            time.sleep(max(0.0, next_t - time.monotonic()))
+        time.sleep(0.2)
+        t_end = time.time_ns()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        logf.close()
+    results = []
+    for fqn, base in nodes:
+        rows = probe.messages(f"{base}/applied_input", since_ns=t_start)
+        recv = np.array([r for r, _ in rows], dtype=np.int64)
+        stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _, m in rows],
+                          dtype=np.int64)
+        acts = [m.position[1] for _, m in rows]
+        order = np.argsort(stamps, kind="stable")
+        stamps_s, recv_s = stamps[order], recv[order]
+        uniq = np.unique(stamps_s)
+        p_ns = 1e9 * period
+        grid = int(round((uniq[-1] - uniq[0]) / p_ns)) + 1 if uniq.size else 0
+        d_recv = np.abs(np.diff(recv_s) - p_ns) / 1e6
+        first_seen: dict[float, tuple[int, int]] = {}
+        for (r, _m), s, a in zip(rows, stamps, acts):
+            if a not in first_seen:
+                first_seen[a] = (r, int(s))
+        lat, lat_stamp = [], []
+        for value, t_send in sent[fqn]:
+            if value in first_seen:
+                r, s = first_seen[value]
+                lat.append((r - t_send) / p_ns)
+                lat_stamp.append((s - t_send) / p_ns)
+        lat_a, lat_s = np.array(lat), np.array(lat_stamp)
+        diags = [d for d in probe.diagnostics(fqn)]
+        jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]]) if len(diags) > 1 else np.array([])
+        stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]]) if len(diags) > 1 else np.array([])
+        over = int(diags[-1]["overruns"]) - int(diags[0]["overruns"]) if len(diags) > 1 else -1
+        skip = int(diags[-1]["skipped_ticks"]) - int(diags[0]["skipped_ticks"]) if len(diags) > 1 else -1
+        results.append(NodeFigures(
+            node=fqn, loop=cfg.loop.value, gc_mode=cfg.gc_mode.value, seconds=(t_end - t_start) / 1e9,
+            grid_ticks=grid, received_ticks=int(uniq.size),
+            published_percent=100.0 * uniq.size / grid if grid else 0.0,
+            client_period_error_p99_ms=_pct(d_recv, 99), client_period_error_max_ms=float(d_recv.max()) if d_recv.size else float("nan"),
+            node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
+            node_period_error_p99_ms_median_second=float(np.median(jit)) if jit.size else float("nan"),
+            node_step_time_p99_us_worst_second=float(stp.max()) if stp.size else float("nan"),
+            node_overruns=over, node_skipped=skip,
+            inputs_sent=len(sent[fqn]), inputs_seen=int(lat_a.size),
+            latency_p50_periods=_pct(lat_a, 50), latency_p99_periods=_pct(lat_a, 99),
+            latency_max_periods=float(lat_a.max()) if lat_a.size else float("nan"),
+            latency_to_stamp_p99_periods=_pct(lat_s, 99)))
+    probe.close()
+    return results
+
+
+def format_figures(figs: Sequence[NodeFigures]) -> str:
+    lines = []
+    for f in figs:
+        lines.append(
+            f"{f.node} [{f.loop}, gc {f.gc_mode}] {f.seconds:.1f} s: published {f.published_percent:.2f}% "
+            f"({f.received_ticks}/{f.grid_ticks}); period error p99 client {f.client_period_error_p99_ms:.3f} ms "
+            f"(max {f.client_period_error_max_ms:.2f}), node worst-second p99 {f.node_period_error_p99_ms_worst_second:.3f} ms "
+            f"(median second {f.node_period_error_p99_ms_median_second:.3f}); step p99 worst "
+            f"{f.node_step_time_p99_us_worst_second:.0f} us; overruns {f.node_overruns}, skipped {f.node_skipped}; "
+            f"latency p50 {f.latency_p50_periods:.2f} / p99 {f.latency_p99_periods:.2f} / max "
+            f"{f.latency_max_periods:.2f} periods ({f.inputs_seen}/{f.inputs_sent} inputs seen)")
+    return "\n".join(lines)
+
+
+def figures_json(figs: Sequence[NodeFigures]) -> str:
+    return json.dumps([asdict(f) for f in figs], indent=2)
