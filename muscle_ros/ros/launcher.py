@@ -28,10 +28,11 @@ import yaml
 from .errors import LaunchError, ParameterError
 from .params import DEFAULTS, parse_params
 
-__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLE"]
+__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLE", "EXECUTABLE_ARGS"]
 
 NODE_MODULE = "muscle_ros.node"
-EXECUTABLE = "muscle_node"          # lib/muscle_ros/muscle_node in a colcon install
+EXECUTABLE = "muscle-ros"           # lib/muscle_ros/muscle-ros in a colcon install ...
+EXECUTABLE_ARGS = ("node",)         # ... run as `muscle-ros node --ros-args ...`
 _WILDCARDS = ("/**", "**")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
