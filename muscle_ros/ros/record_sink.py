@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping
 
-from .contract import Contract, Direction
+from .contract import Contract, Direction, message_class
 from .errors import RecordingUnavailable
 
 __all__ = ["RecordSink", "qos_description"]
@@ -26,7 +26,7 @@ class RecordSink:
     def __init__(self, path: str, contract: Contract, resolved: Mapping[str, str],
                  metadata: Mapping[str, Any], compression: str = "zstd") -> None:
         try:
-            from ..recording import BagWriter, RecordingError, serialize_cdr
+            from ..recording import BagWriter, RecordingError, prepare_cdr, serialize_cdr
         except ImportError as exc:
             raise RecordingUnavailable(
                 f"parameter 'record': recording not available in this build ({exc}); "
@@ -47,6 +47,7 @@ class RecordSink:
             qos = qos_description(t.qos.reliability.value, t.qos.depth)
             self._w.add_topic(name, t.type, qos=qos if t.direction is Direction.OUT else None)
             self.topics[t.name] = name
+        prepare_cdr(*(message_class(t.type) for t in contract.outputs()))   # not in the first tick
         self._w.add_metadata("muscle_ros", {k: v if isinstance(v, str) else json.dumps(v, default=str)
                                             for k, v in metadata.items()})
 
