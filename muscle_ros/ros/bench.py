@@ -61,6 +61,7 @@ class NodeFigures:
     client_period_error_max_ms: float
     node_period_error_p99_ms_worst_second: float
     node_period_error_p99_ms_median_second: float
+    node_period_error_p99_ms_run: float
     node_step_time_p99_us_worst_second: float
     node_overruns: int
     node_skipped: int
@@ -167,6 +168,7 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
             client_period_error_p99_ms=_pct(d_recv, 99), client_period_error_max_ms=float(d_recv.max()) if d_recv.size else float("nan"),
             node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
             node_period_error_p99_ms_median_second=float(np.median(jit)) if jit.size else float("nan"),
+            node_period_error_p99_ms_run=float(diags[-1]["period_jitter_p99_ms_run"]) if diags else float("nan"),
             node_step_time_p99_us_worst_second=float(stp.max()) if stp.size else float("nan"),
             node_overruns=over, node_skipped=skip,
             inputs_sent=len(sent[fqn]), inputs_seen=int(lat_a.size),
@@ -183,7 +185,7 @@ def format_figures(figs: Sequence[NodeFigures]) -> str:
         lines.append(
             f"{f.node} [{f.loop}, gc {f.gc_mode}] {f.seconds:.1f} s: published {f.published_percent:.2f}% "
             f"({f.received_ticks}/{f.grid_ticks}); period error p99 client {f.client_period_error_p99_ms:.3f} ms "
-            f"(max {f.client_period_error_max_ms:.2f}), node worst-second p99 {f.node_period_error_p99_ms_worst_second:.3f} ms "
+            f"(max {f.client_period_error_max_ms:.2f}), node whole-run p99 {f.node_period_error_p99_ms_run:.3f} ms, worst-second p99 {f.node_period_error_p99_ms_worst_second:.3f} ms "
             f"(median second {f.node_period_error_p99_ms_median_second:.3f}); step p99 worst "
             f"{f.node_step_time_p99_us_worst_second:.0f} us; overruns {f.node_overruns}, skipped {f.node_skipped}; "
             f"latency p50 {f.latency_p50_periods:.2f} / p99 {f.latency_p99_periods:.2f} / max "

@@ -219,6 +219,7 @@ class MuscleNode(Node):
             "rate_hz_achieved": w.rate_hz,
             "period_jitter_p99_ms": w.period_error_p99_ms,
             "period_jitter_max_ms": w.period_error_max_ms,
+            "period_jitter_p99_ms_run": loop.stats.total_period_error_ms(99.0),
             "lateness_p99_ms": w.lateness_p99_ms,
             "step_time_p99_us": w.step_time_p99_us,
             "step_time_max_us": w.step_time_max_us,

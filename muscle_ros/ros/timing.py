@@ -92,6 +92,9 @@ class TickStats:
         self.count = 0                                       # ticks recorded so far
         self.overruns = 0                                    # ticks that ended after the next deadline
         self._read = 0
+        # whole-run histogram of |period error| in 10 us bins (last bin: >= 20 ms)
+        self.hist = [0] * 2001
+        self._prev_start = 0
 
     def record(self, deadline_ns: int, start_ns: int, end_ns: int) -> None:
         i = self.count % self.capacity
@@ -100,7 +103,20 @@ class TickStats:
         self.work[i] = end_ns - start_ns
         if end_ns > deadline_ns + self.period_ns:
             self.overruns += 1
+        if self.count:
+            b = abs(start_ns - self._prev_start - self.period_ns) // 10_000
+            self.hist[b if b < 2000 else 2000] += 1
+        self._prev_start = start_ns
         self.count += 1
+
+    def total_period_error_ms(self, q: float) -> float:
+        """Quantile ``q`` (0..100) of |period error| over the whole run (10 us resolution, upper edge)."""
+        h = np.array(self.hist)
+        n = int(h.sum())
+        if n == 0:
+            return float("nan")
+        k = int(np.searchsorted(np.cumsum(h), q / 100.0 * n))
+        return (k + 1) * 0.01
 
     def window(self) -> WindowStats:
         """Statistics of the ticks recorded since the previous call."""

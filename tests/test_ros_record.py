@@ -1,0 +1,114 @@
+"""`record` on the node: the bag opens with rosbags' AnyReader and re-simulates exactly;
+an unwritable path stops start-up; an I/O error mid-run is reported while publishing goes on."""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("rosbags")
+
+from muscle_ros.model import Drive, form, make_stepper  # noqa: E402
+from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+
+pytestmark = [pytest.mark.ros]
+
+DOMAIN = os.getpid() % 200 + 20 + 6
+
+
+def test_recorded_bag_opens_with_anyreader_and_matches_offline(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "run"
+    node = NodeProcess(DOMAIN, ["-r", "__ns:=/rec", "-p", f"record:={bag}", "-p", "form:=M2_I_A1"])
+    probe = Probe(DOMAIN, bases=("/rec",), listen=("applied_input",), name="rec_probe")
+    try:
+        probe.wait_connected(timeout=20.0)
+        for k in range(60):
+            probe.publish("/rec/external_force", 5.0 + 0.1 * k)
+            probe.publish("/rec/activation", 0.5)
+            probe.publish("/rec/activation", float("nan"))     # rejected, still recorded as received
+            time.sleep(0.01)
+        time.sleep(1.2)
+    finally:
+        probe.close()
+        rc = node.stop(signal.SIGINT)
+    assert rc == 0, node.output
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/rec/external_force"] >= 55 and counts["/rec/activation"] >= 110
+        assert counts["/rec/applied_input"] == counts["/rec/surface_points"] == counts["/rec/contractile_force"]
+        assert counts["/rec/applied_input"] > 1000 and counts["/diagnostics"] >= 1
+        applied, points = {}, {}
+        acts = []
+        for conn, t, raw in reader.messages():
+            m = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/rec/applied_input":
+                applied[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+            elif conn.topic == "/rec/surface_points":
+                points[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+            elif conn.topic == "/rec/activation":
+                acts.append(m.data)
+            assert t > 0
+    assert any(np.isnan(a) for a in acts)          # inputs are recorded as received
+    st = make_stepper(form("M2_I_A1"), "des", 1000.0)
+    stamps = sorted(applied)
+    assert applied[stamps[0]][4] == 1.0 and all(np.diff([applied[s][4] for s in stamps]) == 1)
+    for s in stamps:
+        pz, a, x, drv, _ = applied[s]
+        st.step(pz, a, x, Drive.FORCE if drv == 0.0 else Drive.DISPLACEMENT)
+        assert np.array_equal(points[s], st.x)
+
+
+def test_unwritable_record_path_stops_start_up(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    (ro / "bag").mkdir()
+    (ro / "bag" / "something").write_text("x")          # existing, non-empty: never overwritten
+    node = NodeProcess(DOMAIN + 1, ["-p", f"record:={ro / 'bag'}"])
+    end = time.monotonic() + 30
+    while node.alive() and time.monotonic() < end:
+        time.sleep(0.05)
+    rc = node.stop()
+    assert rc == 2, node.output
+    assert "parameter 'record'" in node.output and str(ro / "bag") in node.output
+
+
+def _small_files() -> None:
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)         # writes beyond the limit fail with EFBIG
+    resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+
+
+def test_io_error_mid_run_is_reported_and_publishing_goes_on(tmp_path):
+    bag = tmp_path / "full"
+    node = NodeProcess(DOMAIN + 2, ["-r", "__ns:=/full", "-p", f"record:={bag}"], preexec_fn=_small_files)
+    probe = Probe(DOMAIN + 2, bases=("/full",), listen=("applied_input",), name="full_probe")
+    try:
+        probe.wait_connected(timeout=20.0)
+        end = time.monotonic() + 25
+        while time.monotonic() < end:
+            d = probe.diagnostics("/full/muscle")
+            if d and d[-1]["recording_error"]:
+                break
+            probe.publish("/full/activation", 0.5)
+            time.sleep(0.05)
+        d = probe.diagnostics("/full/muscle")[-1]
+        assert d["recording_error"], "the file size limit never hit the recording"
+        assert d["_level"] == "2" and "recording failed" in d["_message"]
+        n0 = probe.count("/full/applied_input")
+        time.sleep(1.0)
+        assert probe.count("/full/applied_input") - n0 > 800      # still publishing at ~1 kHz
+        assert node.alive()
+    finally:
+        probe.close()
+        rc = node.stop()
+    assert rc == 0, node.output
+    assert "recording" in node.output and "failed" in node.output
+    assert Path(bag).is_dir()
