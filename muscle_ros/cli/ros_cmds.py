@@ -41,7 +41,7 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     for loop in loops:
         cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
                           gc_mode=GcMode(ns.gc), realtime_priority=ns.rt_priority,
-                          input_rate_hz=ns.input_rate, solver=ns.solver,
+                          input_rate_hz=ns.input_rate, solver=ns.solver, listen=ns.listen,
                           domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
         figs = run_bench(cfg)
         print(format_figures(figs), flush=True)
@@ -78,6 +78,8 @@ def register(sub: Any) -> None:
     p.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority of the loop thread (0 = off)")
     p.add_argument("--input-rate", type=float, default=100.0, help="input messages per second per node")
     p.add_argument("--solver", default="des", choices=["des", "ide"])
+    p.add_argument("--listen", type=int, default=0,
+                   help="client listens to the first K nodes only (0 = all); the rest are measured node-side")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
     p.set_defaults(func=_cmd_bench)

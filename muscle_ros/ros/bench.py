@@ -46,6 +46,7 @@ class BenchConfig:
     input_rate_hz: float = 100.0
     solver: str = "des"
     domain_id: int = 0
+    listen: int = 0          # listen to applied_input of the first `listen` nodes (0 = all); others: node-side
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,9 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
         argv = [sys.executable, "-m", "muscle_ros", "launch", str(tmp / "bench.yaml")]
     logf = open(tmp / "nodes.log", "w")
     proc = subprocess.Popen(argv, env=env, stdout=logf, stderr=subprocess.STDOUT)
-    probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench")
+    n_listen = cfg.listen or len(nodes)
+    probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
+                  listen_bases=[b for _, b in nodes[:n_listen]])
     period = 1.0 / cfg.rate_hz
     sent: dict[str, list[tuple[float, int]]] = {fqn: [] for fqn, _ in nodes}
     try:
@@ -133,7 +136,10 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
             proc.kill()
         logf.close()
     results = []
-    for fqn, base in nodes:
+    for i, (fqn, base) in enumerate(nodes):
+        if i >= n_listen:
+            results.append(_node_side(cfg, fqn, probe, t_start, t_end, len(sent[fqn])))
+            continue
         rows = probe.messages(f"{base}/applied_input", since_ns=t_start)
         recv = np.array([r for r, _ in rows], dtype=np.int64)
         stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _, m in rows],
@@ -177,6 +183,34 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
             latency_to_stamp_p99_periods=_pct(lat_s, 99)))
     probe.close()
     return results
+
+
+def _node_side(cfg: BenchConfig, fqn: str, probe: Any, t_start: int, t_end: int, n_sent: int) -> NodeFigures:
+    """Figures of a node the client does not listen to: from its /diagnostics only."""
+    rows = [(t, st) for t, arr in probe.messages("/diagnostics", since_ns=t_start) for st in arr.status
+            if st.name == f"{fqn}: muscle"]
+    nan = float("nan")
+    if len(rows) < 2:
+        return NodeFigures(fqn, cfg.loop.value, cfg.gc_mode.value, (t_end - t_start) / 1e9, 0, 0, 0.0,
+                           nan, nan, nan, nan, nan, nan, -1, -1, n_sent, 0, nan, nan, nan, nan)
+    d = [{kv.key: kv.value for kv in st.values} for _t, st in rows]
+    secs = (rows[-1][0] - rows[0][0]) / 1e9           # receive times of the first and last status
+    ticks = int(d[-1]["ticks"]) - int(d[0]["ticks"])
+    grid = int(round(secs * cfg.rate_hz))
+    jit = np.array([float(x["period_jitter_p99_ms"]) for x in d[1:]])
+    stp = np.array([float(x["step_time_p99_us"]) for x in d[1:]])
+    return NodeFigures(
+        node=fqn + " (node-side)", loop=cfg.loop.value, gc_mode=cfg.gc_mode.value, seconds=secs,
+        grid_ticks=grid, received_ticks=ticks, published_percent=100.0 * ticks / grid if grid else 0.0,
+        client_period_error_p99_ms=nan, client_period_error_max_ms=nan,
+        node_period_error_p99_ms_worst_second=float(jit.max()),
+        node_period_error_p99_ms_median_second=float(np.median(jit)),
+        node_period_error_p99_ms_run=float(d[-1]["period_jitter_p99_ms_run"]),
+        node_step_time_p99_us_worst_second=float(stp.max()),
+        node_overruns=int(d[-1]["overruns"]) - int(d[0]["overruns"]),
+        node_skipped=int(d[-1]["skipped_ticks"]) - int(d[0]["skipped_ticks"]),
+        inputs_sent=n_sent, inputs_seen=0, latency_p50_periods=nan, latency_p99_periods=nan,
+        latency_max_periods=nan, latency_to_stamp_p99_periods=nan)
 
 
 def format_figures(figs: Sequence[NodeFigures]) -> str:

@@ -85,6 +85,14 @@ class ThreadLoop(TickLoop):
         # The executor thread runs Python between waits; a waiting loop thread gets the GIL
         # only after the switch interval (default 5 ms).  Keep it well below one period.
         sys.setswitchinterval(min(sys.getswitchinterval(), float(os.environ.get("MUSCLE_ROS_SWITCH_S", "0.00005"))))
+        if self.params.realtime_priority > 0:
+            # The executor thread (this one) takes the GIL for each input callback; at normal
+            # priority it can be preempted while holding it and stall the real-time loop thread
+            # (priority inversion through the GIL).  Run it just below the loop thread.
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(max(1, self.params.realtime_priority - 1)))
+            except (OSError, AttributeError):
+                pass
         mono = time.monotonic_ns()
         ros = self.node.get_clock().now().nanoseconds
         self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset

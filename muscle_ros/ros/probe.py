@@ -39,7 +39,8 @@ class Probe:
 
     def __init__(self, domain_id: int, bases: Iterable[str] = ("",),
                  listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
-                 diagnostics: bool = True, name: str = "muscle_probe") -> None:
+                 diagnostics: bool = True, name: str = "muscle_probe",
+                 listen_bases: Iterable[str] | None = None) -> None:
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
@@ -53,11 +54,12 @@ class Probe:
                                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         writer_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        listened = set(self.nodes if listen_bases is None else (b.rstrip("/") for b in listen_bases))
         for fqn in self.nodes:
             for t in self.contract.inputs():
                 self.pubs[f"{fqn}/{t.name}"] = self.node.create_publisher(
                     message_class(t.type), f"{fqn}/{t.name}", writer_qos)
-            for topic in listen:
+            for topic in (listen if fqn in listened else ()):
                 t = self.contract.topic(topic)
                 full = f"{fqn}/{topic}"
                 self.received[full] = []
