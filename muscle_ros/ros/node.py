@@ -19,19 +19,19 @@ import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ..model import Drive
 from .contract import INPUT_TOPICS, Contract, load_contract, message_class
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop
-from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, TopicScope, build_chain, parse_params
+from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
 
 __all__ = ["MuscleNode", "main"]
@@ -309,7 +309,7 @@ def main(args: Sequence[str] | None = None) -> int:
         node.start()
         try:
             executor.spin()
-        except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        except (KeyboardInterrupt, ExternalShutdownException):
             pass
         if node.loop.error is not None:
             print(f"muscle_ros node: loop failed: {node.loop.error!r}", file=sys.stderr)
