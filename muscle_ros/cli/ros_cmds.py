@@ -33,7 +33,7 @@ def _cmd_launch(ns: argparse.Namespace) -> int:
 
 
 def _cmd_bench(ns: argparse.Namespace) -> int:
-    from ..ros.bench import BenchConfig, figures_json, format_figures, run_bench
+    from ..ros.bench import BenchConfig, figures_json, format_figures, measure, run_bench
     from ..ros.params import GcMode, LoopKind
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
@@ -42,8 +42,9 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
                           gc_mode=GcMode(ns.gc), realtime_priority=ns.rt_priority,
                           input_rate_hz=ns.input_rate, solver=ns.solver, listen=ns.listen,
+                          client_per_node=ns.client_per_node,
                           domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
-        figs = run_bench(cfg)
+        figs = measure(cfg, [(ns.attach, ns.attach)]) if ns.attach else run_bench(cfg)
         print(format_figures(figs), flush=True)
         out.extend(figs)
     if ns.json:
@@ -81,5 +82,9 @@ def register(sub: Any) -> None:
     p.add_argument("--listen", type=int, default=0,
                    help="client listens to the first K nodes only (0 = all); the rest are measured node-side")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
+    p.add_argument("--client-per-node", action="store_true",
+                   help="measure each node from its own client process (one controller per muscle)")
+    p.add_argument("--attach", default="", metavar="FQN",
+                   help="measure an already running node FQN (private topics) instead of starting nodes")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
     p.set_defaults(func=_cmd_bench)

@@ -29,7 +29,7 @@ import numpy as np
 
 from .params import GcMode, LoopKind
 
-__all__ = ["BenchConfig", "NodeFigures", "run_bench", "format_figures"]
+__all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
 
 _FORMS = ("M1_I_A1", "M2_II_B2", "M3_I_C3", "M1_II_A1")
 _SOLVERS = ("des", "des", "des", "des")
@@ -47,6 +47,7 @@ class BenchConfig:
     solver: str = "des"
     domain_id: int = 0
     listen: int = 0          # listen to applied_input of the first `listen` nodes (0 = all); others: node-side
+    client_per_node: bool = False   # one measuring client process per node
 
 
 @dataclass(frozen=True)
@@ -94,8 +95,6 @@ def _pct(a: np.ndarray, q: float) -> float:
 
 
 def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
-    from .probe import Probe
-
     env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
     tmp = Path(tempfile.mkdtemp(prefix="muscle_bench_"))
     nodes = _params_file(cfg, tmp / "bench.yaml")
@@ -106,28 +105,10 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
         argv = [sys.executable, "-m", "muscle_ros", "launch", str(tmp / "bench.yaml")]
     logf = open(tmp / "nodes.log", "w")
     proc = subprocess.Popen(argv, env=env, stdout=logf, stderr=subprocess.STDOUT)
-    n_listen = cfg.listen or len(nodes)
-    probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
-                  listen_bases=[b for _, b in nodes[:n_listen]])
-    period = 1.0 / cfg.rate_hz
-    sent: dict[str, list[tuple[float, int]]] = {fqn: [] for fqn, _ in nodes}
     try:
-        probe.wait_connected(timeout=30.0)
-        time.sleep(1.0)                              # warm-up
-        probe.clear()
-        t_start = time.time_ns()
-        k = 0
-        next_t = time.monotonic()
-        end = next_t + cfg.duration_s
-        while time.monotonic() < end:
-            k += 1
-            for fqn, base in nodes:
-                value = k * 1e-7
-                sent[fqn].append((value, probe.publish(f"{base}/activation", value)))
-            next_t += 1.0 / cfg.input_rate_hz
-            time.sleep(max(0.0, next_t - time.monotonic()))
-        time.sleep(0.2)
-        t_end = time.time_ns()
+        if cfg.client_per_node and len(nodes) > 1:
+            return _measure_in_children(cfg, nodes, tmp, env)
+        return measure(cfg, nodes)
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -135,6 +116,63 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
         except subprocess.TimeoutExpired:
             proc.kill()
         logf.close()
+
+
+def _measure_in_children(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], tmp: Path,
+                         env: dict[str, str]) -> list[NodeFigures]:
+    """One client process per node (as one controller per muscle would be): a single Python
+    client receiving every node's 1 kHz stream saturates one core by itself."""
+    kids = []
+    for i, (fqn, _base) in enumerate(nodes):
+        out = tmp / f"client{i}.json"
+        argv = [sys.executable, "-m", "muscle_ros", "bench-node", "--attach", fqn, "--duration", str(cfg.duration_s),
+                "--rate", str(cfg.rate_hz), "--input-rate", str(cfg.input_rate_hz), "--domain", str(cfg.domain_id),
+                "--loop", cfg.loop.value, "--gc", cfg.gc_mode.value, "--json", str(out)]
+        kids.append((out, subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)))
+    figs: list[NodeFigures] = []
+    for out, kid in kids:
+        try:
+            kid.wait(timeout=cfg.duration_s + 90)
+        except subprocess.TimeoutExpired:
+            kid.kill()
+            kid.wait()
+        if kid.returncode == 0 and out.is_file():
+            figs.extend(NodeFigures(**d) for d in json.loads(out.read_text()))
+    return figs
+
+
+def measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]]) -> list[NodeFigures]:
+    """Stream unique activations to already running ``nodes`` (fqn, topic base) and analyse."""
+    from .probe import Probe
+
+    n_listen = cfg.listen or len(nodes)
+    probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
+                  listen_bases=[b for _, b in nodes[:n_listen]])
+    try:
+        return _measure(cfg, nodes, probe, n_listen)
+    finally:
+        probe.close()
+
+
+def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_listen: int) -> list[NodeFigures]:
+    period = 1.0 / cfg.rate_hz
+    sent: dict[str, list[tuple[float, int]]] = {fqn: [] for fqn, _ in nodes}
+    probe.wait_connected(timeout=30.0)
+    time.sleep(1.0)                              # warm-up
+    probe.clear()
+    t_start = time.time_ns()
+    k = 0
+    next_t = time.monotonic()
+    end = next_t + cfg.duration_s
+    while time.monotonic() < end:
+        k += 1
+        for fqn, base in nodes:
+            value = k * 1e-7
+            sent[fqn].append((value, probe.publish(f"{base}/activation", value)))
+        next_t += 1.0 / cfg.input_rate_hz
+        time.sleep(max(0.0, next_t - time.monotonic()))
+    time.sleep(0.2)
+    t_end = time.time_ns()
     results = []
     for i, (fqn, base) in enumerate(nodes):
         if i >= n_listen:
@@ -181,7 +219,6 @@ def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
             latency_p50_periods=_pct(lat_a, 50), latency_p99_periods=_pct(lat_a, 99),
             latency_max_periods=float(lat_a.max()) if lat_a.size else float("nan"),
             latency_to_stamp_p99_periods=_pct(lat_s, 99)))
-    probe.close()
     return results
 
 
