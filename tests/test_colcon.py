@@ -38,8 +38,8 @@ def test_colcon_build_installs_the_ament_layout(tmp_path):
 
     major = int(setuptools.__version__.split(".")[0])
     # colcon runs setup.py with this environment's setuptools: pyproject's PEP 639 license
-    # string needs >= 77, colcon-core pins < 80.
-    assert 77 <= major < 80, f"colcon build needs setuptools>=77,<80 here (found {setuptools.__version__})"
+    # string needs >= 77 (checked working with 79 and 84).
+    assert major >= 77, f"colcon build needs setuptools>=77 here (found {setuptools.__version__})"
     # build from a copy of the source tree, so the working tree gets no build products
     src = tmp_path / "src" / "muscle_ros"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
