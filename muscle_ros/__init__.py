@@ -14,15 +14,20 @@ __version__ = "0.1.0"
 
 
 def _data_dir(name: str) -> Path:
-    """Locate a data folder: the source tree, or share/muscle_ros of an install."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here.parent / name, here / "_data" / name):
-        if candidate.is_dir():
-            return candidate
+    """Locate a data folder: the source tree (also an editable install), else
+    ``<prefix>/share/muscle_ros/<name>`` of a colcon/ament install, where the
+    package sits in ``<prefix>/lib/pythonX.Y/site-packages/muscle_ros``."""
     import sys
 
-    installed = Path(sys.prefix) / "share" / "muscle_ros" / name
-    return installed
+    here = Path(__file__).resolve().parent
+    candidates = [here.parent / name]
+    candidates += [parent / "share" / "muscle_ros" / name for parent in here.parents]
+    candidates.append(Path(sys.prefix) / "share" / "muscle_ros" / name)
+    for candidate in candidates:
+        if (candidate.parent / "package.xml").is_file() or candidate.parent == here.parent:
+            if candidate.is_dir():
+                return candidate
+    return candidates[-1]
 
 
 CONFIG_DIR = _data_dir("config")

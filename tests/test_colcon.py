@@ -65,3 +65,13 @@ def test_colcon_build_installs_the_ament_layout(tmp_path):
     run = subprocess.run([sys.executable, str(prefix / "lib" / "muscle_ros" / "muscle-ros"), "--help"],
                          capture_output=True, text=True, timeout=60, env={**env, "HOME": str(tmp_path)})
     assert run.returncode == 0 and "launch" in run.stdout, run.stdout + run.stderr
+    # ... and finds its data (forms, scenarios) in share/muscle_ros, away from the source tree
+    for args in (["forms"], ["simulate", "M2_I_A1", "--scenario", "step"]):
+        run = subprocess.run([sys.executable, str(prefix / "lib" / "muscle_ros" / "muscle-ros"), *args],
+                             capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                             env={**env, "HOME": str(tmp_path)})
+        assert run.returncode == 0, run.stdout + run.stderr
+    assert "M3_II_C3" in subprocess.run(
+        [sys.executable, "-c", "import muscle_ros, muscle_ros.model as m; print(muscle_ros.CONFIG_DIR, m.form_names())"],
+        capture_output=True, text=True, env=env, cwd=tmp_path).stdout
+    assert (prefix / "lib" / "muscle_ros" / "muscle_node").is_file()     # `ros2 run muscle_ros muscle_node`

@@ -14,7 +14,8 @@ from muscle_ros.ros.errors import ContractError
 from muscle_ros.ros.params import DEFAULTS
 
 ROOT = Path(__file__).resolve().parents[1]
-_SPEC_CANDIDATES = (ROOT / "SPEC.md", ROOT / "docs" / "SPEC.md", Path("/work/shared/SPEC.md"))
+# CI clones the repo with a copy of shared/ beside it
+_SPEC_CANDIDATES = (ROOT.parent / "shared" / "SPEC.md", ROOT / "docs" / "SPEC.md", Path("/work/shared/SPEC.md"))
 
 
 def _spec_table() -> list[tuple[str, str, str]]:
