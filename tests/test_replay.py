@@ -207,3 +207,11 @@ def test_replay_drives_a_live_muscle_node(tmp_path):
             seq.append(float(p[1]))
     assert seq == acts  # every replayed activation was applied, in order, for ~30 ticks each
     assert all(p[0] == 5.0 for p in applied if p[1] != 0.0)
+    # the replay-driven node's recorded outputs are exactly the offline re-simulation of what it
+    # applied: same applied inputs, same DES outputs, bit for bit
+    from muscle_ros.recording.compare import compare_bag
+
+    summary = compare_bag(out)
+    for signal_name in ("p_kurcz", "f_origin", "x"):
+        assert summary["des_vs_recorded"][signal_name]["max_abs"] == 0.0, summary["des_vs_recorded"]
+    assert summary["des_vs_ide"]["x"]["max_rel"] < 1e-6
