@@ -34,13 +34,17 @@ def _cmd_launch(ns: argparse.Namespace) -> int:
 
 def _cmd_bench(ns: argparse.Namespace) -> int:
     from ..ros.bench import BenchConfig, figures_json, format_figures, measure, run_bench
-    from ..ros.params import GcMode, LoopKind
+    from ..ros.params import GcMode, LoopKind, RtAuto
+
+    def prio(v: str) -> "int | RtAuto":
+        return RtAuto.AUTO if v == "auto" else int(v)
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
     out: list[Any] = []
     for loop in loops:
         cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
-                          gc_mode=GcMode(ns.gc), realtime_priority=ns.rt_priority,
+                          gc_mode=GcMode(ns.gc), realtime_priority=prio(ns.rt_priority),
+                          client_rt_priority=prio(ns.client_rt_priority), cpu_dma_latency_us=ns.cpu_dma_latency,
                           input_rate_hz=ns.input_rate, solver=ns.solver, listen=ns.listen,
                           client_per_node=ns.client_per_node,
                           domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
@@ -51,6 +55,12 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         with open(ns.json, "w") as fh:
             fh.write(figures_json(out))
     return 0
+
+
+def _prio_arg(v: str) -> str:
+    if v == "auto" or (v.isdigit() and 0 <= int(v) <= 99):
+        return v
+    raise argparse.ArgumentTypeError(f"invalid priority {v!r} (allowed: auto, 0 .. 99)")
 
 
 def register(sub: Any) -> None:
@@ -76,7 +86,13 @@ def register(sub: Any) -> None:
     p.add_argument("--rate", type=float, default=1000.0)
     p.add_argument("--loop", default="thread", help="thread, timer, events or a comma list to compare")
     p.add_argument("--gc", default="freeze", choices=["freeze", "disable", "default"])
-    p.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority of the loop thread (0 = off)")
+    p.add_argument("--rt-priority", default="auto", type=_prio_arg,
+                   help="nodes' realtime_priority: auto (default: SCHED_FIFO 20 when permitted) or 0 (off) .. 99")
+    p.add_argument("--client-rt-priority", default="auto", type=_prio_arg,
+                   help="SCHED_FIFO priority of the measuring client: auto (10 below the nodes' when they "
+                        "are real-time and this process may) or 0 (normal) .. 99")
+    p.add_argument("--cpu-dma-latency", type=int, default=-1, metavar="US",
+                   help="nodes' cpu_dma_latency_us (-1 = leave the system alone; 0 = idle CPUs poll)")
     p.add_argument("--input-rate", type=float, default=100.0, help="input messages per second per node")
     p.add_argument("--solver", default="des", choices=["des", "ide"])
     p.add_argument("--listen", type=int, default=0,

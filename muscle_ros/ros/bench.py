@@ -21,13 +21,14 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from .params import GcMode, LoopKind
+from .params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
+from .realtime import set_fifo
 
 __all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
 
@@ -42,7 +43,11 @@ class BenchConfig:
     rate_hz: float = 1000.0
     loop: LoopKind = LoopKind.THREAD
     gc_mode: GcMode = GcMode.FREEZE
-    realtime_priority: int = 0
+    realtime_priority: int | RtAuto = RtAuto.AUTO     # of the nodes' loop threads
+    # SCHED_FIFO priority of the measuring client (all its threads); auto: 10 below the nodes'
+    # when they run real-time and this process may, else normal scheduling
+    client_rt_priority: int | RtAuto = RtAuto.AUTO
+    cpu_dma_latency_us: int = -1                      # the nodes' parameter (-1 = leave the system alone)
     input_rate_hz: float = 100.0
     solver: str = "des"
     domain_id: int = 0
@@ -73,12 +78,15 @@ class NodeFigures:
     latency_p99_periods: float
     latency_max_periods: float
     latency_to_stamp_p99_periods: float
+    node_rt_priority: int = -1          # SCHED_FIFO priority the node's loop got (0 = normal; -1 unknown)
+    client_rt_priority: int = 0         # the measuring client's (0 = normal scheduling)
 
 
 def _params_file(cfg: BenchConfig, path: Path) -> list[tuple[str, str]]:
     """A launch params file of cfg.nodes muscles under /bench (private topics); returns (fqn, base)."""
     lines = ["/**:", "  ros__parameters:", f"    rate_hz: {cfg.rate_hz}", f"    loop: {cfg.loop.value}",
-             f"    gc_mode: {cfg.gc_mode.value}", f"    realtime_priority: {cfg.realtime_priority}",
+             f"    gc_mode: {cfg.gc_mode.value}", f"    realtime_priority: {_prio_yaml(cfg.realtime_priority)}",
+             f"    cpu_dma_latency_us: {cfg.cpu_dma_latency_us}",
              "    topic_scope: private", "    stale_timeout_s: 1.0"]
     out = []
     for i in range(cfg.nodes):
@@ -88,6 +96,33 @@ def _params_file(cfg: BenchConfig, path: Path) -> list[tuple[str, str]]:
         out.append((f"/bench/{name}", f"/bench/{name}"))
     path.write_text("\n".join(lines) + "\n")
     return out
+
+
+def _prio_yaml(p: int | RtAuto) -> str:
+    return p.value if isinstance(p, RtAuto) else str(p)
+
+
+def client_priority(cfg: BenchConfig) -> int:
+    """The measuring client's SCHED_FIFO priority (0 = normal scheduling)."""
+    if isinstance(cfg.client_rt_priority, int):
+        return cfg.client_rt_priority
+    node = AUTO_RT_PRIORITY if isinstance(cfg.realtime_priority, RtAuto) else cfg.realtime_priority
+    return max(1, node - 10) if node > 0 else 0
+
+
+def lift_client(cfg: BenchConfig, log: Any = sys.stderr) -> int:
+    """Put this (client) process's calling thread on SCHED_FIFO before its DDS threads exist, so
+    they and the executor thread inherit it.  Returns the priority got (0 = normal)."""
+    prio = client_priority(cfg)
+    if prio <= 0:
+        return 0
+    try:
+        set_fifo(0, prio)
+    except (OSError, AttributeError) as exc:
+        print(f"bench client: SCHED_FIFO {prio} not permitted ({exc}); measuring at normal priority",
+              file=log)
+        return 0
+    return prio
 
 
 def _pct(a: np.ndarray, q: float) -> float:
@@ -127,7 +162,9 @@ def _measure_in_children(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], tmp
         out = tmp / f"client{i}.json"
         argv = [sys.executable, "-m", "muscle_ros", "bench-node", "--attach", fqn, "--duration", str(cfg.duration_s),
                 "--rate", str(cfg.rate_hz), "--input-rate", str(cfg.input_rate_hz), "--domain", str(cfg.domain_id),
-                "--loop", cfg.loop.value, "--gc", cfg.gc_mode.value, "--json", str(out)]
+                "--loop", cfg.loop.value, "--gc", cfg.gc_mode.value, "--json", str(out),
+                "--rt-priority", _prio_yaml(cfg.realtime_priority),
+                "--client-rt-priority", _prio_yaml(cfg.client_rt_priority)]
         kids.append((out, subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)))
     figs: list[NodeFigures] = []
     for out, kid in kids:
@@ -146,15 +183,18 @@ def measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]]) -> list[NodeFigu
     from .probe import Probe
 
     n_listen = cfg.listen or len(nodes)
+    prio = lift_client(cfg)
     probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
                   listen_bases=[b for _, b in nodes[:n_listen]])
     try:
-        return _measure(cfg, nodes, probe, n_listen)
+        figs = _measure(cfg, nodes, probe, n_listen, prio)
+        return [replace(f, client_rt_priority=prio, node_rt_priority=_node_prio(probe, f.node)) for f in figs]
     finally:
         probe.close()
 
 
-def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_listen: int) -> list[NodeFigures]:
+def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_listen: int,
+             client_prio: int) -> list[NodeFigures]:
     period = 1.0 / cfg.rate_hz
     sent: dict[str, list[tuple[float, int]]] = {fqn: [] for fqn, _ in nodes}
     probe.wait_connected(timeout=30.0)
@@ -222,6 +262,14 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
     return results
 
 
+def _node_prio(probe: Any, node: str) -> int:
+    diags = probe.diagnostics(node.split(" ")[0])
+    try:
+        return int(diags[-1]["realtime_priority"]) if diags else -1
+    except (KeyError, ValueError):
+        return -1
+
+
 def _node_side(cfg: BenchConfig, fqn: str, probe: Any, t_start: int, t_end: int, n_sent: int) -> NodeFigures:
     """Figures of a node the client does not listen to: from its /diagnostics only."""
     rows = [(t, st) for t, arr in probe.messages("/diagnostics", since_ns=t_start) for st in arr.status
@@ -254,7 +302,7 @@ def format_figures(figs: Sequence[NodeFigures]) -> str:
     lines = []
     for f in figs:
         lines.append(
-            f"{f.node} [{f.loop}, gc {f.gc_mode}] {f.seconds:.1f} s: published {f.published_percent:.2f}% "
+            f"{f.node} [{f.loop}, gc {f.gc_mode}, node rt {f.node_rt_priority}, client rt {f.client_rt_priority}] {f.seconds:.1f} s: published {f.published_percent:.2f}% "
             f"({f.received_ticks}/{f.grid_ticks}); period error p99 client {f.client_period_error_p99_ms:.3f} ms "
             f"(max {f.client_period_error_max_ms:.2f}), node whole-run p99 {f.node_period_error_p99_ms_run:.3f} ms, worst-second p99 {f.node_period_error_p99_ms_worst_second:.3f} ms "
             f"(median second {f.node_period_error_p99_ms_median_second:.3f}); step p99 worst "

@@ -77,6 +77,8 @@ class MuscleCore:
         self._drive_pending: Drive | None = None
         # applied inputs of the last step: P_zew, a, x_0 command, drive code, step index
         self.applied = np.zeros(len(APPLIED_NAMES))
+        self._applied_view = memoryview(self.applied)
+        self._out_view = memoryview(self.stepper.out)       # overwritten in place by every step
 
     # -- inputs (executor thread) -------------------------------------------------
     def offer(self, channel: Channel, value: float, now_ns: int) -> Verdict:
@@ -157,14 +159,16 @@ class MuscleCore:
         else:
             p_zew, a, x_cmd = 0.0, held[1], held[2]
         out = st.step(p_zew, a, x_cmd, drive)
-        if not np.isfinite(out).all():          # cannot happen with bounded inputs; never publish it
+        # a NaN or Inf anywhere makes the sum non-finite (an overflowing sum of finite values
+        # would too, which bounded inputs cannot produce); 5x cheaper than isfinite().all()
+        if not math.isfinite(sum(self._out_view)):   # never publish a non-finite output
             self.model_faults += 1
             st.reset()
             out = st.out
-        ap = self.applied
+        ap = self._applied_view
         ap[0] = p_zew
         ap[1] = a
         ap[2] = x_cmd
         ap[3] = 0.0 if drive is Drive.FORCE else 1.0
-        ap[4] = st.steps
+        ap[4] = float(st.steps)
         return out

@@ -26,7 +26,8 @@ from typing import Any, Callable
 
 from rclpy.executors import Executor, SingleThreadedExecutor
 
-from .params import LoopKind, NodeParams
+from .params import LoopKind, NodeParams, RtAuto
+from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
 from .timing import Scheduler, TickStats
 
 __all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "make_loop"]
@@ -80,19 +81,33 @@ class ThreadLoop(TickLoop):
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
         self._offset_ns = 0
+        self._want_priority = 0
+        self._latency: CpuLatencyRequest | None = None
 
     def start(self) -> None:
         # The executor thread runs Python between waits; a waiting loop thread gets the GIL
         # only after the switch interval (default 5 ms).  Keep it well below one period.
         sys.setswitchinterval(min(sys.getswitchinterval(), float(os.environ.get("MUSCLE_ROS_SWITCH_S", "0.00005"))))
-        if self.params.realtime_priority > 0:
-            # The executor thread (this one) takes the GIL for each input callback; at normal
-            # priority it can be preempted while holding it and stall the real-time loop thread
-            # (priority inversion through the GIL).  Run it just below the loop thread.
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(max(1, self.params.realtime_priority - 1)))
-            except (OSError, AttributeError):
-                pass
+        log = self.node.get_logger()
+        want = requested_priority(self.params)
+        if want > 0:
+            # The executor thread (this one) takes the GIL for each input callback and the DDS
+            # threads deliver inputs and acknowledgements; at normal priority either can be
+            # preempted while holding the GIL or a writer's lock and stall the real-time loop
+            # thread (priority inversion).  Run them just below the loop thread.
+            setup = lift_executor_and_dds(want)
+            if setup.refused:
+                auto = isinstance(self.params.realtime_priority, RtAuto)
+                msg = (f"realtime_priority {'auto' if auto else want}: SCHED_FIFO not permitted "
+                       f"({setup.refused}); running with normal scheduling")
+                (log.info if auto else log.warning)(msg)
+                want = 0
+        self._want_priority = want
+        if self.params.cpu_dma_latency_us >= 0:
+            self._latency = CpuLatencyRequest(self.params.cpu_dma_latency_us)
+            if self._latency.error:
+                log.warning(f"cpu_dma_latency_us {self.params.cpu_dma_latency_us}: {self._latency.error}; "
+                            "CPU idle states unchanged")
         mono = time.monotonic_ns()
         ros = self.node.get_clock().now().nanoseconds
         self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
@@ -103,13 +118,15 @@ class ThreadLoop(TickLoop):
         self._stop.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
+        if self._latency is not None:
+            self._latency.close()
 
     def _run(self) -> None:
         _set_timer_slack_ns(1)
-        prio = self.params.realtime_priority
+        prio = self._want_priority
         if prio > 0:
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+                set_fifo(0, prio)
                 self.realtime_priority = prio
             except (OSError, AttributeError) as exc:
                 self.node.get_logger().warning(f"realtime_priority {prio}: SCHED_FIFO refused ({exc}); "

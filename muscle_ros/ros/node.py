@@ -89,6 +89,24 @@ class MuscleNode(Node):
         self._applied.name = applied_names
         self._p_pubs = tuple(self.pubs[n] for n in ("contractile_force", "origin_force",
                                                    "surface_points", "applied_input"))
+        self._msgs = (self._wrench_k, self._wrench_o, self._points, self._applied)
+        self._publish = tuple(zip(self._p_pubs, self._msgs))
+        self._force_k = self._wrench_k.wrench.force
+        self._force_o = self._wrench_o.wrench.force
+        # The messages keep their own float64 arrays; each tick copies the stepper's output
+        # into them through memoryviews (no per-tick lists or arrays).  The stepper's out
+        # vector is [x (n), v (n), element force (n), P_kurcz, F_origin], overwritten in place.
+        n = self.chain.n
+        st = self.core.stepper
+        self._points.position = self._points.velocity = self._points.effort = [0.0] * n
+        self._applied.position = [0.0] * len(APPLIED_NAMES)
+        out = memoryview(st.out)
+        self._out = out
+        self._i_pk, self._i_fo = 3 * n, 3 * n + 1
+        self._copies = ((memoryview(self._points.position), out[0:n]),
+                        (memoryview(self._points.velocity), out[n:2 * n]),
+                        (memoryview(self._points.effort), out[2 * n:3 * n]),
+                        (memoryview(self._applied.position), memoryview(self.core.applied)))
 
         # -- recording ----------------------------------------------------------------
         self.recorder: RecordSink | None = None
@@ -141,26 +159,21 @@ class MuscleNode(Node):
     # -- the tick -------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:
         """Step once and publish every output with ``stamp_ns`` (ROS time)."""
-        core = self.core
-        core.step()
-        st = core.stepper
+        self.core.step()
         stamp = self._stamp
         stamp.sec = stamp_ns // 1_000_000_000
         stamp.nanosec = stamp_ns % 1_000_000_000
-        self._wrench_k.wrench.force.x = st.p_kurcz
-        self._wrench_o.wrench.force.x = st.f_origin
-        pts = self._points
-        pts.position = st.x.tolist()
-        pts.velocity = st.v.tolist()
-        pts.effort = st.element_force.tolist()
-        self._applied.position = core.applied.tolist()
-        msgs = (self._wrench_k, self._wrench_o, pts, self._applied)
-        for pub, msg in zip(self._p_pubs, msgs):
+        out = self._out
+        self._force_k.x = out[self._i_pk]
+        self._force_o.x = out[self._i_fo]
+        for dst, src in self._copies:
+            dst[:] = src
+        for pub, msg in self._publish:
             pub.publish(msg)
         rec = self.recorder
         if rec is not None:
             t = time.time_ns()
-            for name, msg in zip(("contractile_force", "origin_force", "surface_points", "applied_input"), msgs):
+            for name, msg in zip(("contractile_force", "origin_force", "surface_points", "applied_input"), self._msgs):
                 rec.write_msg(name, msg, t, stamp_ns)
 
     # -- services and parameters --------------------------------------------------------

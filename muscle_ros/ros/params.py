@@ -14,7 +14,10 @@ from typing import Any, Mapping
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from .errors import ParameterError
 
-__all__ = ["LoopKind", "GcMode", "TopicScope", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE", "parse_params", "build_chain"]
+__all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE",
+           "AUTO_RT_PRIORITY", "parse_params", "build_chain"]
+
+AUTO_RT_PRIORITY = 20        # SCHED_FIFO priority that realtime_priority 'auto' asks for
 
 
 class LoopKind(str, Enum):
@@ -45,6 +48,13 @@ class TopicScope(str, Enum):
     PRIVATE = "private"
 
 
+class RtAuto(str, Enum):
+    """``realtime_priority: auto``: SCHED_FIFO at AUTO_RT_PRIORITY when the process may
+    (root / CAP_SYS_NICE / an RLIMIT_RTPRIO allowance), else normal scheduling (one log line)."""
+
+    AUTO = "auto"
+
+
 @dataclass(frozen=True)
 class NodeParams:
     form: str = "M1_I_A1"
@@ -55,7 +65,11 @@ class NodeParams:
     record: str = ""
     loop: LoopKind = LoopKind.THREAD
     gc_mode: GcMode = GcMode.FREEZE
-    realtime_priority: int = 0          # SCHED_FIFO priority of the loop thread, 0 = normal scheduling
+    # SCHED_FIFO priority of the loop thread (the executor and DDS threads run one below);
+    # 0 = normal scheduling; auto = AUTO_RT_PRIORITY if permitted, else 0
+    realtime_priority: int | RtAuto = RtAuto.AUTO
+    # hold a /dev/cpu_dma_latency request of this many us while running (-1 = leave the system alone)
+    cpu_dma_latency_us: int = -1
     max_catch_up: int = 10              # ticks run back-to-back after a late wake-up; beyond: skipped
     stale_timeout_s: float = 0.1        # an input not refreshed for this long is stale (0 = never)
     force_limit: float = 1.0e4          # |P_zew| above this is rejected [N]
@@ -130,9 +144,19 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name == "gc_mode":
             kw[name] = _enum(GcMode, name, value)
         elif name == "realtime_priority":
-            v = _number(name, value, non_negative=True, integer=True, allowed="an integer 0 (off) .. 99")
+            allowed = "auto or an integer 0 (off) .. 99"
+            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
+                kw[name] = RtAuto.AUTO
+                continue
+            v = _number(name, value, non_negative=True, integer=True, allowed=allowed)
             if v > 99:
-                raise ParameterError(name, value, "an integer 0 (off) .. 99")
+                raise ParameterError(name, value, allowed)
+            kw[name] = v
+        elif name == "cpu_dma_latency_us":
+            allowed = "an integer -1 (leave the system alone) or >= 0 (us)"
+            v = _number(name, value, integer=True, allowed=allowed)
+            if v < -1:
+                raise ParameterError(name, value, allowed)
             kw[name] = v
         elif name == "max_catch_up":
             kw[name] = _number(name, value, non_negative=True, integer=True, allowed="an integer >= 0 (ticks)")
