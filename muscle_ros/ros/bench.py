@@ -185,7 +185,7 @@ def measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]]) -> list[NodeFigu
     n_listen = cfg.listen or len(nodes)
     prio = lift_client(cfg)
     probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
-                  listen_bases=[b for _, b in nodes[:n_listen]])
+                  listen_bases=[b for _, b in nodes[:n_listen]], fast_receive=True)
     try:
         figs = _measure(cfg, nodes, probe, n_listen, prio)
         return [replace(f, client_rt_priority=prio, node_rt_priority=_node_prio(probe, f.node)) for f in figs]
@@ -198,7 +198,9 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
     period = 1.0 / cfg.rate_hz
     sent: dict[str, list[tuple[float, int]]] = {fqn: [] for fqn, _ in nodes}
     probe.wait_connected(timeout=30.0)
-    time.sleep(1.0)                              # warm-up
+    # warm-up: N nodes starting on few cores keep them saturated for a while (imports, DDS
+    # discovery); measure the steady state, after any backlog in the client has drained
+    time.sleep(1.0 + 1.0 * min(len(nodes) - 1, 3))
     probe.clear()
     t_start = time.time_ns()
     k = 0

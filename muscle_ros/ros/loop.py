@@ -30,7 +30,7 @@ from .params import LoopKind, NodeParams, RtAuto
 from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
 from .timing import Scheduler, TickStats
 
-__all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "make_loop"]
+__all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "make_loop", "runs_in_thread"]
 
 Tick = Callable[[int], None]
 _PR_SET_TIMERSLACK = 29
@@ -193,9 +193,14 @@ class TimerLoop(TickLoop):
             self._fail(exc)
 
 
+def runs_in_thread(params: NodeParams, sim_time: bool) -> bool:
+    """Whether ticks run on the dedicated loop thread (else in the executor, on an rclpy timer)."""
+    return params.loop is LoopKind.THREAD and not sim_time
+
+
 def make_loop(node: Any, params: NodeParams, sim_time: bool, tick: Tick) -> TickLoop:
-    if sim_time and params.loop is LoopKind.THREAD:
-        return TimerLoop(node, params, tick, LoopKind.TIMER)
-    if params.loop is LoopKind.THREAD:
+    if runs_in_thread(params, sim_time):
         return ThreadLoop(node, params, tick)
+    if params.loop is LoopKind.THREAD:
+        return TimerLoop(node, params, tick, LoopKind.TIMER)
     return TimerLoop(node, params, tick, params.loop)

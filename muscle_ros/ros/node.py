@@ -10,6 +10,7 @@ absolute deadlines by default; rclpy timers when ``use_sim_time`` is set or
 from __future__ import annotations
 
 import gc
+import os
 import json
 import sys
 import time
@@ -18,6 +19,7 @@ from typing import Any, Sequence
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -30,13 +32,27 @@ from .contract import INPUT_TOPICS, Contract, load_contract, message_class
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
-from .loop import TickLoop, make_loop
+from .loop import TickLoop, make_loop, runs_in_thread
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
 
 __all__ = ["MuscleNode", "main"]
 
 _EXIT_BAD_PARAM = 2
+_MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
+
+
+class _PolledByLoop(CallbackGroup):
+    """A callback group the executor never runs or waits on: the loop thread takes its messages."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
 
 
 class MuscleNode(Node):
@@ -64,12 +80,22 @@ class MuscleNode(Node):
         for t in self.contract.outputs():
             self.pubs[t.name] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
         self.subs = []
+        # With the loop thread the inputs are taken by the loop itself at the start of each tick
+        # (the executor never waits on them): no executor wake-up and Python wait-set rebuild
+        # per input message, no GIL contention with the tick, and an input that has arrived
+        # is used by the very next tick.
+        self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
+        group = _PolledByLoop() if self._polled else None
+        self._takers: list[tuple[Any, Any]] = []
         for t in self.contract.inputs():
             channel = Channel(INPUT_TOPICS.index(t.name))
             if message_class(t.type) is not Float64:
                 raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64 for the input topics")
-            self.subs.append(self.create_subscription(
-                Float64, t.ros_name(private), self._input_callback(channel), t.qos.to_rclpy(), raw=True))
+            cb = self._input_callback(channel)
+            sub = self.create_subscription(Float64, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
+                                           callback_group=group)
+            self.subs.append(sub)
+            self._takers.append((sub.handle.take_message, cb))
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
@@ -156,9 +182,20 @@ class MuscleNode(Node):
 
         return callback
 
+    def _take_inputs(self) -> None:
+        """Loop thread: hand every input message that has arrived to its callback."""
+        for take, cb in self._takers:
+            for _ in range(_MAX_TAKE):
+                got = take(Float64, True)
+                if got is None:
+                    break
+                cb(got[0])
+
     # -- the tick -------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:
         """Step once and publish every output with ``stamp_ns`` (ROS time)."""
+        if self._polled:
+            self._take_inputs()
         self.core.step()
         stamp = self._stamp
         stamp.sec = stamp_ns // 1_000_000_000

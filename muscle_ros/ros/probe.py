@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable
 
 import rclpy
+from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -30,6 +31,19 @@ class Received:
     data: bytes
 
 
+class _NotByExecutor(CallbackGroup):
+    """Entities the executor never waits on or runs (the probe's receive thread takes them)."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
 class Probe:
     """Publish to and listen on the topics of one or more muscle nodes.
 
@@ -40,7 +54,7 @@ class Probe:
     def __init__(self, domain_id: int, bases: Iterable[str] = ("",),
                  listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
                  diagnostics: bool = True, name: str = "muscle_probe",
-                 listen_bases: Iterable[str] | None = None) -> None:
+                 listen_bases: Iterable[str] | None = None, fast_receive: bool = False) -> None:
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
@@ -55,6 +69,11 @@ class Probe:
         writer_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         listened = set(self.nodes if listen_bases is None else (b.rstrip("/") for b in listen_bases))
+        # fast_receive: the listened topics are taken by a dedicated thread waiting on a wait set
+        # of just them, instead of by the executor (which rebuilds its wait set in Python for
+        # every message: ~20 % of a core per 1 kHz stream on the test machine)
+        group = _NotByExecutor() if fast_receive else None
+        self._fast: list[tuple[Any, Any, list[Received]]] = []
         for fqn in self.nodes:
             for t in self.contract.inputs():
                 self.pubs[f"{fqn}/{t.name}"] = self.node.create_publisher(
@@ -64,12 +83,20 @@ class Probe:
                 full = f"{fqn}/{topic}"
                 self.received[full] = []
                 self._subs.append(self.node.create_subscription(
-                    message_class(t.type), full, self._recorder(full), reader_qos, raw=True))
+                    message_class(t.type), full, self._recorder(full), reader_qos, raw=True,
+                    callback_group=group))
         if diagnostics:
             self.received["/diagnostics"] = []
             self._subs.append(self.node.create_subscription(
                 message_class("diagnostic_msgs/msg/DiagnosticArray"), "/diagnostics",
-                self._recorder("/diagnostics"), reader_qos, raw=True))
+                self._recorder("/diagnostics"), reader_qos, raw=True, callback_group=group))
+        if fast_receive:
+            self._fast = [(s.handle, s.msg_type, self.received[s.topic_name]) for s in self._subs]
+        self._stop = threading.Event()
+        self._rx_thread: threading.Thread | None = None
+        if self._fast:
+            self._rx_thread = threading.Thread(target=self._receive, name="probe-rx", daemon=True)
+            self._rx_thread.start()
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -78,6 +105,27 @@ class Probe:
     def _spin(self) -> None:
         try:
             self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown races end the thread
+            pass
+
+    def _receive(self) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        subs = self._fast
+        now = time.time_ns
+        try:
+            ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+            while not self._stop.is_set():
+                ws.clear_entities()
+                for handle, _typ, _store in subs:
+                    ws.add_subscription(handle)
+                ws.wait(100_000_000)
+                for handle, typ, store in subs:
+                    while True:
+                        got = handle.take_message(typ, True)
+                        if got is None:
+                            break
+                        store.append(Received(now(), got[0]))
         except Exception:  # noqa: BLE001 - shutdown races end the thread
             pass
 
@@ -169,6 +217,9 @@ class Probe:
         return fut.result()
 
     def close(self) -> None:
+        self._stop.set()
+        if self._rx_thread is not None:
+            self._rx_thread.join(timeout=2.0)
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         if self.context.ok():
