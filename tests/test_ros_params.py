@@ -33,11 +33,59 @@ def test_defaults_match_the_issue():
     ("max_internal_force", -1.0, ">= 0"),
     ("topic_scope", "global", "relative, private"),
     ("realtime_priority", 120, "0 (off) .. 99"),
+    ("realtime_priority", "fast", "auto or an integer 0 (off) .. 99"),
+    ("cpu_dma_latency_us", -2, "-1 (leave the system alone)"),
+    ("cpu_dma_latency_us", 2.5, "-1 (leave the system alone)"),
 ])
 def test_bad_values_name_the_parameter_and_allowed_values(name, value, allowed):
     with pytest.raises(ParameterError) as exc:
         parse_params({name: value})
     assert f"parameter '{name}'" in str(exc.value) and allowed in str(exc.value)
+
+
+def test_realtime_priority_auto_by_default_and_explicit_values():
+    from muscle_ros.ros.params import AUTO_RT_PRIORITY, RtAuto
+    from muscle_ros.ros.realtime import requested_priority
+
+    assert DEFAULTS.realtime_priority is RtAuto.AUTO and DEFAULTS.as_ros()["realtime_priority"] == "auto"
+    assert requested_priority(DEFAULTS) == AUTO_RT_PRIORITY
+    assert parse_params({"realtime_priority": "AUTO"}).realtime_priority is RtAuto.AUTO
+    assert requested_priority(parse_params({"realtime_priority": 0})) == 0
+    assert requested_priority(parse_params({"realtime_priority": 35.0})) == 35
+    assert DEFAULTS.cpu_dma_latency_us == -1 and parse_params({"cpu_dma_latency_us": 0}).cpu_dma_latency_us == 0
+
+
+def test_cpu_latency_request_reports_an_unopenable_device(monkeypatch):
+    from muscle_ros.ros import realtime
+
+    monkeypatch.setattr(realtime, "_DMA_LATENCY", "/proc/no/such/cpu_dma_latency")
+    req = realtime.CpuLatencyRequest(0)
+    assert not req.active and "/proc/no/such/cpu_dma_latency" in req.error
+    req.close()
+
+
+def test_lifting_threads_needs_permission_or_changes_them():
+    import threading
+
+    from muscle_ros.ros.realtime import lift_process_threads
+
+    done = threading.Event()
+    t = threading.Thread(target=done.wait)
+    t.start()
+    try:
+        tid = t.native_id
+        assert tid is not None
+        skip = frozenset(int(x) for x in os.listdir("/proc/self/task")) - {tid}
+        n = lift_process_threads(1, skip)
+        policy = os.sched_getscheduler(tid)
+        if n:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))   # undo
+        assert n in (0, 1) and policy == (os.SCHED_FIFO if n else os.SCHED_OTHER)
+        if os.geteuid() == 0:
+            assert n == 1           # root may: the thread was lifted
+    finally:
+        done.set()
+        t.join()
 
 
 def test_form_accepts_names_and_chain_yaml(tmp_path):
