@@ -52,7 +52,9 @@ def test_realtime_priority_auto_by_default_and_explicit_values():
     assert parse_params({"realtime_priority": "AUTO"}).realtime_priority is RtAuto.AUTO
     assert requested_priority(parse_params({"realtime_priority": 0})) == 0
     assert requested_priority(parse_params({"realtime_priority": 35.0})) == 35
-    assert DEFAULTS.cpu_dma_latency_us == -1 and parse_params({"cpu_dma_latency_us": 0}).cpu_dma_latency_us == 0
+    assert DEFAULTS.cpu_dma_latency_us is RtAuto.AUTO and DEFAULTS.as_ros()["cpu_dma_latency_us"] == "auto"
+    assert parse_params({"cpu_dma_latency_us": 0}).cpu_dma_latency_us == 0
+    assert parse_params({"cpu_dma_latency_us": -1}).cpu_dma_latency_us == -1
 
 
 def test_cpu_latency_request_reports_an_unopenable_device(monkeypatch):

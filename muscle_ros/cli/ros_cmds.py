@@ -44,7 +44,7 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     for loop in loops:
         cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
                           gc_mode=GcMode(ns.gc), realtime_priority=prio(ns.rt_priority),
-                          client_rt_priority=prio(ns.client_rt_priority), cpu_dma_latency_us=ns.cpu_dma_latency,
+                          client_rt_priority=prio(ns.client_rt_priority), cpu_dma_latency_us=prio(ns.cpu_dma_latency),
                           input_rate_hz=ns.input_rate, solver=ns.solver, listen=ns.listen,
                           client_per_node=ns.client_per_node,
                           domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
@@ -61,6 +61,12 @@ def _prio_arg(v: str) -> str:
     if v == "auto" or (v.isdigit() and 0 <= int(v) <= 99):
         return v
     raise argparse.ArgumentTypeError(f"invalid priority {v!r} (allowed: auto, 0 .. 99)")
+
+
+def _latency_arg(v: str) -> str:
+    if v == "auto" or v == "-1" or v.isdigit():
+        return v
+    raise argparse.ArgumentTypeError(f"invalid latency {v!r} (allowed: auto, -1, an integer >= 0 us)")
 
 
 def register(sub: Any) -> None:
@@ -91,8 +97,9 @@ def register(sub: Any) -> None:
     p.add_argument("--client-rt-priority", default="auto", type=_prio_arg,
                    help="SCHED_FIFO priority of the measuring client: auto (10 below the nodes' when they "
                         "are real-time and this process may) or 0 (normal) .. 99")
-    p.add_argument("--cpu-dma-latency", type=int, default=-1, metavar="US",
-                   help="nodes' cpu_dma_latency_us (-1 = leave the system alone; 0 = idle CPUs poll)")
+    p.add_argument("--cpu-dma-latency", default="auto", metavar="US", type=_latency_arg,
+                   help="nodes' cpu_dma_latency_us: auto (default: 0 while they run SCHED_FIFO), "
+                        "-1 (leave the system alone) or >= 0 us")
     p.add_argument("--input-rate", type=float, default=100.0, help="input messages per second per node")
     p.add_argument("--solver", default="des", choices=["des", "ide"])
     p.add_argument("--listen", type=int, default=0,

@@ -14,6 +14,7 @@ streams activation values that are unique per message to each, and listens to
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -47,7 +48,7 @@ class BenchConfig:
     # SCHED_FIFO priority of the measuring client (all its threads); auto: 10 below the nodes'
     # when they run real-time and this process may, else normal scheduling
     client_rt_priority: int | RtAuto = RtAuto.AUTO
-    cpu_dma_latency_us: int = -1                      # the nodes' parameter (-1 = leave the system alone)
+    cpu_dma_latency_us: int | RtAuto = RtAuto.AUTO   # the nodes' parameter (-1 = leave the system alone)
     input_rate_hz: float = 100.0
     solver: str = "des"
     domain_id: int = 0
@@ -86,7 +87,7 @@ def _params_file(cfg: BenchConfig, path: Path) -> list[tuple[str, str]]:
     """A launch params file of cfg.nodes muscles under /bench (private topics); returns (fqn, base)."""
     lines = ["/**:", "  ros__parameters:", f"    rate_hz: {cfg.rate_hz}", f"    loop: {cfg.loop.value}",
              f"    gc_mode: {cfg.gc_mode.value}", f"    realtime_priority: {_prio_yaml(cfg.realtime_priority)}",
-             f"    cpu_dma_latency_us: {cfg.cpu_dma_latency_us}",
+             f"    cpu_dma_latency_us: {_prio_yaml(cfg.cpu_dma_latency_us)}",
              "    topic_scope: private", "    stale_timeout_s: 1.0"]
     out = []
     for i in range(cfg.nodes):
@@ -202,6 +203,10 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
     # discovery); measure the steady state, after any backlog in the client has drained
     time.sleep(1.0 + 1.0 * min(len(nodes) - 1, 3))
     probe.clear()
+    # no collection in the client during the window: a full one over the ~10^5 received
+    # messages holds the GIL for tens of ms (the node freezes its objects for the same reason)
+    gc_was = gc.isenabled()
+    gc.disable()
     t_start = time.time_ns()
     k = 0
     next_t = time.monotonic()
@@ -215,12 +220,17 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
         time.sleep(max(0.0, next_t - time.monotonic()))
     time.sleep(0.2)
     t_end = time.time_ns()
+    # the window ends here: what arrives while the figures are computed (deserialising tens of
+    # thousands of messages per node) is neither counted nor allowed to compete for the GIL
+    probe.stop_receiving()
+    if gc_was:
+        gc.enable()
     results = []
     for i, (fqn, base) in enumerate(nodes):
         if i >= n_listen:
             results.append(_node_side(cfg, fqn, probe, t_start, t_end, len(sent[fqn])))
             continue
-        rows = probe.messages(f"{base}/applied_input", since_ns=t_start)
+        rows = probe.messages(f"{base}/applied_input", since_ns=t_start, until_ns=t_end)
         recv = np.array([r for r, _ in rows], dtype=np.int64)
         stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _, m in rows],
                           dtype=np.int64)

@@ -55,6 +55,7 @@ class TickLoop:
         self.stats = TickStats(self.scheduler.period_ns, capacity=max(4096, int(4 * params.rate_hz)))
         self.error: BaseException | None = None
         self.realtime_priority = 0
+        self.cpu_latency_us = -1          # the CPU latency request held (-1 = none)
 
     def make_executor(self) -> Executor:
         return SingleThreadedExecutor()
@@ -103,11 +104,16 @@ class ThreadLoop(TickLoop):
                 (log.info if auto else log.warning)(msg)
                 want = 0
         self._want_priority = want
-        if self.params.cpu_dma_latency_us >= 0:
-            self._latency = CpuLatencyRequest(self.params.cpu_dma_latency_us)
+        latency = self.params.cpu_dma_latency_us
+        auto_latency = isinstance(latency, RtAuto)
+        us = (0 if want > 0 else -1) if isinstance(latency, RtAuto) else latency
+        if us >= 0:
+            self._latency = CpuLatencyRequest(us)
             if self._latency.error:
-                log.warning(f"cpu_dma_latency_us {self.params.cpu_dma_latency_us}: {self._latency.error}; "
-                            "CPU idle states unchanged")
+                (log.info if auto_latency else log.warning)(
+                    f"cpu_dma_latency_us {'auto' if auto_latency else us}: {self._latency.error}; "
+                    "CPU idle states unchanged")
+            self.cpu_latency_us = us if self._latency.active else -1
         mono = time.monotonic_ns()
         ros = self.node.get_clock().now().nanoseconds
         self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset

@@ -290,6 +290,7 @@ class MuscleNode(Node):
             "drive": core.drive.value,
             "loop": loop.kind.value,
             "realtime_priority": loop.realtime_priority,
+            "cpu_dma_latency_us": loop.cpu_latency_us,
             "record": self.params.record,
             "recording_error": rec_err,
         }

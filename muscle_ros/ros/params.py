@@ -50,7 +50,8 @@ class TopicScope(str, Enum):
 
 class RtAuto(str, Enum):
     """``realtime_priority: auto``: SCHED_FIFO at AUTO_RT_PRIORITY when the process may
-    (root / CAP_SYS_NICE / an RLIMIT_RTPRIO allowance), else normal scheduling (one log line)."""
+    (root / CAP_SYS_NICE / an RLIMIT_RTPRIO allowance), else normal scheduling (one log line).
+    ``cpu_dma_latency_us: auto``: a 0 us request while the loop runs SCHED_FIFO, else none."""
 
     AUTO = "auto"
 
@@ -68,8 +69,9 @@ class NodeParams:
     # SCHED_FIFO priority of the loop thread (the executor and DDS threads run one below);
     # 0 = normal scheduling; auto = AUTO_RT_PRIORITY if permitted, else 0
     realtime_priority: int | RtAuto = RtAuto.AUTO
-    # hold a /dev/cpu_dma_latency request of this many us while running (-1 = leave the system alone)
-    cpu_dma_latency_us: int = -1
+    # hold a /dev/cpu_dma_latency request of this many us while running (-1 = leave the system
+    # alone); auto = 0 us (idle CPUs poll) while the loop thread runs SCHED_FIFO, else -1
+    cpu_dma_latency_us: int | RtAuto = RtAuto.AUTO
     max_catch_up: int = 10              # ticks run back-to-back after a late wake-up; beyond: skipped
     stale_timeout_s: float = 0.1        # an input not refreshed for this long is stale (0 = never)
     force_limit: float = 1.0e4          # |P_zew| above this is rejected [N]
@@ -153,7 +155,10 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
                 raise ParameterError(name, value, allowed)
             kw[name] = v
         elif name == "cpu_dma_latency_us":
-            allowed = "an integer -1 (leave the system alone) or >= 0 (us)"
+            allowed = "auto, an integer -1 (leave the system alone) or >= 0 (us)"
+            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
+                kw[name] = RtAuto.AUTO
+                continue
             v = _number(name, value, integer=True, allowed=allowed)
             if v < -1:
                 raise ParameterError(name, value, allowed)

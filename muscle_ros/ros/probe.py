@@ -161,12 +161,19 @@ class Probe:
         raise TimeoutError(f"muscle topics under {self.nodes} not connected within {timeout} s")
 
     # -- outputs -------------------------------------------------------------------------------
-    def messages(self, topic: str, since_ns: int = 0) -> list[tuple[int, Any]]:
+    def messages(self, topic: str, since_ns: int = 0, until_ns: int | None = None) -> list[tuple[int, Any]]:
         full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
         typ = message_class("diagnostic_msgs/msg/DiagnosticArray") if full == "/diagnostics" else \
             message_class(self.contract.topic(full.rsplit("/", 1)[1]).type)
         rows = list(self.received[full])
-        return [(r.recv_ns, deserialize_message(r.data, typ)) for r in rows if r.recv_ns >= since_ns]
+        end = until_ns if until_ns is not None else 1 << 62
+        return [(r.recv_ns, deserialize_message(r.data, typ)) for r in rows if since_ns <= r.recv_ns <= end]
+
+    def stop_receiving(self) -> None:
+        """End the fast_receive thread (what was received stays), e.g. before analysing it."""
+        self._stop.set()
+        if self._rx_thread is not None:
+            self._rx_thread.join(timeout=2.0)
 
     def count(self, topic: str) -> int:
         full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
