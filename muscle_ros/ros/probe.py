@@ -54,7 +54,7 @@ class Probe:
     def __init__(self, domain_id: int, bases: Iterable[str] = ("",),
                  listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
                  diagnostics: bool = True, name: str = "muscle_probe",
-                 listen_bases: Iterable[str] | None = None, fast_receive: bool = False) -> None:
+                 listen_bases: Iterable[str] | None = None, fast_receive: bool = True) -> None:
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
