@@ -2,8 +2,10 @@
 
 No rclpy here: the node feeds ``offer()`` from its subscriptions and calls
 ``step()`` once per tick; everything numeric is the model layer's stepper.
-``offer`` runs on the executor thread and ``step`` on the loop thread; each
-shared slot is a single Python float/int assignment (atomic under the GIL).
+With the default loop thread ``offer`` and ``step`` both run on it (the tick takes
+the input messages itself); with the timer loops both run in the executor.  Each
+shared slot is a single Python float/int assignment (atomic under the GIL), so
+``request_reset``/``request_drive`` may come from any thread.
 """
 
 from __future__ import annotations
@@ -80,7 +82,7 @@ class MuscleCore:
         self._applied_view = memoryview(self.applied)
         self._out_view = memoryview(self.stepper.out)       # overwritten in place by every step
 
-    # -- inputs (executor thread) -------------------------------------------------
+    # -- inputs (the thread that runs the ticks) ------------------------------------
     def offer(self, channel: Channel, value: float, now_ns: int) -> Verdict:
         """Validate one received value; accepted values replace the held one."""
         i = channel.value

@@ -3,8 +3,10 @@
 The Node subclass only declares parameters, publishers, subscriptions, timers
 and the reset service, and calls the pure ``MuscleCore.step()`` once per tick.
 Ticks are timed by ``muscle_ros.ros.loop`` (a dedicated thread sleeping to
-absolute deadlines by default; rclpy timers when ``use_sim_time`` is set or
-``loop`` asks for them).
+absolute deadlines by default, which also takes the input messages at the start
+of each tick; rclpy timers and subscription callbacks when ``use_sim_time`` is
+set or ``loop`` asks for them).  ``MUSCLE_ROS_POLL_INPUTS=0`` in the environment
+hands the inputs back to the executor (for comparisons only).
 """
 
 from __future__ import annotations
