@@ -30,4 +30,18 @@ def test_cache_round_trip(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("MUSCLE_ROS_CACHE", str(tmp_path))
     fresh = mod.ide_coefficients(chain)
     np.testing.assert_array_equal(fresh.s, first.s)
-    assert json.loads(files[0].read_text())["version"] == 1
+    assert json.loads(files[0].read_text())["version"] == mod._VERSION
+
+
+def test_cache_keeps_empty_axes(tmp_path, monkeypatch) -> None:
+    """A chain without contractile elements has C and F with an empty axis; a cache hit keeps it."""
+    from muscle_ros.model import chain_from_dict, make_stepper
+
+    monkeypatch.setenv("MUSCLE_ROS_CACHE", str(tmp_path))
+    chain = chain_from_dict({"masses": [0.01, 0.02, 0.01], "stiffness": [900.0, 1200.0, 800.0], "contractile": []})
+    first = mod.ide_coefficients(chain)
+    again = mod.ide_coefficients(chain)                     # from the cache
+    assert again.c.shape == first.c.shape == (4, 0) and again.f.shape == first.f.shape == (2, 0, 4)
+    st = make_stepper(chain, "ide")                         # built from the cached coefficients
+    st.step(1.0, 1.0)
+    assert np.all(np.isfinite(st.x)) and st.x[0] < 0

@@ -33,7 +33,7 @@ from .errors import ModelError
 __all__ = ["IdeCoefficients", "ide_coefficients", "derive_ide_coefficients", "cache_dir"]
 
 _DPS = 50
-_VERSION = 1
+_VERSION = 2
 Complex = NDArray[np.complex128]
 
 
@@ -64,7 +64,8 @@ class IdeCoefficients:
 
     def to_json(self) -> dict[str, Any]:
         def cx(a: Complex) -> Any:
-            return np.stack([a.real, a.imag], axis=-1).tolist()
+            # shape kept explicitly: an empty axis (no contractile element) must survive
+            return {"shape": list(a.shape), "re": a.real.ravel().tolist(), "im": a.imag.ravel().tolist()}
 
         return {
             "version": _VERSION, "a2": self.a2, "a1": self.a1, "a0": self.a0, "q": self.q,
@@ -76,8 +77,9 @@ class IdeCoefficients:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "IdeCoefficients":
         def cx(a: Any) -> Complex:
-            arr = np.asarray(a, dtype=float)
-            return arr[..., 0] + 1j * arr[..., 1]
+            shape = tuple(a["shape"])
+            re = np.asarray(a["re"], dtype=float).reshape(shape)
+            return re + 1j * np.asarray(a["im"], dtype=float).reshape(shape)
 
         return cls(a2=d["a2"], a1=d["a1"], a0=d["a0"], q=d["q"], s=cx(d["s"]), b=cx(d["b"]),
                    b_over_s=cx(d["b_over_s"]), c=cx(d["c"]), e=cx(d["e"]), f=cx(d["f"]),
