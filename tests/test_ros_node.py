@@ -82,8 +82,11 @@ def test_statics_drive_switch_reset_and_offline_equality(node_and_probe):
 
     applied = sorted(probe.messages("/t/applied_input"), key=lambda r: _stamp(r[1]))
     rows = [(_stamp(m), np.array(m.position)) for _t, m in applied]
-    first = next(i for i, (_s, pos) in enumerate(rows) if pos[4] == 1.0)
-    rows = rows[first:]
+    # start at the first explicit reset: the probe may also have seen the node's own first
+    # tick (step 1 at start-up) when discovery was quick; the last step 1 is the final reset
+    ones = [i for i, (_s, pos) in enumerate(rows) if pos[4] == 1.0]
+    assert len(ones) >= 2, ones
+    rows = rows[ones[-2]:]
     steps = np.array([pos[4] for _s, pos in rows])
     # contiguous: +1 per tick except the reset (back to 1) - no tick lost or repeated
     jumps = np.diff(steps)

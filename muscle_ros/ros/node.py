@@ -21,7 +21,6 @@ from typing import Any, Sequence
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -35,6 +34,7 @@ from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop, runs_in_thread
+from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
 
@@ -44,17 +44,6 @@ _EXIT_BAD_PARAM = 2
 _MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
 
-class _PolledByLoop(CallbackGroup):
-    """A callback group the executor never runs or waits on: the loop thread takes its messages."""
-
-    def can_execute(self, entity: Any) -> bool:
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:
-        return False
-
-    def ending_execution(self, entity: Any) -> None:
-        pass
 
 
 class MuscleNode(Node):
@@ -87,7 +76,7 @@ class MuscleNode(Node):
         # per input message, no GIL contention with the tick, and an input that has arrived
         # is used by the very next tick.
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
-        group = _PolledByLoop() if self._polled else None
+        group = PolledGroup() if self._polled else None
         self._takers: list[tuple[Any, Any]] = []
         for t in self.contract.inputs():
             channel = Channel(INPUT_TOPICS.index(t.name))

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any, Iterable
 
 import rclpy
-from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -21,6 +20,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from .contract import load_contract, message_class
+from .polled import PolledGroup
 
 __all__ = ["Probe", "Received", "NodeProcess"]
 
@@ -31,17 +31,6 @@ class Received:
     data: bytes
 
 
-class _NotByExecutor(CallbackGroup):
-    """Entities the executor never waits on or runs (the probe's receive thread takes them)."""
-
-    def can_execute(self, entity: Any) -> bool:
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:
-        return False
-
-    def ending_execution(self, entity: Any) -> None:
-        pass
 
 
 class Probe:
@@ -72,7 +61,7 @@ class Probe:
         # fast_receive: the listened topics are taken by a dedicated thread waiting on a wait set
         # of just them, instead of by the executor (which rebuilds its wait set in Python for
         # every message: ~20 % of a core per 1 kHz stream on the test machine)
-        group = _NotByExecutor() if fast_receive else None
+        group = PolledGroup() if fast_receive else None
         self._fast: list[tuple[Any, Any, list[Received]]] = []
         for fqn in self.nodes:
             for t in self.contract.inputs():
