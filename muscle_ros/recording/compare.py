@@ -74,12 +74,6 @@ def _metrics(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
     return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
 
 
-def _rel_percent(des: float, ide: float) -> float:
-    if des == 0.0:
-        return 0.0 if ide == 0.0 else float("inf")
-    return (des - ide) / des * 100.0
-
-
 def _clean(x: Any) -> Any:
     """JSON-safe: NaN/inf as strings."""
     if isinstance(x, float) and not math.isfinite(x):
@@ -102,6 +96,7 @@ def load_comparison(path: "str | os.PathLike[str]") -> Comparison:
 
 def _load(path: Path) -> Comparison:
     from ..model import Drive, chain_from_dict, make_stepper
+    from ..model.compare import relative_error_percent as _rel_percent
 
     reader = BagReader(path)
     key = (str(reader.mcap_path.resolve()), reader.mcap_path.stat().st_mtime)

@@ -16,8 +16,9 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from .bagmeta import TopicSummary
 from .errors import BagFormatError
-from .qos import QosProfile, parse_qos
+from .qos import parse_qos
 from .scan import ScanResult, scan_mcap
 
 __all__ = ["BagReader", "BagMessage", "TopicInfo", "find_mcap"]
@@ -32,11 +33,9 @@ class BagMessage:
 
 
 @dataclass(frozen=True)
-class TopicInfo:
-    name: str
-    msgtype: str
-    qos: tuple[QosProfile, ...]
-    message_count: int
+class TopicInfo(TopicSummary):
+    """A topic as metadata.yaml lists it, plus the schema the .mcap file holds for it."""
+
     schema_encoding: str
     schema_text: str
 
