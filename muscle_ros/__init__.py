@@ -20,15 +20,15 @@ def _data_dir(name: str) -> Path:
     import sys
 
     here = Path(__file__).resolve().parent
-    candidates = [here.parent / name]
-    candidates += [parent / "share" / "muscle_ros" / name for parent in here.parents]
-    candidates.append(Path(sys.prefix) / "share" / "muscle_ros" / name)
-    for candidate in candidates:
-        if (candidate.parent / "package.xml").is_file() or candidate.parent == here.parent:
-            if candidate.is_dir():
-                return candidate
-    return candidates[-1]
-
+    source = here.parent / name
+    if source.is_dir():
+        return source
+    # an installed share/muscle_ros is recognised by its package.xml
+    shares = [p / "share" / "muscle_ros" for p in (*here.parents, Path(sys.prefix))]
+    for share in shares:
+        if (share / "package.xml").is_file() and (share / name).is_dir():
+            return share / name
+    return shares[-1] / name
 
 CONFIG_DIR = _data_dir("config")
 MSGS_SPEC_DIR = _data_dir("msgs_spec")

@@ -100,8 +100,7 @@ def run_samples(stepper: Stepper, samples_drive: tuple[Drive, ...], external_for
     """Step ``stepper`` once per input row; returns the stacked outputs (with a row 0 at rest)."""
     steps = len(samples_drive)
     n = stepper.n
-    out = np.zeros((steps + 1, 3 * n + 2))
-    out[0] = 0.0
+    out = np.zeros((steps + 1, 3 * n + 2))          # row 0: rest
     step = stepper.step
     for k in range(steps):
         if reset is not None and reset[k]:
