@@ -1,0 +1,263 @@
+"""Many muscles advanced by one batched product per step (issue 7).
+
+Each muscle keeps its single-muscle ``Stepper`` map M (rows nz + 3n + 2, columns
+nz + 2; ``lti.Stepper``):  [z_{k+1}; out_{k+1}] = M [z_k; u_k].  The batch stores
+the maps of all muscles with the same (rows, columns) as one C-contiguous 3-D
+stack and advances each such shape group with ONE ``np.matmul`` of
+(k, r, c) @ (k, c, 1): numpy runs that as one BLAS dgemv per matrix inside C,
+with exactly the call ``Stepper.step`` makes through ``np.dot``, so every
+muscle's outputs are bitwise those of its own Stepper.
+
+Layout choice (measured, ``muscle-ros bench`` shows the numbers):
+  * padded single product (every map zero-padded to the largest shape, one
+    matmul or einsum): more work (M2 maps are 1/10 of M3-IDE ones) and NOT
+    bitwise - padding rows or columns changes OpenBLAS's blocking of the dot
+    products, so results move by rounding (IDE outputs then differ by ~1e-13);
+  * block-diagonal dense: O(m^2) work, 40x slower at 100 muscles;
+  * scipy.sparse CSR block diagonal: one call but ~2x slower than the grouped
+    stacks, and its row sums are in another order (not bitwise either).
+  Stacked matmul per shape group wins at every group size we ran and is exact
+  by construction; the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE).
+
+Buffers (flat, group-major, muscle order inside a group):
+  X  inputs  [z; u] per muscle (c entries)    - each group a (k, c) block
+  R  results [z'; out] per muscle (r entries) - each group a (k, r) block
+  T  one gather of R per step: [next states | published outputs]; the public
+     arrays (x0, v0, p_kurcz, f_origin, surface_*) are views of T's tail and
+     the states are put back into X - two fancy-index calls for all muscles.
+Drives: both drives' stacks are kept; the active stack is re-selected with one
+masked ``copyto`` per group only when a muscle's drive changes (compare the
+drive codes' bytes each step, ~0.2 us).  Displacement drive as in Stepper:
+v0 := (x_cmd - x0)·rate in X before the product, x0 := x_cmd in R after it,
+P_zew := 0 (its slot in X is zeroed when the drive switches).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .chain import Chain
+from .errors import ConfigError
+from .lti import Stepper
+from .types import Drive, Solver
+
+__all__ = ["BatchStepper", "DRIVE_CODES"]
+
+Array = NDArray[np.float64]
+Index = NDArray[np.intp]
+
+#: drive code per muscle in ``BatchStepper.step``'s ``drive`` array
+DRIVE_CODES: dict[Drive, int] = {Drive.FORCE: 0, Drive.DISPLACEMENT: 1}
+
+
+def _ranges(starts: Index, lengths: Index) -> Index:
+    """Concatenation of arange(s, s + l) for every (s, l), vectorised."""
+    total = int(lengths.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.intp)
+    offs = np.repeat(starts - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths)
+    return (np.arange(total) + offs).astype(np.intp)
+
+
+class BatchStepper:
+    """m muscles of mixed forms/sizes/solvers/drives advanced by one batched product per step."""
+
+    def __init__(self, steppers: Sequence[Stepper]) -> None:
+        steppers = tuple(steppers)
+        if not steppers:
+            raise ConfigError("steppers", "empty", "at least one muscle")
+        rate = steppers[0].rate_hz
+        for i, s in enumerate(steppers):
+            if s.rate_hz != rate:
+                raise ConfigError(f"steppers[{i}].rate_hz", f"{s.rate_hz:g} Hz, the first is {rate:g} Hz",
+                                  "one rate for every muscle of a batch")
+        self.steppers = steppers
+        self.m = m = len(steppers)
+        self.rate_hz = float(rate)
+        self.dt = 1.0 / self.rate_hz
+        self.n = np.array([s.n for s in steppers], dtype=np.intp)
+        self.nz = np.array([s.nz for s in steppers], dtype=np.intp)
+        self.solvers = tuple(s.solver for s in steppers)
+        self.offsets = np.concatenate([[0], np.cumsum(self.n)]).astype(np.intp)
+        rows, cols = self.nz + 3 * self.n + 2, self.nz + 2
+
+        # shape groups, in order of first appearance; muscle order inside a group
+        keys: dict[tuple[int, int], list[int]] = {}
+        for i in range(m):
+            keys.setdefault((int(rows[i]), int(cols[i])), []).append(i)
+        x_base = np.zeros(m, dtype=np.intp)
+        r_base = np.zeros(m, dtype=np.intp)
+        xo = ro = 0
+        for (r, c), members in keys.items():
+            for i in members:
+                x_base[i], r_base[i] = xo, ro
+                xo, ro = xo + c, ro + r
+        self._x = np.zeros(xo)
+        self._r = np.zeros(ro)
+        self._groups: list[tuple[Array, Array, Array]] = []       # (active maps, X view, R view)
+        self._stacks: list[tuple[Index, Array, Array]] = []       # (members, force maps, displacement maps)
+        for (r, c), members in keys.items():
+            k, x0, r0 = len(members), int(x_base[members[0]]), int(r_base[members[0]])
+            mf = np.ascontiguousarray(np.stack([steppers[i]._maps[Drive.FORCE] for i in members]))
+            md = np.ascontiguousarray(np.stack([steppers[i]._maps[Drive.DISPLACEMENT] for i in members]))
+            xv = self._x[x0:x0 + k * c].reshape(k, c, 1)
+            rv = self._r[r0:r0 + k * r].reshape(k, r, 1)
+            self._groups.append((mf.copy(), xv, rv))
+            self._stacks.append((np.asarray(members, dtype=np.intp), mf, md))
+
+        ix0 = np.array([s._ix0 for s in steppers], dtype=np.intp)
+        iv0 = np.array([s._iv0 for s in steppers], dtype=np.intp)
+        self._i_f = x_base + self.nz                 # P_zew slot in X
+        self._i_a = self._i_f + 1                    # activation slot in X
+        self._i_x0 = x_base + ix0                    # x0 state in X
+        self._i_v0 = x_base + iv0                    # v0 state in X
+        self._r_x0 = r_base + ix0                    # x0 state in R
+        self._r_ox0 = r_base + self.nz               # published x0 (out row 0) in R
+        self._x_base, self._r_base = x_base, r_base
+
+        # gather R -> T = [states | x0 v0 p_kurcz f_origin | surface x | surface v | surface f]
+        out0 = r_base + self.nz                       # out vector start in R
+        n, off = self.n, self.offsets
+        pts = _ranges(out0, n)                        # x_j rows of every muscle, muscle-major
+        state_src = _ranges(r_base, self.nz)
+        gather = np.concatenate([state_src, out0, out0 + n, out0 + 3 * n, out0 + 3 * n + 1,
+                                 pts, pts + np.repeat(n, n), pts + np.repeat(2 * n, n)])
+        self._gather = gather.astype(np.intp)
+        self._state_dst = _ranges(x_base, self.nz)
+        ns, total = len(state_src), int(off[-1])
+        self._t = np.zeros(len(gather))
+        t = self._t
+        self._t_state = t[:ns]
+        self.x0, self.v0 = t[ns:ns + m], t[ns + m:ns + 2 * m]
+        self.p_kurcz, self.f_origin = t[ns + 2 * m:ns + 3 * m], t[ns + 3 * m:ns + 4 * m]
+        s0 = ns + 4 * m
+        self.surface_x = t[s0:s0 + total]
+        self.surface_v = t[s0 + total:s0 + 2 * total]
+        self.surface_f = t[s0 + 2 * total:s0 + 3 * total]
+        self.steps = np.zeros(m, dtype=np.int64)
+        self.time = np.zeros(m)
+        # owners of every X / R / T entry, for masked resets
+        self._x_owner = self._owner(x_base, cols, len(self._x))
+        self._r_owner = self._owner(r_base, rows, len(self._r))
+        self._t_owner = np.concatenate([np.repeat(np.arange(m), self.nz), np.tile(np.arange(m), 4),
+                                        np.tile(np.repeat(np.arange(m), n), 3)])
+        self._pattern = b""
+        self._set_pattern(np.zeros(m, dtype=np.int8))
+
+    @staticmethod
+    def _owner(base: Index, length: Index, size: int) -> Index:
+        owner = np.empty(size, dtype=np.intp)
+        owner[_ranges(base, length)] = np.repeat(np.arange(len(base)), length)
+        return owner
+
+    @classmethod
+    def build(cls, chains: Sequence[Chain], solvers: Sequence["Solver | str"], rate_hz: float) -> "BatchStepper":
+        """Steppers of ``chains`` with ``solvers`` (one each) at ``rate_hz``, batched."""
+        from . import make_stepper
+
+        if len(chains) != len(solvers):
+            raise ConfigError("solvers", f"{len(solvers)} solvers for {len(chains)} chains", "one solver per chain")
+        return cls([make_stepper(c, s, rate_hz) for c, s in zip(chains, solvers)])
+
+    # -- drives ----------------------------------------------------------------
+    def _set_pattern(self, drive: NDArray[np.int8]) -> None:
+        """Select each muscle's drive map and cache the index sets of this drive pattern."""
+        if drive.shape != (self.m,):
+            raise ConfigError("drive", f"shape {drive.shape}", f"one code per muscle, shape ({self.m},)")
+        bad = np.flatnonzero((drive != 0) & (drive != 1))
+        if bad.size:
+            raise ConfigError(f"drive[{int(bad[0])}]", f"code {int(drive[bad[0]])}", "0 (force), 1 (displacement)")
+        disp = drive == 1
+        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups):
+            sel = disp[members][:, None, None]
+            np.copyto(active, md, where=sel)
+            np.copyto(active, mf, where=~sel)
+        force_idx, disp_idx = np.flatnonzero(~disp), np.flatnonzero(disp)
+        self._x[self._i_f[disp_idx]] = 0.0            # Stepper: P_zew := 0 in displacement drive
+        self._all_force = disp_idx.size == 0
+        self._force_idx, self._disp_idx = force_idx, disp_idx
+        self._if_force = self._i_f[force_idx]
+        self._ix0_disp, self._iv0_disp = self._i_x0[disp_idx], self._i_v0[disp_idx]
+        self._patch_disp = np.concatenate([self._r_x0[disp_idx], self._r_ox0[disp_idx]])
+        self._pattern = drive.astype(np.int8).tobytes()
+
+    # -- stepping --------------------------------------------------------------
+    def step(self, external_force: Array, activation: Array, insertion_displacement: Array,
+             drive: NDArray[np.int8]) -> None:
+        """One exact step of every muscle; inputs are arrays of shape (m,), drive codes 0/1."""
+        m = self.m
+        f = np.asarray(external_force, dtype=np.float64)
+        a = np.asarray(activation, dtype=np.float64)
+        xc = np.asarray(insertion_displacement, dtype=np.float64)
+        if f.shape != (m,) or a.shape != (m,) or xc.shape != (m,):
+            raise ConfigError("inputs", f"shapes {f.shape}, {a.shape}, {xc.shape}", f"arrays of shape ({m},)")
+        d = np.asarray(drive)
+        if d.dtype != np.int8:
+            d = d.astype(np.int8)
+        if d.tobytes() != self._pattern:
+            self._set_pattern(d)
+        x, r, put = self._x, self._r, np.put
+        if self._all_force:
+            put(x, self._i_f, f)
+        else:
+            if self._force_idx.size:
+                put(x, self._if_force, f[self._force_idx])
+            xd = xc[self._disp_idx]
+            v = np.subtract(xd, x[self._ix0_disp])
+            np.multiply(v, self.rate_hz, out=v)
+            put(x, self._iv0_disp, v)
+        put(x, self._i_a, a)
+        matmul = np.matmul
+        for maps, xv, rv in self._groups:
+            matmul(maps, xv, out=rv)
+        if not self._all_force:
+            put(r, self._patch_disp, xd)              # x0 state and published x0 := x_cmd
+        np.take(r, self._gather, out=self._t)
+        put(x, self._state_dst, self._t_state)
+        np.add(self.steps, 1, out=self.steps)
+        np.multiply(self.steps, self.dt, out=self.time)
+
+    def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
+        """Back to rest (zero state and outputs, time 0) for the muscles in ``mask`` (all if None)."""
+        if mask is None:
+            for arr in (self._x, self._r, self._t, self.time):
+                arr[:] = 0.0
+            self.steps[:] = 0
+            return
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.m,):
+            raise ConfigError("mask", f"shape {mask.shape}", f"one flag per muscle, shape ({self.m},)")
+        self._x[mask[self._x_owner]] = 0.0
+        self._r[mask[self._r_owner]] = 0.0
+        self._t[mask[self._t_owner]] = 0.0
+        self.steps[mask] = 0
+        self.time[mask] = 0.0
+
+    # -- per-muscle access -----------------------------------------------------
+    def _check(self, i: int) -> int:
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.m:
+            raise ConfigError("muscle", f"index {i!r}", f"0..{self.m - 1}")
+        return int(i)
+
+    def out(self, i: int) -> Array:
+        """Muscle i's output vector in ``Stepper.out`` layout (3n + 2), a copy."""
+        i = self._check(i)
+        start = int(self._r_base[i] + self.nz[i])
+        return self._r[start:start + 3 * int(self.n[i]) + 2].copy()
+
+    def state(self, i: int) -> Array:
+        """Muscle i's state vector (as ``Stepper.state``), a copy."""
+        i = self._check(i)
+        start = int(self._x_base[i])
+        return self._x[start:start + int(self.nz[i])].copy()
+
+    def set_state(self, i: int, z: Array) -> None:
+        i = self._check(i)
+        z = np.asarray(z, dtype=np.float64)
+        if z.shape != (int(self.nz[i]),):
+            raise ConfigError("state", f"shape {z.shape}", f"shape ({int(self.nz[i])},) for muscle {i}")
+        start = int(self._x_base[i])
+        self._x[start:start + int(self.nz[i])] = z
