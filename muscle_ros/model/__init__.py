@@ -5,18 +5,19 @@ Pure numpy/scipy/sympy/mpmath; never imports rclpy.
 
 from __future__ import annotations
 
+from .batch import DRIVE_CODES, BatchStepper
 from .chain import Chain, chain_from_dict, form, form_names, load_chain
 from .errors import ConfigError, ModelError
 from .lti import Stepper
 from .scenario import Phase, Scenario, ScenarioSamples, scenario_names
-from .simulate import PhaseValue, SimulationResult, run_samples, simulate
+from .simulate import PhaseValue, SimulationResult, run_batch_samples, run_samples, simulate, simulate_many
 from .types import Drive, Solver
 
 __all__ = [
     "Chain", "chain_from_dict", "form", "form_names", "load_chain",
-    "ConfigError", "ModelError", "Stepper", "Drive", "Solver", "make_stepper",
+    "ConfigError", "ModelError", "Stepper", "BatchStepper", "DRIVE_CODES", "Drive", "Solver", "make_stepper",
     "Phase", "Scenario", "ScenarioSamples", "scenario_names",
-    "PhaseValue", "SimulationResult", "run_samples", "simulate",
+    "PhaseValue", "SimulationResult", "run_samples", "run_batch_samples", "simulate", "simulate_many",
 ]
 
 

@@ -134,6 +134,7 @@ class BatchStepper:
         self.x0, self.v0 = t[ns:ns + m], t[ns + m:ns + 2 * m]
         self.p_kurcz, self.f_origin = t[ns + 2 * m:ns + 3 * m], t[ns + 3 * m:ns + 4 * m]
         s0 = ns + 4 * m
+        self.outputs = t[ns:]        # all published outputs: x0, v0, p_kurcz, f_origin, surface x, v, f
         self.surface_x = t[s0:s0 + total]
         self.surface_v = t[s0 + total:s0 + 2 * total]
         self.surface_f = t[s0 + 2 * total:s0 + 3 * total]

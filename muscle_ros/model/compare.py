@@ -9,7 +9,7 @@ import numpy as np
 
 from .chain import Chain, form
 from .scenario import Scenario
-from .simulate import SimulationResult, simulate
+from .simulate import SimulationResult, simulate, simulate_many
 from .types import Solver
 
 __all__ = ["FormComparison", "compare_form", "compare_forms", "relative_error_percent"]
@@ -52,8 +52,13 @@ class FormComparison:
 
 
 def compare_form(chain: Chain, scenario: Scenario, rate_hz: float = 1000.0) -> FormComparison:
+    """One form, each solver through its own Stepper."""
     des = simulate(chain, scenario, Solver.DES, rate_hz)
     ide = simulate(chain, scenario, Solver.IDE, rate_hz)
+    return _comparison(chain, des, ide)
+
+
+def _comparison(chain: Chain, des: SimulationResult, ide: SimulationResult) -> FormComparison:
     phases = {}
     for pd, pi in zip(des.phase_values(), ide.phase_values()):
         phases[pd.phase] = {"quantity": pd.quantity, "des": pd.value, "ide": pi.value,
@@ -61,5 +66,10 @@ def compare_form(chain: Chain, scenario: Scenario, rate_hz: float = 1000.0) -> F
     return FormComparison(chain.name, phases, max_relative_difference(des, ide), des, ide)
 
 
-def compare_forms(names: Iterable[str], scenario: Scenario, rate_hz: float = 1000.0) -> list[FormComparison]:
-    return [compare_form(form(name), scenario, rate_hz) for name in names]
+def compare_forms(names: Iterable[str | Chain], scenario: Scenario, rate_hz: float = 1000.0) -> list[FormComparison]:
+    """Every form with DES and IDE, all 2·len(names) muscles stepped as one batch."""
+    chains = [name if isinstance(name, Chain) else form(name) for name in names]
+    if not chains:
+        return []
+    runs = simulate_many([c for c in chains for _ in Solver], scenario, [s for _ in chains for s in Solver], rate_hz)
+    return [_comparison(c, runs[2 * i], runs[2 * i + 1]) for i, c in enumerate(chains)]

@@ -8,13 +8,16 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from typing import Sequence
+
+from .batch import DRIVE_CODES, BatchStepper
 from .chain import Chain
 from .errors import ConfigError
 from .lti import Stepper
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioSamples
 from .types import Drive, Solver
 
-__all__ = ["SimulationResult", "simulate", "run_samples", "PhaseValue"]
+__all__ = ["SimulationResult", "simulate", "simulate_many", "run_samples", "run_batch_samples", "PhaseValue"]
 
 Array = NDArray[np.float64]
 
@@ -121,13 +124,62 @@ def simulate(chain: Chain, scenario: Scenario, solver: Solver | str = Solver.DES
     smp = scenario.sample(rate_hz)
     res = run_samples(st, smp.drive, smp.external_force, smp.activation, smp.insertion_displacement, smp.reset)
 
+    return _result(chain.name, solver, rate_hz, smp, res)
+
+
+def _result(name: str, solver: Solver, rate_hz: float, smp: ScenarioSamples, res: dict[str, Array]) -> SimulationResult:
     def pad(a: Array) -> Array:
         return np.concatenate([[0.0], a])
 
     return SimulationResult(
-        chain=chain.name, solver=solver, rate_hz=float(rate_hz),
+        chain=name, solver=solver, rate_hz=float(rate_hz),
         t=np.arange(smp.steps + 1) / rate_hz, x=res["x"], v=res["v"], element_force=res["element_force"],
         p_kurcz=res["p_kurcz"], f_origin=res["f_origin"], external_force=pad(smp.external_force),
         activation=pad(smp.activation), insertion_displacement=pad(smp.insertion_displacement),
         drive=(smp.drive[0], *smp.drive), phase=np.concatenate([[0], smp.phase]),
         phase_names=smp.phase_names)
+
+
+def run_batch_samples(batch: BatchStepper, smp: ScenarioSamples) -> list[dict[str, Array]]:
+    """Step every muscle of ``batch`` through the same samples; per-muscle stacked outputs (row 0 at rest)."""
+    m, steps = batch.m, smp.steps
+    out = np.zeros((steps + 1, batch.outputs.size))           # row 0: rest
+    ones = np.ones(m)
+    f, a, x = (np.outer(col, ones) for col in (smp.external_force, smp.activation, smp.insertion_displacement))
+    codes = np.array([DRIVE_CODES[d] for d in smp.drive], dtype=np.int8)
+    drive = np.repeat(codes[:, None], m, axis=1)
+    step, reset, res = batch.step, smp.reset, batch.outputs
+    for k in range(steps):
+        if reset[k]:
+            batch.reset()
+        step(f[k], a[k], x[k], drive[k])
+        out[k + 1] = res
+    total = int(batch.offsets[-1])
+    s0 = 4 * m
+    results = []
+    for i in range(m):
+        lo, hi = s0 + int(batch.offsets[i]), s0 + int(batch.offsets[i + 1])
+        results.append({"x": out[:, lo:hi].copy(), "v": out[:, lo + total:hi + total].copy(),
+                        "element_force": out[:, lo + 2 * total:hi + 2 * total].copy(),
+                        "p_kurcz": out[:, 2 * m + i].copy(), "f_origin": out[:, 3 * m + i].copy()})
+    return results
+
+
+def simulate_many(chains: Sequence[Chain], scenario: Scenario, solvers: Sequence[Solver | str],
+                  rate_hz: float = 1000.0, batch: BatchStepper | None = None) -> list[SimulationResult]:
+    """``simulate`` of every (chain, solver) pair at once, through one ``BatchStepper``.
+
+    Each result equals ``simulate(chain, scenario, solver, rate_hz)`` (the batch is
+    bitwise its muscles' Steppers); the per-step cost is one stacked product per
+    map shape instead of one Python call per muscle.
+    """
+    parsed = [Solver.parse(s) for s in solvers]
+    if len(parsed) != len(chains):
+        raise ConfigError("solvers", f"{len(parsed)} solvers for {len(chains)} chains", "one solver per chain")
+    bt = batch or BatchStepper.build(chains, parsed, rate_hz)
+    if bt.m != len(chains):
+        raise ConfigError("batch", f"{bt.m} muscles for {len(chains)} chains", "one muscle per chain")
+    bt.reset()
+    smp = scenario.sample(rate_hz)
+    res = run_batch_samples(bt, smp)
+    return [_result(c.name, s, rate_hz, smp, r) for c, s, r in zip(chains, parsed, res)]

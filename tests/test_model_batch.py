@@ -1,0 +1,141 @@
+"""BatchStepper: every muscle of a batch equals its own single-muscle Stepper."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from muscle_ros.model import (BatchStepper, ConfigError, Drive, Scenario, chain_from_dict, form, form_names,
+                              make_stepper, simulate, simulate_many)
+from muscle_ros.model.compare import compare_form, compare_forms
+
+DRIVES = (Drive.FORCE, Drive.DISPLACEMENT)
+
+
+@st.composite
+def custom_chains(draw):
+    n = draw(st.integers(2, 4))
+    masses = draw(st.lists(st.floats(5e-4, 0.15), min_size=n, max_size=n))
+    stiffness = draw(st.lists(st.floats(300.0, 30000.0), min_size=n, max_size=n))
+    contractile = draw(st.lists(st.integers(0, n - 2), unique=True, max_size=n - 1))
+    return chain_from_dict({"name": "random", "masses": [round(m, 6) for m in masses],
+                            "stiffness": [round(k, 1) for k in stiffness],
+                            "damping_factor": draw(st.sampled_from([0.1, 0.02])), "contractile": sorted(contractile)})
+
+
+muscles = st.tuples(st.one_of(st.sampled_from(form_names()).map(form), custom_chains()),
+                    st.sampled_from(["des", "ide"]))
+
+
+def assert_close(batch_value: np.ndarray, single_value: np.ndarray, scale: np.ndarray, what: str) -> None:
+    """|batch - single| <= 1e-14 · the signal's magnitude over the run."""
+    err = np.abs(batch_value - single_value)
+    assert np.all(err <= 1e-14 * scale), (what, float(np.max(err / np.where(scale > 0, scale, 1.0))))
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(group=st.lists(muscles, min_size=1, max_size=8), rate=st.sampled_from([500.0, 1000.0, 4000.0]),
+       seed=st.integers(0, 2**32 - 1))
+def test_batch_equals_single_steppers(group, rate, seed) -> None:
+    rng = np.random.default_rng(seed)
+    singles = [make_stepper(chain, solver, rate) for chain, solver in group]
+    batch = BatchStepper([make_stepper(chain, solver, rate) for chain, solver in group])
+    m, steps = len(group), 240
+    assert batch.m == m and list(batch.n) == [s.n for s in singles]
+    assert list(np.diff(batch.offsets)) == [s.n for s in singles]
+    drive = rng.integers(0, 2, m).astype(np.int8)
+    x_cmd = np.zeros(m)
+    outs_b = np.zeros((steps, m), dtype=object)
+    outs_s = np.zeros((steps, m), dtype=object)
+    for k in range(steps):
+        switch = rng.random(m) < 0.03                        # a muscle's drive changes, state carries over
+        drive = np.where(switch, 1 - drive, drive).astype(np.int8)
+        if rng.random() < 0.02:                              # resets of some muscles (or all)
+            mask = rng.random(m) < 0.5 if rng.random() < 0.7 else None
+            batch.reset(mask)
+            for i, s in enumerate(singles):
+                if mask is None or mask[i]:
+                    s.reset()
+        f = rng.normal(0.0, 5.0, m)
+        a = rng.random(m)
+        x_cmd = x_cmd + rng.normal(0.0, 1e-5, m)
+        batch.step(f, a, x_cmd, drive)
+        for i, s in enumerate(singles):
+            out = s.step(float(f[i]), float(a[i]), float(x_cmd[i]), DRIVES[drive[i]])
+            outs_s[k, i] = out.copy()
+            lo, hi = batch.offsets[i], batch.offsets[i + 1]
+            got = np.concatenate([batch.surface_x[lo:hi], batch.surface_v[lo:hi], batch.surface_f[lo:hi],
+                                  [batch.p_kurcz[i], batch.f_origin[i]]])
+            assert np.array_equal(got, batch.out(i))
+            assert batch.x0[i] == got[0] and batch.v0[i] == got[s.n]
+            outs_b[k, i] = got
+            assert batch.steps[i] == s.steps and batch.time[i] == s.time
+        if k % 40 == 0:
+            for i, s in enumerate(singles):
+                assert_close(batch.state(i), s.state, np.abs(s.state).max(initial=0.0), "state")
+    for i in range(m):
+        single = np.stack(outs_s[:, i])
+        got = np.stack(outs_b[:, i])
+        assert_close(got, single, np.abs(single).max(axis=0), f"muscle {i} {group[i][0].name} {group[i][1]}")
+
+
+def test_state_access_and_errors() -> None:
+    a, b = make_stepper(form("M2_I_A1"), "des"), make_stepper(form("M3_II_C2"), "ide")
+    batch = BatchStepper([a, b])
+    z = np.arange(b.nz, dtype=float) * 1e-6
+    batch.set_state(1, z)
+    assert np.array_equal(batch.state(1), z) and np.all(batch.state(0) == 0.0)
+    b.state = z
+    batch.step(np.array([1.0, 2.0]), np.array([0.0, 0.5]), np.zeros(2), np.array([0, 0], dtype=np.int8))
+    assert np.array_equal(batch.out(1), b.step(2.0, 0.5))
+    with pytest.raises(ConfigError, match="drive"):
+        batch.step(np.zeros(2), np.zeros(2), np.zeros(2), np.array([0, 2], dtype=np.int8))
+    with pytest.raises(ConfigError, match="shape"):
+        batch.step(np.zeros(3), np.zeros(2), np.zeros(2), np.zeros(2, dtype=np.int8))
+    with pytest.raises(ConfigError, match="muscle"):
+        batch.state(2)
+    with pytest.raises(ConfigError, match="rate_hz"):
+        BatchStepper([a, make_stepper(form("M2_I_A1"), "des", 500.0)])
+    with pytest.raises(ConfigError, match="steppers"):
+        BatchStepper([])
+
+
+SHORT = Scenario.from_dict({"name": "short", "phases": [
+    {"name": "push", "drive": "force", "duration": 0.05, "external_force": 5.0, "activation": 0.0},
+    {"name": "pull", "drive": "force", "duration": 0.05, "external_force": 5.0, "activation": 1.0},
+    {"name": "ramp", "drive": "displacement", "duration": 0.05, "reset": True, "displacement": 0.0,
+     "velocity": -0.02, "activation": 0.5},
+    {"name": "hold", "drive": "displacement", "duration": 0.05, "activation": 1.0},
+]})
+
+
+def test_simulate_many_equals_simulate() -> None:
+    chains = [form("M1_I_A1"), form("M2_II_B3"), form("M3_I_C1"), form("M1_I_A1")]
+    solvers = ["des", "ide", "ide", "ide"]
+    many = simulate_many(chains, SHORT, solvers)
+    for chain, solver, r in zip(chains, solvers, many):
+        one = simulate(chain, SHORT, solver)
+        for key in ("t", "x", "v", "element_force", "p_kurcz", "f_origin", "external_force", "activation",
+                    "insertion_displacement", "phase"):
+            assert np.array_equal(getattr(r, key), getattr(one, key)), key
+        assert r.drive == one.drive and r.phase_values() == one.phase_values()
+
+
+def test_batched_compare_equals_per_form_compare() -> None:
+    names = ["M1_I_A1", "M1_II_B2", "M2_I_C3", "M2_II_A1", "M3_I_B1", "M3_II_C2"]
+    complex_ = Scenario.load("complex")
+    batched = compare_forms(names, complex_)
+    assert [c.form for c in batched] == names
+    for c in batched:
+        single = compare_form(form(c.form), complex_)
+        assert list(c.phases) == list(single.phases)
+        for phase, v in c.phases.items():
+            w = single.phases[phase]
+            assert v["quantity"] == w["quantity"]
+            for key in ("des", "ide"):
+                assert abs(v[key] - w[key]) <= 1e-12 * abs(w[key]), (c.form, phase, key)
+            # values equal to 1e-12 relative move (DES-IDE)/DES·100 by at most ~2e-10 %
+            assert abs(v["error_percent"] - w["error_percent"]) <= 2e-10
+        assert abs(c.max_rel_dynamic_error - single.max_rel_dynamic_error) <= 2e-12
