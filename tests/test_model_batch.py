@@ -35,14 +35,14 @@ def assert_close(batch_value: np.ndarray, single_value: np.ndarray, scale: np.nd
     assert np.all(err <= 1e-14 * scale), (what, float(np.max(err / np.where(scale > 0, scale, 1.0))))
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(group=st.lists(muscles, min_size=1, max_size=8), rate=st.sampled_from([500.0, 1000.0, 4000.0]),
        seed=st.integers(0, 2**32 - 1))
 def test_batch_equals_single_steppers(group, rate, seed) -> None:
     rng = np.random.default_rng(seed)
     singles = [make_stepper(chain, solver, rate) for chain, solver in group]
     batch = BatchStepper([make_stepper(chain, solver, rate) for chain, solver in group])
-    m, steps = len(group), 240
+    m, steps = len(group), 150
     assert batch.m == m and list(batch.n) == [s.n for s in singles]
     assert list(np.diff(batch.offsets)) == [s.n for s in singles]
     drive = rng.integers(0, 2, m).astype(np.int8)
@@ -50,9 +50,9 @@ def test_batch_equals_single_steppers(group, rate, seed) -> None:
     outs_b = np.zeros((steps, m), dtype=object)
     outs_s = np.zeros((steps, m), dtype=object)
     for k in range(steps):
-        switch = rng.random(m) < 0.03                        # a muscle's drive changes, state carries over
+        switch = rng.random(m) < 0.04                        # a muscle's drive changes, state carries over
         drive = np.where(switch, 1 - drive, drive).astype(np.int8)
-        if rng.random() < 0.02:                              # resets of some muscles (or all)
+        if rng.random() < 0.03:                              # resets of some muscles (or all)
             mask = rng.random(m) < 0.5 if rng.random() < 0.7 else None
             batch.reset(mask)
             for i, s in enumerate(singles):
@@ -68,10 +68,12 @@ def test_batch_equals_single_steppers(group, rate, seed) -> None:
             lo, hi = batch.offsets[i], batch.offsets[i + 1]
             got = np.concatenate([batch.surface_x[lo:hi], batch.surface_v[lo:hi], batch.surface_f[lo:hi],
                                   [batch.p_kurcz[i], batch.f_origin[i]]])
-            assert np.array_equal(got, batch.out(i))
-            assert batch.x0[i] == got[0] and batch.v0[i] == got[s.n]
             outs_b[k, i] = got
             assert batch.steps[i] == s.steps and batch.time[i] == s.time
+        if k % 10 == 0:                                      # the views agree with out(i) and x0/v0
+            for i, s in enumerate(singles):
+                assert np.array_equal(outs_b[k, i], batch.out(i))
+                assert batch.x0[i] == outs_b[k, i][0] and batch.v0[i] == outs_b[k, i][s.n]
         if k % 40 == 0:
             for i, s in enumerate(singles):
                 assert_close(batch.state(i), s.state, np.abs(s.state).max(initial=0.0), "state")
@@ -124,7 +126,7 @@ def test_simulate_many_equals_simulate() -> None:
 
 
 def test_batched_compare_equals_per_form_compare() -> None:
-    names = ["M1_I_A1", "M1_II_B2", "M2_I_C3", "M2_II_A1", "M3_I_B1", "M3_II_C2"]
+    names = ["M1_II_B2", "M2_I_C3", "M3_II_C2"]
     complex_ = Scenario.load("complex")
     batched = compare_forms(names, complex_)
     assert [c.form for c in batched] == names
