@@ -191,6 +191,22 @@ def cmd_bench(ns: argparse.Namespace) -> int:
         print(f"  solve_ivp {r['method']:<6} rtol={r['rtol']:.0e}: {r['seconds']:8.3f} s = "
               f"{r['ratio_to_exact']:8.0f}x the exact stepper, max rel error {r['max_rel_error']:.1e}"
               f" ({r['nfev']} evaluations)")
+    bt = ivp["batched"]
+    print(f"  batched exact stepper, all {bt['forms']} forms at once: {bt['seconds_per_form'] * 1e3:.3f} ms per form"
+          f" ({bt['seconds_per_form_with_setup'] * 1e3:.3f} ms with discretisation); solve_ivp per form is "
+          + ", ".join(f"{r['method']} rtol={r['rtol']:.0e} {r['ratio_to_batched']:.0f}x" for r in ivp["solve_ivp"]))
+    print("\nBatched stepping (forms cycling over the 54, DES/IDE alternating, every 3rd muscle displaced),"
+          " µs per muscle-step, best / median / worst of the runs:")
+    for r in result["batch"]:
+        st = r["step"]
+        line = (f"  {r['muscles']:>4} muscles ({r['shape_groups']} map shapes): step {st['best']:.3f} / "
+                f"{st['median']:.3f} / {st['worst']:.3f}")
+        for name, p in r.get("product_only", {}).items():
+            line += f"; product only, {name} {p['best']:.3f}"
+        print(line)
+    oc = result["offline_compare"]
+    print(f"\ncompare all ({oc['forms']} forms x DES/IDE = {oc['muscles']} muscles, {oc['samples']} samples, one batch):"
+          f" {oc['seconds']:.3f} s (set-up {oc['setup_seconds']:.3f} s, stepping {oc['simulate_seconds']:.3f} s)")
     return 0
 
 

@@ -1,5 +1,6 @@
-"""``muscle-ros bench``: step cost per solver and model size, and the exact stepper
-against scipy's ``solve_ivp`` on the same scenario, in one run (ratios, not absolutes)."""
+"""``muscle-ros bench``: step cost per solver and model size, the batched stepper
+(``batch_bench``), and the exact stepper against scipy's ``solve_ivp`` on the same
+scenario, in one run (ratios, not absolutes)."""
 
 from __future__ import annotations
 
@@ -132,5 +133,16 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
 
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
+    from .batch_bench import batch_costs, batched_seconds_per_form, offline_compare
+
     runs = IVP_RUNS[2:4] if quick else IVP_RUNS
-    return {"step_costs": step_costs(steps=2000 if quick else 20000), "ivp": ivp_comparison(runs=runs)}
+    ivp = ivp_comparison(runs=runs)
+    # The batch steps all 54 forms at once: its cost per form against solve_ivp per form.
+    per_form = batched_seconds_per_form(ivp["scenario"], ivp["rate_hz"], runs=1 if quick else 3)
+    ivp["batched"] = per_form
+    for r in ivp["solve_ivp"]:
+        r["ratio_to_batched"] = r["seconds"] / per_form["seconds_per_form"]
+    return {"step_costs": step_costs(steps=2000 if quick else 20000), "ivp": ivp,
+            "batch": batch_costs(sizes=(1, 10, 100) if quick else (1, 10, 100, 500), steps=200 if quick else 2000,
+                                 runs=5 if quick else 9, layouts=not quick),
+            "offline_compare": offline_compare(runs=1 if quick else 3)}

@@ -1,0 +1,144 @@
+"""Benchmarks of the batched stepper (part of ``muscle-ros bench``).
+
+* ``batch_costs``: µs per muscle-step of ``BatchStepper.step`` for groups of
+  1, 10, 100, 500 muscles (forms cycling over the 54, DES/IDE alternating,
+  every third muscle in displacement drive), and the product alone for the
+  layouts we considered, so the choice stays justified by numbers:
+  grouped (one stacked matmul per map shape, the one used), padded (every map
+  zero-padded to the largest, one matmul), scipy.sparse block-diagonal CSR.
+* ``offline_compare``: ``compare all`` (54 forms, DES and IDE, complex
+  exertion) with its set-up/stepping split.
+* ``batched_vs_ivp``: seconds per form of the batched offline run against
+  solve_ivp per form on the same force-drive scenario.
+"""
+
+from __future__ import annotations
+
+import gc
+import statistics
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from .batch import BatchStepper
+from .chain import form, form_names
+from .scenario import Scenario
+from .types import Solver
+
+__all__ = ["batch_costs", "offline_compare", "batched_group", "batched_seconds_per_form"]
+
+
+def batched_group(m: int, rate_hz: float = 1000.0) -> tuple[BatchStepper, np.ndarray]:
+    """m muscles: forms cycling over the 54, DES/IDE alternating; drive codes (every third displaced)."""
+    names = form_names()
+    solvers = [Solver.DES, Solver.IDE]
+    batch = BatchStepper.build([form(names[i % len(names)]) for i in range(m)],
+                               [solvers[(i // len(names) + i) % 2] for i in range(m)], rate_hz)
+    return batch, (np.arange(m) % 3 == 2).astype(np.int8)
+
+
+def _runs(fn: Callable[[], None], calls: int, runs: int) -> list[float]:
+    """Seconds per call of ``runs`` timed runs of ``calls`` calls each (GC paused)."""
+    out = []
+    gc.disable()
+    try:
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            out.append((time.perf_counter() - t0) / calls)
+    finally:
+        gc.enable()
+    return out
+
+
+def _stats(per_call: list[float], m: int) -> dict[str, float]:
+    us = [t / m * 1e6 for t in per_call]
+    return {"best": min(us), "median": statistics.median(us), "worst": max(us)}
+
+
+def _layouts(batch: BatchStepper) -> dict[str, Callable[[], None]]:
+    """The product alone, for each layout considered (force maps)."""
+    import scipy.sparse as sp
+
+    groups = batch._groups
+
+    def grouped() -> None:
+        for maps, xv, rv in groups:
+            np.matmul(maps, xv, out=rv)
+
+    maps = [s._maps[next(iter(s._maps))] for s in batch.steppers]
+    rmax, cmax = max(a.shape[0] for a in maps), max(a.shape[1] for a in maps)
+    padded = np.zeros((len(maps), rmax, cmax))
+    for i, a in enumerate(maps):
+        padded[i, :a.shape[0], :a.shape[1]] = a
+    xp, rp = np.zeros((len(maps), cmax, 1)), np.zeros((len(maps), rmax, 1))
+    block = sp.block_diag(maps, format="csr")
+    xb = np.zeros(block.shape[1])
+    return {"grouped matmul (used)": grouped,
+            "padded matmul": lambda: np.matmul(padded, xp, out=rp),
+            "scipy.sparse CSR": lambda: block @ xb}
+
+
+def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, runs: int = 7,
+                layouts: bool = True) -> list[dict[str, Any]]:
+    """µs per muscle-step (best, median, worst of ``runs``) per group size."""
+    rows = []
+    for m in sizes:
+        batch, drive = batched_group(m)
+        f, a = np.full(m, 10.0), np.full(m, 0.5)
+        x = np.full(m, -1e-6)
+        calls = max(50, steps * 10 // max(m, 10))
+        row: dict[str, Any] = {"muscles": m, "shape_groups": len(batch._groups),
+                               "step": _stats(_runs(lambda: batch.step(f, a, x, drive), calls, runs), m)}
+        if layouts:
+            row["product_only"] = {name: _stats(_runs(fn, calls, runs), m) for name, fn in _layouts(batch).items()}
+        rows.append(row)
+    return rows
+
+
+def offline_compare(runs: int = 3) -> dict[str, Any]:
+    """``compare all`` (54 forms x DES/IDE, complex exertion, cached IDE coefficients)."""
+    from .compare import compare_forms
+    from .ide_coefficients import ide_coefficients
+    from .simulate import simulate_many
+
+    names = form_names()
+    sc = Scenario.load("complex")
+    for name in names:
+        ide_coefficients(form(name))           # warm the cache (the target assumes cached coefficients)
+    total = [float("inf")]
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        compare_forms(names, sc)
+        total.append(time.perf_counter() - t0)
+    chains = [form(n) for n in names for _ in Solver]
+    solvers = [s for _ in names for s in Solver]
+    t0 = time.perf_counter()
+    batch = BatchStepper.build(chains, solvers, 1000.0)
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate_many(chains, sc, solvers, batch=batch)
+    stepping = time.perf_counter() - t0
+    return {"forms": len(names), "muscles": len(chains), "samples": int(round(sc.duration * 1000)),
+            "seconds": min(total), "setup_seconds": setup, "simulate_seconds": stepping}
+
+
+def batched_seconds_per_form(scenario: str = "eccentric_concentric", rate_hz: float = 1000.0,
+                             runs: int = 3) -> dict[str, float]:
+    """DES of all 54 forms through one batch on ``scenario``: seconds per form (stepping, and with set-up)."""
+    from .simulate import simulate_many
+
+    sc = Scenario.load(scenario)
+    chains = [form(n) for n in form_names()]
+    t0 = time.perf_counter()
+    batch = BatchStepper.build(chains, [Solver.DES] * len(chains), rate_hz)
+    setup = time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        simulate_many(chains, sc, [Solver.DES] * len(chains), rate_hz, batch=batch)
+        best = min(best, time.perf_counter() - t0)
+    return {"forms": len(chains), "seconds_per_form": best / len(chains),
+            "seconds_per_form_with_setup": (best + setup) / len(chains)}
