@@ -182,7 +182,7 @@ class BatchStepper:
         self._force_idx, self._disp_idx = force_idx, disp_idx
         self._if_force = self._i_f[force_idx]
         self._ix0_disp, self._iv0_disp = self._i_x0[disp_idx], self._i_v0[disp_idx]
-        self._patch_disp = np.concatenate([self._r_x0[disp_idx], self._r_ox0[disp_idx]])
+        self._rx0_disp, self._rox0_disp = self._r_x0[disp_idx], self._r_ox0[disp_idx]
         self._pattern = drive.astype(np.int8).tobytes()
 
     # -- stepping --------------------------------------------------------------
@@ -200,24 +200,27 @@ class BatchStepper:
             d = d.astype(np.int8)
         if d.tobytes() != self._pattern:
             self._set_pattern(d)
-        x, r, put = self._x, self._r, np.put
+        # fancy setitem, and take without bounds mode: np.put / take(mode="raise")
+        # buffer and check every element (measured 3-5x slower at 100 muscles)
+        x, r = self._x, self._r
         if self._all_force:
-            put(x, self._i_f, f)
+            x[self._i_f] = f
         else:
             if self._force_idx.size:
-                put(x, self._if_force, f[self._force_idx])
+                x[self._if_force] = f[self._force_idx]
             xd = xc[self._disp_idx]
             v = np.subtract(xd, x[self._ix0_disp])
             np.multiply(v, self.rate_hz, out=v)
-            put(x, self._iv0_disp, v)
-        put(x, self._i_a, a)
+            x[self._iv0_disp] = v
+        x[self._i_a] = a
         matmul = np.matmul
         for maps, xv, rv in self._groups:
             matmul(maps, xv, out=rv)
         if not self._all_force:
-            put(r, self._patch_disp, xd)              # x0 state and published x0 := x_cmd
-        np.take(r, self._gather, out=self._t)
-        put(x, self._state_dst, self._t_state)
+            r[self._rx0_disp] = xd                    # x0 state and published x0 := x_cmd
+            r[self._rox0_disp] = xd
+        np.take(r, self._gather, out=self._t, mode="wrap")      # indices are in range by construction
+        x[self._state_dst] = self._t_state
         np.add(self.steps, 1, out=self.steps)
         np.multiply(self.steps, self.dt, out=self.time)
 

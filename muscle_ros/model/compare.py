@@ -25,13 +25,13 @@ def relative_error_percent(des: float, ide: float) -> float:
 def max_relative_difference(a: SimulationResult, b: SimulationResult) -> float:
     """max over output signals of max_t |a - b| / max_t |a| (signals that are not all zero)."""
     worst = 0.0
-    signals = [a.x.T, a.v.T, a.element_force.T, [a.p_kurcz], [a.f_origin]]
-    others = [b.x.T, b.v.T, b.element_force.T, [b.p_kurcz], [b.f_origin]]
-    for group_a, group_b in zip(signals, others):
-        for sa, sb in zip(group_a, group_b):
-            scale = float(np.max(np.abs(sa)))
-            if scale > 0.0:
-                worst = max(worst, float(np.max(np.abs(sa - sb))) / scale)
+    for sa, sb in ((a.x, b.x), (a.v, b.v), (a.element_force, b.element_force),
+                   (a.p_kurcz[:, None], b.p_kurcz[:, None]), (a.f_origin[:, None], b.f_origin[:, None])):
+        scale = np.max(np.abs(sa), axis=0)          # per signal (column), over the run
+        diff = np.max(np.abs(sa - sb), axis=0)
+        nonzero = scale > 0.0
+        if nonzero.any():
+            worst = max(worst, float(np.max(diff[nonzero] / scale[nonzero])))
     return worst
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from typing import Sequence
+from typing import Any, Sequence
 
 from .batch import DRIVE_CODES, BatchStepper
 from .chain import Chain
@@ -127,17 +127,20 @@ def simulate(chain: Chain, scenario: Scenario, solver: Solver | str = Solver.DES
     return _result(chain.name, solver, rate_hz, smp, res)
 
 
-def _result(name: str, solver: Solver, rate_hz: float, smp: ScenarioSamples, res: dict[str, Array]) -> SimulationResult:
-    def pad(a: Array) -> Array:
-        return np.concatenate([[0.0], a])
+def _result(name: str, solver: Solver, rate_hz: float, smp: ScenarioSamples, res: dict[str, Array],
+            shared: dict[str, Any] | None = None) -> SimulationResult:
+    """A result from stacked outputs; ``shared`` holds the input columns common to a batch's results."""
+    if shared is None:
+        def pad(a: Array) -> Array:
+            return np.concatenate([[0.0], a])
 
+        shared = {"t": np.arange(smp.steps + 1) / rate_hz, "external_force": pad(smp.external_force),
+                  "activation": pad(smp.activation), "insertion_displacement": pad(smp.insertion_displacement),
+                  "drive": (smp.drive[0], *smp.drive), "phase": np.concatenate([[0], smp.phase])}
     return SimulationResult(
-        chain=name, solver=solver, rate_hz=float(rate_hz),
-        t=np.arange(smp.steps + 1) / rate_hz, x=res["x"], v=res["v"], element_force=res["element_force"],
-        p_kurcz=res["p_kurcz"], f_origin=res["f_origin"], external_force=pad(smp.external_force),
-        activation=pad(smp.activation), insertion_displacement=pad(smp.insertion_displacement),
-        drive=(smp.drive[0], *smp.drive), phase=np.concatenate([[0], smp.phase]),
-        phase_names=smp.phase_names)
+        chain=name, solver=solver, rate_hz=float(rate_hz), x=res["x"], v=res["v"],
+        element_force=res["element_force"], p_kurcz=res["p_kurcz"], f_origin=res["f_origin"],
+        phase_names=smp.phase_names, **shared)
 
 
 def run_batch_samples(batch: BatchStepper, smp: ScenarioSamples) -> list[dict[str, Array]]:
@@ -154,14 +157,16 @@ def run_batch_samples(batch: BatchStepper, smp: ScenarioSamples) -> list[dict[st
             batch.reset()
         step(f[k], a[k], x[k], drive[k])
         out[k + 1] = res
+    # Per-muscle columns as views of the one history array (no copies: copying
+    # 540 strided column blocks of a 5000 x 2000 array cost more than the stepping).
     total = int(batch.offsets[-1])
     s0 = 4 * m
     results = []
     for i in range(m):
         lo, hi = s0 + int(batch.offsets[i]), s0 + int(batch.offsets[i + 1])
-        results.append({"x": out[:, lo:hi].copy(), "v": out[:, lo + total:hi + total].copy(),
-                        "element_force": out[:, lo + 2 * total:hi + 2 * total].copy(),
-                        "p_kurcz": out[:, 2 * m + i].copy(), "f_origin": out[:, 3 * m + i].copy()})
+        results.append({"x": out[:, lo:hi], "v": out[:, lo + total:hi + total],
+                        "element_force": out[:, lo + 2 * total:hi + 2 * total],
+                        "p_kurcz": out[:, 2 * m + i], "f_origin": out[:, 3 * m + i]})
     return results
 
 
@@ -182,4 +187,7 @@ def simulate_many(chains: Sequence[Chain], scenario: Scenario, solvers: Sequence
     bt.reset()
     smp = scenario.sample(rate_hz)
     res = run_batch_samples(bt, smp)
-    return [_result(c.name, s, rate_hz, smp, r) for c, s, r in zip(chains, parsed, res)]
+    first = _result(chains[0].name, parsed[0], rate_hz, smp, res[0])
+    shared = {k: getattr(first, k) for k in ("t", "external_force", "activation", "insertion_displacement",
+                                             "drive", "phase")}
+    return [first] + [_result(c.name, s, rate_hz, smp, r, shared) for c, s, r in zip(chains[1:], parsed[1:], res[1:])]
