@@ -70,3 +70,16 @@ def test_bench_quick_json(capsys) -> None:
     assert {r["method"] for r in data["ivp"]["solve_ivp"]} == {"LSODA"}
     assert all(r["max_rel_error"] < 1e-6 for r in data["ivp"]["solve_ivp"])
     assert data["ivp"]["exact"]["max_rel_error"] < 1e-12
+
+
+def test_simulate_several_forms_is_one_batch_equal_to_single_runs(tmp_path, capsys) -> None:
+    out = tmp_path / "run.npz"
+    assert main(["simulate", "M1_I_A1", "M3_II_C2", "--solver", "ide", "--scenario", "step", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "2 forms" in text and "one batch" in text
+    for name in ("M1_I_A1", "M3_II_C2"):
+        single = tmp_path / f"{name}.npz"
+        assert main(["simulate", name, "--solver", "ide", "--scenario", "step", "--out", str(single)]) == 0
+        batched, one = np.load(tmp_path / f"run_{name}.npz"), np.load(single)
+        for key in one.files:
+            assert np.array_equal(batched[key], one[key]), (name, key)

@@ -78,30 +78,53 @@ def cmd_info(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _per_form(path: str, name: str, several: bool) -> str:
+    """``path`` itself for one form; ``stem_<form>.suffix`` beside it for several."""
+    if not several:
+        return path
+    p = Path(path)
+    return str(p.with_name(f"{p.stem}_{Path(name).stem}{p.suffix}"))
+
+
 def cmd_simulate(ns: argparse.Namespace) -> int:
+    from ..model import simulate_many
+
+    specs = ns.forms or ["M1_I_A1"]
+    several = len(specs) > 1
     try:
-        chain = load_chain(ns.form)
+        chains = [load_chain(spec) for spec in specs]
         scenario = Scenario.load(ns.scenario)
+        solver = Solver.parse(ns.solver)
         t0 = time.perf_counter()
-        result = simulate(chain, scenario, Solver.parse(ns.solver), ns.rate)
+        # one form: its own Stepper; several: one batch (bitwise the same results)
+        results = ([simulate(chains[0], scenario, solver, ns.rate)] if not several
+                   else simulate_many(chains, scenario, [solver] * len(chains), ns.rate))
         seconds = time.perf_counter() - t0
         if ns.out:
-            result.save(ns.out)
+            for spec, result in zip(specs, results):
+                result.save(_per_form(ns.out, spec, several))
     except (ConfigError, ModelError) as exc:
         return _fail(exc)
-    print(f"{chain.name}, {result.solver.value.upper()}, scenario {scenario.name}, {ns.rate:g} Hz: "
-          f"{len(result.t) - 1} steps in {seconds:.3f} s")
-    print(f"  {'phase':<12} {'drive':<13} {'static value':>22}")
-    for pv in result.phase_values():
-        unit = "m" if pv.quantity == "x0" else "N"
-        print(f"  {pv.phase:<12} {pv.drive.value:<13} {pv.quantity:>8} = {pv.value: .10g} {unit}")
-    if ns.out:
-        print(f"  samples written to {ns.out}")
-    if ns.plot:
-        from ..plots import plot_simulation
+    if several:
+        print(f"{len(results)} forms, {solver.value.upper()}, scenario {scenario.name}, {ns.rate:g} Hz, one batch: "
+              f"{len(results[0].t) - 1} steps in {seconds:.3f} s")
+    for spec, chain, result in zip(specs, chains, results):
+        if not several:
+            print(f"{chain.name}, {result.solver.value.upper()}, scenario {scenario.name}, {ns.rate:g} Hz: "
+                  f"{len(result.t) - 1} steps in {seconds:.3f} s")
+        else:
+            print(f"{chain.name}:")
+        print(f"  {'phase':<12} {'drive':<13} {'static value':>22}")
+        for pv in result.phase_values():
+            unit = "m" if pv.quantity == "x0" else "N"
+            print(f"  {pv.phase:<12} {pv.drive.value:<13} {pv.quantity:>8} = {pv.value: .10g} {unit}")
+        if ns.out:
+            print(f"  samples written to {_per_form(ns.out, spec, several)}")
+        if ns.plot:
+            from ..plots import plot_simulation
 
-        plot_simulation([result], ns.plot)
-        print(f"  plot written to {ns.plot}")
+            plot_simulation([result], _per_form(ns.plot, spec, several))
+            print(f"  plot written to {_per_form(ns.plot, spec, several)}")
     return 0
 
 
@@ -219,8 +242,10 @@ def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None
     p.add_argument("--json", action="store_true", help="one JSON object")
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("simulate", help="run a form through a scenario with one solver")
-    p.add_argument("form", nargs="?", default="M1_I_A1", help="form name or chain YAML (default M1_I_A1)")
+    p = sub.add_parser("simulate", help="run forms through a scenario with one solver (several: one batch)")
+    p.add_argument("forms", nargs="*", metavar="FORM",
+                   help="form names or chain YAMLs (default M1_I_A1); several run as one batch, "
+                        "--out/--plot then get _<form> before the suffix")
     p.add_argument("--solver", default="des", choices=[s.value for s in Solver])
     p.add_argument("--scenario", default="complex", help="name in config/scenarios/ or YAML path (default complex)")
     p.add_argument("--rate", type=float, default=1000.0, help="step rate [Hz] (default 1000)")

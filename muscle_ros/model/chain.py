@@ -12,7 +12,7 @@ import math
 import re
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -93,15 +93,16 @@ class Chain:
     def n(self) -> int:
         return len(self.masses_exact)
 
-    @property
+    # float views are cached (Fraction arithmetic showed in stepper set-up profiles)
+    @cached_property
     def masses(self) -> tuple[float, ...]:
         return tuple(float(m) for m in self.masses_exact)
 
-    @property
+    @cached_property
     def stiffness(self) -> tuple[float, ...]:
         return tuple(float(k) for k in self.stiffness_exact)
 
-    @property
+    @cached_property
     def damping(self) -> tuple[float, ...]:
         """L_j [N s/m] of every element."""
         return tuple(float(self.damping_exact * k) for k in self.stiffness_exact)
