@@ -10,14 +10,16 @@ muscle's outputs are bitwise those of its own Stepper.
 
 Layout choice (measured, ``muscle-ros bench`` shows the numbers):
   * padded single product (every map zero-padded to the largest shape, one
-    matmul or einsum): more work (M2 maps are 1/10 of M3-IDE ones) and NOT
-    bitwise - padding rows or columns changes OpenBLAS's blocking of the dot
-    products, so results move by rounding (IDE outputs then differ by ~1e-13);
+    matmul or einsum): more work (an M2-DES map is 1/10 of an M3-IDE one),
+    slower from ~100 muscles on, and not bitwise - padding changes OpenBLAS's
+    blocking of the dot products (measured: outputs move by <= 4e-16 of the
+    signal over the complex exertion, inside the 1e-14 requirement);
   * block-diagonal dense: O(m^2) work, 40x slower at 100 muscles;
   * scipy.sparse CSR block diagonal: one call but ~2x slower than the grouped
     stacks, and its row sums are in another order (not bitwise either).
-  Stacked matmul per shape group wins at every group size we ran and is exact
-  by construction; the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE).
+  Stacked matmul per shape group is fastest from ~100 muscles (at 10 muscles
+  padded is within noise of it: 2 shapes there) and exact by construction;
+  the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE), custom chains add theirs.
 
 Buffers (flat, group-major, muscle order inside a group):
   X  inputs  [z; u] per muscle (c entries)    - each group a (k, c) block
