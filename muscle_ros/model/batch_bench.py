@@ -90,8 +90,13 @@ def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, r
         f, a = np.full(m, 10.0), np.full(m, 0.5)
         x = np.full(m, -1e-6)
         calls = max(50, steps * 10 // max(m, 10))
+        step = batch.step
+
+        def one_step(f: np.ndarray = f, a: np.ndarray = a, x: np.ndarray = x, d: np.ndarray = drive) -> None:
+            step(f, a, x, d)
+
         row: dict[str, Any] = {"muscles": m, "shape_groups": len(batch._groups),
-                               "step": _stats(_runs(lambda: batch.step(f, a, x, drive), calls, runs), m)}
+                               "step": _stats(_runs(one_step, calls, runs), m)}
         if layouts:
             row["product_only"] = {name: _stats(_runs(fn, calls, runs), m) for name, fn in _layouts(batch).items()}
         rows.append(row)
@@ -121,7 +126,7 @@ def offline_compare(runs: int = 3) -> dict[str, Any]:
     t0 = time.perf_counter()
     simulate_many(chains, sc, solvers, batch=batch)
     stepping = time.perf_counter() - t0
-    return {"forms": len(names), "muscles": len(chains), "samples": int(round(sc.duration * 1000)),
+    return {"forms": len(names), "muscles": len(chains), "samples": round(sc.duration * 1000),
             "seconds": min(total), "setup_seconds": setup, "simulate_seconds": stepping}
 
 
