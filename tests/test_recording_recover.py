@@ -15,7 +15,7 @@ import yaml
 
 from muscle_ros.recording import BagReader, BagWriter, recover
 
-from test_recording_support import float64_cdr, read_all_rosbags
+from test_recording_support import float64_cdr, read_all_rosbags, rosbag2_mcap_metadata
 
 RATE = 4000  # messages per second written by the child (two topics)
 
@@ -101,6 +101,8 @@ def test_recover_after_sigkill(tmp_path):
     assert again.complete and again.metadata["muscle_ros"] == {"form": "M2_I_A1"}
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["message_count"] == summary.messages
+    back = rosbag2_mcap_metadata(bag / "crash_0.mcap")      # as rosbag2_storage_mcap reads it
+    assert back["message_count"] == summary.messages and back["custom_data"] == {"recovered_by": "muscle_ros recover"}
     assert (bag / "crash_0.mcap.orig").exists()
     # Idempotent on a complete bag
     assert recover(bag).was_complete

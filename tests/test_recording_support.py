@@ -33,3 +33,54 @@ def read_all_rosbags(bag: Path) -> list[tuple[str, int, object]]:
         for conn, t, raw in reader.messages():
             out.append((conn.topic, t, reader.deserialize(raw, conn.msgtype)))
     return out
+
+
+def rosbag2_mcap_metadata(mcap_path: Path) -> dict:
+    """The ``rosbag2`` record as rosbag2_storage_mcap (Jazzy) reads it back: a port of
+    MCAPStorage::read_metadata (rosbag2_storage_mcap/src/mcap_storage.cpp) and
+    YAML::convert<BagMetadata>::decode (rosbag2_storage/include/rosbag2_storage/yaml.hpp) as
+    of ros2/rosbag2 jazzy 64717ee802a29b15acdcecd36f3f8ef286ad18b8.  Raises KeyError/TypeError
+    where yaml-cpp's ``node[key].as<T>()`` would throw (a missing key, e.g. because the text is
+    wrapped in ``rosbag2_bagfile_information:``)."""
+    import yaml
+    from mcap.reader import make_reader
+
+    with open(mcap_path, "rb") as f:
+        records = [m for m in make_reader(f).iter_metadata() if m.name == "rosbag2"]
+    assert len(records) == 1, f"{len(records)} rosbag2 metadata records"
+    node = yaml.safe_load(records[0].metadata["serialized_metadata"])
+    version = int(node["version"])
+    out = {
+        "version": version,
+        "storage_identifier": str(node["storage_identifier"]),
+        "duration_ns": int(node["duration"]["nanoseconds"]),
+        "starting_time_ns": int(node["starting_time"]["nanoseconds_since_epoch"]),
+        "message_count": int(node["message_count"]),
+        "relative_file_paths": [str(p) for p in node["relative_file_paths"]],
+        "topics": {},
+    }
+    for info in node["topics_with_message_count"]:
+        tm = info["topic_metadata"]
+        profiles = tm["offered_qos_profiles"]
+        if version >= 9:   # a YAML sequence of mappings with string enums
+            assert isinstance(profiles, list), profiles
+            for p in profiles:
+                for key in ("history", "reliability", "durability", "liveliness"):
+                    assert isinstance(p[key], str), (key, p[key])
+                for key in ("deadline", "lifespan", "liveliness_lease_duration"):
+                    int(p[key]["sec"]), int(p[key]["nsec"])
+                int(p["depth"]), bool(p["avoid_ros_namespace_conventions"])
+        out["topics"][str(tm["name"])] = {"type": str(tm["type"]), "serialization_format":
+                                          str(tm["serialization_format"]), "qos": profiles,
+                                          "type_description_hash": str(tm["type_description_hash"]),
+                                          "message_count": int(info["message_count"])}
+    if version >= 3:
+        str(node["compression_format"]), str(node["compression_mode"])
+    if version >= 5:
+        out["files"] = [{"path": str(f["path"]), "message_count": int(f["message_count"])} for f in node["files"]]
+    if version >= 6:
+        assert isinstance(node["custom_data"], dict), node["custom_data"]
+        out["custom_data"] = dict(node["custom_data"])
+    if version >= 8:
+        out["ros_distro"] = str(node["ros_distro"])
+    return out

@@ -19,7 +19,7 @@ from muscle_ros.recording import (BagReader, BagWriter, QosProfile, RecordingErr
                                   SchemaError, definition_text)
 from muscle_ros.recording.qos import Durability, Reliability, parse_qos
 
-from test_recording_support import float64_cdr, joint_state_cdr, read_all_rosbags
+from test_recording_support import float64_cdr, joint_state_cdr, read_all_rosbags, rosbag2_mcap_metadata
 
 T0 = 1_700_000_000_000_000_000
 
@@ -92,7 +92,8 @@ def test_mcap_layout_matches_spec(tmp_path):
         text = js.data.decode()
         assert text == definition_text("sensor_msgs/msg/JointState")
         parts = text.split("\n" + "=" * 80 + "\n")
-        assert [p.splitlines()[0] for p in parts[1:]] == ["MSG: std_msgs/msg/Header", "MSG: builtin_interfaces/msg/Time"]
+        # the type as written in the field (rosbag2_cpp): `std_msgs/Header header`, `builtin_interfaces/Time stamp`
+        assert [p.splitlines()[0] for p in parts[1:]] == ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
         assert parts[0].startswith((Path(sys.prefix) / "share/sensor_msgs/msg/JointState.msg").read_text()[:40])
         for ch in summary.channels.values():
             profiles = yaml.safe_load(ch.metadata["offered_qos_profiles"])
@@ -100,8 +101,15 @@ def test_mcap_layout_matches_spec(tmp_path):
             assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
         md = {m.name: m.metadata for m in reader.iter_metadata()}
     meta_text = (bag / "metadata.yaml").read_text()
-    assert md["rosbag2"]["serialized_metadata"] == meta_text
     info = yaml.safe_load(meta_text)["rosbag2_bagfile_information"]
+    # the MCAP record is the bare BagMetadata (what metadata.yaml has under its root key), only
+    # key serialized_metadata, and rosbag2_storage_mcap's reader decodes it
+    assert set(md["rosbag2"]) == {"serialized_metadata"}
+    assert yaml.safe_load(md["rosbag2"]["serialized_metadata"]) == info
+    assert "rosbag2_bagfile_information" not in md["rosbag2"]["serialized_metadata"]
+    back = rosbag2_mcap_metadata(bag / "b_0.mcap")
+    assert back["version"] == 9 and back["message_count"] == 600 and back["relative_file_paths"] == ["b_0.mcap"]
+    assert back["topics"]["/m/surface_points"]["message_count"] == 300 and back["ros_distro"] == "jazzy"
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["relative_file_paths"] == ["b_0.mcap"] and info["message_count"] == 600
     assert info["duration"]["nanoseconds"] == 299 * 1_000_000 + 10
@@ -116,8 +124,8 @@ def test_mcap_layout_matches_spec(tmp_path):
 def test_diagnostic_array_schema_has_each_dependency_once():
     text = definition_text("diagnostic_msgs/msg/DiagnosticArray")
     heads = [line for line in text.splitlines() if line.startswith("MSG: ")]
-    assert heads == ["MSG: diagnostic_msgs/msg/DiagnosticStatus", "MSG: diagnostic_msgs/msg/KeyValue",
-                     "MSG: std_msgs/msg/Header", "MSG: builtin_interfaces/msg/Time"]
+    assert heads == ["MSG: diagnostic_msgs/DiagnosticStatus", "MSG: diagnostic_msgs/KeyValue",
+                     "MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
 
 
 def test_bad_calls_give_clear_errors(tmp_path):
@@ -251,3 +259,17 @@ def test_exit_without_close_still_finishes_the_bag(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and "crash without close" in proc.stderr
     assert len(read_all_rosbags(tmp_path / "bag")) == 500
+
+
+def test_rosbag2_reader_port_rejects_a_wrapped_record(tmp_path):
+    """The port of rosbag2_storage_mcap's read_metadata fails on the earlier, wrapped text."""
+    from mcap.writer import Writer
+
+    path = tmp_path / "wrapped.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        w.add_metadata("rosbag2", {"serialized_metadata": "rosbag2_bagfile_information:\n  version: 9\n"})
+        w.finish()
+    with pytest.raises(KeyError, match="version"):
+        rosbag2_mcap_metadata(path)

@@ -1,4 +1,14 @@
-"""rosbag2 ``metadata.yaml`` (version 9, Jazzy) for an MCAP bag."""
+"""rosbag2 bag metadata (version 9, Jazzy) for an MCAP bag: ``metadata.yaml`` and the
+``rosbag2`` metadata record inside the .mcap file.
+
+``bag_metadata_dict`` is the bare BagMetadata mapping (rosbag2_storage/yaml.hpp,
+``convert<BagMetadata>::encode``).  ``metadata.yaml`` wraps it in a root key
+``rosbag2_bagfile_information`` (rosbag2_storage metadata_io.cpp); the MCAP record
+``rosbag2`` / ``serialized_metadata`` holds it bare, as rosbag2_storage_mcap's
+mcap_storage.cpp writes it (``update_metadata``: ``YAML::Dump`` of the encoded node) and
+reads it back (``read_metadata``: ``YAML::Load`` then ``node["version"]``) — a wrapped text
+there makes ``ros2 bag play``/``reindex`` fail.
+"""
 
 from __future__ import annotations
 
@@ -12,11 +22,12 @@ from .errors import RecordingError
 from .qos import QosProfile, qos_to_dicts
 from .schema import type_hash
 
-__all__ = ["TopicSummary", "bag_metadata_dict", "metadata_yaml", "write_metadata_yaml",
-           "BAG_VERSION", "ROS_DISTRO"]
+__all__ = ["TopicSummary", "bag_metadata_dict", "metadata_yaml", "serialized_metadata",
+           "write_metadata_yaml", "BAG_VERSION", "ROS_DISTRO", "METADATA_ROOT"]
 
 BAG_VERSION = 9
 ROS_DISTRO = "jazzy"
+METADATA_ROOT = "rosbag2_bagfile_information"   # metadata.yaml only, never in the .mcap record
 
 
 @dataclass(frozen=True)
@@ -33,44 +44,50 @@ def bag_metadata_dict(mcap_name: str, topics: Sequence[TopicSummary], start_ns: 
     start = start_ns if count else 0
     duration = max(0, end_ns - start_ns) if count else 0
     return {
-        "rosbag2_bagfile_information": {
-            "version": BAG_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": count,
-            "topics_with_message_count": [
-                {
-                    "topic_metadata": {
-                        "name": t.name,
-                        "type": t.msgtype,
-                        "serialization_format": "cdr",
-                        "offered_qos_profiles": qos_to_dicts(t.qos),
-                        "type_description_hash": type_hash(t.msgtype),
-                    },
-                    "message_count": t.message_count,
-                }
-                for t in topics
-            ],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [mcap_name],
-            "files": [
-                {
-                    "path": mcap_name,
-                    "starting_time": {"nanoseconds_since_epoch": start},
-                    "duration": {"nanoseconds": duration},
-                    "message_count": count,
-                }
-            ],
-            # {} rather than null: rosbag2 (yaml-cpp) decodes custom_data as a map and rejects null
-            "custom_data": dict(custom_data) if custom_data else {},
-            "ros_distro": ROS_DISTRO,
-        }
+        "version": BAG_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": count,
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": t.name,
+                    "type": t.msgtype,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": qos_to_dicts(t.qos),
+                    "type_description_hash": type_hash(t.msgtype),
+                },
+                "message_count": t.message_count,
+            }
+            for t in topics
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [mcap_name],
+        "files": [
+            {
+                "path": mcap_name,
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "duration": {"nanoseconds": duration},
+                "message_count": count,
+            }
+        ],
+        # {} rather than null: rosbag2 (yaml-cpp) decodes custom_data as a map and rejects null
+        "custom_data": dict(custom_data) if custom_data else {},
+        "ros_distro": ROS_DISTRO,
     }
 
 
 def metadata_yaml(meta: Mapping[str, Any]) -> str:
+    """The text of ``metadata.yaml``: the bare metadata under ``rosbag2_bagfile_information``."""
+    return yaml.safe_dump({METADATA_ROOT: dict(meta)}, sort_keys=False, default_flow_style=False)
+
+
+def serialized_metadata(meta: Mapping[str, Any]) -> str:
+    """``serialized_metadata`` of the MCAP ``rosbag2`` record: the bare metadata (no wrapper)."""
+    if METADATA_ROOT in meta:
+        raise RecordingError(f"serialized_metadata must be the bare BagMetadata, not wrapped in {METADATA_ROOT}")
     return yaml.safe_dump(dict(meta), sort_keys=False, default_flow_style=False)
 
 

@@ -16,7 +16,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from .bagmeta import ROS_DISTRO, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml
+from .bagmeta import TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata, write_metadata_yaml
 from .errors import BagFormatError, RecordingError
 from .qos import parse_qos
 from .reader import find_mcap
@@ -131,9 +131,9 @@ def recover(path: "str | os.PathLike[str]", *, keep_original: bool = True,
                 if md.name != "rosbag2":
                     writer.add_metadata(md.name, dict(md.metadata))
             topics = _topic_summaries(scan, counts)
-            text = metadata_yaml(bag_metadata_dict(mcap_path.name, topics, start, end,
-                                                   {"recovered_by": "muscle_ros recover"}))
-            writer.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
+            meta = bag_metadata_dict(mcap_path.name, topics, start, end, {"recovered_by": "muscle_ros recover"})
+            text = metadata_yaml(meta)
+            writer.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta)})
             writer.finish()
             out.flush()
             os.fsync(out.fileno())

@@ -1,11 +1,14 @@
 """Message definitions from ``sys.prefix/share/<pkg>/msg/<Type>.msg``.
 
 ``definition_text`` builds the ``ros2msg`` schema text the way rosbag2's
-LocalMessageDefinitionSource does: the type's .msg file verbatim, then every
-dependency once (depth first, dependencies of each file in sorted order), each
-preceded by a line of 80 ``=`` and a line ``MSG: pkg/msg/Type`` (SPEC §7 and the
-rosbag2 message_definition_encoding document; rosbag2_cpp itself spells the name as
-written in the field, ``pkg/Type`` — both rosbags and mcap-ros2-support read either).
+LocalMessageDefinitionSource does (rosbag2_cpp/src/rosbag2_cpp/message_definitions/
+local_message_definition_source.cpp, Jazzy): the type's .msg file verbatim, then every
+dependency once (depth first; the dependencies of each file as a sorted set of the type
+names *as written in the field*, a bare ``Type`` prefixed with the file's package), each
+preceded by a line of 80 ``=`` and a line ``MSG: <name as written>`` — ``MSG:
+std_msgs/Header`` for ``std_msgs/Header header`` (SPEC §7).  Foxglove's parser
+(@foxglove/rosmsg) matches that name exactly and drops a topic whose schema says
+``MSG: std_msgs/msg/Header``.
 
 ``parse_fields`` gives the field layout used by the CDR code (cdr.py).
 """
@@ -48,8 +51,11 @@ _TYPE_RE = re.compile(rf"^({_NAME})(?:/(?:msg/)?({_NAME}))?$")
 _FIELD_RE = re.compile(
     r"^(?P<type>[A-Za-z0-9_/]+)(?P<strbound><=\d+)?(?P<array>\[(?P<bound><=)?(?P<len>\d*)\])?"
     r"\s+(?P<name>[A-Za-z][A-Za-z0-9_]*)(?P<rest>.*)$")
-# rosbag2's dependency regex: the first word of a line, optionally followed by [..].
+# rosbag2's MSG_FIELD_TYPE_REGEX: the first word of a line, optionally followed by [..].
 _DEP_RE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+# rosbag2's PRIMITIVE_TYPES (no wstring: rosbag2 would take it for a message type).
+_DEP_PRIMITIVES = frozenset(("bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+                             "uint16", "int32", "uint32", "int64", "uint64", "string"))
 
 
 @dataclass(frozen=True)
@@ -132,13 +138,14 @@ def parse_fields(msgtype: str) -> tuple[Field, ...]:
     return tuple(fields)
 
 
-def _dependencies(msgtype: str) -> list[str]:
-    package = msgtype.split("/")[0]
+def _dependencies(name: str) -> list[str]:
+    """The dependency names of one .msg file as rosbag2 spells them (sorted, as written)."""
+    package = normalize_type(name).split("/")[0]
     deps: set[str] = set()
-    for word in _DEP_RE.findall(msg_text(msgtype)):
-        if word in PRIMITIVE_SIZES or word in STRING_TYPES:
+    for word in _DEP_RE.findall(msg_text(name)):
+        if word in _DEP_PRIMITIVES:
             continue
-        deps.add(normalize_type(word, package))
+        deps.add(word if "/" in word else f"{package}/{word}")
     return sorted(deps)
 
 

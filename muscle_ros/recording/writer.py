@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 
 from mcap.writer import CompressionType, IndexType, Writer
 
-from .bagmeta import TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml, ROS_DISTRO
+from .bagmeta import TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata, write_metadata_yaml
 from .errors import RecordingError, RecordingInputError
 from .qos import QosProfile, dump_qos_yaml, parse_qos
 from .schema import definition_text, normalize_type, type_hash
@@ -390,7 +390,8 @@ class BagWriter:
                                          self._custom)
                 text = metadata_yaml(meta)
                 try:
-                    self._mcap.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
+                    # bare BagMetadata, only this key: as rosbag2_storage_mcap's update_metadata writes it
+                    self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta)})
                     self._mcap.finish()
                     os.fsync(self._fd)
                 except OSError as exc:
