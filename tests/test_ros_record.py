@@ -112,3 +112,74 @@ def test_io_error_mid_run_is_reported_and_publishing_goes_on(tmp_path):
     assert rc == 0, node.output
     assert "recording" in node.output and "failed" in node.output
     assert Path(bag).is_dir()
+
+
+QOS_PUBLISHER = """
+import sys, time, rclpy
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, LivelinessPolicy
+from std_msgs.msg import Float64
+rclpy.init()
+node = rclpy.create_node("qos_controller")
+qos = QoSProfile(depth=3, reliability=ReliabilityPolicy.BEST_EFFORT,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL, deadline=Duration(seconds=0.1),
+                 lifespan=Duration(seconds=2), liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+                 liveliness_lease_duration=Duration(seconds=1))
+pub = node.create_publisher(Float64, "/qos/activation", qos)
+wait = time.monotonic() + 60
+while pub.get_subscription_count() == 0 and time.monotonic() < wait:   # the node is up
+    time.sleep(0.05)
+assert pub.get_subscription_count() > 0, "the muscle node never subscribed"
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    pub.publish(Float64(data=0.5))
+    time.sleep(0.02)
+rclpy.shutdown()
+"""
+
+
+def test_offered_qos_are_the_real_publishers(tmp_path):
+    """Inputs: the QoS a controller in another process really offers (from the graph, as
+    rosbag2's recorder stores it); outputs: the node's own publishers'; no publisher: []."""
+    import subprocess
+    import sys
+
+    import yaml
+    from mcap.reader import make_reader
+
+    from test_recording_support import rosbag2_mcap_metadata
+
+    bag = tmp_path / "qos"
+    dom = DOMAIN + 3
+    env = {**os.environ, "ROS_DOMAIN_ID": str(dom)}
+    node = NodeProcess(dom, ["-r", "__ns:=/qos", "-p", f"record:={bag}"])
+    pub = subprocess.Popen([sys.executable, "-c", QOS_PUBLISHER, "3"], env=env)
+    try:
+        assert pub.wait(timeout=90) == 0
+    finally:
+        if pub.poll() is None:
+            pub.kill()
+        rc = node.stop(signal.SIGINT)
+    assert rc == 0, node.output
+    inf = {"sec": 9223372036, "nsec": 854775807}
+    controller = {"history": "unknown", "depth": 0, "reliability": "best_effort", "durability": "transient_local",
+                  "deadline": {"sec": 0, "nsec": 100_000_000}, "lifespan": {"sec": 2, "nsec": 0},
+                  "liveliness": "manual_by_topic", "liveliness_lease_duration": {"sec": 1, "nsec": 0},
+                  "avoid_ros_namespace_conventions": False}
+    own = {"history": "unknown", "depth": 0, "reliability": "reliable", "durability": "volatile",
+           "deadline": inf, "lifespan": inf, "liveliness": "automatic", "liveliness_lease_duration": inf,
+           "avoid_ros_namespace_conventions": False}
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    meta = {t["topic_metadata"]["name"]: (t["topic_metadata"]["offered_qos_profiles"], t["message_count"])
+            for t in info["topics_with_message_count"]}
+    with open(bag / "qos_0.mcap", "rb") as f:
+        channels = {c.topic: yaml.safe_load(c.metadata["offered_qos_profiles"])
+                    for c in make_reader(f).get_summary().channels.values()}
+    record = {k: v["qos"] for k, v in rosbag2_mcap_metadata(bag / "qos_0.mcap")["topics"].items()}
+    expected = {"/qos/activation": [controller], "/qos/external_force": [],
+                "/qos/insertion_displacement": [],
+                **{f"/qos/{n}": [own] for n in ("contractile_force", "origin_force", "surface_points",
+                                                "applied_input")}, "/diagnostics": [own]}
+    assert meta["/qos/activation"][1] >= 10
+    assert {k: v[0] for k, v in meta.items()} == expected
+    assert channels == expected and record == expected

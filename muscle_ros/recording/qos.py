@@ -193,10 +193,11 @@ def qos_to_dicts(profiles: Iterable[QosProfile]) -> list[dict[str, Any]]:
 
 
 def dump_qos_yaml(profiles: Iterable[QosProfile]) -> str:
-    """The YAML text rosbag2 stores in the ``offered_qos_profiles`` channel metadata."""
+    """The YAML text rosbag2 stores in the ``offered_qos_profiles`` channel metadata
+    (``[]`` for no publishers, as yaml-cpp dumps an empty sequence)."""
     dicts = qos_to_dicts(profiles)
     if not dicts:
-        return ""
+        return "[]"
     return yaml.safe_dump(dicts, sort_keys=False, default_flow_style=False).rstrip("\n")
 
 

@@ -130,7 +130,7 @@ class MuscleNode(Node):
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private))
                         for t in self.contract.topics}
-            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self)
 
         # -- loop and diagnostics ------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)

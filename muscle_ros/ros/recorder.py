@@ -17,7 +17,7 @@ from typing import Any, Callable, Sequence
 from ..recording import BagWriter, RecordingError
 from ..recording.qos import (Durability, History, Liveliness, QosDuration, QosProfile, Reliability)
 
-__all__ = ["TopicRecorder", "RecorderStats", "qos_from_rclpy", "subscription_qos", "message_class"]
+__all__ = ["TopicRecorder", "RecorderStats", "qos_from_rclpy", "offered_qos", "subscription_qos", "message_class"]
 
 
 def message_class(msgtype: str) -> type:
@@ -43,6 +43,19 @@ def qos_from_rclpy(q: Any) -> QosProfile:
         liveliness_lease_duration=_duration(q.liveliness_lease_duration),
         avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
     )
+
+
+def offered_qos(node: Any, topic: str, *, own: bool = False) -> tuple[QosProfile, ...]:
+    """The QoS profiles the publishers of ``topic`` offer, as the ROS graph reports them
+    (``get_publishers_info_by_topic``, what rosbag2's recorder stores: rosbag2_transport
+    recorder.cpp ``offered_qos_profiles_for_topic``).  ``own``: only ``node``'s own publishers.
+    Fast DDS reports history UNKNOWN and depth 0 for every endpoint (history and depth are
+    not part of DDS discovery); rosbag2 stores them so, and so do we."""
+    infos = node.get_publishers_info_by_topic(topic)
+    if own:
+        me = (node.get_name(), node.get_namespace())
+        infos = [i for i in infos if (i.node_name, i.node_namespace) == me]
+    return tuple(qos_from_rclpy(i.qos_profile) for i in infos)
 
 
 def subscription_qos(offered: Sequence[QosProfile], depth: int = 100) -> Any:
@@ -100,7 +113,7 @@ class TopicRecorder:
             msgtype = types[0]
             if len(types) > 1:
                 self._log(f"topic {topic} has several types {types}; recording {msgtype}")
-            offered = tuple(qos_from_rclpy(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic))
+            offered = offered_qos(self.node, topic)
             if not offered:
                 continue  # only subscribers so far: wait for a publisher to know its QoS
             try:
