@@ -68,7 +68,8 @@ def _contract_types() -> set[str]:
     out = set()
     for path in (REPO / "msgs_spec").glob("*.yaml"):
         data = yaml.safe_load(path.read_text())
-        for t in (data or {}).get("topics", []):
+        data = data or {}
+        for t in data.get("topics", []) + (data.get("group") or {}).get("topics", []):
             out.add(t["type"])
     return out
 
