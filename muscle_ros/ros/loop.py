@@ -56,6 +56,7 @@ class TickLoop:
         self.error: BaseException | None = None
         self.realtime_priority = 0
         self.cpu_latency_us = -1          # the CPU latency request held (-1 = none)
+        self.on_fail: Callable[[], None] | None = None   # how a failed tick stops the process
 
     def make_executor(self) -> Executor:
         return SingleThreadedExecutor()
@@ -71,7 +72,10 @@ class TickLoop:
             return
         self.error = exc
         self.node.get_logger().fatal(f"tick failed: {exc!r}; shutting down")
-        self.node.context.try_shutdown()
+        if self.on_fail is not None:     # node.main: an ordered stop from the main thread
+            self.on_fail()
+        else:                            # embedded in someone else's spin
+            self.node.context.try_shutdown()
 
 
 class ThreadLoop(TickLoop):

@@ -25,6 +25,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -37,6 +38,7 @@ from .loop import TickLoop, make_loop, runs_in_thread
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
+from .shutdown import SPIN_TIMEOUT_S, StopRequest
 
 __all__ = ["MuscleNode", "main"]
 
@@ -239,6 +241,8 @@ class MuscleNode(Node):
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
+        if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
+            return
         core, loop = self.core, self.loop
         w = loop.stats.window()
         last = self._diag_last
@@ -335,9 +339,15 @@ class MuscleNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """rclpy.init, spin until SIGINT/SIGTERM, shutdown.  Returns the exit code."""
+    """rclpy.init, spin until SIGINT/SIGTERM, an ordered stop.  Returns the exit code.
+
+    rclpy's own signal handlers are off (see ``shutdown``): a signal ends the spin loop;
+    then the tick loop is joined, the bag closed, the node destroyed and only then the
+    context shut down, so no callback or tick ever runs against a dead context.
+    """
     argv = list(sys.argv if args is None else ["muscle_ros_node", *args])
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
     node: MuscleNode | None = None
     code = 0
     try:
@@ -346,11 +356,13 @@ def main(args: Sequence[str] | None = None) -> int:
         except (ParameterError, RecordingUnavailable) as exc:
             print(f"muscle_ros node: {exc}", file=sys.stderr)
             return _EXIT_BAD_PARAM
+        node.loop.on_fail = stop.request
         executor = node.loop.make_executor()
         executor.add_node(node)
         node.start()
         try:
-            executor.spin()
+            while not stop() and executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         if node.loop.error is not None:
@@ -360,8 +372,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
+        stop.restore()
     return code
 
 
