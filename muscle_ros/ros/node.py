@@ -24,7 +24,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -35,6 +35,7 @@ from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop, runs_in_thread
+from .overload import LoopWindow, OverloadReporter, startup_rate_check
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
@@ -136,7 +137,8 @@ class MuscleNode(Node):
 
         # -- loop and diagnostics ------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
-        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0}
+        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0, "ticks": 0}
+        self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics,
                                             clock=steady)
@@ -247,9 +249,12 @@ class MuscleNode(Node):
         w = loop.stats.window()
         last = self._diag_last
         now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped,
-               "rejected": core.total_rejected(), "faults": core.model_faults}
+               "rejected": core.total_rejected(), "faults": core.model_faults, "ticks": loop.stats.count}
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
+        line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
+        if line is not None:
+            (self.get_logger().info if line.cleared else self.get_logger().warning)(line.message)
         stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
         rec_err = self.recorder.error if self.recorder else ""
@@ -328,7 +333,23 @@ class MuscleNode(Node):
             gc.freeze()
             if self.params.gc_mode is GcMode.DISABLE:
                 gc.disable()
+        warning = startup_rate_check(self.params.rate_hz, self._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
         self.loop.start()
+
+    def _tick_cost_ns(self, reps: int = 15) -> float:
+        """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
+        st = self.core.stepper
+        times = []
+        for _ in range(reps + 3):
+            t0 = time.perf_counter_ns()
+            st.step(0.0, 0.0)
+            for msg in self._msgs:
+                serialize_message(msg)
+            times.append(time.perf_counter_ns() - t0)
+        st.reset()                              # back to rest, model time 0, before the first tick
+        return float(sorted(times[3:])[reps // 2])
 
     def stop(self) -> None:
         self.loop.stop()
