@@ -1,0 +1,69 @@
+"""The overload lines' decision logic, fed with loop counters and a fake clock (no DDS)."""
+
+from __future__ import annotations
+
+import pytest
+
+from muscle_ros.ros.overload import LoopWindow, OverloadReporter, startup_rate_check
+
+
+def feed(rep: OverloadReporter, windows: list[tuple[float, int, int, int]]) -> list[tuple[float, str, bool]]:
+    out = []
+    for now, ticks, skipped, overruns in windows:
+        line = rep.update(LoopWindow(now, ticks, skipped, overruns))
+        if line is not None:
+            out.append((now, line.message, line.cleared))
+    return out
+
+
+def test_healthy_loop_prints_nothing():
+    rep = OverloadReporter(1000.0)
+    assert feed(rep, [(float(t), 1000 if t else 0, 0, 1) for t in range(30)]) == []
+
+
+def test_overload_is_reported_at_start_then_every_5_s_then_once_when_it_clears():
+    rep = OverloadReporter(100_000.0, report_every_s=5.0)
+    wins = [(0.0, 0, 0, 0)]
+    wins += [(float(t), 25_000, 75_000, 24_000) for t in range(1, 13)]      # 12 s overloaded
+    wins += [(float(t), 100_000, 0, 0) for t in range(13, 20)]              # held again
+    lines = feed(rep, wins)
+    assert [t for t, _m, _c in lines] == [1.0, 6.0, 11.0, 13.0]
+    first, second, third, cleared = (m for _t, m, _c in lines)
+    assert [c for _t, _m, c in lines] == [False, False, False, True]
+    assert first.startswith("loop overloaded: 25000.0 Hz achieved of 100000 Hz configured; "
+                            "75000 ticks skipped, 24000 overruns in the last 1.0 s")
+    # figures since the previous line, not since start
+    assert "375000 ticks skipped, 120000 overruns in the last 5.0 s" in second
+    assert third.startswith("loop still overloaded: 25000.0 Hz")
+    assert cleared.startswith("loop overload cleared after 12.0 s (100000 Hz held again)")
+    assert "25000.0 Hz achieved, 900000 ticks skipped, 288000 overruns" in cleared
+
+
+def test_skipped_ticks_alone_count_as_overload_and_a_new_episode_reports_again():
+    rep = OverloadReporter(1000.0)
+    wins = [(0.0, 0, 0, 0), (1.0, 1000, 300, 0), (2.0, 1000, 0, 0), (3.0, 1000, 0, 0), (4.0, 1000, 500, 3)]
+    lines = feed(rep, wins)
+    assert [(t, c) for t, _m, c in lines] == [(1.0, False), (2.0, True), (4.0, False)]
+    assert lines[2][1].startswith("loop overloaded:")
+
+
+def test_a_stalled_loop_is_overloaded():
+    rep = OverloadReporter(1000.0)
+    lines = feed(rep, [(0.0, 0, 0, 0), (1.0, 0, 0, 0)])
+    assert lines and "0.0 Hz achieved of 1000 Hz" in lines[0][1]
+
+
+def test_startup_check_warns_only_when_the_period_is_below_the_tick_cost():
+    assert startup_rate_check(1000.0, 80_000.0) is None            # 1 ms period, 80 us tick
+    assert startup_rate_check(12_500.0, 80_000.0) is None          # exactly one tick per period
+    msg = startup_rate_check(100_000.0, 80_000.0)
+    assert msg is not None
+    assert msg.startswith("rate_hz 100000: the period (10.0 us) is below the measured cost of one tick (~80.0 us")
+    assert "at most ~12500 Hz" in msg
+
+
+def test_bad_reporter_settings_are_rejected():
+    with pytest.raises(ValueError):
+        OverloadReporter(0.0)
+    with pytest.raises(ValueError):
+        OverloadReporter(1000.0, report_every_s=0.0)
