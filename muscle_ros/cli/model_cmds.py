@@ -110,6 +110,19 @@ def _is_recording(arg: str) -> bool:
     return p.is_dir() or p.suffix == ".mcap"
 
 
+def _missing_target(arg: str) -> ConfigError | None:
+    """The error for a compare target that is neither an existing bag/file nor a form name."""
+    if Path(arg).exists():
+        return None
+    try:
+        load_chain(arg)
+        return None
+    except ConfigError:
+        return ConfigError("target", f"no bag and no form named {arg!r} exists",
+                           "a recording (bag directory or .mcap file), a form name such as M1_I_A1 "
+                           "(`muscle-ros forms`), a chain YAML file, or 'all'")
+
+
 def cmd_compare(ns: argparse.Namespace) -> int:
     targets = ns.targets or ["all"]
     if len(targets) == 1 and _is_recording(targets[0]):
@@ -117,6 +130,10 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     from ..model.compare import compare_forms
 
     names = list(form_names()) if targets == ["all"] else targets
+    for name in names:
+        missing = _missing_target(name)
+        if missing is not None:
+            return _fail(missing)
     try:
         scenario = Scenario.load(ns.scenario)
         for name in names:
