@@ -71,17 +71,17 @@ def test_zoh_step_matches_40_digit_matrix_exponential(solver: str) -> None:
     a, b = (des_models(chain)[Drive.FORCE].a, des_models(chain)[Drive.FORCE].b)
     st = make_stepper(chain, solver, 1000.0)
     u = np.array([10.0, 0.7])
-    mp.mp.dps = 40
-    nz = a.shape[0]
-    for k in range(1, 41):
-        st.step(u[0], u[1])
-        if k in (1, 2, 5, 40):
-            t = k * 1e-3
-            gen = np.zeros((nz + 2, nz + 2))
-            gen[:nz, :nz], gen[:nz, nz:] = a * t, b * t
-            e = mp.expm(mp.matrix(gen.tolist()))
-            z = np.array([float(e[i, nz]) * u[0] + float(e[i, nz + 1]) * u[1] for i in range(nz)])
-            np.testing.assert_allclose(st.x, z[:chain.n], rtol=1e-11, atol=1e-13 * np.abs(z[:chain.n]).max())
+    with mp.workdps(40):
+        nz = a.shape[0]
+        for k in range(1, 41):
+            st.step(u[0], u[1])
+            if k in (1, 2, 5, 40):
+                t = k * 1e-3
+                gen = np.zeros((nz + 2, nz + 2))
+                gen[:nz, :nz], gen[:nz, nz:] = a * t, b * t
+                e = mp.expm(mp.matrix(gen.tolist()))
+                z = np.array([float(e[i, nz]) * u[0] + float(e[i, nz + 1]) * u[1] for i in range(nz)])
+                np.testing.assert_allclose(st.x, z[:chain.n], rtol=1e-11, atol=1e-13 * np.abs(z[:chain.n]).max())
 
 
 @pytest.mark.parametrize("solver", ["des", "ide"])

@@ -126,10 +126,17 @@ def _roots(det: Any) -> list[mp.mpc]:
 
 
 def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
-    """The exact derivation (seconds for the largest presets); see ``ide_coefficients`` for the cache."""
+    """The exact derivation (seconds for the largest presets); see ``ide_coefficients`` for the cache.
+
+    Works at ``_DPS`` digits locally (``mp.workdps``): mpmath's process-wide precision is unchanged.
+    """
+    with mp.workdps(_DPS):
+        return _derive(chain)
+
+
+def _derive(chain: Chain) -> IdeCoefficients:
     import sympy as sp
 
-    mp.mp.dps = _DPS
     s = sp.Symbol("s")
     n = chain.n
     nin = n - 1

@@ -122,8 +122,14 @@ class Stepper:
 
     # -- stepping --------------------------------------------------------------
     def step(self, external_force: float, activation: float, insertion_displacement: float = 0.0,
-             drive: Drive = Drive.FORCE) -> Array:
-        """One exact step with the inputs held over it; returns the output vector."""
+             drive: "Drive | str" = Drive.FORCE) -> Array:
+        """One exact step with the inputs held over it; returns the output vector.
+
+        ``drive`` is a ``Drive`` or its value ("force", "displacement"); anything else is a
+        ConfigError naming 'drive' (members pass two identity checks, strings are parsed).
+        """
+        if drive is not Drive.FORCE and drive is not Drive.DISPLACEMENT:
+            drive = Drive.parse(drive, "drive")
         buf, nz = self._buf, self.nz
         buf[nz + 1] = activation
         if drive is Drive.FORCE:
