@@ -72,13 +72,15 @@ def _cmd_record(ns: argparse.Namespace) -> int:
                 break
         st = rec.stats()
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        # The bag first: no callback runs once we stop spinning, and tearing DDS down can take
+        # seconds under load (a second signal or a kill then would leave no metadata.yaml).
         try:
             writer.close()
         except RecordingError as exc:
             print(f"muscle-ros record: {exc}", file=sys.stderr)
             code = 1
+        node.destroy_node()
+        rclpy.try_shutdown()
     for t, n in st.received.items():
         print(f"  {t} [{st.topics[t]}]: {n} messages")
     for t in st.waiting_for:
