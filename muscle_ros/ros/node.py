@@ -367,8 +367,8 @@ def main(args: Sequence[str] | None = None) -> int:
     context shut down, so no callback or tick ever runs against a dead context.
     """
     argv = list(sys.argv if args is None else ["muscle_ros_node", *args])
+    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopRequest()
     node: MuscleNode | None = None
     code = 0
     try:
