@@ -38,6 +38,7 @@ def info_dict(spec: str) -> dict[str, Any]:
     coef = ide_coefficients(chain)
     ide_ev = ide_eigenvalues(coef)
     re = np.abs(des_ev.real)
+    re_ide = np.abs(ide_ev.real)
     return {
         "form": chain.name,
         "n_points": chain.n,
@@ -50,11 +51,35 @@ def info_dict(spec: str) -> dict[str, Any]:
         "max_internal_force": chain.max_internal_force,
         "des_eigenvalues": [[float(e.real), float(e.imag)] for e in des_ev],
         "ide_eigenvalues": [[float(e.real), float(e.imag)] for e in ide_ev],
-        "stiffness_ratio": float(re.max() / re.min()),
+        "stiffness_ratio": float(re.max() / re.min()),            # over the DES eigenvalues
+        "ide_stiffness_ratio": float(re_ide.max() / re_ide.min()),  # over the IDE exponents s_i (Table 3)
+        **_geometry_info(chain),
         "ide": {"A2": coef.a2, "A1": coef.a1, "A0": coef.a0, "q": coef.q,
                 "static_stiffness": coef.static_stiffness,
                 "B": [[float(b.real), float(b.imag)] for b in coef.b]},
     }
+
+
+def _geometry_info(chain: Any) -> dict[str, Any]:
+    """F_max's meaning, the isometric insertion force and (presets) the geometry."""
+    from ..model.geometry import (deformation, element_rest_lengths, geometry_of, isometric_force,
+                                  isometric_state, tendon_elements)
+
+    out: dict[str, Any] = {
+        "max_internal_force_meaning": "sum of the internal forces P_j at a = 1, not the force at the insertion",
+        "isometric_force": isometric_force(chain, 1.0, 0.0),
+    }
+    geo = geometry_of(chain) if chain.n >= 3 else None
+    if geo is not None:
+        x, f = isometric_state(chain, 1.0, 0.0)
+        out["geometry"] = {
+            "belly_length": geo.belly_length, "musculotendon_length": geo.musculotendon_length,
+            "tendon_diameter": geo.tendon_diameter, "tendon_length": geo.tendon_length,
+            "tendon_area": geo.tendon_area, "element_rest_lengths": list(element_rest_lengths(chain, geo)),
+            "tendon_elements": list(tendon_elements(chain)),
+            "isometric_state": deformation(chain, geo, x, f).to_json(),
+        }
+    return out
 
 
 def cmd_info(ns: argparse.Namespace) -> int:
@@ -71,7 +96,20 @@ def cmd_info(ns: argparse.Namespace) -> int:
     print(f"  damping [N s/m]  {info['damping']}")
     print(f"  P_j at a=1 [N]   {[round(p, 6) for p in info['contractile_weights']]}")
     print(f"  DES eigenvalues  {info['des_eigenvalues'][0][0]:.6g} .. {info['des_eigenvalues'][-1][0]:.6g} 1/s"
-          f"  (stiffness ratio {info['stiffness_ratio']:.3g})")
+          f"  (stiffness ratio {info['stiffness_ratio']:.6g})")
+    print(f"  IDE exponents    {info['ide_eigenvalues'][0][0]:.6g} .. {info['ide_eigenvalues'][-1][0]:.6g} 1/s"
+          f"  (stiffness ratio {info['ide_stiffness_ratio']:.6g}, the study's Table 3 measure)")
+    print(f"  F_max = {info['max_internal_force']:g} N is the sum of the internal forces, not the insertion force;"
+          f" isometric insertion force at x_0 = 0, a = 1: P_kurcz = {info['isometric_force']:.4g} N")
+    geo = info.get("geometry")
+    if geo:
+        iso = geo["isometric_state"]
+        print(f"  geometry [m]     belly {geo['belly_length']:g}, musculotendon {geo['musculotendon_length']:g},"
+              f" tendon diameter {geo['tendon_diameter']:g}; element rest lengths "
+              f"{[round(v, 6) for v in geo['element_rest_lengths']]}")
+        stress = ", ".join(f"element {k}: {v / 1e6:.3g} MPa" for k, v in iso["tendon_stress"].items())
+        print(f"  isometric state  element strain {[round(v, 5) for v in iso['element_strain']]},"
+              f" belly strain {iso['belly_strain']:.4g}; tendon stress {stress}")
     ide = info["ide"]
     print(f"  IDE A2={ide['A2']:.6g} A1={ide['A1']:.6g} A0={ide['A0']:.6g}  "
           f"static stiffness {ide['static_stiffness']:.6g} N/m")

@@ -57,7 +57,14 @@ def _realify(s: NDArray[np.complex128]) -> NDArray[np.complex128]:
     return t
 
 
-def ide_models(chain: Chain, coef: IdeCoefficients | None = None) -> dict[Drive, ContinuousModel]:
+def ide_models(chain: Chain, coef: IdeCoefficients | None = None,
+               by_parts: bool = True) -> dict[Drive, ContinuousModel]:
+    """The IDE as LTI models, one per drive.
+
+    ``by_parts=False`` keeps the plain memory states y_i (ẏ_i = s_i y_i + x_0) and
+    forms A_0 x_0 + Σ B_i y_i in float64, as the equation is written; it exists to
+    measure what integrating by parts buys (``muscle-ros reproduce``).
+    """
     coef = coef or ide_coefficients(chain)
     n, nm = chain.n, len(coef.s)
     p_all = np.asarray(chain.internal_force_weights())
@@ -71,14 +78,18 @@ def ide_models(chain: Chain, coef: IdeCoefficients | None = None) -> dict[Drive,
     b = np.zeros((nz, 2), dtype=np.complex128)
     m0 = coef.a2
     a[0, 1] = 1.0
-    a[1, 0] = -coef.static_stiffness / m0
+    k_x0 = coef.static_stiffness if by_parts else coef.a0
+    a[1, 0] = -k_x0 / m0
     a[1, 1] = -coef.a1 / m0
     a[1, iy] = -coef.b / m0
     a[1, ic] = c_hat / m0
     b[1, 0] = -1.0 / m0
     b[1, 1] = p_all[0] / m0                         # +P_0 (type II forms)
     a[iy, iy] = np.diag(s)
-    a[iy, 1] = 1.0 / s
+    if by_parts:
+        a[iy, 1] = 1.0 / s
+    else:
+        a[iy, 0] = 1.0
     a[ic, ic] = np.diag(s)
     b[ic, 1] = 1.0
     # [x; v] of all points from w and u
@@ -88,9 +99,11 @@ def ide_models(chain: Chain, coef: IdeCoefficients | None = None) -> dict[Drive,
     for mm in range(1, n):
         e = coef.e[mm - 1]
         cxv[mm, iy] = e
-        cxv[mm, 0] = coef.static_gain[mm - 1]
+        cxv[mm, 0] = coef.static_gain[mm - 1] if by_parts else 0.0
         cxv[mm, ic] = f_hat[mm - 1]
         cxv[n + mm, iy] = e * s
+        if not by_parts:
+            cxv[n + mm, 0] = e.sum()                # ẋ_m = Σ E_mi (s_i y_i + x_0) + ...
         cxv[n + mm, ic] = f_hat[mm - 1] * s
         dxv[n + mm, 1] = f_hat[mm - 1].sum()
     t = np.zeros((nz, nz), dtype=np.complex128)
@@ -117,7 +130,7 @@ def ide_models(chain: Chain, coef: IdeCoefficients | None = None) -> dict[Drive,
             # P_kurcz from the IDE itself: A_1 ẋ_0 + K_s x_0 + Σ B_i ŷ_i - P_0 - Σ Ĉ_i c_i
             row = 3 * n
             c_full[row] = 0.0
-            c_full[row, 0] = coef.static_stiffness
+            c_full[row, 0] = k_x0
             c_full[row, 1] = coef.a1
             c_full[row, iy] = coef.b
             c_full[row, ic] = -c_hat

@@ -12,6 +12,13 @@ z_0² G_11 = q + rem/θ_N (q constant), so A_2 = m_0, A_1 = L_0, A_0 = K_0 - q a
 B_i = -rem(s_i)/θ_N'(s_i) at the simple roots s_i of θ_N; likewise C_ij, E_mi,
 F_mji are residues of z_0 G_1· f_j, z_0 G_m1, (G f_j)_m.  Roots and residues are
 found with mpmath at 50 digits, then rounded to float.
+
+``Precision.DOUBLE`` instead rounds the exact polynomials to float64 and finds the
+roots (numpy companion matrix) and residues (Horner) in float64, as a derivation
+in ordinary double arithmetic would (the study's Matlab route).  It exists to
+demonstrate what that costs (``muscle-ros reproduce``): the slow roots form a
+tight cluster near -10 s⁻¹, and float64 roots/residues of that cluster are
+wrong enough to spoil the IDE's statics.  Never use it for simulation.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import hashlib
 import json
 import os
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -28,13 +36,31 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .chain import Chain
-from .errors import ModelError
+from .errors import ConfigError, ModelError
 
-__all__ = ["IdeCoefficients", "ide_coefficients", "derive_ide_coefficients", "cache_dir"]
+__all__ = ["IdeCoefficients", "Precision", "ide_coefficients", "derive_ide_coefficients", "cache_dir"]
 
 _DPS = 50
 _VERSION = 2
 Complex = NDArray[np.complex128]
+
+
+class Precision(str, Enum):
+    """Arithmetic of the roots and residues: HIGH = 50-digit mpmath (the default),
+    DOUBLE = float64 throughout (a demonstration of the study's failure, not for use)."""
+
+    HIGH = "high"
+    DOUBLE = "double"
+
+    @classmethod
+    def parse(cls, value: "str | Precision") -> "Precision":
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            raise ConfigError("precision", f"unknown precision {value!r}",
+                              ", ".join(m.value for m in cls)) from None
 
 
 @dataclass(frozen=True)
@@ -61,6 +87,7 @@ class IdeCoefficients:
     f: Complex                  # (n-1, J, N)
     static_stiffness: float
     static_gain: NDArray[np.float64]   # (n-1,)
+    precision: Precision = Precision.HIGH
 
     def to_json(self) -> dict[str, Any]:
         def cx(a: Complex) -> Any:
@@ -71,7 +98,7 @@ class IdeCoefficients:
             "version": _VERSION, "a2": self.a2, "a1": self.a1, "a0": self.a0, "q": self.q,
             "s": cx(self.s), "b": cx(self.b), "b_over_s": cx(self.b_over_s), "c": cx(self.c),
             "e": cx(self.e), "f": cx(self.f), "static_stiffness": self.static_stiffness,
-            "static_gain": self.static_gain.tolist(),
+            "static_gain": self.static_gain.tolist(), "precision": self.precision.value,
         }
 
     @classmethod
@@ -84,7 +111,8 @@ class IdeCoefficients:
         return cls(a2=d["a2"], a1=d["a1"], a0=d["a0"], q=d["q"], s=cx(d["s"]), b=cx(d["b"]),
                    b_over_s=cx(d["b_over_s"]), c=cx(d["c"]), e=cx(d["e"]), f=cx(d["f"]),
                    static_stiffness=d["static_stiffness"],
-                   static_gain=np.asarray(d["static_gain"], dtype=float))
+                   static_gain=np.asarray(d["static_gain"], dtype=float),
+                   precision=Precision.parse(d.get("precision", Precision.HIGH.value)))
 
 
 # sympy is imported where the derivation runs: a node that finds its
@@ -125,9 +153,21 @@ def _roots(det: Any) -> list[mp.mpc]:
     return sorted(polished, key=key)
 
 
-def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
-    """The exact derivation (seconds for the largest presets); see ``ide_coefficients`` for the cache."""
+def _roots_double(det: Any) -> list[complex]:
+    """Roots of det from its float64 coefficients (numpy: companion-matrix eigenvalues)."""
+    roots = np.roots(np.asarray([float(c) for c in det.all_coeffs()], dtype=float)).astype(np.complex128)
+    return sorted((complex(r) for r in roots), key=lambda z: (z.real, -z.imag))
+
+
+def derive_ide_coefficients(chain: Chain, precision: Precision | str = Precision.HIGH) -> IdeCoefficients:
+    """The exact derivation (seconds for the largest presets); see ``ide_coefficients`` for the cache.
+
+    ``precision`` DOUBLE finds roots and residues in float64 and forms the static
+    stiffness and gains from those float64 sums (see the module docstring).
+    """
     import sympy as sp
+
+    precision = Precision.parse(precision)
 
     mp.mp.dps = _DPS
     s = sp.Symbol("s")
@@ -162,14 +202,23 @@ def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
             out = out + gnum(mm, j)
         return out
 
-    roots = _roots(det)
+    double = precision is Precision.DOUBLE
     ddet = det.diff(s)
-    dcoef = [_mpf(c) for c in ddet.all_coeffs()]
-    ddet_at = [mp.polyval(dcoef, r) for r in roots]
+    if double:
+        roots: list[Any] = _roots_double(det)
+        dcoef_f = np.asarray([float(c) for c in ddet.all_coeffs()], dtype=float)
+        ddet_at: list[Any] = [complex(np.polyval(dcoef_f, r)) for r in roots]
+    else:
+        roots = _roots(det)
+        dcoef = [_mpf(c) for c in ddet.all_coeffs()]
+        ddet_at = [mp.polyval(dcoef, r) for r in roots]
 
-    def residues(num: Any) -> list[mp.mpc]:
+    def residues(num: Any) -> list[Any]:
         if num.degree() >= det.degree():
             raise ModelError("IDE: kernel is not strictly proper")
+        if double:
+            coef_f = np.asarray([float(c) for c in num.all_coeffs()], dtype=float)
+            return [complex(np.polyval(coef_f, r)) / d for r, d in zip(roots, ddet_at)]
         coef = [_mpf(c) for c in num.all_coeffs()]
         return [mp.polyval(coef, r) / d for r, d in zip(roots, ddet_at)]
 
@@ -180,9 +229,13 @@ def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
     c = [[r for r in residues(z[0] * gf(1, j))] for j in chain.contractile]
     e = [residues(z[0] * gnum(mm, 1)) for mm in range(1, n)]
     f = [[residues(gf(mm, j)) for j in chain.contractile] for mm in range(1, n)]
-    det0 = det.eval(0)
-    k_net = kk[0] - nx.eval(0) / det0
-    gain = [kk[0] * gnum(mm, 1).eval(0) / det0 for mm in range(1, n)]
+    if double:      # what a float64 derivation has: the cancelling sums themselves
+        k_net: Any = float(kk[0] - q_exact) - sum(complex(bi / r) for bi, r in zip(b, roots)).real
+        gain: list[Any] = [-sum(complex(ei / r) for ei, r in zip(row, roots)).real for row in e]
+    else:
+        det0 = det.eval(0)
+        k_net = kk[0] - nx.eval(0) / det0
+        gain = [kk[0] * gnum(mm, 1).eval(0) / det0 for mm in range(1, n)]
 
     def arr(v: Any) -> Complex:
         return np.vectorize(complex, otypes=[np.complex128])(np.asarray(v, dtype=object)) \
@@ -195,7 +248,7 @@ def derive_ide_coefficients(chain: Chain) -> IdeCoefficients:
         c=arr([list(col) for col in zip(*c)]) if c else np.zeros((len(roots), 0), dtype=np.complex128),
         e=arr(e), f=np.asarray([[list(map(complex, row)) for row in fm] for fm in f],
                                dtype=np.complex128).reshape(nin, len(chain.contractile), len(roots)),
-        static_stiffness=float(k_net), static_gain=np.asarray([float(g) for g in gain]),
+        static_stiffness=float(k_net), static_gain=np.asarray([float(g) for g in gain]), precision=precision,
     )
 
 
@@ -205,25 +258,33 @@ def cache_dir() -> Path:
     return Path(root) / "ide"
 
 
-def _key(chain: Chain) -> str:
+def _key(chain: Chain, precision: Precision = Precision.HIGH) -> str:
     d = chain.to_dict()
     d.pop("name")
     d.pop("max_internal_force")
     d["version"] = _VERSION
+    if precision is not Precision.HIGH:     # a float64 derivation never shares a file with the real one
+        d["precision"] = precision.value
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:24]
 
 
-def ide_coefficients(chain: Chain) -> IdeCoefficients:
-    """Coefficients of ``chain``, from the on-disk cache when derived before."""
-    path = cache_dir() / f"{_key(chain)}.json"
+def ide_coefficients(chain: Chain, precision: Precision | str = Precision.HIGH) -> IdeCoefficients:
+    """Coefficients of ``chain``, from the on-disk cache when derived before.
+
+    The cache is keyed by ``precision`` too, and a file is only used when the
+    precision recorded in it matches: float64 coefficients cannot reach a stepper
+    that asked for the 50-digit ones.
+    """
+    precision = Precision.parse(precision)
+    path = cache_dir() / f"{_key(chain, precision)}.json"
     try:
         with path.open() as fh:
             data = json.load(fh)
-        if data.get("version") == _VERSION:
+        if data.get("version") == _VERSION and data.get("precision", Precision.HIGH.value) == precision.value:
             return IdeCoefficients.from_json(data)
     except (OSError, ValueError, KeyError):
         pass
-    coef = derive_ide_coefficients(chain)
+    coef = derive_ide_coefficients(chain, precision)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
