@@ -1,0 +1,139 @@
+"""Figures 9-12: DES-vs-IDE static errors, and what caused the study's.
+
+Three IDE variants against the DES, on the complex exertion:
+  * ``ours``      50-digit roots/residues, memory kernel of x_0 integrated by parts
+                  (A_0 and the fast B_i/s_i replaced by the exact static stiffness);
+  * ``naive``     50-digit roots/residues rounded to float64, the equation as written:
+                  A_0 x_0 + Σ B_i y_i formed in float64 (the cancellation the README blamed);
+  * ``double``    roots and residues computed in float64 (the study's route), as written.
+A run "diverges" when its insertion displacement grows beyond 10x the DES's largest
+(force-drive phases; displacement drive imposes x_0), or any output is not finite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Sequence
+
+import numpy as np
+
+from ..model.chain import Chain, form
+from ..model.compare import relative_error_percent
+from ..model.ide import ide_models
+from ..model.ide_coefficients import IdeCoefficients, Precision, ide_coefficients
+from ..model.lti import Stepper
+from ..model.scenario import Scenario
+from ..model.simulate import SimulationResult, simulate
+from ..model.types import Solver
+
+__all__ = ["Variant", "VariantResult", "FormErrors", "ClusterError", "ide_variant_stepper", "form_errors",
+           "all_form_errors", "cluster_root_error", "static_cancellation_percent"]
+
+
+class Variant(str, Enum):
+    OURS = "ours"
+    NAIVE = "naive"
+    DOUBLE = "double"
+
+    @property
+    def precision(self) -> Precision:
+        return Precision.DOUBLE if self is Variant.DOUBLE else Precision.HIGH
+
+    @property
+    def by_parts(self) -> bool:
+        return self is Variant.OURS
+
+    @property
+    def label(self) -> str:
+        return {Variant.OURS: "50-digit, by parts (ours)", Variant.NAIVE: "50-digit, as written",
+                Variant.DOUBLE: "float64 roots/residues, as written (study)"}[self]
+
+
+def ide_variant_stepper(chain: Chain, variant: Variant, rate_hz: float = 1000.0) -> Stepper:
+    coef = ide_coefficients(chain, variant.precision)
+    return Stepper(chain, Solver.IDE, rate_hz, ide_models(chain, coef, by_parts=variant.by_parts),
+                   {"solver": "ide", "variant": variant.value})
+
+
+@dataclass(frozen=True)
+class VariantResult:
+    variant: Variant
+    phase_error_percent: dict[str, float]       # phase -> (DES - IDE)/DES [%]
+    diverges: bool
+    static_stiffness: float                     # the K_s this variant's IDE has [N/m]
+
+    @property
+    def max_error_percent(self) -> float:
+        return max(abs(v) for v in self.phase_error_percent.values())
+
+
+@dataclass(frozen=True)
+class FormErrors:
+    form: str
+    static_stiffness: float                     # exact [N/m]
+    variants: dict[Variant, VariantResult]
+
+
+def _diverges(des: SimulationResult, ide: SimulationResult) -> bool:
+    x = ide.x[:, 0]
+    if not (bool(np.all(np.isfinite(x))) and bool(np.all(np.isfinite(ide.p_kurcz)))):
+        return True
+    return float(np.abs(x).max()) > 10.0 * float(np.abs(des.x[:, 0]).max())
+
+
+def form_errors(name: str, scenario: Scenario, rate_hz: float = 1000.0,
+                variants: Sequence[Variant] = tuple(Variant)) -> FormErrors:
+    chain = form(name)
+    des = simulate(chain, scenario, Solver.DES, rate_hz)
+    dv = des.phase_values()
+    out: dict[Variant, VariantResult] = {}
+    with np.errstate(over="ignore", invalid="ignore"):
+        for variant in variants:
+            ide = simulate(chain, scenario, Solver.IDE, rate_hz, stepper=ide_variant_stepper(chain, variant, rate_hz))
+            errs = {a.phase: relative_error_percent(a.value, b.value) for a, b in zip(dv, ide.phase_values())}
+            coef = ide_coefficients(chain, variant.precision)
+            out[variant] = VariantResult(variant, errs, _diverges(des, ide), _naive_stiffness(coef)
+                                         if variant is not Variant.OURS else coef.static_stiffness)
+    return FormErrors(name, ide_coefficients(chain).static_stiffness, out)
+
+
+def all_form_errors(names: Sequence[str], scenario: Scenario, rate_hz: float = 1000.0) -> list[FormErrors]:
+    return [form_errors(n, scenario, rate_hz) for n in names]
+
+
+def _naive_stiffness(coef: IdeCoefficients) -> float:
+    """A_0 - Σ B_i/s_i formed in float64 from the (rounded) coefficients."""
+    return float(coef.a0 - np.sum(coef.b / coef.s).real)
+
+
+def static_cancellation_percent(chain: Chain) -> float:
+    """Relative error [%] of the static stiffness A_0 - Σ B_i/s_i formed naively in float64
+    from the 50-digit coefficients rounded to float64, against the exact rational value."""
+    coef = ide_coefficients(chain)
+    return abs(_naive_stiffness(coef) - coef.static_stiffness) / abs(coef.static_stiffness) * 100.0
+
+
+@dataclass(frozen=True)
+class ClusterError:
+    """The slow cluster of det Z's roots near -1/β and what float64 makes of it."""
+
+    roots: int                  # how many roots have |s| < 100 s⁻¹
+    spread: float               # max - min of their real parts [1/s]
+    root_error: float           # largest distance of an exact slow root to the nearest float64 root [1/s]
+    max_b: float                # largest |B_i| at the slow roots, 50-digit [N/(m s)]
+    max_b_float64: float        # the same from the float64 derivation
+    complex_float64: int        # float64 slow roots with an imaginary part (the exact ones are all real)
+
+
+def cluster_root_error(chain: Chain) -> ClusterError:
+    """Compare the slow roots/residues of the 50-digit and the float64 derivation."""
+    hi = ide_coefficients(chain)
+    lo = ide_coefficients(chain, Precision.DOUBLE)
+    slow = np.abs(hi.s) < 100.0
+    slow_lo = np.abs(lo.s) < 100.0
+    spread = float(hi.s[slow].real.max() - hi.s[slow].real.min()) if slow.any() else 0.0
+    worst = max((float(np.min(np.abs(lo.s - r))) for r in hi.s[slow]), default=0.0)
+    return ClusterError(int(slow.sum()), spread, worst, float(np.abs(hi.b[slow]).max(initial=0.0)),
+                        float(np.abs(lo.b[slow_lo]).max(initial=0.0)),
+                        int(np.sum(np.abs(lo.s[slow_lo].imag) > 0.0)))
