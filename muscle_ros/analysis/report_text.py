@@ -154,25 +154,21 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         "float64, roots from numpy (companion matrix), residues by float64 Horner evaluation, static sums in float64:",
         "",
     ]
-    large: dict[str, list[str]] = {}
+    large, (m2_fine, m3_bad, m1_mixed) = _pattern(errors)
     for model, row in by_model.items():
         d = row["double"]
-        fes = [fe for fe in errors if fe.form.startswith(model + "_")]
-        large[model] = [fe.form for fe in fes if fe.variants[Variant.DOUBLE].diverges
-                        or fe.variants[Variant.DOUBLE].max_error_percent > _LARGE]
         conv = d["max_error_percent_converging"]
         lo = d["min_error_percent_converging"]
         rng = f"errors {lo:.1e} … {conv:.1e} % for the others" if conv is not None else "no converging form"
         lines.append(f"  * {model}: {len(d['diverging'])} of {row['forms']} diverge ({_list(d['diverging'])}); {rng}; "
                      f"large (diverging or > {_LARGE:g} %): {len(large[model])} of {row['forms']}.")
-    n_forms = {m: r["forms"] for m, r in by_model.items()}
-    m2_fine = all(not large.get(m) for m in ("M2_I", "M2_II") if m in large)
-    m3_bad = all(len(large[m]) == n_forms[m] for m in ("M3_I", "M3_II") if m in large)
-    m1_mixed = all(0 < len(large[m]) < n_forms[m] for m in ("M1_I", "M1_II") if m in large)
     verdict = ("reproduces the study's *pattern* — M2 fine, every M3 form divergent or far off, M1 mixed —"
                if m2_fine and m3_bad and m1_mixed else
-               f"partly reproduces the study's pattern (M2 fine: {m2_fine}, every M3 form large: {m3_bad}, "
-               f"M1 mixed: {m1_mixed}) —")
+               "only partly reproduces the study's pattern (" + ", ".join(
+                   label for label, ok in (("M2 fine", m2_fine), ("every M3 form large", m3_bad),
+                                           ("M1 mixed", m1_mixed)) if ok) + " hold; "
+               + ", ".join(label for label, ok in (("M2 fine", m2_fine), ("every M3 form large", m3_bad),
+                                                   ("M1 mixed", m1_mixed)) if not ok) + " do not) —")
     lines += [
         "",
         f"So the float64 derivation {verdict} but not its form-by-form detail: which forms diverge depends on the "
@@ -197,6 +193,25 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         "",
     ]
     return lines
+
+
+def _pattern(errors: Sequence[FormErrors]) -> tuple[dict[str, list[str]], tuple[bool, bool, bool]]:
+    """Forms per model type whose float64 IDE diverges or errs > _LARGE %, and whether that is the
+    study's pattern: (M2 fine, every M3 form large, M1 mixed)."""
+    large: dict[str, list[str]] = {}
+    n_forms: dict[str, int] = {}
+    for fe in errors:
+        model = "_".join(fe.form.split("_")[:2])
+        vr = fe.variants[Variant.DOUBLE]
+        n_forms[model] = n_forms.get(model, 0) + 1
+        large.setdefault(model, [])
+        if vr.diverges or vr.max_error_percent > _LARGE:
+            large[model].append(fe.form)
+    m2_fine = all(not large[m] for m in ("M2_I", "M2_II") if m in large)
+    m3_bad = all(len(large[m]) == n_forms[m] for m in ("M3_I", "M3_II") if m in large)
+    m1 = [m for m in ("M1_I", "M1_II") if m in large]
+    m1_mixed = bool(m1) and 0 < sum(len(large[m]) for m in m1) < sum(n_forms[m] for m in m1)
+    return large, (m2_fine, m3_bad, m1_mixed)
 
 
 def _m2_range(by_model: dict[str, Any]) -> str:
@@ -282,9 +297,15 @@ def render(*, t4: Table4, rows: Sequence[RatioRow], errors: Sequence[FormErrors]
         f"* **Table 3** — in range over the DES eigenvalues: {summary['table_3']['des_in_range']}/{len(rows)}; over "
         f"the IDE exponents: {summary['table_3']['ide_in_range']}/{len(rows)}.",
         f"* **Figs 9–12** — our IDE agrees with the DES to {summary['static_errors']['worst_percent']['ours']:.0e} %; "
-        "float64 roots/residues reproduce the study's pattern of failures; the cancellation of A_0 alone does not "
+        + ("float64 roots/residues reproduce the study's pattern of failures (M2 fine, every M3 form divergent or "
+           "far off, M1 mixed), not its form-by-form detail; "
+           if all(_pattern(errors)[1]) else "float64 roots/residues only partly reproduce the study's pattern; ")
+        + "the cancellation of A_0 alone does not "
         f"(≤ {summary['static_errors']['static_cancellation_percent_max']:.0e} %).",
-        "* **Section 3** — no force enhancement at the start of the isometric exertion in any of the six A1 forms.",
+        f"* **Section 3** — after the stop |P_kurcz| grows (enhancement) in "
+        f"{sum(tr.change(tr.values.end) == 'enhancement' for tr in trs)} of the {len(trs)} A1 forms and drops in "
+        f"{sum(tr.change(tr.values.end) == 'drop' for tr in trs)}; the study's 5 enhancements / 1 drop is not "
+        "reproduced by any reading we tried.",
         "",
         "## Table 4: eigenvalues of M1_I_A1",
         "",
