@@ -27,12 +27,16 @@ def test_table_3_ide_ratios_all_in_range() -> None:
     assert len(rows) == 54
     outside = [r.form for r in rows if not r.ide_in_range]
     assert outside == []
-    # the DES ratios that miss the range are insertion-end modes of type I forms, stiffer at the insertion
-    for r in rows:
-        if not r.des_in_range:
-            chain = form(r.form)
-            assert "_I_" in r.form and chain.stiffness[0] > chain.stiffness[-1], r.form
-            assert r.des_ratio > r.high
+    # the DES ratios that miss the range are type I forms whose fastest DES mode is one the IDE lacks
+    # (an insertion-end mode, faster than every exponent of the chain with x_0 clamped)
+    out = [r for r in rows if not r.des_in_range]
+    assert out
+    for r in out:
+        chain = form(r.form)
+        assert "_I_" in r.form and r.des_ratio > r.high, r.form
+        fastest_des = np.abs(des_eigenvalues(chain).real).max()
+        fastest_ide = max(abs(s) for s in mode_roots(chain, clamp_insertion=True).fast)
+        assert fastest_des > fastest_ide * 1.001, r.form
 
 
 def test_table_4_fast_eigenvalues_within_the_mass_rounding() -> None:

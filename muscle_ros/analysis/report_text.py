@@ -108,10 +108,14 @@ def _table3_text(rows: Sequence[RatioRow], study: StudyData) -> list[str]:
     ]
     if out:
         lines += [
-            f"The DES ratios outside the range ({_list([r.form for r in out])}) all belong to type I forms whose "
-            "insertion tendon is stiffer than the origin element: their fastest DES eigenvalue is the insertion-end "
-            "mode, which the IDE does not have (x_0 is its unknown, the exponents are those of the inner points "
-            "with x_0 clamped). Over the s_i these forms fall inside the range of their origin letter, so the "
+            f"The DES ratios outside the range ({_list([r.form for r in out])}) "
+            + ("all belong to type I forms (a stiff passive insertion tendon on the light end mass m_0)"
+               if all("_I_" in r.form for r in out) else "belong to both types")
+            + (": in each the ratio is too high because the fastest DES eigenvalue is an insertion-end mode, "
+               "faster than every IDE exponent — a mode the IDE does not have (x_0 is its unknown, its exponents "
+               "are those of the inner points with x_0 clamped)"
+               if all(r.des_ratio > r.high and r.des_ratio > r.ide_ratio for r in out) else "")
+            + ". Over the s_i these forms fall inside the range of their origin letter, so the "
             "study's Table 3 was evidently computed over the IDE exponents (or the chain with the insertion "
             "clamped), not over the DES eigenvalues its header names. `muscle-ros info` reports both "
             "(`stiffness_ratio`, `ide_stiffness_ratio`).",
