@@ -179,8 +179,9 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         "last bits of the roots, i.e. on the root finder and the order of the operations, which the study does not "
         f"give. M2's float64 errors are {_m2_range(by_model)}, the study's 1e-9 %. "
         "The mechanism is the slow cluster: det Z has 2(n−1) roots, n−1 of them packed just below −10 s⁻¹. "
-        "A float64 root finder resolves k nearly coincident roots only to roughly ε^(1/k) of their scale, and "
-        "the residues B_i there, exactly small, come out huge, of mixed sign and partly complex, so A_0 − Σ B_i/s_i "
+        "Nearly coincident polynomial roots are ill-conditioned (a k-fold root moves like ε^(1/k)), so the float64 "
+        "root error grows steeply with the cluster size (table), and the residues B_i there, exactly small, come "
+        "out huge, of mixed sign and partly complex, so A_0 − Σ B_i/s_i "
         "and the static gains are wrong (a negative static stiffness makes the force-driven IDE diverge):",
         "",
         "| form | slow roots near −10 s⁻¹ | their spread [1/s] | largest float64 root error [1/s] | "
