@@ -67,3 +67,18 @@ def test_bad_reporter_settings_are_rejected():
         OverloadReporter(0.0)
     with pytest.raises(ValueError):
         OverloadReporter(1000.0, report_every_s=0.0)
+
+
+def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger():
+    """rclpy refuses one call site logging at two severities; an overload that starts and then
+    clears logs WARN and INFO through the same reporter."""
+    pytest.importorskip("rclpy")
+    from rclpy.logging import get_logger
+
+    from muscle_ros.ros.overload import OverloadLine, log_overload_line
+
+    logger = get_logger("overload_severity_test")
+    for _ in range(2):
+        log_overload_line(logger, OverloadLine("loop overloaded: test", cleared=False))
+        log_overload_line(logger, OverloadLine("loop overload cleared: test", cleared=True))
+        log_overload_line(logger, None)

@@ -35,7 +35,7 @@ from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop, runs_in_thread
-from .overload import LoopWindow, OverloadReporter, startup_rate_check
+from .overload import LoopWindow, OverloadReporter, log_overload_line, startup_rate_check
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
@@ -253,8 +253,7 @@ class MuscleNode(Node):
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
         line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
-        if line is not None:
-            (self.get_logger().info if line.cleared else self.get_logger().warning)(line.message)
+        log_overload_line(self.get_logger(), line)
         stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
         rec_err = self.recorder.error if self.recorder else ""

@@ -13,8 +13,9 @@ load.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
-__all__ = ["LoopWindow", "OverloadReporter", "OverloadLine", "startup_rate_check"]
+__all__ = ["LoopWindow", "OverloadReporter", "OverloadLine", "log_overload_line", "startup_rate_check"]
 
 RATE_RATIO = 0.90          # achieved / configured below this: overloaded
 SKIPPED_RATIO = 0.10       # skipped / run ticks above this: overloaded
@@ -110,3 +111,17 @@ def startup_rate_check(rate_hz: float, tick_cost_ns: float) -> str | None:
     return (f"rate_hz {rate_hz:g}: the period ({period_ns / 1e3:.1f} us) is below the measured cost of one tick "
             f"(~{tick_cost_ns / 1e3:.1f} us: model step and output serialisation, measured at start-up); this rate "
             f"is unreachable here, expect at most ~{1e9 / tick_cost_ns:.0f} Hz and skipped ticks")
+
+
+def log_overload_line(logger: Any, line: OverloadLine | None) -> None:
+    """Write ``line`` to an rclpy logger: INFO when the overload cleared, else WARN.
+
+    Two call sites on purpose: rclpy's logger raises ``ValueError('Logger severity cannot be
+    changed between calls.')`` when one call site logs at two severities.
+    """
+    if line is None:
+        return
+    if line.cleared:
+        logger.info(line.message)
+    else:
+        logger.warning(line.message)
