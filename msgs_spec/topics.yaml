@@ -37,7 +37,14 @@ topics:
     type: std_msgs/msg/Float64
     qos: input
     fields:
-      data: {meaning: "imposed insertion displacement x_0 at the end of the next step (displacement drive, ignored in force drive)", unit: m}
+      data: {meaning: "imposed insertion displacement x_0 (displacement drive, ignored in force drive); applied at its receive time (de-jittered) + input_delay, linearly interpolated between samples; with input_delay 0 at the end of the next step", unit: m}
+  - name: insertion_displacement_stamped
+    direction: in
+    type: geometry_msgs/msg/PointStamped
+    qos: input
+    fields:
+      header.stamp: {meaning: "the time the command is for (ROS clock); applied at stamp + input_delay, linearly interpolated between samples (hold_insertion_displacement); an unset (zero) stamp means the receive time", unit: s}
+      point.x: {meaning: "imposed insertion displacement x_0 (displacement drive); the same input as insertion_displacement", unit: m}
   - name: contractile_force
     direction: out
     type: geometry_msgs/msg/WrenchStamped

@@ -37,7 +37,10 @@ def test_spec_table_equals_msgs_spec():
     contract = load_contract()
     spec = {(t, d, ty) for t, d, ty in _spec_table()}
     ours = {(t.name, t.direction.value, t.type) for t in contract.topics}
-    assert ours == spec
+    assert spec <= ours
+    # SPEC §6: groups, joint space and timed inputs add the topics their issues name (§6b)
+    extra = {name for name, _d, _t in ours - spec}
+    assert extra <= {"insertion_displacement_stamped"}, extra
 
 
 def test_spec_parameters_are_node_parameters():
@@ -69,7 +72,8 @@ def test_msgs_spec_fields_exist_on_the_message_types():
 
 def test_contract_shape_and_qos():
     c = load_contract()
-    assert [t.name for t in c.inputs()] == ["external_force", "activation", "insertion_displacement"]
+    assert [t.name for t in c.inputs()] == ["external_force", "activation", "insertion_displacement",
+                                            "insertion_displacement_stamped"]
     assert all(t.qos.reliability is Reliability.BEST_EFFORT for t in c.inputs())
     assert all(t.qos.reliability is Reliability.RELIABLE for t in c.outputs())
     assert c.topic("applied_input").joint_names == ("external_force", "activation", "insertion_displacement",

@@ -1,4 +1,4 @@
-"""The node's pure tick logic: input validation, zero-order hold, one model step.
+"""The node's pure tick logic: input validation, timed inputs (jitter buffer), one model step.
 
 No rclpy here: the node feeds ``offer()`` from its subscriptions and calls
 ``step()`` once per tick; everything numeric is the model layer's stepper.
@@ -18,6 +18,7 @@ import numpy as np
 
 from ..model import Chain, Drive, Stepper, make_stepper
 from .params import NodeParams
+from .timed import ChannelTiming, TimedChannel
 
 __all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES"]
 
@@ -73,6 +74,9 @@ class MuscleCore:
         self.rejected_range = [0, 0, 0]
         self.rejected_malformed = [0, 0, 0]
         self.clamped = [0, 0, 0]
+        # one jitter buffer per Channel: samples applied at their time + input_delay
+        delay_ns = int(round(params.input_delay_s() * 1e9))
+        self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns) for c in Channel]
         self.model_faults = 0                        # steps whose outputs were not finite (model reset)
         self.resets = 0
         self._reset_pending = False
@@ -83,8 +87,12 @@ class MuscleCore:
         self._out_view = memoryview(self.stepper.out)       # overwritten in place by every step
 
     # -- inputs (the thread that runs the ticks) ------------------------------------
-    def offer(self, channel: Channel, value: float, now_ns: int) -> Verdict:
-        """Validate one received value; accepted values replace the held one."""
+    def offer(self, channel: Channel, value: float, now_ns: int, time_ns: int | None = None) -> Verdict:
+        """Validate one received value; accepted values go to the channel's jitter buffer.
+
+        ``now_ns`` (monotonic) dates the value for staleness; ``time_ns`` is the sample's time
+        on the tick clock (header stamp or receive time): it is applied at the first tick at or
+        after ``time_ns + input_delay``.  Without ``time_ns`` it is used by the next tick."""
         i = channel.value
         self.received[i] += 1
         if not math.isfinite(value):
@@ -103,6 +111,11 @@ class MuscleCore:
                 return Verdict.REJECTED_RANGE
         self.held[i] = float(value)
         self.last_rx_ns[i] = now_ns
+        timed = self.timed[i]
+        if time_ns is None:
+            timed.push_now(float(value))
+        else:
+            timed.push(time_ns, float(value))
         return verdict
 
     def malformed(self, channel: Channel) -> Verdict:
@@ -114,6 +127,12 @@ class MuscleCore:
         i = channel.value
         return InputCounters(self.received[i], self.rejected_nonfinite[i], self.rejected_range[i],
                              self.rejected_malformed[i], self.clamped[i])
+
+    def timing(self, channel: Channel) -> ChannelTiming:
+        return self.timed[channel.value].counters()
+
+    def total_late(self) -> int:
+        return sum(t.late for t in self.timed)
 
     def total_rejected(self) -> int:
         return sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
@@ -143,8 +162,12 @@ class MuscleCore:
         self._drive_pending = drive
 
     # -- the tick (loop thread) -------------------------------------------------------
-    def step(self) -> np.ndarray:
-        """One model step with the held inputs; returns the stepper's output vector."""
+    def step(self, tick_ns: int | None = None) -> np.ndarray:
+        """One model step; returns the stepper's output vector.
+
+        With ``tick_ns`` (the tick's time on the clock of the input times) each input is its
+        jitter buffer's value at that time (FOH/ZOH of the samples due by then); without it,
+        the latest accepted values (immediate)."""
         if self._reset_pending:
             self._reset_pending = False
             self.stepper.reset()
@@ -154,7 +177,11 @@ class MuscleCore:
             self._drive_pending = None
             self.drive = pending
         st = self.stepper
-        held = self.held
+        if tick_ns is None:
+            held = self.held
+        else:
+            t0, t1, t2 = self.timed
+            held = (t0.at(tick_ns), t1.at(tick_ns), t2.at(tick_ns))
         drive = self.drive
         if drive is Drive.FORCE:
             p_zew, a, x_cmd = held[0], held[1], 0.0

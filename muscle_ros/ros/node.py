@@ -19,7 +19,7 @@ import time
 from typing import Any, Sequence
 
 import rclpy
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -30,6 +30,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from .contract import INPUT_TOPICS, Contract, load_contract, message_class
+from .timed import Dejitter
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
@@ -44,6 +45,22 @@ _EXIT_BAD_PARAM = 2
 _MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
 
+
+
+# stamped inputs: topic -> the channel it feeds (header.stamp = the time the command is for)
+STAMPED_INPUTS = {"insertion_displacement_stamped": Channel.INSERTION_DISPLACEMENT}
+
+
+def _input_kind(name: str, cls: type) -> tuple[Channel, bool]:
+    """(channel, stamped) of a contract input topic."""
+    if name in STAMPED_INPUTS:
+        if cls is not PointStamped:
+            raise ParameterError("msgs_spec", name, "geometry_msgs/msg/PointStamped for a stamped input")
+        return STAMPED_INPUTS[name], True
+    if name not in INPUT_TOPICS or cls is not Float64:
+        raise ParameterError("msgs_spec", name, "std_msgs/msg/Float64 inputs " + ", ".join(INPUT_TOPICS)
+                             + " or stamped " + ", ".join(STAMPED_INPUTS))
+    return Channel(INPUT_TOPICS.index(name)), False
 
 
 class MuscleNode(Node):
@@ -77,16 +94,18 @@ class MuscleNode(Node):
         # is used by the very next tick.
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
         group = PolledGroup() if self._polled else None
-        self._takers: list[tuple[Any, Any]] = []
+        self._takers: list[tuple[Any, Any, Any]] = []
+        self._sub_types: list[str] = []
+        self.dejitters = {c: Dejitter() for c in Channel}
         for t in self.contract.inputs():
-            channel = Channel(INPUT_TOPICS.index(t.name))
-            if message_class(t.type) is not Float64:
-                raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64 for the input topics")
-            cb = self._input_callback(channel)
-            sub = self.create_subscription(Float64, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
-                                           callback_group=group)
+            cls = message_class(t.type)
+            channel, stamped = _input_kind(t.name, cls)
+            cb = self._input_callback(channel, t.name, stamped)
+            sub = self.create_subscription(cls, t.ros_name(private), self._executor_callback(cb),
+                                           t.qos.to_rclpy(), raw=True, callback_group=group)
             self.subs.append(sub)
-            self._takers.append((sub.handle.take_message, cb))
+            self._sub_types.append(t.type)
+            self._takers.append((sub.handle.take_message, cls, cb))
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
@@ -145,24 +164,38 @@ class MuscleNode(Node):
             + (f", recording to {p.record}" if p.record else ""))
 
     # -- inputs -----------------------------------------------------------------------
-    def _input_callback(self, channel: Channel) -> Any:
-        topic = channel.topic
+    def _executor_callback(self, cb: Any) -> Any:
+        """The subscription callback when the executor runs it (no message info): receive
+        time = the node clock's now (follows /clock with use_sim_time)."""
+        clock = self.get_clock()
+        return lambda data: cb(data, clock.now().nanoseconds, None)
+
+    def _input_callback(self, channel: Channel, topic: str, stamped: bool) -> Any:
         core = self.core
         log = self.get_logger()
+        dejitter = self.dejitters[channel] if self.params.dejitter and not stamped else None
+        cls = PointStamped if stamped else Float64
 
-        def callback(data: bytes) -> None:
+        def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
             rec = self.recorder
             if rec is not None:
                 t = time.time_ns()
                 rec.write_raw(topic, data, t, t)
             try:
-                value = deserialize_message(data, Float64).data
+                msg = deserialize_message(data, cls)
             except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
                 core.malformed(channel)
                 log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
                 return
-            verdict = core.offer(channel, value, now)
+            if stamped:
+                value = msg.point.x
+                st = msg.header.stamp
+                t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns     # an unset stamp: receive time
+            else:
+                value = msg.data
+                t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
+            verdict = core.offer(channel, value, now, t_ns)
             if verdict is Verdict.ACCEPTED:
                 return
             if verdict is Verdict.CLAMPED:
@@ -175,19 +208,20 @@ class MuscleNode(Node):
 
     def _take_inputs(self) -> None:
         """Loop thread: hand every input message that has arrived to its callback."""
-        for take, cb in self._takers:
+        for take, cls, cb in self._takers:
             for _ in range(_MAX_TAKE):
-                got = take(Float64, True)
+                got = take(cls, True)
                 if got is None:
                     break
-                cb(got[0])
+                info = got[1]
+                cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
     # -- the tick -------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:
         """Step once and publish every output with ``stamp_ns`` (ROS time)."""
         if self._polled:
             self._take_inputs()
-        self.core.step()
+        self.core.step(stamp_ns)
         stamp = self._stamp
         stamp.sec = stamp_ns // 1_000_000_000
         stamp.nanosec = stamp_ns % 1_000_000_000
@@ -285,10 +319,19 @@ class MuscleNode(Node):
             "record": self.params.record,
             "recording_error": rec_err,
         }
+        values["input_delay_s"] = self.params.input_delay_s()
+        values["late_inputs"] = core.total_late()
         for c in Channel:
             cnt = core.counters(c)
+            tim = core.timing(c)
             values[f"{c.topic}.received"] = cnt.received
             values[f"{c.topic}.rejected"] = cnt.rejected
+            values[f"{c.topic}.late"] = tim.late
+            values[f"{c.topic}.underruns"] = tim.underruns
+            values[f"{c.topic}.hold"] = self.params.hold_of(c.topic).value
+            dj = self.dejitters[c].state()
+            values[f"{c.topic}.sender_period_ms"] = dj.period_ns / 1e6
+            values[f"{c.topic}.arrival_jitter_us"] = dj.noise_ns / 1e3
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
@@ -300,12 +343,12 @@ class MuscleNode(Node):
 
     def _wrong_type_publishers(self) -> int:
         n = 0
-        for sub in self.subs:
+        for sub, typ in zip(self.subs, self._sub_types):
             try:
                 infos = self.get_publishers_info_by_topic(sub.topic_name)
             except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
                 return 0
-            n += sum(1 for i in infos if i.topic_type != "std_msgs/msg/Float64")
+            n += sum(1 for i in infos if i.topic_type != typ)
         return n
 
     def _metadata(self) -> dict[str, Any]:

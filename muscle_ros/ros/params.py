@@ -13,11 +13,13 @@ from typing import Any, Mapping
 
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from .errors import ParameterError
+from .timed import Hold
 
 __all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE",
-           "AUTO_RT_PRIORITY", "parse_params", "build_chain"]
+           "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "Hold", "parse_params", "build_chain"]
 
 AUTO_RT_PRIORITY = 20        # SCHED_FIFO priority that realtime_priority 'auto' asks for
+AUTO_INPUT_DELAY_PERIODS = 2  # input_delay 'auto' = this many tick periods (chosen by measurement)
 
 
 class LoopKind(str, Enum):
@@ -79,6 +81,24 @@ class NodeParams:
     diagnostics_rate_hz: float = 1.0
     frame_id: str = ""                  # header.frame_id of the outputs; empty = the node name
     topic_scope: TopicScope = TopicScope.RELATIVE
+    # timed inputs: a sample is applied at its time (header stamp, else receive time) plus
+    # input_delay [s] (a jitter buffer); 0 = immediate (the latest sample, at the next tick);
+    # auto = AUTO_INPUT_DELAY_PERIODS tick periods
+    input_delay: float | RtAuto = RtAuto.AUTO
+    hold_external_force: Hold = Hold.ZOH
+    hold_activation: Hold = Hold.ZOH
+    hold_insertion_displacement: Hold = Hold.FOH
+    dejitter: bool = True               # unstamped inputs: place samples on the sender's estimated grid
+
+    def input_delay_s(self) -> float:
+        """input_delay in seconds (auto resolved)."""
+        if isinstance(self.input_delay, RtAuto):
+            return AUTO_INPUT_DELAY_PERIODS / self.rate_hz
+        return self.input_delay
+
+    def hold_of(self, channel: str) -> Hold:
+        """The hold mode of input ``channel`` (external_force, activation, insertion_displacement)."""
+        return getattr(self, f"hold_{channel}")  # type: ignore[no-any-return]
 
     def as_ros(self) -> dict[str, Any]:
         """Plain values (str/float/int) as ROS parameters carry them."""
@@ -169,6 +189,24 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = _number(name, value, non_negative=True, allowed="a finite time >= 0 s (0 = never stale)")
         elif name in ("force_limit", "displacement_limit"):
             kw[name] = _number(name, value, positive=True, allowed="a finite limit > 0")
+        elif name == "input_delay":
+            allowed = "auto or a delay >= 0 s (0 = apply each input at the next tick)"
+            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
+                kw[name] = RtAuto.AUTO
+                continue
+            v = _number(name, value, non_negative=True, allowed=allowed)
+            if v > 10.0:
+                raise ParameterError(name, value, allowed + ", at most 10 s")
+            kw[name] = v
+        elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement"):
+            kw[name] = _enum(Hold, name, value)
+        elif name == "dejitter":
+            if isinstance(value, bool):
+                kw[name] = value
+            elif isinstance(value, str) and value.strip().lower() in ("true", "false"):
+                kw[name] = value.strip().lower() == "true"
+            else:
+                raise ParameterError(name, value, "true or false")
         elif name == "diagnostics_rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
     return replace(base, **kw)

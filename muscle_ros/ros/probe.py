@@ -137,6 +137,18 @@ class Probe:
         pub.publish(Float64(data=float(value)))
         return t
 
+    def publish_stamped(self, topic: str, value: float, stamp_ns: int) -> int:
+        """Publish PointStamped (point.x = ``value``, header.stamp = ``stamp_ns``); returns the send time."""
+        from geometry_msgs.msg import PointStamped
+
+        pub = self.pubs[topic if topic in self.pubs else f"{self.nodes[0]}/{topic.lstrip('/')}"]
+        msg = PointStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        msg.point.x = float(value)
+        t = time.time_ns()
+        pub.publish(msg)
+        return t
+
     def wait_connected(self, timeout: float = 15.0) -> None:
         """Until every input publisher has a subscriber and every output has a publisher."""
         end = time.monotonic() + timeout

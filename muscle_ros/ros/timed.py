@@ -1,0 +1,283 @@
+"""Timed inputs: samples applied at ``time + input_delay`` (a jitter buffer).  Pure, no rclpy.
+
+Every input sample has a time in ns of the tick clock (the ROS clock the tick stamps use):
+its header stamp where the message has one, else its receive time, optionally placed on the
+sender's estimated grid by ``Dejitter``.  A ``TimedChannel`` buffers the samples and, once
+per tick, gives the value of the commanded path at the tick's time minus the delay:
+
+- ``Hold.FOH``: linear interpolation between the two samples around it (first-order hold;
+  for the insertion displacement the stepper then follows the chord between ticks exactly);
+  past the newest sample (the buffer ran dry: an *underrun*) the last segment is extrapolated
+  for at most the delay, then held;
+- ``Hold.ZOH``: the latest sample whose apply time has come (zero-order hold).
+
+A sample whose apply time is not after the last evaluated tick is *late*: it is applied at
+once (in force from the next tick) and counted.  ``delay_ns == 0`` is the immediate mode, the
+node's behaviour before timed inputs: every accepted sample replaces the held value, the
+next tick uses the latest one, times are ignored.
+
+``Dejitter`` estimates period and phase of an unstamped periodic stream from its arrival
+times (an alpha-beta tracker whose gains follow the recursive least-squares line fit of
+arrival time against sample index up to ``window`` samples, then stay fixed; residuals
+are clipped to a few noise widths so one DDS stall does not bend the grid), and returns
+each sample's place on that grid.  Publication sequence numbers, when given, advance the
+grid over lost samples.  A phase jump (the sender paused or restarted) is accepted after
+``confirm`` consecutive samples agree on it; a lone outlier is only placed on the grid.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+from enum import Enum
+
+__all__ = ["Hold", "TimedChannel", "ChannelTiming", "Dejitter", "DejitterState"]
+
+
+class Hold(str, Enum):
+    """How a channel's value between samples is formed."""
+
+    ZOH = "zoh"     # the latest due sample
+    FOH = "foh"     # linear interpolation between the due sample and the next one
+
+
+@dataclass(frozen=True)
+class ChannelTiming:
+    """Counters of one timed channel."""
+
+    samples: int        # accepted samples pushed
+    late: int           # applied at once because their apply time had passed
+    underruns: int      # FOH ticks held past the newest sample before the next one came (buffer dry)
+    overflows: int      # samples dropped because the buffer was full (oldest first)
+
+
+class TimedChannel:
+    """The jitter buffer of one input.  Times are integer ns of one clock; ticks increase.
+
+    Samples are knots at their apply times (time + delay).  Under FOH the value at a tick is
+    the straight line through the knot in force and the next one; when the next one has not
+    arrived (the buffer ran dry) the last segment is extrapolated, for at most ``delay``, then
+    held (a sparse command, far from the previous one, has a negligible slope).  A late sample keeps its (past) time: it becomes the
+    knot in force, so the path from the next tick on runs through it (a ramp stays exact).
+    """
+
+    __slots__ = ("hold", "delay_ns", "capacity", "_t", "_v", "_lt", "_lv", "_pt", "_pv", "_has_left",
+                 "_has_prev", "_prev_tick", "_dry", "samples", "late", "underruns", "overflows", "value")
+
+    def __init__(self, hold: Hold, delay_ns: int, initial: float = 0.0, capacity: int = 4096) -> None:
+        if delay_ns < 0:
+            raise ValueError("delay_ns must be >= 0")
+        self.hold = hold
+        self.delay_ns = int(delay_ns)
+        self.capacity = capacity
+        self._t: list[int] = []          # apply times of the pending samples (> the last tick), sorted
+        self._v: list[float] = []
+        self._lt, self._lv = 0, float(initial)   # the knot in force (apply time, value)
+        self._pt, self._pv = 0, float(initial)   # the knot before it (the slope under FOH)
+        self._has_left = self._has_prev = False
+        self._prev_tick: int | None = None
+        self._dry = 0                    # FOH ticks past the newest sample since the last push
+        self.samples = self.late = self.underruns = self.overflows = 0
+        self.value = float(initial)      # the value at the last tick (immediate mode: the latest sample)
+
+    def _advance(self, t: int, v: float) -> None:
+        if self._has_left:
+            self._pt, self._pv, self._has_prev = self._lt, self._lv, True
+        self._lt, self._lv, self._has_left = t, v, True
+
+    # -- samples (the tick thread, before the tick) ------------------------------------
+    def push(self, time_ns: int, value: float) -> bool:
+        """Buffer a sample of time ``time_ns``; returns False when it was late."""
+        self.samples += 1
+        self.underruns += self._dry      # the stream went on: those ticks ran the buffer dry
+        self._dry = 0
+        if self.delay_ns == 0:
+            self.value = value
+            return True
+        t = time_ns + self.delay_ns
+        prev = self._prev_tick
+        if prev is not None and t <= prev:
+            # its moment has passed: in force from the next tick on; older than the knot in
+            # force: obsolete (a newer value is already applied)
+            self.late += 1
+            if not self._has_left or t > self._lt:
+                self._advance(t, value)
+            return False
+        ts = self._t
+        if not ts or t > ts[-1]:
+            ts.append(t)
+            self._v.append(value)
+        else:                            # out of order (or a repeated time: the newer value wins)
+            i = bisect.bisect_left(ts, t)
+            if ts[i] == t:
+                self._v[i] = value
+            else:
+                ts.insert(i, t)
+                self._v.insert(i, value)
+        if len(ts) > self.capacity:
+            self.overflows += 1
+            self._advance(ts.pop(0), self._v.pop(0))
+        return True
+
+    def push_now(self, value: float) -> None:
+        """A sample without a time: in force from the last tick on (used by the next tick)."""
+        self.samples += 1
+        self.underruns += self._dry
+        self._dry = 0
+        self.value = value
+        if self.delay_ns:
+            self._advance(self._prev_tick if self._prev_tick is not None else -(1 << 62), value)
+            self._has_prev = False       # no slope through a sample without a time
+
+    # -- the tick ------------------------------------------------------------------------
+    def at(self, tick_ns: int) -> float:
+        """The channel's value at ``tick_ns`` (called once per tick, ticks increasing)."""
+        if self.delay_ns == 0:
+            return self.value
+        prev = self._prev_tick
+        ts, vs = self._t, self._v
+        if prev is not None and tick_ns < prev:
+            # the clock went back (simulation restarted): keep the newest value, forget times
+            if ts:
+                self._lv = vs[-1]
+                ts.clear()
+                vs.clear()
+            self._lt, self._has_prev = tick_ns, False
+        self._prev_tick = tick_ns
+        n_due = 0
+        while n_due < len(ts) and ts[n_due] <= tick_ns:
+            n_due += 1
+        if n_due:
+            if n_due > 1:
+                self._advance(ts[n_due - 2], vs[n_due - 2])
+            self._advance(ts[n_due - 1], vs[n_due - 1])
+            del ts[:n_due]
+            del vs[:n_due]
+        if not self._has_left:
+            return self.value            # nothing due yet: the initial value
+        v0 = self._lv
+        if self.hold is Hold.FOH:
+            t0 = self._lt
+            if ts:
+                self.value = v0 + (vs[0] - v0) * ((tick_ns - t0) / (ts[0] - t0))
+                return self.value
+            self._dry += 1
+            if self._has_prev and t0 > self._pt:
+                dt = min(tick_ns - t0, self.delay_ns)
+                self.value = v0 + (v0 - self._pv) * (dt / (t0 - self._pt))
+                return self.value
+        self.value = v0
+        return v0
+
+    def counters(self) -> ChannelTiming:
+        return ChannelTiming(self.samples, self.late, self.underruns, self.overflows)
+
+    def pending(self) -> int:
+        """Samples buffered and not yet due."""
+        return len(self._t)
+
+
+@dataclass(frozen=True)
+class DejitterState:
+    locked_samples: int      # samples since the last (re)lock
+    period_ns: float         # estimated sender period (nan before two samples)
+    noise_ns: float          # running mean |arrival - grid|
+    relocks: int             # phase jumps accepted (sender paused or restarted)
+    outliers: int            # samples placed on the grid although they arrived far from it
+
+
+class Dejitter:
+    """Place the samples of an unstamped periodic stream on the sender's estimated grid."""
+
+    def __init__(self, window: int = 500, clip_widths: float = 3.0, jump_fraction: float = 0.5,
+                 confirm: int = 3, min_noise_ns: float = 2_000.0) -> None:
+        if window < 2 or confirm < 1:
+            raise ValueError("window >= 2 and confirm >= 1 required")
+        self.window = window
+        self.clip_widths = clip_widths
+        self.jump_fraction = jump_fraction      # |residual| above this fraction of the period: outlier
+        self.confirm = confirm
+        self.min_noise_ns = min_noise_ns
+        self.relocks = 0
+        self.outliers = 0
+        self._reset(None, None)
+
+    def _reset(self, arrival_ns: int | None, seq: int | None) -> None:
+        self._n = 0 if arrival_ns is None else 1
+        self._t = float(arrival_ns) if arrival_ns is not None else 0.0   # estimated time of the last sample
+        self._seq = seq
+        self._period = getattr(self, "_period", float("nan"))
+        self._noise = float("nan")
+        self._cand: list[tuple[float, int]] = []   # (arrival - j*P, j) of a possible phase jump
+
+    def state(self) -> DejitterState:
+        return DejitterState(self._n, self._period, self._noise, self.relocks, self.outliers)
+
+    def place(self, arrival_ns: int, seq: int | None = None) -> int:
+        """The estimated (grid) time of a sample that arrived at ``arrival_ns``."""
+        if self._n == 0:
+            self._reset(arrival_ns, seq)
+            return arrival_ns
+        k = 1
+        if seq is not None and self._seq is not None:
+            d = seq - self._seq
+            if d <= 0 or d > 1000:       # another writer or a restarted one: start again
+                self._reset(arrival_ns, seq)
+                return arrival_ns
+            k = d
+        self._seq = seq
+        a = float(arrival_ns)
+        if self._n == 1:                 # the second sample gives the first period estimate
+            period = (a - self._t) / k
+            if not period > 0:
+                self._reset(arrival_ns, seq)
+                return arrival_ns
+            self._period = period
+            self._t = a
+            self._n = 2
+            return arrival_ns
+        period = self._period
+        pred = self._t + k * period
+        e = a - pred
+        if abs(e) > self.jump_fraction * period:
+            return self._outlier(a, pred, k)
+        self._cand.clear()
+        n = min(self._n + 1, self.window)
+        alpha = 2.0 * (2 * n - 1) / (n * (n + 1))
+        beta = 6.0 / (n * (n + 1))
+        noise = self._noise
+        if noise != noise:               # nan: the first residual
+            noise = max(abs(e), self.min_noise_ns)
+        c = self.clip_widths * max(noise, self.min_noise_ns)
+        ec = e if -c <= e <= c else (c if e > 0 else -c)
+        self._t = pred + alpha * ec
+        self._period = period + beta * ec / k
+        self._noise = noise + (abs(e) - noise) * (2.0 / min(n, 50))
+        self._n = n
+        return int(round(self._t))
+
+    def _outlier(self, a: float, pred: float, k: int) -> int:
+        """Far from the grid: a delayed sample (placed on the grid) or the start of a phase jump."""
+        self.outliers += 1
+        period = self._period
+        cand = self._cand
+        if cand:
+            j = cand[-1][1] + k
+            base = min(c[0] for c in cand)
+            if abs((a - j * period) - base) > self.jump_fraction * period:
+                cand.clear()
+                j = 0
+        else:
+            j = 0
+        cand.append((a - j * period, j))
+        self._t = pred                   # keep the grid: this sample is placed on it
+        if len(cand) >= self.confirm:    # consistent with a new phase: lock to it
+            self.relocks += 1
+            anchor = min(c[0] for c in cand) + cand[-1][1] * period
+            seq = self._seq
+            self._reset(None, None)
+            self._n = 2
+            self._t = anchor
+            self._seq = seq
+            return int(round(anchor))
+        return int(round(pred))
