@@ -45,6 +45,15 @@ topics:
     fields:
       header.stamp: {meaning: "the time the command is for (ROS clock); applied at stamp + input_delay, linearly interpolated between samples (hold_insertion_displacement); an unset (zero) stamp means the receive time", unit: s}
       point.x: {meaning: "imposed insertion displacement x_0 (displacement drive); the same input as insertion_displacement", unit: m}
+  - name: /joint_states
+    direction: in
+    type: sensor_msgs/msg/JointState
+    qos: input
+    when: joint_space
+    fields:
+      header.stamp: {meaning: "the time of the angles (ROS clock); applied at stamp + input_delay, interpolated as hold_insertion_displacement; zero = the receive time", unit: s}
+      name: {meaning: "joint names; the node uses the entry named by its parameter joint (missing: rejected, counted)"}
+      position: {meaning: "joint angle q; x_0 = integral of the moment arm r from joint_ref to q (OpenSim convention r = -dL/dq)", unit: rad}
   - name: contractile_force
     direction: out
     type: geometry_msgs/msg/WrenchStamped
@@ -78,6 +87,16 @@ topics:
       header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
       name: {meaning: "external_force, activation, insertion_displacement, drive, step"}
       position: {meaning: "the values the step used: P_zew [N], a (clamped) [1], x_0 command [m], drive (0 = force, 1 = displacement), model step index since start or the last reset (1 = first step from rest)"}
+  - name: joint_torques
+    direction: out
+    type: sensor_msgs/msg/JointState
+    qos: output
+    when: joint_space
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      name: {meaning: "the joints of the node's muscles"}
+      position: {meaning: "the joint angle q the tick used", unit: rad}
+      effort: {meaning: "joint torque: sum over the node's muscles on the joint of r(q) * F_t, F_t = -P_kurcz (for a single muscle: its moment)", unit: N*m}
   - name: /diagnostics
     direction: out
     type: diagnostic_msgs/msg/DiagnosticArray

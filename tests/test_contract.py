@@ -40,7 +40,7 @@ def test_spec_table_equals_msgs_spec():
     assert spec <= ours
     # SPEC §6: groups, joint space and timed inputs add the topics their issues name (§6b)
     extra = {name for name, _d, _t in ours - spec}
-    assert extra <= {"insertion_displacement_stamped"}, extra
+    assert extra <= {"insertion_displacement_stamped", "/joint_states", "joint_torques"}, extra
 
 
 def test_spec_parameters_are_node_parameters():
@@ -71,9 +71,11 @@ def test_msgs_spec_fields_exist_on_the_message_types():
 
 
 def test_contract_shape_and_qos():
-    c = load_contract()
+    c = load_contract().for_node()
     assert [t.name for t in c.inputs()] == ["external_force", "activation", "insertion_displacement",
                                             "insertion_displacement_stamped"]
+    joint = load_contract().for_node(joint_space=True)
+    assert {t.name for t in joint.topics} - {t.name for t in c.topics} == {"/joint_states", "joint_torques"}
     assert all(t.qos.reliability is Reliability.BEST_EFFORT for t in c.inputs())
     assert all(t.qos.reliability is Reliability.RELIABLE for t in c.outputs())
     assert c.topic("applied_input").joint_names == ("external_force", "activation", "insertion_displacement",
@@ -88,6 +90,8 @@ def test_contract_shape_and_qos():
     ({"topics": [{"name": "x", "direction": "in", "type": "nonsense", "qos": "q"}],
       "qos": {"q": {"reliability": "reliable", "depth": 1}}}, "pkg/msg/Type"),
     ({"topics": [{"name": "x", "direction": "in", "type": "a/msg/B", "qos": "zz"}], "qos": {}}, "qos"),
+    ({"topics": [{"name": "x", "direction": "in", "type": "a/msg/B", "qos": "q", "when": "sometimes"}],
+      "qos": {"q": {"reliability": "reliable", "depth": 1}}}, "always, joint_space"),
     ({"topics": [{"name": "x", "direction": "in", "type": "a/msg/B", "qos": "q"}],
       "qos": {"q": {"reliability": "sometimes", "depth": 1}}}, "reliability"),
 ])
@@ -114,7 +118,7 @@ def test_running_node_graph_matches_msgs_spec():
         pubs = dict(g.get_publisher_names_and_types_by_node("calf", "/c"))
         subs = dict(g.get_subscriber_names_and_types_by_node("calf", "/c"))
         srvs = dict(g.get_service_names_and_types_by_node("calf", "/c"))
-        for t in load_contract().topics:
+        for t in load_contract().for_node().topics:
             full = t.resolved("/c", "calf")
             table = subs if t.direction is Direction.IN else pubs
             assert table.get(full) == [t.type], (full, table)
@@ -126,7 +130,7 @@ def test_running_node_graph_matches_msgs_spec():
             assert mine[0].qos_profile.durability.name.lower() == "volatile"   # (depth is not discoverable)
         assert srvs.get("/c/calf/reset") == ["std_srvs/srv/Trigger"]
         # nothing beyond the contract (and the standard ROS endpoints)
-        extra = set(pubs) - {t.resolved("/c", "calf") for t in load_contract().outputs()} - {"/rosout", "/parameter_events"}
+        extra = set(pubs) - {t.resolved("/c", "calf") for t in load_contract().for_node().outputs()} - {"/rosout", "/parameter_events"}
         assert not extra, extra
     finally:
         probe.close()

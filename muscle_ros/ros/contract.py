@@ -19,7 +19,7 @@ from .. import MSGS_SPEC_DIR
 from .errors import ContractError
 
 __all__ = [
-    "Direction", "Reliability", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
+    "Direction", "Reliability", "TopicWhen", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
     "load_contract", "CONTRACT_FILE", "message_class", "INPUT_TOPICS", "OUTPUT_TOPICS",
 ]
 
@@ -34,6 +34,13 @@ class Direction(str, Enum):
 class Reliability(str, Enum):
     RELIABLE = "reliable"
     BEST_EFFORT = "best_effort"
+
+
+class TopicWhen(str, Enum):
+    """Which nodes have the topic: every node, or only a node with joint-space muscles."""
+
+    ALWAYS = "always"
+    JOINT_SPACE = "joint_space"
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,7 @@ class TopicSpec:
     fields: Mapping[str, Mapping[str, Any]]
     joint_names: tuple[str, ...] = ()
     rate_hz: float | None = None    # None: once per tick
+    when: TopicWhen = TopicWhen.ALWAYS
 
     @property
     def relative(self) -> bool:
@@ -102,8 +110,13 @@ class Contract:
     def outputs(self) -> tuple[TopicSpec, ...]:
         return tuple(t for t in self.topics if t.direction is Direction.OUT)
 
+    def for_node(self, joint_space: bool = False) -> "Contract":
+        """The topics a node has: all ``always`` ones, plus the joint-space ones if it has joints."""
+        keep = {TopicWhen.ALWAYS} | ({TopicWhen.JOINT_SPACE} if joint_space else set())
+        return Contract(self.version, tuple(t for t in self.topics if t.when in keep), self.services)
 
-_TOPIC_KEYS = {"name", "direction", "type", "qos", "fields", "joint_names", "rate_hz"}
+
+_TOPIC_KEYS = {"name", "direction", "type", "qos", "fields", "joint_names", "rate_hz", "when"}
 
 
 def _qos(name: str, d: Any) -> QosSpec:
@@ -138,6 +151,11 @@ def contract_from_dict(data: Mapping[str, Any]) -> Contract:
         qname = t.get("qos")
         if qname not in profiles:
             raise ContractError(f"topics[{i}] ({t.get('name')}): qos {qname!r} is not one of {sorted(profiles)}")
+        try:
+            when = TopicWhen(str(t.get("when", TopicWhen.ALWAYS.value)))
+        except ValueError:
+            raise ContractError(f"topics[{i}] ({t.get('name')}): when must be one of "
+                                f"{', '.join(w.value for w in TopicWhen)}") from None
         typ = str(t.get("type", ""))
         if typ.count("/") != 2 or "/msg/" not in typ:
             raise ContractError(f"topics[{i}]: type {typ!r} is not pkg/msg/Type")
@@ -145,7 +163,7 @@ def contract_from_dict(data: Mapping[str, Any]) -> Contract:
             name=str(t["name"]), direction=direction, type=typ, qos=profiles[qname],
             fields={str(k): dict(v) for k, v in dict(t.get("fields", {})).items()},
             joint_names=tuple(str(n) for n in t.get("joint_names", ())),
-            rate_hz=float(t["rate_hz"]) if "rate_hz" in t else None))
+            rate_hz=float(t["rate_hz"]) if "rate_hz" in t else None, when=when))
     services = tuple(ServiceSpec(str(s["name"]), str(s["type"]), str(s.get("meaning", "")))
                      for s in data.get("services", ()))
     names = [t.name for t in topics]

@@ -41,6 +41,7 @@ class Verdict(str, Enum):
     REJECTED_NONFINITE = "non_finite"    # NaN or +-Inf, not applied
     REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
     REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
+    REJECTED_MISSING = "missing_joint"   # a JointState without the muscle's joint
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,12 @@ class MuscleCore:
         # one jitter buffer per Channel: samples applied at their time + input_delay
         delay_ns = int(round(params.input_delay_s() * 1e9))
         self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns) for c in Channel]
+        # joint space: the angle is timed like x_0 and mapped at the tick, x_0 = x_0(q)
+        self.joint = params.joint_muscle()
+        self.angle = TimedChannel(params.hold_insertion_displacement, delay_ns)
+        self.missing_joint = 0
+        self.q = 0.0                                 # the joint angle of the last step
+        self.torque = 0.0                            # r(q)·F_t of the last step [N·m]
         self.model_faults = 0                        # steps whose outputs were not finite (model reset)
         self.resets = 0
         self._reset_pending = False
@@ -118,6 +125,33 @@ class MuscleCore:
             timed.push(time_ns, float(value))
         return verdict
 
+    def offer_angle(self, q: float, now_ns: int, time_ns: int | None = None) -> Verdict:
+        """Validate one joint angle [rad] (joint space): its x_0(q) is the displacement input."""
+        i = Channel.INSERTION_DISPLACEMENT.value
+        self.received[i] += 1
+        joint = self.joint
+        if joint is None:
+            raise RuntimeError("offer_angle without a joint")
+        if not math.isfinite(q):
+            self.rejected_nonfinite[i] += 1
+            return Verdict.REJECTED_NONFINITE
+        x0 = joint.x0(q)
+        if not abs(x0) <= self.displacement_limit:
+            self.rejected_range[i] += 1
+            return Verdict.REJECTED_RANGE
+        self.held[i] = x0
+        self.last_rx_ns[i] = now_ns
+        if time_ns is None:
+            self.angle.push_now(float(q))
+        else:
+            self.angle.push(time_ns, float(q))
+        return Verdict.ACCEPTED
+
+    def joint_missing(self) -> Verdict:
+        self.received[Channel.INSERTION_DISPLACEMENT.value] += 1
+        self.missing_joint += 1
+        return Verdict.REJECTED_MISSING
+
     def malformed(self, channel: Channel) -> Verdict:
         self.received[channel.value] += 1
         self.rejected_malformed[channel.value] += 1
@@ -135,7 +169,8 @@ class MuscleCore:
         return sum(t.late for t in self.timed)
 
     def total_rejected(self) -> int:
-        return sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
+        return (sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
+                + self.missing_joint)
 
     def total_clamped(self) -> int:
         return sum(self.clamped)
@@ -177,11 +212,18 @@ class MuscleCore:
             self._drive_pending = None
             self.drive = pending
         st = self.stepper
+        joint = self.joint
         if tick_ns is None:
             held = self.held
+            if joint is not None:
+                self.q = self.angle.value
         else:
             t0, t1, t2 = self.timed
-            held = (t0.at(tick_ns), t1.at(tick_ns), t2.at(tick_ns))
+            if joint is None:
+                held = (t0.at(tick_ns), t1.at(tick_ns), t2.at(tick_ns))
+            else:
+                self.q = q = self.angle.at(tick_ns)
+                held = (t0.at(tick_ns), t1.at(tick_ns), joint.x0(q))
         drive = self.drive
         if drive is Drive.FORCE:
             p_zew, a, x_cmd = held[0], held[1], 0.0
@@ -194,6 +236,8 @@ class MuscleCore:
             self.model_faults += 1
             st.reset()
             out = st.out
+        if joint is not None:
+            self.torque = joint.moment_arm.torque(self.q, out[3 * self.n])
         ap = self._applied_view
         ap[0] = p_zew
         ap[1] = a

@@ -47,6 +47,8 @@ _MAX_TAKE = 64          # input messages taken per topic and tick at most (the r
 
 
 
+JOINT_STATES = "/joint_states"     # joint-space muscles: angles in, x_0(q) to the displacement input
+
 # stamped inputs: topic -> the channel it feeds (header.stamp = the time the command is for)
 STAMPED_INPUTS = {"insertion_displacement_stamped": Channel.INSERTION_DISPLACEMENT}
 
@@ -78,6 +80,7 @@ class MuscleNode(Node):
         p = self.params
         self.chain = build_chain(p)                             # ParameterError (form)
         self.core = MuscleCore(p, self.chain)
+        self.contract = self.contract.for_node(joint_space=self.core.joint is not None)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -99,8 +102,11 @@ class MuscleNode(Node):
         self.dejitters = {c: Dejitter() for c in Channel}
         for t in self.contract.inputs():
             cls = message_class(t.type)
-            channel, stamped = _input_kind(t.name, cls)
-            cb = self._input_callback(channel, t.name, stamped)
+            if t.name == JOINT_STATES:
+                cb = self._joint_state_callback(t.name)
+            else:
+                channel, stamped = _input_kind(t.name, cls)
+                cb = self._input_callback(channel, t.name, stamped)
             sub = self.create_subscription(cls, t.ros_name(private), self._executor_callback(cb),
                                            t.qos.to_rclpy(), raw=True, callback_group=group)
             self.subs.append(sub)
@@ -127,6 +133,19 @@ class MuscleNode(Node):
                                                    "surface_points", "applied_input"))
         self._msgs = (self._wrench_k, self._wrench_o, self._points, self._applied)
         self._publish = tuple(zip(self._p_pubs, self._msgs))
+        self._rec_names: tuple[str, ...] = ("contractile_force", "origin_force", "surface_points", "applied_input")
+        self._joint_msg: JointState | None = None
+        if self.core.joint is not None:              # joint space: the muscle's moment on its joint
+            jm = JointState()
+            jm.header.frame_id = self.frame_id
+            jm.header.stamp = self._stamp
+            jm.name = [self.core.joint.joint]
+            jm.position = [0.0]
+            jm.effort = [0.0]
+            self._joint_msg = jm
+            self._publish += ((self.pubs["joint_torques"], jm),)
+            self._msgs += (jm,)
+            self._rec_names += ("joint_torques",)
         self._force_k = self._wrench_k.wrench.force
         self._force_o = self._wrench_o.wrench.force
         # The messages keep their own float64 arrays; each tick copies the stepper's output
@@ -206,6 +225,47 @@ class MuscleNode(Node):
 
         return callback
 
+    def _joint_state_callback(self, topic: str) -> Any:
+        """/joint_states: the muscle's joint angle -> x_0(q) (stamps as for stamped inputs)."""
+        core = self.core
+        log = self.get_logger()
+        joint = core.joint
+        assert joint is not None
+        name = joint.joint
+        cache: list[Any] = [None, -1]          # the last name list seen and the joint's index in it
+
+        def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
+            now = time.monotonic_ns()
+            rec = self.recorder
+            if rec is not None:
+                t = time.time_ns()
+                rec.write_raw(topic, data, t, t)
+            try:
+                msg = deserialize_message(data, JointState)
+            except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
+                core.malformed(Channel.INSERTION_DISPLACEMENT)
+                log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+                return
+            names = msg.name
+            if names != cache[0]:
+                cache[0] = list(names)
+                cache[1] = cache[0].index(name) if name in cache[0] else -1
+            i = cache[1]
+            if i < 0 or i >= len(msg.position):
+                core.joint_missing()
+                log.warning(f"{topic}: no position for joint {name!r} (names {list(names)}); "
+                            "holding the last valid angle", throttle_duration_sec=1.0)
+                return
+            q = float(msg.position[i])
+            st = msg.header.stamp
+            t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns
+            verdict = core.offer_angle(q, now, t_ns)
+            if verdict is not Verdict.ACCEPTED:
+                log.warning(f"{topic}: {name} = {q!r} rejected ({verdict.value}); holding the last valid angle",
+                            throttle_duration_sec=1.0)
+
+        return callback
+
     def _take_inputs(self) -> None:
         """Loop thread: hand every input message that has arrived to its callback."""
         for take, cls, cb in self._takers:
@@ -230,12 +290,16 @@ class MuscleNode(Node):
         self._force_o.x = out[self._i_fo]
         for dst, src in self._copies:
             dst[:] = src
+        jm = self._joint_msg
+        if jm is not None:
+            jm.position[0] = self.core.q
+            jm.effort[0] = self.core.torque
         for pub, msg in self._publish:
             pub.publish(msg)
         rec = self.recorder
         if rec is not None:
             t = time.time_ns()
-            for name, msg in zip(("contractile_force", "origin_force", "surface_points", "applied_input"), self._msgs):
+            for name, msg in zip(self._rec_names, self._msgs):
                 rec.write_msg(name, msg, t, stamp_ns)
 
     # -- services and parameters --------------------------------------------------------
@@ -280,7 +344,8 @@ class MuscleNode(Node):
                "rejected": core.total_rejected(), "faults": core.model_faults}
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
-        stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
+        stale = tuple(JOINT_STATES if core.joint is not None and c is Channel.INSERTION_DISPLACEMENT else c.topic
+                      for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
         rec_err = self.recorder.error if self.recorder else ""
         if rec_err and not self.recording_error_logged:
@@ -320,6 +385,12 @@ class MuscleNode(Node):
             "recording_error": rec_err,
         }
         values["input_delay_s"] = self.params.input_delay_s()
+        if core.joint is not None:
+            values["joint"] = core.joint.joint
+            values["joint_states.missing_joint"] = core.missing_joint
+            values["joint_states.late"] = core.angle.late
+            values["joint_angle_rad"] = core.q
+            values["joint_torque_nm"] = core.torque
         values["late_inputs"] = core.total_late()
         for c in Channel:
             cnt = core.counters(c)

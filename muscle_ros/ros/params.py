@@ -12,6 +12,7 @@ from enum import Enum
 from typing import Any, Mapping
 
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
+from ..model.joints import JointMuscle, MomentArm
 from .errors import ParameterError
 from .timed import Hold
 
@@ -89,6 +90,18 @@ class NodeParams:
     hold_activation: Hold = Hold.ZOH
     hold_insertion_displacement: Hold = Hold.FOH
     dejitter: bool = True               # unstamped inputs: place samples on the sender's estimated grid
+    # joint space: the muscle's joint in /joint_states (empty = none), its moment arm r(q) [m]
+    # (coefficients c_0, c_1, ... of r = sum c_i q^i; one value = constant) and the angle
+    # where x_0 = 0 [rad].  With a joint the node runs in displacement drive from /joint_states.
+    joint: str = ""
+    moment_arm: tuple[float, ...] = (0.0,)
+    joint_ref: float = 0.0
+
+    def joint_muscle(self) -> JointMuscle | None:
+        """The joint-space mapping, or None without a joint."""
+        if not self.joint:
+            return None
+        return JointMuscle(self.joint, MomentArm(self.moment_arm), self.joint_ref)
 
     def input_delay_s(self) -> float:
         """input_delay in seconds (auto resolved)."""
@@ -105,7 +118,7 @@ class NodeParams:
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.value if isinstance(v, Enum) else v
+            out[f.name] = v.value if isinstance(v, Enum) else (list(v) if isinstance(v, tuple) else v)
         return out
 
 
@@ -207,9 +220,25 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
                 kw[name] = value.strip().lower() == "true"
             else:
                 raise ParameterError(name, value, "true or false")
+        elif name == "joint":
+            if not isinstance(value, str):
+                raise ParameterError(name, value, "a joint name as in /joint_states (empty = no joint)")
+            kw[name] = value
+        elif name == "moment_arm":
+            try:
+                kw[name] = MomentArm.parse(value).coefficients
+            except ConfigError:
+                raise ParameterError(name, value, "a finite moment arm [m] or a list of polynomial "
+                                                  "coefficients c_0, c_1, ... (r = sum c_i q^i)") from None
+        elif name == "joint_ref":
+            kw[name] = _number(name, value, allowed="a finite angle [rad]")
         elif name == "diagnostics_rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
-    return replace(base, **kw)
+    out = replace(base, **kw)
+    if out.joint and out.drive is not Drive.DISPLACEMENT:
+        raise ParameterError("drive", out.drive.value, "displacement for a muscle with a joint "
+                                                      f"({out.joint!r}: x_0 follows /joint_states)")
+    return out
 
 
 def build_chain(p: NodeParams) -> Chain:

@@ -64,7 +64,7 @@ class Probe:
         group = PolledGroup() if fast_receive else None
         self._fast: list[tuple[Any, Any, list[Received]]] = []
         for fqn in self.nodes:
-            for t in self.contract.inputs():
+            for t in self.contract.for_node().inputs():
                 self.pubs[f"{fqn}/{t.name}"] = self.node.create_publisher(
                     message_class(t.type), f"{fqn}/{t.name}", writer_qos)
             for topic in (listen if fqn in listened else ()):
