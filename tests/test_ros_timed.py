@@ -93,9 +93,10 @@ def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
     assert ch.push(T_BASE + 3 * MS, ramp(T_BASE + 3 * MS)) is False
     assert ch.late == 1 and ch.underruns == 3          # ticks 5, 6 ms (and 4 ms) ran dry
     assert ch.at(T_BASE + 7 * MS) == pytest.approx(ramp(T_BASE + 5 * MS), rel=1e-12)
-    # extrapolation stops after `delay` past the newest knot (5 ms + 2 ms)
-    assert ch.at(T_BASE + 9 * MS) == pytest.approx(ramp(T_BASE + 5 * MS), rel=1e-12)
-    assert ch.at(T_BASE + 12 * MS) == pytest.approx(ch.at(T_BASE + 13 * MS))
+    # extrapolation stops one segment plus 4 delays past the newest knot (5 + 1 + 8 ms)
+    assert ch.at(T_BASE + 16 * MS) == pytest.approx(ramp(T_BASE + 12 * MS), rel=1e-12)
+    assert ch.at(T_BASE + 17 * MS) == pytest.approx(ramp(T_BASE + 12 * MS), rel=1e-12)
+    assert ch.at(T_BASE + 30 * MS) == ch.at(T_BASE + 31 * MS)
     # a sparse step command: FOH from a knot far in the past is a step delayed by <= delay
     ch2 = TimedChannel(Hold.FOH, 2 * MS)
     ch2.push(T_BASE, 0.0)
@@ -103,7 +104,7 @@ def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
     ch2.push(T_BASE + 5_000 * MS, 0.01)
     assert ch2.at(T_BASE + 5_001 * MS) == pytest.approx(0.01 * 4_999 / 5_000)
     assert ch2.at(T_BASE + 5_002 * MS) == 0.01
-    assert abs(ch2.at(T_BASE + 5_100 * MS) - 0.01) < 0.01 * 1e-3     # no runaway extrapolation
+    assert ch2.at(T_BASE + 5_100 * MS) == 0.01                   # sparse: held, not extrapolated
 
 
 def test_out_of_order_and_repeated_stamps():
@@ -233,6 +234,13 @@ def test_dejitter_relocks_after_a_pause_and_skips_lost_samples():
     assert all(abs(p - (t2 + k * MS)) < 1_000 for k, p in enumerate(placed) if k >= dj.confirm - 1)
     # a new writer (sequence restarts): starts again from its first arrival
     assert dj.place(t2 + 50 * MS, 1) == t2 + 50 * MS
+    # a first period taken from a burst (two samples 10 us apart): nothing fits, it starts again
+    dj = Dejitter()
+    dj.place(t, 1)
+    dj.place(t + 10_000, 2)
+    placed = [dj.place(t + 2 * MS * k, 2 + k) for k in range(1, 40)]
+    assert dj.relocks == 1
+    assert all(abs(p - (t + 2 * MS * k)) < 1_000 for k, p in zip(range(1, 40), placed) if k > 20)
 
 
 def test_bad_arguments():

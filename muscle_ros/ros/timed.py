@@ -7,8 +7,8 @@ per tick, gives the value of the commanded path at the tick's time minus the del
 
 - ``Hold.FOH``: linear interpolation between the two samples around it (first-order hold;
   for the insertion displacement the stepper then follows the chord between ticks exactly);
-  past the newest sample (the buffer ran dry: an *underrun*) the last segment is extrapolated
-  for at most the delay, then held;
+  past the newest sample (the buffer ran dry: an *underrun*) the last segment of a stream is
+  extrapolated for at most its length plus 4 delays, then held;
 - ``Hold.ZOH``: the latest sample whose apply time has come (zero-order hold).
 
 A sample whose apply time is not after the last evaluated tick is *late*: it is applied at
@@ -31,7 +31,15 @@ import bisect
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["Hold", "TimedChannel", "ChannelTiming", "Dejitter", "DejitterState"]
+__all__ = ["MAX_EXTRAPOLATED_SEGMENT_NS", "EXTRAPOLATION_DELAYS", "Hold", "TimedChannel", "ChannelTiming", "Dejitter", "DejitterState"]
+
+
+# FOH past the newest sample: a stream (samples at most this far apart) is extrapolated along
+# its last segment for that segment's length plus EXTRAPOLATION_DELAYS delays (one missing
+# sample and a sender stall of a few delays keep a ramp exact), then held; sparser commands
+# are held at once
+MAX_EXTRAPOLATED_SEGMENT_NS = 100_000_000
+EXTRAPOLATION_DELAYS = 4
 
 
 class Hold(str, Enum):
@@ -56,8 +64,8 @@ class TimedChannel:
 
     Samples are knots at their apply times (time + delay).  Under FOH the value at a tick is
     the straight line through the knot in force and the next one; when the next one has not
-    arrived (the buffer ran dry) the last segment is extrapolated, for at most ``delay``, then
-    held (a sparse command, far from the previous one, has a negligible slope).  A late sample keeps its (past) time: it becomes the
+    arrived (the buffer ran dry) the last segment is extrapolated (if it is at most 100 ms long)
+    for its length plus 4 delays, then held; sparser commands are held at once.  A late sample keeps its (past) time: it becomes the
     knot in force, so the path from the next tick on runs through it (a ramp stays exact).
     """
 
@@ -162,9 +170,10 @@ class TimedChannel:
                 self.value = v0 + (vs[0] - v0) * ((tick_ns - t0) / (ts[0] - t0))
                 return self.value
             self._dry += 1
-            if self._has_prev and t0 > self._pt:
-                dt = min(tick_ns - t0, self.delay_ns)
-                self.value = v0 + (v0 - self._pv) * (dt / (t0 - self._pt))
+            seg = t0 - self._pt
+            if self._has_prev and 0 < seg <= MAX_EXTRAPOLATED_SEGMENT_NS:
+                dt = min(tick_ns - t0, seg + EXTRAPOLATION_DELAYS * self.delay_ns)
+                self.value = v0 + (v0 - self._pv) * (dt / seg)
                 return self.value
         self.value = v0
         return v0
@@ -209,6 +218,7 @@ class Dejitter:
         self._period = getattr(self, "_period", float("nan"))
         self._noise = float("nan")
         self._cand: list[tuple[float, int]] = []   # (arrival - j*P, j) of a possible phase jump
+        self._run = 0                                # consecutive outliers
 
     def state(self) -> DejitterState:
         return DejitterState(self._n, self._period, self._noise, self.relocks, self.outliers)
@@ -242,6 +252,7 @@ class Dejitter:
         if abs(e) > self.jump_fraction * period:
             return self._outlier(a, pred, k)
         self._cand.clear()
+        self._run = 0
         n = min(self._n + 1, self.window)
         alpha = 2.0 * (2 * n - 1) / (n * (n + 1))
         beta = 6.0 / (n * (n + 1))
@@ -259,6 +270,13 @@ class Dejitter:
     def _outlier(self, a: float, pred: float, k: int) -> int:
         """Far from the grid: a delayed sample (placed on the grid) or the start of a phase jump."""
         self.outliers += 1
+        self._run += 1
+        if self._run > 4 * self.confirm:
+            # nothing fits the grid any more (e.g. a first period taken from a burst): start again
+            self.relocks += 1
+            seq = self._seq
+            self._reset(int(a), seq)
+            return int(a)
         period = self._period
         cand = self._cand
         if cand:
