@@ -189,7 +189,6 @@ def analyse_bag(bag: Path, cfg: RampConfig, sent: int = 0, sender_late_ms: float
     inside = (x < v * 0.005) & (x > x_end - v * 0.005)        # 5 mm/s·s = 5 ms from either end
     t_s = float(np.median(t[inside] - x[inside] / v))
     x_ref = v * np.clip(t - t_s, 0.0, cfg.ramp_s)
-    chain_meta = c.summary
     from ..model import chain_from_dict
     from ..recording.reader import BagReader
     import json
@@ -207,7 +206,6 @@ def analyse_bag(bag: Path, cfg: RampConfig, sent: int = 0, sender_late_ms: float
     after = t >= t_s + cfg.skip_s
     late, under = _diag_counts(bag)
     delay = float(params["input_delay"]) if params["input_delay"] != "auto" else 2.0 / float(params["rate_hz"])
-    del chain_meta
     return RampResult(
         sender_hz=cfg.sender_hz, stamped=cfg.stamped, input_delay_s=delay, dejitter=cfg.dejitter,
         max_abs_error_ramp_n=float(np.nanmax(np.abs(err[ramp]))), max_abs_error_n=float(np.nanmax(np.abs(err[after]))),
@@ -218,7 +216,10 @@ def analyse_bag(bag: Path, cfg: RampConfig, sent: int = 0, sender_late_ms: float
 
 
 def format_result(r: RampResult) -> str:
-    kind = "stamped" if r.stamped else ("float64 de-jittered" if r.dejitter else "float64 receive time")
+    if r.input_delay_s == 0:
+        kind = "stamped (immediate)" if r.stamped else "float64 (immediate)"
+    else:
+        kind = "stamped" if r.stamped else ("float64 de-jittered" if r.dejitter else "float64 receive time")
     return (f"{r.sender_hz:6g} Hz {kind:22s} delay {r.input_delay_s * 1e3:5.1f} ms: max |dP_kurcz| "
             f"ramp {r.max_abs_error_ramp_n:.4f} N (rms {r.rms_error_ramp_n:.4f}), ramp+hold {r.max_abs_error_n:.4f} N; "
             f"late {r.late}, underruns {r.underruns}, missing ticks {r.missing_steps}, sender late max "
