@@ -234,6 +234,8 @@ def test_dejitter_relocks_after_a_pause_and_skips_lost_samples():
     assert all(abs(p - (t2 + k * MS)) < 1_000 for k, p in enumerate(placed) if k >= dj.confirm - 1)
     # a new writer (sequence restarts): starts again from its first arrival
     assert dj.place(t2 + 50 * MS, 1) == t2 + 50 * MS
+    # ... but never before the previous sample (a restart on an arrival behind the grid)
+    assert dj.place(t2 + 10 * MS, 1) == t2 + 50 * MS + 1
     # a first period taken from a burst (two samples 10 us apart): nothing fits, it starts again
     dj = Dejitter()
     dj.place(t, 1)

@@ -167,6 +167,9 @@ def register(sub: Any) -> None:
     p.add_argument("--scenario", default="complex", help="scenario name or YAML (default complex)")
     p.add_argument("--rate", type=float, default=1000.0, help="node and controller rate [Hz]")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="instead: an elbow plant and a biceps/triceps pair in a closed loop (config/elbow_closed_loop.yaml)")
+    p.add_argument("--duration", type=float, default=None, help="closed loop: seconds (default from the config)")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -262,9 +265,35 @@ def _drive_node(node: Any, samples: Any, rate_hz: float, stop: _StopFlag) -> int
     return samples.steps
 
 
+def _cmd_closed_loop(ns: argparse.Namespace) -> int:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from ..tools.elbow import load_config, plot_closed_loop, run_closed_loop
+
+    out = Path(ns.out or f"muscle_ros_closed_loop_{time.strftime('%Y%m%d_%H%M%S')}")
+    if (out / "bag").exists():
+        print(f"muscle-ros demo: {out / 'bag'} exists; choose another --out", file=sys.stderr)
+        return 2
+    cfg = load_config()
+    if ns.duration:
+        cfg = replace(cfg, duration_s=ns.duration)
+    try:
+        bag = run_closed_loop(out, cfg)
+    except RuntimeError as exc:
+        print(f"muscle-ros demo: {exc}", file=sys.stderr)
+        return 1
+    png = plot_closed_loop(bag, out / "closed_loop.png")
+    print(f"bag:  {bag}\nplot: {png}")
+    return 0
+
+
 def _cmd_demo(ns: argparse.Namespace) -> int:
     import subprocess
     from pathlib import Path
+
+    if ns.closed_loop:
+        return _cmd_closed_loop(ns)
 
     from ..model import Scenario
     from ..recording.compare import compare_bag, plot_bag_comparison

@@ -209,6 +209,7 @@ class Dejitter:
         self.min_noise_ns = min_noise_ns
         self.relocks = 0
         self.outliers = 0
+        self._last_out: int | None = None
         self._reset(None, None)
 
     def _reset(self, arrival_ns: int | None, seq: int | None) -> None:
@@ -224,7 +225,16 @@ class Dejitter:
         return DejitterState(self._n, self._period, self._noise, self.relocks, self.outliers)
 
     def place(self, arrival_ns: int, seq: int | None = None) -> int:
-        """The estimated (grid) time of a sample that arrived at ``arrival_ns``."""
+        """The estimated (grid) time of a sample that arrived at ``arrival_ns``; strictly later
+        than the previous sample's (a restart on an arrival behind the grid cannot reorder)."""
+        t = self._place(arrival_ns, seq)
+        last = self._last_out
+        if last is not None and t <= last:
+            t = last + 1
+        self._last_out = t
+        return t
+
+    def _place(self, arrival_ns: int, seq: int | None) -> int:
         if self._n == 0:
             self._reset(arrival_ns, seq)
             return arrival_ns

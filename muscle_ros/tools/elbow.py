@@ -1,0 +1,268 @@
+"""``muscle-ros demo --closed-loop``: an elbow plant driven by an antagonist muscle pair over DDS.
+
+Two joint-space muscle node processes (biceps r > 0, triceps r < 0, config/elbow_closed_loop.yaml)
+subscribe to ``/joint_states`` and publish ``joint_torques`` and ``contractile_force``.  This
+process is the plant node and the controller: at 1 kHz (absolute deadlines) it integrates
+I·q̈ = τ − m·g·l·cos(q) − b·q̇ (muscle_ros.model.plant) with the sum of the latest joint
+torques received, publishes the angle (header.stamp = the plant tick's time); at 100 Hz a PID
+controller with co-contraction sets both activations (biceps a0 + u, triceps a0 − u, clipped).  Everything it publishes and receives
+goes to one rosbag2 MCAP bag; ``plot_closed_loop`` draws angle and target, activations,
+muscle tensions and joint torque.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .. import CONFIG_DIR
+from ..model.plant import ElbowPlant, PlantState
+from ..ros.timing import Scheduler
+
+__all__ = ["ClosedLoopConfig", "load_config", "run_closed_loop", "plot_closed_loop", "CONFIG_FILE"]
+
+CONFIG_FILE = CONFIG_DIR / "elbow_closed_loop.yaml"
+_NS = "/elbow"
+_JOINT = "elbow"
+
+
+@dataclass(frozen=True)
+class MuscleSpec:
+    name: str
+    form: str
+    moment_arm: float
+    joint_ref: float
+
+
+@dataclass(frozen=True)
+class ClosedLoopConfig:
+    plant: ElbowPlant
+    initial_angle: float
+    rate_hz: float
+    controller_rate_hz: float
+    muscles: tuple[MuscleSpec, ...]
+    cocontraction: float
+    kp: float
+    kd: float
+    ki: float
+    targets: tuple[tuple[float, float], ...]
+    duration_s: float
+
+    def target(self, t: float) -> float:
+        q = self.targets[0][1]
+        for t0, v in self.targets:
+            if t >= t0:
+                q = v
+        return q
+
+
+def load_config(path: "str | os.PathLike[str]" = CONFIG_FILE) -> ClosedLoopConfig:
+    d: Mapping[str, Any] = yaml.safe_load(Path(path).read_text())
+    c = d["controller"]
+    muscles = tuple(MuscleSpec(n, str(m.get("form", "M1_I_A1")), float(m["moment_arm"]), float(m.get("joint_ref", 0.0)))
+                    for n, m in d["muscles"].items())
+    return ClosedLoopConfig(
+        plant=ElbowPlant.from_dict(d.get("plant", {})), initial_angle=float(d.get("initial_angle", 0.0)),
+        rate_hz=float(d.get("rate_hz", 1000.0)), controller_rate_hz=float(d.get("controller_rate_hz", 100.0)),
+        muscles=muscles, cocontraction=float(c["cocontraction"]), kp=float(c["kp"]), kd=float(c["kd"]), ki=float(c.get("ki", 0.0)),
+        targets=tuple((float(t), float(v)) for t, v in c["targets"]), duration_s=float(d.get("duration_s", 6.0)))
+
+
+def _start_muscles(cfg: ClosedLoopConfig, out: Path, env: Mapping[str, str]) -> list[subprocess.Popen[bytes]]:
+    procs = []
+    for m in cfg.muscles:
+        argv = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", f"__ns:={_NS}/{m.name}",
+                "-r", "__node:=muscle", "-p", f"form:={m.form}", "-p", "drive:=displacement",
+                "-p", f"joint:={_JOINT}", "-p", f"moment_arm:={m.moment_arm}", "-p", f"joint_ref:={m.joint_ref}",
+                "-p", f"rate_hz:={cfg.rate_hz}", "-p", "stale_timeout_s:=0.5"]
+        log = open(out / f"{m.name}.log", "w")
+        procs.append(subprocess.Popen(argv, env=dict(env), stdout=log, stderr=subprocess.STDOUT))
+    return procs
+
+
+def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: int | None = None,
+                    log: Any = sys.stdout) -> Path:
+    """Run the loop for cfg.duration_s; returns the bag directory."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from ..recording import BagWriter, serialize_cdr
+    from ..ros.probe import Probe
+
+    cfg = cfg or load_config()
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "bag"
+    domain = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
+    procs = _start_muscles(cfg, out, env)
+    bases = [f"{_NS}/{m.name}" for m in cfg.muscles]
+    try:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        except (OSError, AttributeError):
+            pass
+        probe = Probe(domain, bases=bases, listen=("joint_torques", "contractile_force"), name="elbow_plant")
+        try:
+            js_pub = probe.node.create_publisher(JointState, "/joint_states", 10)
+            end = time.monotonic() + 90
+            state = PlantState(cfg.initial_angle, 0.0)
+            msg = JointState()
+            msg.name = [_JOINT]
+            period_ns = int(round(1e9 / cfg.rate_hz))
+            print(f"waiting for the muscle nodes {', '.join(bases)} ...", file=log, flush=True)
+            while js_pub.get_subscription_count() < len(bases) or not all(
+                    probe.received[f"{b}/joint_torques"] for b in bases):
+                if time.monotonic() > end:
+                    raise RuntimeError("the muscle nodes did not come up within 90 s")
+                msg.position, msg.velocity = [state.q], [0.0]
+                js_pub.publish(msg)
+                time.sleep(0.01)
+            sent_js: list[tuple[int, float, float]] = []
+            sent_a: list[tuple[int, str, float]] = []
+            targets: list[tuple[int, float]] = []
+            ctrl_every = max(1, int(round(cfg.rate_hz / cfg.controller_rate_hz)))
+            n_ticks = int(round(cfg.duration_s * cfg.rate_hz))
+            sys_off = time.time_ns() - time.monotonic_ns()
+            t0 = time.monotonic_ns() + 20_000_000
+            late_max = 0
+            integral = 0.0
+            h = 1.0 / cfg.rate_hz
+            print(f"closed loop for {cfg.duration_s:g} s at {cfg.rate_hz:g} Hz ...", file=log, flush=True)
+            sched = Scheduler(cfg.rate_hz, t0, max_catch_up=10)
+            while sched.next_index < n_ticks:
+                wait = sched.next_deadline() - time.monotonic_ns()
+                if wait > 0:
+                    time.sleep(wait * 1e-9)
+                d = sched.due(time.monotonic_ns())
+                for k in range(d.first_index, min(d.first_index + d.run, n_ticks)):
+                    due = sched.deadline(k)
+                    late_max = max(late_max, time.monotonic_ns() - due)
+                    tau = 0.0
+                    for b in bases:
+                        rows = probe.received[f"{b}/joint_torques"]
+                        tau += deserialize_message(rows[-1].data, JointState).effort[0]
+                    state = cfg.plant.step(state, tau, h)
+                    stamp = due + period_ns + sys_off        # the plant state is for the end of the step
+                    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+                    msg.position, msg.velocity = [state.q], [state.q_dot]
+                    js_pub.publish(msg)
+                    sent_js.append((stamp, state.q, state.q_dot))
+                    if k % ctrl_every == 0:
+                        t = k * h
+                        q_t = cfg.target(t)
+                        integral += (q_t - state.q) / cfg.controller_rate_hz
+                        u = cfg.kp * (q_t - state.q) + cfg.ki * integral - cfg.kd * state.q_dot
+                        now = time.time_ns()
+                        targets.append((now, q_t))
+                        for m, b in zip(cfg.muscles, bases):
+                            a = cfg.cocontraction + (u if m.moment_arm > 0 else -u)
+                            a = min(1.0, max(0.0, a))
+                            probe.publish(f"{b}/activation", a)
+                            sent_a.append((now, b, a))
+            time.sleep(0.3)
+            probe.stop_receiving()
+            w = BagWriter(bag)
+            w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+            w.add_topic(f"{_NS}/target_angle", "std_msgs/msg/Float64")
+            for b in bases:
+                w.add_topic(f"{b}/activation", "std_msgs/msg/Float64")
+                w.add_topic(f"{b}/joint_torques", "sensor_msgs/msg/JointState")
+                w.add_topic(f"{b}/contractile_force", "geometry_msgs/msg/WrenchStamped")
+            w.add_metadata("muscle_ros_closed_loop", {"config": json.dumps(yaml.safe_load(CONFIG_FILE.read_text())),
+                                                      "plant_late_max_ms": f"{late_max / 1e6:.3f}"})
+            rows: list[tuple[int, str, bytes]] = []    # the writer wants log times in order
+            for stamp, q, qd in sent_js:
+                m = JointState()
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+                m.name, m.position, m.velocity = [_JOINT], [q], [qd]
+                rows.append((stamp, "/joint_states", serialize_cdr(m)))
+            rows += [(t, f"{_NS}/target_angle", serialize_cdr(Float64(data=q_t))) for t, q_t in targets]
+            rows += [(t, f"{b}/activation", serialize_cdr(Float64(data=a))) for t, b, a in sent_a]
+            for b in bases:
+                for topic in ("joint_torques", "contractile_force"):
+                    rows += [(r.recv_ns, f"{b}/{topic}", r.data) for r in probe.received[f"{b}/{topic}"]
+                             if r.recv_ns >= sys_off + t0]
+            rows.sort(key=lambda row: row[0])
+            for t, topic, data in rows:
+                w.write(topic, data, t, t)
+            w.close()
+            print(f"plant ticks {len(sent_js)} of {n_ticks} ({sched.skipped} skipped: the plant paused), "
+                  f"plant late max {late_max / 1e6:.2f} ms; bag {bag}", file=log, flush=True)
+        finally:
+            probe.close()
+    finally:
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    return bag
+
+
+def plot_closed_loop(bag: Path, png: Path) -> Path:
+    """Angle and target, activations, muscle tensions (−P_kurcz) and joint torques from the bag."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..recording import BagReader
+    from ..recording.cdr_decode import decode_cdr
+
+    r = BagReader(bag)
+    series: dict[str, list[tuple[float, Any]]] = {}
+    for m in r.messages():
+        d = decode_cdr(m.data, r.topics[m.topic].msgtype)
+        series.setdefault(m.topic, []).append((m.log_time, d))
+    t0 = min(v[0][0] for v in series.values())
+
+    def ts(topic: str, f: Any) -> tuple[Any, Any]:
+        rows = series.get(topic, [])
+        return np.array([(t - t0) / 1e9 for t, _ in rows]), np.array([f(d) for _, d in rows])
+
+    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    t, q = ts("/joint_states", lambda d: d["position"][0])
+    ax[0].plot(t, q, label="elbow angle q")
+    t, qt = ts(f"{_NS}/target_angle", lambda d: d["data"])
+    ax[0].step(t, qt, where="post", label="target", ls="--")
+    ax[0].set_ylabel("angle [rad]")
+    ax[0].legend()
+    total = None
+    for name, colour in (("biceps", "C0"), ("triceps", "C3")):
+        b = f"{_NS}/{name}"
+        t, a = ts(f"{b}/activation", lambda d: d["data"])
+        ax[1].step(t, a, where="post", color=colour, label=name)
+        t, f = ts(f"{b}/contractile_force", lambda d: -d["wrench"]["force"]["x"])
+        ax[2].plot(t, f, color=colour, label=f"{name} tension F_t = −P_kurcz")
+        t, tau = ts(f"{b}/joint_torques", lambda d: d["effort"][0])
+        ax[3].plot(t, tau, color=colour, lw=0.8, label=f"{name} moment")
+        if t.size:
+            total = (t, tau) if total is None else (t, np.interp(t, total[0], total[1]) + tau)
+    if total is not None:
+        ax[3].plot(total[0], total[1], color="k", label="joint torque (sum)")
+    t, q = ts("/joint_states", lambda d: d["position"][0])
+    ax[1].set_ylabel("activation")
+    ax[2].set_ylabel("tension [N]")
+    ax[3].set_ylabel("torque [N·m]")
+    ax[3].set_xlabel("time [s]")
+    for a_ in ax[1:]:
+        a_.legend(fontsize=8)
+    fig.suptitle("closed loop: elbow plant + biceps/triceps muscle nodes over DDS")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
