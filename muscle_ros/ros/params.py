@@ -54,7 +54,8 @@ class TopicScope(str, Enum):
 class RtAuto(str, Enum):
     """``realtime_priority: auto``: SCHED_FIFO at AUTO_RT_PRIORITY when the process may
     (root / CAP_SYS_NICE / an RLIMIT_RTPRIO allowance), else normal scheduling (one log line).
-    ``cpu_dma_latency_us: auto``: a 0 us request while the loop runs SCHED_FIFO, else none."""
+    ``cpu_dma_latency_us: auto``: a 0 us request while the loop runs SCHED_FIFO, else none.
+    ``input_delay: auto``: AUTO_INPUT_DELAY_PERIODS tick periods."""
 
     AUTO = "auto"
 
