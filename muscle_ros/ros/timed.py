@@ -196,7 +196,11 @@ class DejitterState:
 
 
 class Dejitter:
-    """Place the samples of an unstamped periodic stream on the sender's estimated grid."""
+    """Place the samples of an unstamped periodic stream on the sender's estimated grid.
+
+    Times are kept as float offsets from an integer origin (the first arrival after a start):
+    absolute ROS-time nanoseconds (~1.8e18) as floats would be quantised to 256 ns.
+    """
 
     def __init__(self, window: int = 500, clip_widths: float = 3.0, jump_fraction: float = 0.5,
                  confirm: int = 3, min_noise_ns: float = 2_000.0) -> None:
@@ -210,13 +214,17 @@ class Dejitter:
         self.relocks = 0
         self.outliers = 0
         self._last_out: int | None = None
-        self._reset(None, None)
+        self._period = float("nan")
+        self._alpha_w = 2.0 * (2 * window - 1) / (window * (window + 1))   # the fixed gains
+        self._beta_w = 6.0 / (window * (window + 1))
+        self._start(None, None)
 
-    def _reset(self, arrival_ns: int | None, seq: int | None) -> None:
+    def _start(self, arrival_ns: int | None, seq: int | None) -> None:
+        """Start again at ``arrival_ns`` (None: before any sample); the period estimate is kept."""
         self._n = 0 if arrival_ns is None else 1
-        self._t = float(arrival_ns) if arrival_ns is not None else 0.0   # estimated time of the last sample
+        self._o = arrival_ns if arrival_ns is not None else 0      # integer origin [ns]
+        self._t = 0.0                                              # estimated time of the last sample - origin
         self._seq = seq
-        self._period = getattr(self, "_period", float("nan"))
         self._noise = float("nan")
         self._cand: list[tuple[float, int]] = []   # (arrival - j*P, j) of a possible phase jump
         self._run = 0                                # consecutive outliers
@@ -235,22 +243,22 @@ class Dejitter:
         return t
 
     def _place(self, arrival_ns: int, seq: int | None) -> int:
-        if self._n == 0:
-            self._reset(arrival_ns, seq)
+        n = self._n
+        if n == 0:
+            self._start(arrival_ns, seq)
             return arrival_ns
         k = 1
         if seq is not None and self._seq is not None:
-            d = seq - self._seq
-            if d <= 0 or d > 1000:       # another writer or a restarted one: start again
-                self._reset(arrival_ns, seq)
+            k = seq - self._seq
+            if k <= 0 or k > 1000:       # another writer or a restarted one: start again
+                self._start(arrival_ns, seq)
                 return arrival_ns
-            k = d
         self._seq = seq
-        a = float(arrival_ns)
-        if self._n == 1:                 # the second sample gives the first period estimate
+        a = float(arrival_ns - self._o)
+        if n == 1:                       # the second sample gives the first period estimate
             period = (a - self._t) / k
             if not period > 0:
-                self._reset(arrival_ns, seq)
+                self._start(arrival_ns, seq)
                 return arrival_ns
             self._period = period
             self._t = a
@@ -260,52 +268,53 @@ class Dejitter:
         pred = self._t + k * period
         e = a - pred
         if abs(e) > self.jump_fraction * period:
-            return self._outlier(a, pred, k)
-        self._cand.clear()
-        self._run = 0
-        n = min(self._n + 1, self.window)
-        alpha = 2.0 * (2 * n - 1) / (n * (n + 1))
-        beta = 6.0 / (n * (n + 1))
+            return self._outlier(arrival_ns, a, pred, k)
+        if self._run:
+            self._cand.clear()
+            self._run = 0
+        if n >= self.window:
+            alpha, beta = self._alpha_w, self._beta_w
+        else:
+            n += 1
+            alpha = 2.0 * (2 * n - 1) / (n * (n + 1))
+            beta = 6.0 / (n * (n + 1))
+            self._n = n
         noise = self._noise
+        ae = e if e >= 0 else -e
         if noise != noise:               # nan: the first residual
-            noise = max(abs(e), self.min_noise_ns)
-        c = self.clip_widths * max(noise, self.min_noise_ns)
+            noise = ae if ae > self.min_noise_ns else self.min_noise_ns
+        c = self.clip_widths * (noise if noise > self.min_noise_ns else self.min_noise_ns)
         ec = e if -c <= e <= c else (c if e > 0 else -c)
-        self._t = pred + alpha * ec
+        t = pred + alpha * ec
+        self._t = t
         self._period = period + beta * ec / k
-        self._noise = noise + (abs(e) - noise) * (2.0 / min(n, 50))
-        self._n = n
-        return int(round(self._t))
+        self._noise = noise + (ae - noise) * (0.04 if n >= 50 else 2.0 / n)
+        return self._o + int(round(t))
 
-    def _outlier(self, a: float, pred: float, k: int) -> int:
+    def _outlier(self, arrival_ns: int, a: float, pred: float, k: int) -> int:
         """Far from the grid: a delayed sample (placed on the grid) or the start of a phase jump."""
         self.outliers += 1
         self._run += 1
         if self._run > 4 * self.confirm:
             # nothing fits the grid any more (e.g. a first period taken from a burst): start again
             self.relocks += 1
-            seq = self._seq
-            self._reset(int(a), seq)
-            return int(a)
+            self._start(arrival_ns, self._seq)
+            return arrival_ns
         period = self._period
         cand = self._cand
+        j = 0
         if cand:
             j = cand[-1][1] + k
-            base = min(c[0] for c in cand)
-            if abs((a - j * period) - base) > self.jump_fraction * period:
+            if abs((a - j * period) - min(c[0] for c in cand)) > self.jump_fraction * period:
                 cand.clear()
                 j = 0
-        else:
-            j = 0
         cand.append((a - j * period, j))
         self._t = pred                   # keep the grid: this sample is placed on it
         if len(cand) >= self.confirm:    # consistent with a new phase: lock to it
             self.relocks += 1
             anchor = min(c[0] for c in cand) + cand[-1][1] * period
-            seq = self._seq
-            self._reset(None, None)
-            self._n = 2
-            self._t = anchor
-            self._seq = seq
-            return int(round(anchor))
-        return int(round(pred))
+            origin, seq = self._o, self._seq
+            self._start(None, None)
+            self._n, self._o, self._t, self._seq = 2, origin, anchor, seq
+            return origin + int(round(anchor))
+        return self._o + int(round(pred))
