@@ -52,11 +52,19 @@ def test_joint_torque_statics_and_rejected_joint_states():
                 m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
             js_pub.publish(m)
 
-        t_end = time.monotonic() + 3.0                 # a = 1, q held: the muscle settles (tau ~ 0.1 s)
+        # a = 1, q held: until the muscle has settled (slowest time constant ~0.1 s; a loaded
+        # machine may skip ticks, so wait for a stationary torque rather than a fixed time)
+        t_end = time.monotonic() + 30.0
+        previous = None
         while time.monotonic() < t_end:
-            probe.pubs["/j/activation"].publish(Float64(data=1.0))
-            send(["shoulder", "elbow"], [1.0, Q], time.time_ns())
-            time.sleep(0.01)
+            for _ in range(50):
+                probe.pubs["/j/activation"].publish(Float64(data=1.0))
+                send(["shoulder", "elbow"], [1.0, Q], time.time_ns())
+                time.sleep(0.01)
+            now = probe.messages("/j/joint_torques")[-1][1].effort[0]
+            if previous is not None and abs(now - previous) < 1e-12 * abs(now):
+                break
+            previous = now
         settled = probe.messages("/j/joint_torques")[-1][1]
         assert list(settled.name) == ["elbow"]
         assert settled.position[0] == Q
