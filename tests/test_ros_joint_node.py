@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.model import form  # noqa: E402
-from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+from muscle_ros.model import form
+from muscle_ros.ros.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 

@@ -83,7 +83,7 @@ def test_late_samples_are_applied_at_once_and_counted():
 def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
     """A ramp whose samples come late or not at all (within the delay) stays exact."""
     ch = TimedChannel(Hold.FOH, 2 * MS)
-    ramp = lambda t: V * (t - T_BASE) / 1e9   # noqa: E731
+    ramp = lambda t: V * (t - T_BASE) / 1e9
     for k in range(3):
         ch.push(T_BASE + k * MS, ramp(T_BASE + k * MS))
     for k in range(3, 7):                      # ticks at 3..6 ms: 4..6 past the newest knot (2+2 ms)

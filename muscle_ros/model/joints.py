@@ -18,12 +18,13 @@ so that angles close to q_ref lose no digits to cancellation.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from .errors import ConfigError
 
-__all__ = ["MomentArm", "JointMuscle", "tension", "joint_torques"]
+__all__ = ["JointMuscle", "MomentArm", "joint_torques", "tension"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,7 @@ class MomentArm:
                               "a finite constant [m] or a non-empty list of finite polynomial coefficients in q")
 
     @classmethod
-    def parse(cls, value: Any) -> "MomentArm":
+    def parse(cls, value: Any) -> MomentArm:
         """From a number (constant r) or a list of coefficients c_0, c_1, ... (r = Σ c_i q^i)."""
         if isinstance(value, bool):
             raise ConfigError("moment_arm", f"{value!r}", "a number [m] or a list of polynomial coefficients")

@@ -11,8 +11,9 @@ with 4 sub-steps the local error is ~1e-14 rad).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from .errors import ConfigError
 
@@ -43,7 +44,7 @@ class ElbowPlant:
             raise ConfigError("plant.substeps", f"{self.substeps!r}", "an integer >= 1")
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "ElbowPlant":
+    def from_dict(cls, d: Mapping[str, Any]) -> ElbowPlant:
         known = {"inertia", "mass", "com_length", "damping", "gravity", "substeps"}
         unknown = sorted(set(d) - known)
         if unknown:

@@ -24,20 +24,24 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from .contract import INPUT_TOPICS, Contract, load_contract, message_class
+from .contract import Contract, load_contract, message_class
+from .node_inputs import JOINT_STATES, input_kind, joint_state_callback
 from .timed import Dejitter
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop, runs_in_thread
+from .overload import LoopWindow, OverloadReporter, startup_rate_check
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
+from .shutdown import SPIN_TIMEOUT_S, StopRequest
 
 __all__ = ["MuscleNode", "main"]
 
@@ -45,24 +49,6 @@ _EXIT_BAD_PARAM = 2
 _MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
 
-
-
-JOINT_STATES = "/joint_states"     # joint-space muscles: angles in, x_0(q) to the displacement input
-
-# stamped inputs: topic -> the channel it feeds (header.stamp = the time the command is for)
-STAMPED_INPUTS = {"insertion_displacement_stamped": Channel.INSERTION_DISPLACEMENT}
-
-
-def _input_kind(name: str, cls: type) -> tuple[Channel, bool]:
-    """(channel, stamped) of a contract input topic."""
-    if name in STAMPED_INPUTS:
-        if cls is not PointStamped:
-            raise ParameterError("msgs_spec", name, "geometry_msgs/msg/PointStamped for a stamped input")
-        return STAMPED_INPUTS[name], True
-    if name not in INPUT_TOPICS or cls is not Float64:
-        raise ParameterError("msgs_spec", name, "std_msgs/msg/Float64 inputs " + ", ".join(INPUT_TOPICS)
-                             + " or stamped " + ", ".join(STAMPED_INPUTS))
-    return Channel(INPUT_TOPICS.index(name)), False
 
 
 class MuscleNode(Node):
@@ -103,9 +89,9 @@ class MuscleNode(Node):
         for t in self.contract.inputs():
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
-                cb = self._joint_state_callback(t.name)
+                cb = joint_state_callback(self, t.name)
             else:
-                channel, stamped = _input_kind(t.name, cls)
+                channel, stamped = input_kind(t.name, cls)
                 cb = self._input_callback(channel, t.name, stamped)
             sub = self.create_subscription(cls, t.ros_name(private), self._executor_callback(cb),
                                            t.qos.to_rclpy(), raw=True, callback_group=group)
@@ -168,11 +154,12 @@ class MuscleNode(Node):
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private))
                         for t in self.contract.topics}
-            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self)
 
         # -- loop and diagnostics ------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
-        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0}
+        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0, "ticks": 0}
+        self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics,
                                             clock=steady)
@@ -221,47 +208,6 @@ class MuscleNode(Node):
                 log.warning(f"{topic}: {value!r} outside [0, 1], clamped", throttle_duration_sec=1.0)
             else:
                 log.warning(f"{topic}: {value!r} rejected ({verdict.value}); holding the last valid value",
-                            throttle_duration_sec=1.0)
-
-        return callback
-
-    def _joint_state_callback(self, topic: str) -> Any:
-        """/joint_states: the muscle's joint angle -> x_0(q) (stamps as for stamped inputs)."""
-        core = self.core
-        log = self.get_logger()
-        joint = core.joint
-        assert joint is not None
-        name = joint.joint
-        cache: list[Any] = [None, -1]          # the last name list seen and the joint's index in it
-
-        def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
-            now = time.monotonic_ns()
-            rec = self.recorder
-            if rec is not None:
-                t = time.time_ns()
-                rec.write_raw(topic, data, t, t)
-            try:
-                msg = deserialize_message(data, JointState)
-            except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
-                core.malformed(Channel.INSERTION_DISPLACEMENT)
-                log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
-                return
-            names = msg.name
-            if names != cache[0]:
-                cache[0] = list(names)
-                cache[1] = cache[0].index(name) if name in cache[0] else -1
-            i = cache[1]
-            if i < 0 or i >= len(msg.position):
-                core.joint_missing()
-                log.warning(f"{topic}: no position for joint {name!r} (names {list(names)}); "
-                            "holding the last valid angle", throttle_duration_sec=1.0)
-                return
-            q = float(msg.position[i])
-            st = msg.header.stamp
-            t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns
-            verdict = core.offer_angle(q, now, t_ns)
-            if verdict is not Verdict.ACCEPTED:
-                log.warning(f"{topic}: {name} = {q!r} rejected ({verdict.value}); holding the last valid angle",
                             throttle_duration_sec=1.0)
 
         return callback
@@ -337,13 +283,18 @@ class MuscleNode(Node):
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
+        if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
+            return
         core, loop = self.core, self.loop
         w = loop.stats.window()
         last = self._diag_last
         now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped,
-               "rejected": core.total_rejected(), "faults": core.model_faults}
+               "rejected": core.total_rejected(), "faults": core.model_faults, "ticks": loop.stats.count}
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
+        line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
+        if line is not None:
+            (self.get_logger().info if line.cleared else self.get_logger().warning)(line.message)
         stale = tuple(JOINT_STATES if core.joint is not None and c is Channel.INSERTION_DISPLACEMENT else c.topic
                       for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
@@ -438,7 +389,23 @@ class MuscleNode(Node):
             gc.freeze()
             if self.params.gc_mode is GcMode.DISABLE:
                 gc.disable()
+        warning = startup_rate_check(self.params.rate_hz, self._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
         self.loop.start()
+
+    def _tick_cost_ns(self, reps: int = 15) -> float:
+        """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
+        st = self.core.stepper
+        times = []
+        for _ in range(reps + 3):
+            t0 = time.perf_counter_ns()
+            st.step(0.0, 0.0)
+            for msg in self._msgs:
+                serialize_message(msg)
+            times.append(time.perf_counter_ns() - t0)
+        st.reset()                              # back to rest, model time 0, before the first tick
+        return float(sorted(times[3:])[reps // 2])
 
     def stop(self) -> None:
         self.loop.stop()
@@ -449,9 +416,15 @@ class MuscleNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """rclpy.init, spin until SIGINT/SIGTERM, shutdown.  Returns the exit code."""
+    """rclpy.init, spin until SIGINT/SIGTERM, an ordered stop.  Returns the exit code.
+
+    rclpy's own signal handlers are off (see ``shutdown``): a signal ends the spin loop;
+    then the tick loop is joined, the bag closed, the node destroyed and only then the
+    context shut down, so no callback or tick ever runs against a dead context.
+    """
     argv = list(sys.argv if args is None else ["muscle_ros_node", *args])
-    rclpy.init(args=argv)
+    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: MuscleNode | None = None
     code = 0
     try:
@@ -460,11 +433,13 @@ def main(args: Sequence[str] | None = None) -> int:
         except (ParameterError, RecordingUnavailable) as exc:
             print(f"muscle_ros node: {exc}", file=sys.stderr)
             return _EXIT_BAD_PARAM
+        node.loop.on_fail = stop.request
         executor = node.loop.make_executor()
         executor.add_node(node)
         node.start()
         try:
-            executor.spin()
+            while not stop() and executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         if node.loop.error is not None:
@@ -474,8 +449,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
+        stop.restore()
     return code
 
 

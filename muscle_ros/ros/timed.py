@@ -31,7 +31,7 @@ import bisect
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["MAX_EXTRAPOLATED_SEGMENT_NS", "EXTRAPOLATION_DELAYS", "Hold", "TimedChannel", "ChannelTiming", "Dejitter", "DejitterState"]
+__all__ = ["EXTRAPOLATION_DELAYS", "MAX_EXTRAPOLATED_SEGMENT_NS", "ChannelTiming", "Dejitter", "DejitterState", "Hold", "TimedChannel"]
 
 
 # FOH past the newest sample: a stream (samples at most this far apart) is extrapolated along
@@ -69,8 +69,26 @@ class TimedChannel:
     knot in force, so the path from the next tick on runs through it (a ramp stays exact).
     """
 
-    __slots__ = ("hold", "delay_ns", "capacity", "_t", "_v", "_lt", "_lv", "_pt", "_pv", "_has_left",
-                 "_has_prev", "_prev_tick", "_dry", "samples", "late", "underruns", "overflows", "value")
+    __slots__ = (
+        "_dry",
+        "_has_left",
+        "_has_prev",
+        "_lt",
+        "_lv",
+        "_prev_tick",
+        "_pt",
+        "_pv",
+        "_t",
+        "_v",
+        "capacity",
+        "delay_ns",
+        "hold",
+        "late",
+        "overflows",
+        "samples",
+        "underruns",
+        "value",
+    )
 
     def __init__(self, hold: Hold, delay_ns: int, initial: float = 0.0, capacity: int = 4096) -> None:
         if delay_ns < 0:
@@ -282,8 +300,8 @@ class Dejitter:
         noise = self._noise
         ae = e if e >= 0 else -e
         if noise != noise:               # nan: the first residual
-            noise = ae if ae > self.min_noise_ns else self.min_noise_ns
-        c = self.clip_widths * (noise if noise > self.min_noise_ns else self.min_noise_ns)
+            noise = max(self.min_noise_ns, ae)
+        c = self.clip_widths * (max(self.min_noise_ns, noise))
         ec = e if -c <= e <= c else (c if e > 0 else -c)
         t = pred + alpha * ec
         self._t = t

@@ -18,9 +18,10 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
@@ -28,7 +29,7 @@ from .. import CONFIG_DIR
 from ..model.plant import ElbowPlant, PlantState
 from ..ros.timing import Scheduler
 
-__all__ = ["ClosedLoopConfig", "load_config", "run_closed_loop", "plot_closed_loop", "CONFIG_FILE"]
+__all__ = ["CONFIG_FILE", "ClosedLoopConfig", "load_config", "plot_closed_loop", "run_closed_loop"]
 
 CONFIG_FILE = CONFIG_DIR / "elbow_closed_loop.yaml"
 _NS = "/elbow"
@@ -65,7 +66,7 @@ class ClosedLoopConfig:
         return q
 
 
-def load_config(path: "str | os.PathLike[str]" = CONFIG_FILE) -> ClosedLoopConfig:
+def load_config(path: str | os.PathLike[str] = CONFIG_FILE) -> ClosedLoopConfig:
     d: Mapping[str, Any] = yaml.safe_load(Path(path).read_text())
     c = d["controller"]
     muscles = tuple(MuscleSpec(n, str(m.get("form", "M1_I_A1")), float(m["moment_arm"]), float(m.get("joint_ref", 0.0)))

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RampConfig", "RampResult", "run_ramp", "analyse_bag", "format_result"]
+__all__ = ["RampConfig", "RampResult", "analyse_bag", "format_result", "run_ramp"]
 
 _NS, _NODE = "/ramp", "muscle"
 
@@ -189,9 +189,10 @@ def analyse_bag(bag: Path, cfg: RampConfig, sent: int = 0, sender_late_ms: float
     inside = (x < v * 0.005) & (x > x_end - v * 0.005)        # 5 mm/s·s = 5 ms from either end
     t_s = float(np.median(t[inside] - x[inside] / v))
     x_ref = v * np.clip(t - t_s, 0.0, cfg.ramp_s)
+    import json
+
     from ..model import chain_from_dict
     from ..recording.reader import BagReader
-    import json
 
     meta = BagReader(bag).metadata["muscle_ros"]
     chain = chain_from_dict(json.loads(meta["chain"]))
