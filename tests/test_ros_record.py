@@ -177,7 +177,7 @@ def test_offered_qos_are_the_real_publishers(tmp_path):
                     for c in make_reader(f).get_summary().channels.values()}
     record = {k: v["qos"] for k, v in rosbag2_mcap_metadata(bag / "qos_0.mcap")["topics"].items()}
     expected = {"/qos/activation": [controller], "/qos/external_force": [],
-                "/qos/insertion_displacement": [],
+                "/qos/insertion_displacement": [], "/qos/insertion_displacement_stamped": [],
                 **{f"/qos/{n}": [own] for n in ("contractile_force", "origin_force", "surface_points",
                                                 "applied_input")}, "/diagnostics": [own]}
     assert meta["/qos/activation"][1] >= 10

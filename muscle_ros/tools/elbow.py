@@ -107,8 +107,9 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
     procs = _start_muscles(cfg, out, env)
     bases = [f"{_NS}/{m.name}" for m in cfg.muscles]
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
-        try:
+        try:       # this thread (and the DDS threads the probe starts) below the nodes' 20
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
         except (OSError, AttributeError):
             pass
@@ -202,6 +203,10 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
         finally:
             probe.close()
     finally:
+        try:
+            os.sched_setscheduler(0, policy, param)     # the caller's scheduling back
+        except OSError:
+            pass
         for p in procs:
             p.send_signal(signal.SIGINT)
         for p in procs:

@@ -114,6 +114,7 @@ def run_ramp(cfg: RampConfig, out_dir: Path | None = None, log: Any = sys.stderr
 def _stream(cfg: RampConfig) -> tuple[int, float]:
     from ..ros.probe import Probe
 
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     _lift(cfg.client_rt_priority)
     _set_slack()
     probe = Probe(cfg.domain_id, bases=(_NS,), listen=(), diagnostics=False, name="ramp_controller",
@@ -154,6 +155,10 @@ def _stream(cfg: RampConfig) -> tuple[int, float]:
         return n_total, worst / 1e6
     finally:
         probe.close()
+        try:
+            os.sched_setscheduler(0, policy, param)
+        except OSError:
+            pass
 
 
 def _diag_counts(bag: Path) -> tuple[int, int]:
