@@ -19,7 +19,7 @@ import time
 from typing import Any, Sequence
 
 import rclpy
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -30,7 +30,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from .contract import INPUT_TOPICS, Contract, load_contract, message_class
+from .contract import Contract, load_contract, message_class
+from .node_inputs import JOINT_STATES, input_kind, joint_state_callback
+from .timed import Dejitter
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
@@ -64,6 +66,7 @@ class MuscleNode(Node):
         p = self.params
         self.chain = build_chain(p)                             # ParameterError (form)
         self.core = MuscleCore(p, self.chain)
+        self.contract = self.contract.for_node(joint_space=self.core.joint is not None)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -80,16 +83,21 @@ class MuscleNode(Node):
         # is used by the very next tick.
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
         group = PolledGroup() if self._polled else None
-        self._takers: list[tuple[Any, Any]] = []
+        self._takers: list[tuple[Any, Any, Any]] = []
+        self._sub_types: list[str] = []
+        self.dejitters = {c: Dejitter() for c in Channel}
         for t in self.contract.inputs():
-            channel = Channel(INPUT_TOPICS.index(t.name))
-            if message_class(t.type) is not Float64:
-                raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64 for the input topics")
-            cb = self._input_callback(channel)
-            sub = self.create_subscription(Float64, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
-                                           callback_group=group)
+            cls = message_class(t.type)
+            if t.name == JOINT_STATES:
+                cb = joint_state_callback(self, t.name)
+            else:
+                channel, stamped = input_kind(t.name, cls)
+                cb = self._input_callback(channel, t.name, stamped)
+            sub = self.create_subscription(cls, t.ros_name(private), self._executor_callback(cb),
+                                           t.qos.to_rclpy(), raw=True, callback_group=group)
             self.subs.append(sub)
-            self._takers.append((sub.handle.take_message, cb))
+            self._sub_types.append(t.type)
+            self._takers.append((sub.handle.take_message, cls, cb))
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
@@ -111,6 +119,19 @@ class MuscleNode(Node):
                                                    "surface_points", "applied_input"))
         self._msgs = (self._wrench_k, self._wrench_o, self._points, self._applied)
         self._publish = tuple(zip(self._p_pubs, self._msgs))
+        self._rec_names: tuple[str, ...] = ("contractile_force", "origin_force", "surface_points", "applied_input")
+        self._joint_msg: JointState | None = None
+        if self.core.joint is not None:              # joint space: the muscle's moment on its joint
+            jm = JointState()
+            jm.header.frame_id = self.frame_id
+            jm.header.stamp = self._stamp
+            jm.name = [self.core.joint.joint]
+            jm.position = [0.0]
+            jm.effort = [0.0]
+            self._joint_msg = jm
+            self._publish += ((self.pubs["joint_torques"], jm),)
+            self._msgs += (jm,)
+            self._rec_names += ("joint_torques",)
         self._force_k = self._wrench_k.wrench.force
         self._force_o = self._wrench_o.wrench.force
         # The messages keep their own float64 arrays; each tick copies the stepper's output
@@ -149,24 +170,38 @@ class MuscleNode(Node):
             + (f", recording to {p.record}" if p.record else ""))
 
     # -- inputs -----------------------------------------------------------------------
-    def _input_callback(self, channel: Channel) -> Any:
-        topic = channel.topic
+    def _executor_callback(self, cb: Any) -> Any:
+        """The subscription callback when the executor runs it (no message info): receive
+        time = the node clock's now (follows /clock with use_sim_time)."""
+        clock = self.get_clock()
+        return lambda data: cb(data, clock.now().nanoseconds, None)
+
+    def _input_callback(self, channel: Channel, topic: str, stamped: bool) -> Any:
         core = self.core
         log = self.get_logger()
+        dejitter = self.dejitters[channel] if self.params.dejitter and not stamped else None
+        cls = PointStamped if stamped else Float64
 
-        def callback(data: bytes) -> None:
+        def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
             rec = self.recorder
             if rec is not None:
                 t = time.time_ns()
                 rec.write_raw(topic, data, t, t)
             try:
-                value = deserialize_message(data, Float64).data
+                msg = deserialize_message(data, cls)
             except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
                 core.malformed(channel)
                 log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
                 return
-            verdict = core.offer(channel, value, now)
+            if stamped:
+                value = msg.point.x
+                st = msg.header.stamp
+                t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns     # an unset stamp: receive time
+            else:
+                value = msg.data
+                t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
+            verdict = core.offer(channel, value, now, t_ns)
             if verdict is Verdict.ACCEPTED:
                 return
             if verdict is Verdict.CLAMPED:
@@ -179,19 +214,20 @@ class MuscleNode(Node):
 
     def _take_inputs(self) -> None:
         """Loop thread: hand every input message that has arrived to its callback."""
-        for take, cb in self._takers:
+        for take, cls, cb in self._takers:
             for _ in range(_MAX_TAKE):
-                got = take(Float64, True)
+                got = take(cls, True)
                 if got is None:
                     break
-                cb(got[0])
+                info = got[1]
+                cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
     # -- the tick -------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:
         """Step once and publish every output with ``stamp_ns`` (ROS time)."""
         if self._polled:
             self._take_inputs()
-        self.core.step()
+        self.core.step(stamp_ns)
         stamp = self._stamp
         stamp.sec = stamp_ns // 1_000_000_000
         stamp.nanosec = stamp_ns % 1_000_000_000
@@ -200,12 +236,16 @@ class MuscleNode(Node):
         self._force_o.x = out[self._i_fo]
         for dst, src in self._copies:
             dst[:] = src
+        jm = self._joint_msg
+        if jm is not None:
+            jm.position[0] = self.core.q
+            jm.effort[0] = self.core.torque
         for pub, msg in self._publish:
             pub.publish(msg)
         rec = self.recorder
         if rec is not None:
             t = time.time_ns()
-            for name, msg in zip(("contractile_force", "origin_force", "surface_points", "applied_input"), self._msgs):
+            for name, msg in zip(self._rec_names, self._msgs):
                 rec.write_msg(name, msg, t, stamp_ns)
 
     # -- services and parameters --------------------------------------------------------
@@ -254,7 +294,8 @@ class MuscleNode(Node):
         self._diag_last = now
         line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
         log_overload_line(self.get_logger(), line)
-        stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
+        stale = tuple(JOINT_STATES if core.joint is not None and c is Channel.INSERTION_DISPLACEMENT else c.topic
+                      for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
         rec_err = self.recorder.error if self.recorder else ""
         if rec_err and not self.recording_error_logged:
@@ -293,10 +334,25 @@ class MuscleNode(Node):
             "record": self.params.record,
             "recording_error": rec_err,
         }
+        values["input_delay_s"] = self.params.input_delay_s()
+        if core.joint is not None:
+            values["joint"] = core.joint.joint
+            values["joint_states.missing_joint"] = core.missing_joint
+            values["joint_states.late"] = core.angle.late
+            values["joint_angle_rad"] = core.q
+            values["joint_torque_nm"] = core.torque
+        values["late_inputs"] = core.total_late()
         for c in Channel:
             cnt = core.counters(c)
+            tim = core.timing(c)
             values[f"{c.topic}.received"] = cnt.received
             values[f"{c.topic}.rejected"] = cnt.rejected
+            values[f"{c.topic}.late"] = tim.late
+            values[f"{c.topic}.underruns"] = tim.underruns
+            values[f"{c.topic}.hold"] = self.params.hold_of(c.topic).value
+            dj = self.dejitters[c].state()
+            values[f"{c.topic}.sender_period_ms"] = dj.period_ns / 1e6
+            values[f"{c.topic}.arrival_jitter_us"] = dj.noise_ns / 1e3
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
@@ -308,12 +364,12 @@ class MuscleNode(Node):
 
     def _wrong_type_publishers(self) -> int:
         n = 0
-        for sub in self.subs:
+        for sub, typ in zip(self.subs, self._sub_types):
             try:
                 infos = self.get_publishers_info_by_topic(sub.topic_name)
             except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
                 return 0
-            n += sum(1 for i in infos if i.topic_type != "std_msgs/msg/Float64")
+            n += sum(1 for i in infos if i.topic_type != typ)
         return n
 
     def _metadata(self) -> dict[str, Any]:

@@ -64,7 +64,7 @@ class Probe:
         group = PolledGroup() if fast_receive else None
         self._fast: list[tuple[Any, Any, list[Received]]] = []
         for fqn in self.nodes:
-            for t in self.contract.inputs():
+            for t in self.contract.for_node().inputs():
                 self.pubs[f"{fqn}/{t.name}"] = self.node.create_publisher(
                     message_class(t.type), f"{fqn}/{t.name}", writer_qos)
             for topic in (listen if fqn in listened else ()):
@@ -135,6 +135,18 @@ class Probe:
         pub = self.pubs[topic if topic in self.pubs else f"{self.nodes[0]}/{topic.lstrip('/')}"]
         t = time.time_ns()
         pub.publish(Float64(data=float(value)))
+        return t
+
+    def publish_stamped(self, topic: str, value: float, stamp_ns: int) -> int:
+        """Publish PointStamped (point.x = ``value``, header.stamp = ``stamp_ns``); returns the send time."""
+        from geometry_msgs.msg import PointStamped
+
+        pub = self.pubs[topic if topic in self.pubs else f"{self.nodes[0]}/{topic.lstrip('/')}"]
+        msg = PointStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        msg.point.x = float(value)
+        t = time.time_ns()
+        pub.publish(msg)
         return t
 
     def wait_connected(self, timeout: float = 15.0) -> None:
