@@ -82,3 +82,78 @@ services:
   - name: ~/reset
     type: std_srvs/srv/Trigger
     meaning: "return the muscle to rest (zero state, model time 0); inputs are kept"
+# The group node (issue 7: many muscles in one process, `muscle-ros group`).  Same QoS
+# profiles; names relative to the group node's namespace (or its name with topic_scope:
+# private).  Array inputs follow ros2_control's forward_command_controller: `data` in the
+# configured order of the `muscles` parameter, `layout` ignored, a message whose length is
+# not the muscle count is dropped whole.  The role of each topic is its last name segment.
+# With per_muscle_topics: true the node also serves the single-muscle topics above under
+# `<muscle>/` (outputs and inputs; applied_input/surface_points exactly as a single node).
+group:
+  topics:
+    - name: muscles/external_force
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "P_zew per muscle in the order of 'muscles' (force drive; ignored in displacement drive); length must equal the muscle count", unit: N}
+    - name: muscles/activation
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "activation a per muscle; entries outside [0, 1] are clamped", unit: "1", range: [0.0, 1.0]}
+    - name: muscles/insertion_displacement
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "imposed x_0 per muscle at the end of the next step (displacement drive; ignored in force drive)", unit: m}
+    - name: muscles/state
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "the muscle names in configured order"}
+        position: {meaning: "x_0, insertion displacement", unit: m}
+        velocity: {meaning: "insertion velocity", unit: m/s}
+        effort: {meaning: "P_kurcz, contractile force at the insertion", unit: N}
+    - name: muscles/origin_force
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "the muscle names in configured order"}
+        effort: {meaning: "F_origin, the force on the fixed origin", unit: N}
+    - name: muscles/surface_points
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "<muscle>/x<j>, muscle-major, point 0 = insertion"}
+        position: {meaning: "displacement x_j of point j", unit: m}
+        velocity: {meaning: "velocity of point j", unit: m/s}
+        effort: {meaning: "force transmitted by element j (as surface_points of a single node)", unit: N}
+    - name: muscles/applied_input
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      joint_names: [external_force, activation, insertion_displacement, drive, step]
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "<muscle>/<joint_name>, muscle-major (m x 5)"}
+        position: {meaning: "per muscle the values its step used, as applied_input of a single node"}
+    - name: /diagnostics
+      direction: out
+      type: diagnostic_msgs/msg/DiagnosticArray
+      qos: output
+      rate_hz: 1.0
+      fields:
+        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped, model_faults, stale_inputs)"}
+  services:
+    - name: ~/reset
+      type: std_srvs/srv/Trigger
+      meaning: "return every muscle of the group to rest (zero state, model time 0); inputs are kept"

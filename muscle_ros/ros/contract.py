@@ -21,6 +21,7 @@ from .errors import ContractError
 __all__ = [
     "Direction", "Reliability", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
     "load_contract", "CONTRACT_FILE", "message_class", "INPUT_TOPICS", "OUTPUT_TOPICS",
+    "load_group_contract", "GROUP_OUTPUT_ROLES", "role",
 ]
 
 CONTRACT_FILE = MSGS_SPEC_DIR / "topics.yaml"
@@ -122,10 +123,14 @@ def _qos(name: str, d: Any) -> QosSpec:
     return QosSpec(rel, depth)
 
 
-def contract_from_dict(data: Mapping[str, Any]) -> Contract:
+def contract_from_dict(data: Mapping[str, Any], section: str = "") -> Contract:
     if not isinstance(data, Mapping) or "topics" not in data:
         raise ContractError("msgs_spec: expected a mapping with 'topics'")
     profiles = {k: _qos(k, v) for k, v in dict(data.get("qos", {})).items()}
+    if section:                       # e.g. 'group': its own topics/services, the file's QoS profiles
+        if not isinstance(data.get(section), Mapping) or "topics" not in data[section]:
+            raise ContractError(f"msgs_spec: no '{section}' section with 'topics'")
+        data = data[section]
     topics = []
     for i, t in enumerate(data["topics"]):
         unknown = set(t) - _TOPIC_KEYS
@@ -164,6 +169,21 @@ def load_contract(path: str | Path = CONTRACT_FILE) -> Contract:
         return contract_from_dict(yaml.safe_load(fh))
 
 
+@lru_cache(maxsize=4)
+def load_group_contract(path: str | Path = CONTRACT_FILE) -> Contract:
+    """The group node's contract: the ``group:`` section of msgs_spec/topics.yaml (cached)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ContractError(f"msgs_spec file not found: {p}")
+    with p.open() as fh:
+        return contract_from_dict(yaml.safe_load(fh), "group")
+
+
+def role(topic: TopicSpec) -> str:
+    """A group topic's role: the last segment of its name (``muscles/state`` -> ``state``)."""
+    return topic.name.rsplit("/", 1)[-1]
+
+
 def message_class(type_name: str) -> type:
     """The Python class of ``pkg/msg/Type`` or ``pkg/srv/Type``."""
     pkg, kind, name = type_name.split("/")
@@ -173,3 +193,4 @@ def message_class(type_name: str) -> type:
 
 INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")
 OUTPUT_TOPICS = ("contractile_force", "origin_force", "surface_points", "applied_input")
+GROUP_OUTPUT_ROLES = ("state", "origin_force", "surface_points", "applied_input")

@@ -40,6 +40,7 @@ class Verdict(str, Enum):
     REJECTED_NONFINITE = "non_finite"    # NaN or +-Inf, not applied
     REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
     REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
+    REJECTED_LENGTH = "wrong_length"     # an array command whose length is not the muscle count
 
 
 @dataclass(frozen=True)

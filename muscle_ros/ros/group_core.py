@@ -1,0 +1,261 @@
+"""The group node's pure tick logic: vectorised input validation, zero-order hold, one batch step.
+
+No rclpy here.  Inputs arrive as arrays of length m (one entry per muscle, in the
+configured order — the Float64MultiArray convention of ros2_control's
+forward_command_controller) or as single values for one muscle; ``step()`` runs
+one ``BatchStepper.step`` for every muscle at once.  Nothing in ``step()`` loops
+over muscles in Python.
+
+Threads: ``offer*`` and ``step`` run on the thread that runs the ticks;
+``request_reset``/``request_drive`` may come from any thread (each swaps one
+Python reference, atomic under the GIL; the tick applies them).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model import Chain, Drive
+from .core import APPLIED_NAMES, Channel, Verdict
+from .group_params import GroupParams
+
+if TYPE_CHECKING:
+    from ..model.batch import BatchStepper
+
+__all__ = ["GroupCore", "DRIVE_CODE"]
+
+DRIVE_CODE = {Drive.FORCE: 0, Drive.DISPLACEMENT: 1}
+_NCH = len(Channel)
+
+
+class GroupCore:
+    """Holds the latest accepted inputs of m muscles and steps them as one batch per ``step()``."""
+
+    def __init__(self, params: GroupParams, chains: Sequence[Chain], batch: "BatchStepper | None" = None) -> None:
+        if len(chains) != params.m:
+            raise ValueError(f"{len(chains)} chains for {params.m} muscles")
+        self.params = params
+        self.names = params.names
+        self.chains = tuple(chains)
+        self.m = m = params.m
+        if batch is None:
+            from ..model.batch import BatchStepper
+
+            batch = BatchStepper.build(self.chains, [s.params.solver for s in params.muscles], params.node.rate_hz)
+        self.batch = batch
+        if batch.m != m:
+            raise ValueError(f"batch stepper has {batch.m} muscles, the group {m}")
+        mp = [s.params for s in params.muscles]
+        self.force_limit = np.array([p.force_limit for p in mp])
+        self.displacement_limit = np.array([p.displacement_limit for p in mp])
+        self.stale_timeout_s = np.array([p.stale_timeout_s for p in mp])
+        self.drive = np.array([DRIVE_CODE[p.drive] for p in mp], dtype=np.int8)
+        self._is_force = self.drive == 0
+        self._is_disp = ~self._is_force
+        # held inputs per Channel (row) and muscle (column); monotonic ns of the last accepted value
+        self.held = np.zeros((_NCH, m))
+        self.last_rx_ns = np.zeros((_NCH, m), dtype=np.int64)
+        # counters per Channel and muscle
+        self.received = np.zeros((_NCH, m), dtype=np.int64)
+        self.rejected_nonfinite = np.zeros((_NCH, m), dtype=np.int64)
+        self.rejected_range = np.zeros((_NCH, m), dtype=np.int64)
+        self.rejected_length = np.zeros((_NCH, m), dtype=np.int64)     # a wrong-length array message
+        self.rejected_malformed = np.zeros((_NCH, m), dtype=np.int64)  # bytes that do not deserialize
+        self.clamped = np.zeros((_NCH, m), dtype=np.int64)
+        self.messages = np.zeros(_NCH, dtype=np.int64)                 # array messages received
+        self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
+        self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
+        self.resets = 0
+        self.last_problem = ""                                         # text of the last rejected input
+        self._reset_pending: NDArray[np.bool_] | None = None
+        self._drive_pending: dict[int, Drive] = {}
+        # scratch for the validation and the tick (no per-tick allocation)
+        self._ok = np.zeros(m, dtype=bool)
+        self._bad = np.zeros(m, dtype=bool)
+        self._val = np.zeros(m)
+        self._ext = np.zeros(m)
+        self._xcmd = np.zeros(m)
+        # applied inputs of the last step, muscle-major (m x 5, each row = the single node's applied_input)
+        self.applied = np.zeros((m, len(APPLIED_NAMES)))
+        self._cols = tuple(self.applied[:, k] for k in range(len(APPLIED_NAMES)))
+        b = batch
+        self._check = (b.surface_x, b.surface_v, b.surface_f, b.p_kurcz, b.f_origin)
+
+    # -- inputs (the thread that runs the ticks) ---------------------------------------------
+    def offer(self, channel: Channel, values: Any, now_ns: int) -> Verdict:
+        """Validate one array command (length m); accepted entries replace the held ones.
+
+        A wrong length rejects the whole message (counted for every muscle); a NaN/Inf or
+        out-of-range entry rejects that entry only; activation is clamped to [0, 1].
+        """
+        c = channel.value
+        self.messages[c] += 1
+        v = np.asarray(values, dtype=np.float64)
+        if v.shape != (self.m,):
+            self.messages_wrong_length[c] += 1
+            self.received[c] += 1
+            self.rejected_length[c] += 1
+            self.last_problem = (f"{channel.topic}: {v.size} entries, expected {self.m} "
+                                 f"({', '.join(self.names)}); whole message rejected")
+            return Verdict.REJECTED_LENGTH
+        self.received[c] += 1
+        ok, bad, val = self._ok, self._bad, self._val
+        np.isfinite(v, out=ok)
+        np.logical_not(ok, out=bad)
+        verdict = Verdict.ACCEPTED
+        if bad.any():
+            self.rejected_nonfinite[c] += bad
+            verdict = Verdict.REJECTED_NONFINITE
+            self._problem(channel, v, bad, "not finite")
+        np.copyto(val, v)
+        with np.errstate(invalid="ignore"):
+            if channel is Channel.ACTIVATION:
+                clamp = ok & ((v < 0.0) | (v > 1.0))
+                if clamp.any():
+                    self.clamped[c] += clamp
+                    np.clip(v, 0.0, 1.0, out=val)
+                    if verdict is Verdict.ACCEPTED:
+                        verdict = Verdict.CLAMPED
+                        self._problem(channel, v, clamp, "outside [0, 1], clamped")
+            else:
+                limit = self.force_limit if channel is Channel.EXTERNAL_FORCE else self.displacement_limit
+                out_of_range = ok & (np.abs(v) > limit)
+                if out_of_range.any():
+                    self.rejected_range[c] += out_of_range
+                    ok &= ~out_of_range
+                    if verdict is Verdict.ACCEPTED:
+                        verdict = Verdict.REJECTED_RANGE
+                    self._problem(channel, v, out_of_range, "beyond the limit")
+        np.copyto(self.held[c], val, where=ok)
+        self.last_rx_ns[c][ok] = now_ns
+        return verdict
+
+    def offer_one(self, channel: Channel, i: int, value: float, now_ns: int) -> Verdict:
+        """One value for muscle ``i`` (a per-muscle topic); the single node's rules."""
+        c = channel.value
+        self.received[c, i] += 1
+        if not math.isfinite(value):
+            self.rejected_nonfinite[c, i] += 1
+            return Verdict.REJECTED_NONFINITE
+        verdict = Verdict.ACCEPTED
+        if channel is Channel.ACTIVATION:
+            if value < 0.0 or value > 1.0:
+                value = 0.0 if value < 0.0 else 1.0
+                self.clamped[c, i] += 1
+                verdict = Verdict.CLAMPED
+        else:
+            limit = self.force_limit[i] if channel is Channel.EXTERNAL_FORCE else self.displacement_limit[i]
+            if abs(value) > limit:
+                self.rejected_range[c, i] += 1
+                return Verdict.REJECTED_RANGE
+        self.held[c, i] = float(value)
+        self.last_rx_ns[c, i] = now_ns
+        return verdict
+
+    def malformed(self, channel: Channel, i: int | None = None) -> Verdict:
+        """Undecodable bytes: an array message (i None, counted for every muscle) or muscle i's."""
+        c = channel.value
+        if i is None:
+            self.messages[c] += 1
+            self.received[c] += 1
+            self.rejected_malformed[c] += 1
+        else:
+            self.received[c, i] += 1
+            self.rejected_malformed[c, i] += 1
+        return Verdict.REJECTED_MALFORMED
+
+    def _problem(self, channel: Channel, v: NDArray[np.float64], mask: NDArray[np.bool_], what: str) -> None:
+        idx = np.flatnonzero(mask)
+        shown = ", ".join(f"{self.names[i]}={v[i]!r}" for i in idx[:5]) + (" ..." if idx.size > 5 else "")
+        self.last_problem = f"{channel.topic}: {shown} {what}"
+
+    # -- counters ----------------------------------------------------------------------------
+    def rejected(self) -> NDArray[np.int64]:
+        """Rejected entries per Channel and muscle (3 x m)."""
+        return self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+
+    def total_rejected(self) -> int:
+        return int(self.rejected().sum())
+
+    def total_clamped(self) -> int:
+        return int(self.clamped.sum())
+
+    def stale(self, now_ns: int) -> NDArray[np.bool_]:
+        """(3 x m): relevant inputs received once but not refreshed within the muscle's timeout."""
+        relevant = np.ones((_NCH, self.m), dtype=bool)
+        relevant[Channel.EXTERNAL_FORCE.value] = self.drive == 0
+        relevant[Channel.INSERTION_DISPLACEMENT.value] = self.drive == 1
+        limit = (self.stale_timeout_s * 1e9).astype(np.int64)
+        return (relevant & (self.last_rx_ns > 0) & (limit > 0)[None, :]
+                & (now_ns - self.last_rx_ns > limit[None, :]))
+
+    def drive_of(self, i: int) -> Drive:
+        return Drive.FORCE if self.drive[i] == 0 else Drive.DISPLACEMENT
+
+    # -- commands (any thread; applied at the next tick) -----------------------------------
+    def request_reset(self, muscles: Sequence[int] | None = None) -> None:
+        """Return the given muscles (all when None) to rest at the next tick; inputs are kept."""
+        mask = np.zeros(self.m, dtype=bool)
+        if muscles is None:
+            mask[:] = True
+        else:
+            mask[list(muscles)] = True
+        prev = self._reset_pending
+        self._reset_pending = mask if prev is None else (mask | prev)
+
+    def request_drive(self, i: int, drive: Drive) -> None:
+        self._drive_pending = {**self._drive_pending, i: drive}
+
+    # -- the tick ------------------------------------------------------------------------------
+    def step(self) -> None:
+        """One batched model step of every muscle with the held inputs; outputs stay in ``batch``."""
+        b = self.batch
+        reset = self._reset_pending
+        if reset is not None:
+            self._reset_pending = None
+            b.reset(None if reset.all() else reset)
+            self.resets += 1
+        pending = self._drive_pending
+        if pending:
+            self._drive_pending = {}
+            for i, drv in pending.items():         # only the muscles whose drive changes
+                self.drive[i] = DRIVE_CODE[drv]
+            np.equal(self.drive, 0, out=self._is_force)
+            np.logical_not(self._is_force, out=self._is_disp)
+        held, ext, xcmd = self.held, self._ext, self._xcmd
+        # force drive uses P_zew (x_0 command 0); displacement drive the x_0 command (P_zew 0)
+        ext.fill(0.0)
+        np.copyto(ext, held[0], where=self._is_force)
+        xcmd.fill(0.0)
+        np.copyto(xcmd, held[2], where=self._is_disp)
+        act = held[1]
+        b.step(ext, act, xcmd, self.drive)
+        # a NaN or Inf anywhere makes a sum non-finite: never publish a non-finite output
+        sx, sv, sf, pk, fo = self._check
+        if not math.isfinite(float(sx.sum()) + float(sv.sum()) + float(sf.sum()) + float(pk.sum()) + float(fo.sum())):
+            self._fault_reset()
+        cols = self._cols
+        np.copyto(cols[0], ext)
+        np.copyto(cols[1], act)
+        np.copyto(cols[2], xcmd)
+        np.copyto(cols[3], self.drive)
+        np.copyto(cols[4], b.steps)
+
+    def _fault_reset(self) -> None:
+        """Reset exactly the muscles whose outputs are not finite (rare path)."""
+        b = self.batch
+        starts = np.asarray(b.offsets[:-1])
+        pts = np.isfinite(b.surface_x) & np.isfinite(b.surface_v) & np.isfinite(b.surface_f)
+        ok = np.logical_and.reduceat(pts, starts) & np.isfinite(b.p_kurcz) & np.isfinite(b.f_origin)
+        bad = ~ok
+        self.model_faults += bad
+        b.reset(bad)
+
+    # -- views for the shell ------------------------------------------------------------------
+    def out(self, i: int) -> NDArray[np.float64]:
+        """Muscle i's outputs in the single Stepper's ``out`` layout (a copy)."""
+        return self.batch.out(i)

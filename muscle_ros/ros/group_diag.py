@@ -1,0 +1,103 @@
+"""The group node's diagnostics: one status for the group, one per muscle (pure over the node's state).
+
+Group status ``<node fqn>: muscle group``: loop figures (as a single node) and totals.
+Muscle status ``<namespace>/<muscle>: muscle`` (the name a single node of that muscle
+would have), hardware_id = form: solver, drive, per-input counters, model faults, staleness.
+Levels come from ``diagnostics.assess``, the single node's rules.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from .core import Channel
+from .diagnostics import HealthInputs, assess, build_status
+
+__all__ = ["group_statuses"]
+
+
+def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[DiagnosticStatus]:
+    core, loop, g = node.core, node.loop, node.gparams
+    b = core.batch
+    w = loop.stats.window()
+    rejected = core.rejected()                     # (3, m)
+    rej_m = rejected.sum(axis=0)
+    now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped,
+           "rejected": rej_m.copy(), "faults": core.model_faults.copy()}
+    last = node._diag_last or {"overruns": 0, "skipped": 0, "rejected": np.zeros_like(rej_m),
+                               "faults": np.zeros_like(core.model_faults)}
+    node._diag_last = now
+    d_over, d_skip = now["overruns"] - last["overruns"], now["skipped"] - last["skipped"]
+    d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
+    stale = core.stale(time.monotonic_ns())        # (3, m)
+    stale_topics = tuple(c.topic for c in Channel if stale[c.value].any())
+    health = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej.sum()), stale_topics,
+                                 wrong_type_publishers, rec_err, int(d_faults.sum())))
+    values: dict[str, object] = {
+        "muscles": g.m,
+        "points": int(b.offsets[-1]),
+        "rate_hz_configured": g.node.rate_hz,
+        "rate_hz_achieved": w.rate_hz,
+        "period_jitter_p99_ms": w.period_error_p99_ms,
+        "period_jitter_max_ms": w.period_error_max_ms,
+        "period_jitter_p99_ms_run": loop.stats.total_period_error_ms(99.0),
+        "lateness_p99_ms": w.lateness_p99_ms,
+        "step_time_p99_us": w.step_time_p99_us,
+        "step_time_max_us": w.step_time_max_us,
+        "ticks": loop.stats.count,
+        "ticks_window": w.ticks,
+        "overruns": loop.stats.overruns,
+        "skipped_ticks": loop.scheduler.skipped,
+        "rejected_inputs": int(rejected.sum()),
+        "clamped_inputs": core.total_clamped(),
+        "stale_inputs": int(stale.sum()),
+        "stale_topics": ",".join(stale_topics),
+        "wrong_type_publishers": wrong_type_publishers,
+        "model_faults": int(core.model_faults.sum()),
+        "resets": core.resets,
+        "loop": loop.kind.value,
+        "realtime_priority": loop.realtime_priority,
+        "cpu_dma_latency_us": loop.cpu_latency_us,
+        "per_muscle_topics": g.per_muscle_topics,
+        "record": g.node.record,
+        "recording_error": rec_err,
+    }
+    for c in Channel:
+        values[f"{c.topic}.messages"] = int(core.messages[c.value])
+        values[f"{c.topic}.wrong_length"] = int(core.messages_wrong_length[c.value])
+    fqn = node.get_fully_qualified_name()
+    out = [build_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)]
+    ns = node.get_namespace().rstrip("/")
+    for i, s in enumerate(g.muscles):
+        st_i = tuple(c.topic for c in Channel if stale[c.value, i])
+        h = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej[i]), st_i, 0, rec_err,
+                                int(d_faults[i])))
+        v: dict[str, object] = {
+            "group": fqn,
+            "index": i,
+            "form": node.chains[i].name,
+            "solver": s.params.solver.value,
+            "drive": core.drive_of(i).value,
+            "points": int(b.n[i]),
+            "rate_hz_achieved": w.rate_hz,
+            "model_time_s": float(b.time[i]),
+            "rejected_inputs": int(rej_m[i]),
+            "clamped_inputs": int(core.clamped[:, i].sum()),
+            "stale_inputs": len(st_i),
+            "stale_topics": ",".join(st_i),
+            "model_faults": int(core.model_faults[i]),
+        }
+        for c in Channel:
+            k = c.value
+            v[f"{c.topic}.received"] = int(core.received[k, i])
+            v[f"{c.topic}.rejected"] = int(rejected[k, i])
+            v[f"{c.topic}.rejected_nonfinite"] = int(core.rejected_nonfinite[k, i])
+            v[f"{c.topic}.rejected_range"] = int(core.rejected_range[k, i])
+            v[f"{c.topic}.rejected_length"] = int(core.rejected_length[k, i])
+            v[f"{c.topic}.clamped"] = int(core.clamped[k, i])
+        out.append(build_status(f"{ns}/{s.name}: muscle", node.chains[i].name, h, v))
+    return out

@@ -1,0 +1,346 @@
+"""The muscle group node: m muscles in one process, one fixed-rate loop, one batch step per tick.
+
+The Node subclass only declares parameters, publishers, subscriptions, timers and
+the reset service, and calls the pure ``GroupCore.step()`` once per tick (issue 7).
+Topics come from the ``group:`` section of msgs_spec/topics.yaml; with
+``per_muscle_topics: true`` the single-muscle contract is also served under
+``<muscle>/``.  Ticks are timed by ``muscle_ros.ros.loop`` exactly as in the single
+node (the loop thread takes the array inputs itself at the start of each tick).
+"""
+
+from __future__ import annotations
+
+import collections
+import gc
+import json
+import os
+import sys
+import time
+from typing import Any, Sequence
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from ..model import ConfigError, Drive
+from .contract import INPUT_TOPICS, Contract, load_contract, load_group_contract, message_class, role
+from .core import APPLIED_NAMES, Channel, Verdict
+from .errors import ParameterError, RecordingUnavailable
+from .group_diag import group_statuses
+from .group_core import GroupCore
+from .group_params import PER_MUSCLE_KEYS, GroupParams, build_chains, group_defaults, parse_group
+from .group_topics import PerMuscleTopics
+from .loop import TickLoop, make_loop, runs_in_thread
+from .params import GcMode, TopicScope, parse_params
+from .polled import PolledGroup
+from .record_sink import RecordSink
+
+__all__ = ["MuscleGroupNode", "main", "GROUP_RUNTIME_SETTABLE"]
+
+_EXIT_BAD_PARAM = 2
+_MAX_TAKE = 64
+GROUP_RUNTIME_SETTABLE = frozenset({"drive", "force_limit", "displacement_limit"})   # as <muscle>.<key>
+
+
+class MuscleGroupNode(Node):
+    """m muscles: array inputs -> zero-order hold -> one batch step per tick -> array outputs."""
+
+    def __init__(self, node_name: str = "muscles", *, contract: Contract | None = None, **kwargs: Any) -> None:
+        super().__init__(node_name, automatically_declare_parameters_from_overrides=True, **kwargs)
+        self.contract = contract or load_group_contract()
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        for name, value in group_defaults().items():
+            if not self.has_parameter(name) and name != "muscles":     # muscles has no default
+                self.declare_parameter(name, value, dyn)
+        raw = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}
+        self.gparams: GroupParams = parse_group(raw)                   # ParameterError -> exit 2
+        g = self.gparams
+        for s in g.muscles:                                            # every muscle's effective keys
+            ros = s.params.as_ros()
+            for k in PER_MUSCLE_KEYS:
+                if not self.has_parameter(f"{s.name}.{k}"):
+                    self.declare_parameter(f"{s.name}.{k}", ros[k], dyn)
+        self.params = g.node
+        p = g.node
+        self.chains = build_chains(g)                                  # ParameterError (<muscle>.form)
+        try:
+            self.core = GroupCore(g, self.chains)
+        except ConfigError as exc:                                     # e.g. a model the batch refuses
+            raise ParameterError(exc.field, str(exc), exc.allowed or "a valid model") from None
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.frame_id = p.frame_id or self.get_name()
+        self.recording_error_logged = False
+        m = g.m
+        names = list(g.names)
+
+        # -- publishers and subscriptions, from msgs_spec (group section) ------------------
+        private = p.topic_scope is TopicScope.PRIVATE
+        self.pubs: dict[str, Any] = {}
+        for t in self.contract.outputs():
+            self.pubs[role(t)] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
+        self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
+        group = PolledGroup() if self._polled else None
+        self.subs = []
+        self._takers: list[tuple[Any, Any]] = []
+        for t in self.contract.inputs():
+            channel = Channel(INPUT_TOPICS.index(role(t)))
+            if message_class(t.type) is not Float64MultiArray:
+                raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64MultiArray for the group inputs")
+            cb = self._input_callback(channel, t.name)
+            sub = self.create_subscription(Float64MultiArray, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
+                                           callback_group=group)
+            self.subs.append(sub)
+            self._takers.append((sub.handle.take_message, cb))
+        srv = self.contract.services[0]
+        self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
+
+        # -- preallocated messages; each tick copies the batch outputs through memoryviews ---
+        b = self.core.batch
+        self._state, self._origin, self._points, self._applied = JointState(), JointState(), JointState(), JointState()
+        self._msgs = (self._state, self._origin, self._points, self._applied)
+        self._stamp = self._state.header.stamp
+        for msg in self._msgs:
+            msg.header.frame_id = self.frame_id
+            msg.header.stamp = self._stamp
+        total = int(b.offsets[-1])
+        joint_names = self.contract.topic(next(t.name for t in self.contract.outputs()
+                                               if role(t) == "applied_input")).joint_names
+        if tuple(joint_names) != APPLIED_NAMES:
+            raise ParameterError("msgs_spec", joint_names, ", ".join(APPLIED_NAMES))
+        self._state.name = names
+        self._origin.name = names
+        self._points.name = [f"{nm}/x{j}" for nm, n in zip(names, b.n) for j in range(int(n))]
+        self._applied.name = [f"{nm}/{f}" for nm in names for f in APPLIED_NAMES]
+        self._state.position, self._state.velocity, self._state.effort = [0.0] * m, [0.0] * m, [0.0] * m
+        self._origin.effort = [0.0] * m
+        self._points.position, self._points.velocity, self._points.effort = [0.0] * total, [0.0] * total, [0.0] * total
+        self._applied.position = [0.0] * (m * len(APPLIED_NAMES))
+        mv = memoryview
+        self._copies = ((mv(self._state.position), mv(b.x0)), (mv(self._state.velocity), mv(b.v0)),
+                        (mv(self._state.effort), mv(b.p_kurcz)), (mv(self._origin.effort), mv(b.f_origin)),
+                        (mv(self._points.position), mv(b.surface_x)), (mv(self._points.velocity), mv(b.surface_v)),
+                        (mv(self._points.effort), mv(b.surface_f)),
+                        (mv(self._applied.position), mv(self.core.applied.reshape(-1))))
+        self._publish = tuple((self.pubs[r], msg) for r, msg in
+                              zip(("state", "origin_force", "surface_points", "applied_input"), self._msgs))
+
+        # -- per-muscle topics (the single-muscle contract under <muscle>/) -------------------
+        self._queue: collections.deque[tuple[Channel, int, float | None, int]] = collections.deque()
+        self.per_muscle: PerMuscleTopics | None = None
+        if g.per_muscle_topics:
+            self.per_muscle = PerMuscleTopics(self, load_contract(), self.core, names, private, self._queue)
+
+        # -- recording ------------------------------------------------------------------------
+        self.recorder: RecordSink | None = None
+        if p.record:
+            resolved = {t.name: self.resolve_topic_name(t.ros_name(private)) for t in self.contract.topics}
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
+            self._rec_names = tuple(t.name for t in self.contract.outputs() if t.relative)
+
+        # -- loop and diagnostics -------------------------------------------------------------
+        self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
+        self._diag_last: dict[str, Any] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics, clock=steady)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f"muscle group {self.get_fully_qualified_name()}: {m} muscles ({', '.join(names[:8])}"
+            f"{' ...' if m > 8 else ''}), {total} points, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
+            + (", per-muscle topics" if g.per_muscle_topics else "")
+            + (f", recording to {p.record}" if p.record else ""))
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def _input_callback(self, channel: Channel, topic: str) -> Any:
+        core = self.core
+        log = self.get_logger()
+
+        def callback(data: bytes) -> None:
+            now = time.monotonic_ns()
+            rec = self.recorder
+            if rec is not None:
+                t = time.time_ns()
+                rec.write_raw(topic, data, t, t)
+            try:
+                msg = deserialize_message(data, Float64MultiArray)
+            except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
+                core.malformed(channel)
+                log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+                return
+            verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now)
+            if verdict is not Verdict.ACCEPTED:
+                log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)
+
+        return callback
+
+    def _take_inputs(self) -> None:
+        for take, cb in self._takers:
+            for _ in range(_MAX_TAKE):
+                got = take(Float64MultiArray, True)
+                if got is None:
+                    break
+                cb(got[0])
+
+    def _drain_queue(self) -> None:
+        q, core = self._queue, self.core
+        while q:
+            channel, i, value, now = q.popleft()
+            if value is None:
+                core.malformed(channel, i)
+            elif core.offer_one(channel, i, value, now) not in (Verdict.ACCEPTED, Verdict.CLAMPED):
+                self.get_logger().warning(f"{core.names[i]}/{channel.topic}: {value!r} rejected",
+                                          throttle_duration_sec=1.0)
+
+    # -- the tick ---------------------------------------------------------------------------------
+    def _tick(self, stamp_ns: int) -> None:
+        if self._polled:
+            self._take_inputs()
+        if self._queue:
+            self._drain_queue()
+        self.core.step()
+        stamp = self._stamp
+        stamp.sec = stamp_ns // 1_000_000_000
+        stamp.nanosec = stamp_ns % 1_000_000_000
+        for dst, src in self._copies:
+            dst[:] = src
+        for pub, msg in self._publish:
+            pub.publish(msg)
+        if self.per_muscle is not None:
+            self.per_muscle.publish(stamp)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            for name, msg in zip(self._rec_names, self._msgs):
+                rec.write_msg(name, msg, t, stamp_ns)
+
+    # -- services and parameters ------------------------------------------------------------------
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.core.request_reset()
+        response.success = True
+        response.message = f"{self.gparams.m} muscles returned to rest at the next tick (state zero, model time 0)"
+        self.get_logger().info("reset requested")
+        return response
+
+    def _on_set_parameters(self, params: Sequence[Any]) -> SetParametersResult:
+        index = {n: i for i, n in enumerate(self.gparams.names)}
+        updates: list[tuple[int, str, Any]] = []
+        for prm in params:
+            muscle, _, key = prm.name.partition(".")
+            if muscle not in index or key not in GROUP_RUNTIME_SETTABLE:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"parameter '{prm.name}' is read-only at run time (settable: <muscle>."
+                           f"{{{', '.join(sorted(GROUP_RUNTIME_SETTABLE))}}}); restart the node to change it")
+            updates.append((index[muscle], key, prm.value))
+        news = {}
+        for i, key, value in updates:
+            base = news.get(i, self.gparams.muscles[i].params)
+            try:
+                news[i] = parse_params({key: value}, base)
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=f"{self.gparams.names[i]}.{exc}")
+        core = self.core
+        for i, new in news.items():
+            if new.drive is not core.drive_of(i):
+                core.request_drive(i, new.drive)
+                self.get_logger().info(f"{core.names[i]}: drive -> {new.drive.value} (state carries over)")
+            core.force_limit[i] = new.force_limit
+            core.displacement_limit[i] = new.displacement_limit
+        return SetParametersResult(successful=True)
+
+    # -- diagnostics --------------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        rec_err = self.recorder.error if self.recorder else ""
+        if rec_err and not self.recording_error_logged:
+            self.recording_error_logged = True
+            self.get_logger().error(f"recording to {self.params.record} failed: {rec_err}; "
+                                    "publishing continues, the bag ends here")
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = group_statuses(self, rec_err, self._wrong_type_publishers())
+        self.pubs["diagnostics"].publish(arr)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_msg("/diagnostics", arr, t, t)
+
+    def _wrong_type_publishers(self) -> int:
+        n = 0
+        for sub in self.subs:
+            try:
+                infos = self.get_publishers_info_by_topic(sub.topic_name)
+            except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
+                return 0
+            n += sum(1 for i in infos if i.topic_type != "std_msgs/msg/Float64MultiArray")
+        return n
+
+    def _metadata(self) -> dict[str, Any]:
+        """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""
+        g = self.gparams
+        muscles = [{"name": s.name, "chain": c.to_dict(), "solver": s.params.solver.value,
+                    "drive": s.params.drive.value, "parameters": s.params.as_ros()}
+                   for s, c in zip(g.muscles, self.chains)]
+        return {"node": self.get_fully_qualified_name(), "kind": "group",
+                "parameters": json.dumps(g.as_ros()), "muscles": json.dumps(muscles),
+                "applied_input_layout": json.dumps({"rows": list(g.names), "columns": list(APPLIED_NAMES)}),
+                "rate_hz": json.dumps(g.node.rate_hz), "contract_section": "group",
+                "contract_version": str(self.contract.version)}
+
+    # -- lifecycle ------------------------------------------------------------------------------------
+    def start(self) -> None:
+        if self.params.gc_mode is not GcMode.DEFAULT:
+            gc.collect()
+            gc.freeze()
+            if self.params.gc_mode is GcMode.DISABLE:
+                gc.disable()
+        self.loop.start()
+
+    def stop(self) -> None:
+        self.loop.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+            if self.recorder.error:
+                self.get_logger().error(f"recording ended with an error: {self.recorder.error}")
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """rclpy.init, spin until SIGINT/SIGTERM, shutdown.  Returns the exit code (2: bad parameters)."""
+    argv = list(sys.argv if args is None else ["muscle_group", *args])
+    rclpy.init(args=argv)
+    node: MuscleGroupNode | None = None
+    code = 0
+    try:
+        try:
+            node = MuscleGroupNode()
+        except (ParameterError, RecordingUnavailable) as exc:
+            print(f"muscle_ros group: {exc}", file=sys.stderr)
+            return _EXIT_BAD_PARAM
+        executor = node.loop.make_executor()
+        executor.add_node(node)
+        node.start()
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        if node.loop.error is not None:
+            print(f"muscle_ros group: loop failed: {node.loop.error!r}", file=sys.stderr)
+            code = 1
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""``per_muscle_topics: true``: the single-muscle contract of each group muscle under ``<muscle>/``.
+
+For controllers written against the single node: every muscle publishes
+contractile_force, origin_force, surface_points and applied_input exactly as a
+single node would, and takes Float64 inputs.  This is the one place the group
+loops over muscles per tick (one publish per muscle and topic is unavoidable);
+the aggregated topics need none of it.  Inputs arrive in executor callbacks and
+are queued for the tick (the loop thread applies them), so they cost nothing
+while no message arrives.
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+from typing import Any, Sequence
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from .contract import INPUT_TOPICS, OUTPUT_TOPICS, Contract, message_class
+from .core import APPLIED_NAMES, Channel
+from .group_core import GroupCore
+
+__all__ = ["PerMuscleTopics"]
+
+Queue = collections.deque  # of (Channel, muscle index, value or None = undecodable, monotonic ns)
+
+
+class PerMuscleTopics:
+    def __init__(self, node: Any, contract: Contract, core: GroupCore, names: Sequence[str], private: bool,
+                 queue: "collections.deque[Any]") -> None:
+        b = core.batch
+        self._pk = memoryview(b.p_kurcz)
+        self._fo = memoryview(b.f_origin)
+        self.subs = []
+        items = []
+        for t in contract.inputs():
+            if message_class(t.type) is not Float64:
+                raise ValueError(f"msgs_spec: {t.name} must be std_msgs/msg/Float64")
+        kinds = {name: message_class(contract.topic(name).type) for name in OUTPUT_TOPICS}
+        if kinds["contractile_force"] is not WrenchStamped or kinds["surface_points"] is not JointState:
+            raise ValueError("msgs_spec: single-muscle outputs changed type; update group_topics.py")
+        sx, sv, sf = memoryview(b.surface_x), memoryview(b.surface_v), memoryview(b.surface_f)
+        for i, name in enumerate(names):
+            base = f"~/{name}" if private else name
+            pubs = [node.create_publisher(kinds[o], f"{base}/{o}", contract.topic(o).qos.to_rclpy())
+                    for o in OUTPUT_TOPICS]
+            wk, wo, pts, ap = WrenchStamped(), WrenchStamped(), JointState(), JointState()
+            for msg in (wk, wo, pts, ap):
+                msg.header.frame_id = name
+                msg.header.stamp = node._stamp          # the group's stamp object, set once per tick
+            lo, hi = int(b.offsets[i]), int(b.offsets[i + 1])
+            pts.name = [f"x{j}" for j in range(hi - lo)]
+            pts.position, pts.velocity, pts.effort = [0.0] * (hi - lo), [0.0] * (hi - lo), [0.0] * (hi - lo)
+            ap.name = list(APPLIED_NAMES)
+            ap.position = [0.0] * len(APPLIED_NAMES)
+            copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
+                      (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
+            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap)))))
+            for t in contract.inputs():
+                channel = Channel(INPUT_TOPICS.index(t.name))
+                self.subs.append(node.create_subscription(Float64, f"{base}/{t.name}", self._callback(queue, channel, i),
+                                                          t.qos.to_rclpy(), raw=True))
+        self._items = tuple(items)
+
+    @staticmethod
+    def _callback(queue: "collections.deque[Any]", channel: Channel, i: int) -> Any:
+        def cb(data: bytes) -> None:
+            now = time.monotonic_ns()
+            try:
+                value: float | None = deserialize_message(data, Float64).data
+            except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
+                value = None
+            queue.append((channel, i, value, now))
+
+        return cb
+
+    def publish(self, _stamp: Any) -> None:
+        """Copy muscle i's outputs into its messages and publish them (the stamp is shared)."""
+        pk, fo = self._pk, self._fo
+        for i, (fk, fog, copies, publish) in enumerate(self._items):
+            fk.x = pk[i]
+            fog.x = fo[i]
+            for dst, src in copies:
+                dst[:] = src
+            for pub, msg in publish:
+                pub.publish(msg)
