@@ -170,7 +170,7 @@ class GroupCore:
 
     def _problem(self, channel: Channel, v: NDArray[np.float64], mask: NDArray[np.bool_], what: str) -> None:
         idx = np.flatnonzero(mask)
-        shown = ", ".join(f"{self.names[i]}={v[i]!r}" for i in idx[:5]) + (" ..." if idx.size > 5 else "")
+        shown = ", ".join(f"{self.names[i]}={float(v[i])!r}" for i in idx[:5]) + (" ..." if idx.size > 5 else "")
         self.last_problem = f"{channel.topic}: {shown} {what}"
 
     # -- counters ----------------------------------------------------------------------------

@@ -1,0 +1,194 @@
+"""GroupCore (pure): vectorised validation, per-muscle counters, drives, resets, faults, and
+equality with the single node's MuscleCore / Stepper."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from muscle_ros.model import Drive, form, make_stepper
+from muscle_ros.ros.core import Channel, MuscleCore, Verdict
+from muscle_ros.ros.group_core import GroupCore
+from muscle_ros.ros.group_params import build_chains, parse_group
+from muscle_ros.ros.params import parse_params
+
+E, A, X = Channel.EXTERNAL_FORCE, Channel.ACTIVATION, Channel.INSERTION_DISPLACEMENT
+
+
+def _batch(chains, solvers, rate):
+    try:
+        from muscle_ros.model.batch import BatchStepper
+    except ModuleNotFoundError:              # until the batch branch lands
+        from _batch_standin import LoopBatch as BatchStepper
+    return BatchStepper.build(chains, solvers, rate)
+
+
+def _core(raw):
+    g = parse_group(raw)
+    chains = build_chains(g)
+    return GroupCore(g, chains, _batch(chains, [s.params.solver for s in g.muscles], g.node.rate_hz))
+
+
+MIXED = {"muscles": ["a", "b", "c", "d"], "force_limit": 100.0, "displacement_limit": 0.1,
+         "a.form": "M1_I_A1", "b.form": "M3_II_B2", "b.solver": "ide", "c.form": "M2_I_C3",
+         "c.drive": "displacement", "d.form": "M1_II_A1", "d.solver": "ide", "d.drive": "displacement",
+         "d.force_limit": 5.0}
+
+
+def test_wrong_length_rejects_the_whole_message_and_counts_every_muscle():
+    c = _core(MIXED)
+    assert c.offer(E, [1.0, 2.0, 3.0, 4.0], 10) is Verdict.ACCEPTED
+    assert c.offer(E, [9.0, 9.0, 9.0], 11) is Verdict.REJECTED_LENGTH
+    assert c.offer(E, [], 12) is Verdict.REJECTED_LENGTH
+    assert c.held[E.value].tolist() == [1.0, 2.0, 3.0, 4.0]
+    assert c.rejected_length[E.value].tolist() == [2, 2, 2, 2]
+    assert c.received[E.value].tolist() == [3, 3, 3, 3]
+    assert c.messages_wrong_length[E.value] == 2 and c.messages[E.value] == 3
+    assert "3 entries, expected 4" in c.last_problem or "0 entries, expected 4" in c.last_problem
+
+
+def test_bad_entries_are_rejected_one_by_one_per_muscle():
+    c = _core(MIXED)
+    assert c.offer(E, [1.0, math.nan, 200.0, 6.0], 10) is Verdict.REJECTED_NONFINITE
+    # a: accepted; b: NaN; c: beyond 100 N; d: beyond its own 5 N limit
+    assert c.held[E.value].tolist() == [1.0, 0.0, 0.0, 0.0]
+    assert c.rejected_nonfinite[E.value].tolist() == [0, 1, 0, 0]
+    assert c.rejected_range[E.value].tolist() == [0, 0, 1, 1]
+    assert c.last_rx_ns[E.value].tolist() == [10, 0, 0, 0]
+    assert c.offer(X, [0.05, -math.inf, 0.5, -0.01], 20) is Verdict.REJECTED_NONFINITE
+    assert c.held[X.value].tolist() == [0.05, 0.0, 0.0, -0.01]
+    assert c.rejected()[X.value].tolist() == [0, 1, 1, 0]
+    assert c.offer(A, [2.0, -1.0, 0.3, math.nan], 30) is Verdict.REJECTED_NONFINITE
+    assert c.held[A.value].tolist() == [1.0, 0.0, 0.3, 0.0]
+    assert c.clamped[A.value].tolist() == [1, 1, 0, 0]
+    assert c.offer(A, [0.5, 1.5, 0.5, 0.5], 40) is Verdict.CLAMPED and "b=1.5" in c.last_problem
+    assert c.total_rejected() == 3 + 2 + 1 and c.total_clamped() == 3
+
+
+def test_single_values_and_malformed_per_muscle():
+    c = _core(MIXED)
+    assert c.offer_one(A, 2, 0.7, 5) is Verdict.ACCEPTED and c.held[A.value, 2] == 0.7
+    assert c.offer_one(A, 2, 7.0, 6) is Verdict.CLAMPED and c.held[A.value, 2] == 1.0
+    assert c.offer_one(E, 3, 6.0, 7) is Verdict.REJECTED_RANGE
+    assert c.offer_one(E, 3, math.nan, 8) is Verdict.REJECTED_NONFINITE
+    assert c.malformed(X, 1) is Verdict.REJECTED_MALFORMED
+    assert c.malformed(X) is Verdict.REJECTED_MALFORMED
+    assert c.rejected_malformed[X.value].tolist() == [1, 2, 1, 1]
+    assert c.rejected()[E.value].tolist() == [0, 0, 0, 2]
+
+
+def test_stale_follows_each_muscles_drive_and_timeout():
+    c = _core({**MIXED, "stale_timeout_s": 0.1, "a.stale_timeout_s": 0.0})
+    c.offer(E, [1.0, 1.0, 1.0, 1.0], 1)
+    c.offer(X, [0.0, 0.0, 0.0, 0.0], 1)
+    s = c.stale(1 + 200_000_000)
+    assert s[E.value].tolist() == [False, True, False, False]     # c, d: displacement drive
+    assert s[X.value].tolist() == [False, False, True, True]      # a: never stale
+    assert not s[A.value].any()                                    # never received
+
+
+def _applied_row(core, i):
+    return core.applied[i].tolist()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_one_muscle_group_equals_the_single_node_core(seed):
+    rng = np.random.default_rng(seed)
+    raw = {"form": "M2_II_B1", "solver": "ide" if seed else "des", "force_limit": 100.0, "displacement_limit": 0.1}
+    single = MuscleCore(parse_params(raw), form("M2_II_B1"))
+    group = _core({"muscles": ["m"], **raw})
+    for k in range(400):
+        t = k * 1000
+        for ch in Channel:
+            if rng.random() < 0.3:
+                v = float(rng.choice([rng.normal(0, 50), rng.uniform(-0.2, 0.2), rng.uniform(-0.5, 1.5), math.nan]))
+                assert single.offer(ch, v, t) is group.offer(ch, [v], t)
+        if k in (150, 300):
+            d = Drive.DISPLACEMENT if k == 150 else Drive.FORCE
+            single.request_drive(d)
+            group.request_drive(0, d)
+        if k == 250:
+            single.request_reset()
+            group.request_reset()
+        out = single.step()
+        group.step()
+        np.testing.assert_allclose(group.out(0), out, rtol=1e-14, atol=1e-14 * (np.abs(out).max() + 1e-300))
+        assert group.applied[0].tolist() == single.applied.tolist()
+    assert group.received[:, 0].tolist() == single.received
+    assert group.rejected()[:, 0].tolist() == [a + b + c for a, b, c in
+                                               zip(single.rejected_nonfinite, single.rejected_range, single.rejected_malformed)]
+    assert group.clamped[:, 0].tolist() == single.clamped and group.resets == single.resets == 1
+
+
+def test_mixed_group_equals_independent_steppers_with_per_muscle_drive_and_reset():
+    c = _core(MIXED)
+    g = c.params
+    steppers = [make_stepper(ch, s.params.solver, 1000.0) for ch, s in zip(c.chains, g.muscles)]
+    drives = [s.params.drive for s in g.muscles]
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        e, a, x = rng.normal(0, 3, 4), rng.uniform(0, 1, 4), rng.uniform(-0.01, 0.01, 4)
+        c.offer(E, e, k)
+        c.offer(A, a, k)
+        c.offer(X, x, k)
+        if k == 100:
+            c.request_drive(0, Drive.DISPLACEMENT)
+            drives[0] = Drive.DISPLACEMENT
+        if k == 200:
+            c.request_reset([1, 3])
+            steppers[1].reset()
+            steppers[3].reset()
+        c.step()
+        for i, st in enumerate(steppers):
+            force = drives[i] is Drive.FORCE
+            out = st.step(e[i] if force else 0.0, a[i], 0.0 if force else x[i], drives[i])
+            np.testing.assert_allclose(c.out(i), out, rtol=1e-14, atol=1e-14 * (np.abs(out).max() + 1e-300))
+            assert c.applied[i].tolist() == [e[i] if force else 0.0, a[i], 0.0 if force else x[i],
+                                             0.0 if force else 1.0, float(st.steps)]
+    b = c.batch
+    assert b.steps.tolist() == [300, 100, 300, 100]
+    np.testing.assert_array_equal(b.p_kurcz, [c.out(i)[3 * int(b.n[i])] for i in range(4)])
+
+
+def test_a_non_finite_output_resets_only_that_muscle():
+    c = _core(MIXED)
+    c.offer(A, [1.0, 1.0, 1.0, 1.0], 1)
+    for _ in range(5):
+        c.step()
+    b = c.batch
+    real = b.step
+
+    def poisoned(*args):
+        real(*args)
+        b.surface_v[b.offsets[2] + 1] = math.nan
+
+    b.step = poisoned
+    c.step()
+    b.step = real
+    assert c.model_faults.tolist() == [0, 0, 1, 0]
+    assert b.steps.tolist() == [6, 6, 0, 6] and c.applied[2, 4] == 0.0
+    assert np.all(np.isfinite(b.surface_v)) and b.p_kurcz[2] == 0.0
+    c.step()
+    assert b.steps.tolist() == [7, 7, 1, 7]
+
+
+def test_the_tick_allocates_no_per_muscle_python_objects():
+    """Guard against a Python loop over muscles creeping into step(): the tick of 200 muscles
+    creates about as many objects as the tick of 2 (tracemalloc block count)."""
+    import tracemalloc
+
+    def blocks(m):
+        c = _core({"muscles": [f"m{i}" for i in range(m)]})
+        c.offer(A, np.full(m, 0.5), 1)
+        c.step()
+        tracemalloc.start()
+        before = tracemalloc.take_snapshot()
+        for _ in range(3):
+            c.step()
+        after = tracemalloc.take_snapshot()
+        tracemalloc.stop()
+        return sum(s.count_diff for s in after.compare_to(before, "filename") if "group_core" in str(s.traceback))
+
+    assert blocks(200) <= blocks(2) + 2
