@@ -32,7 +32,7 @@ def _core(raw):
 
 
 MIXED = {"muscles": ["a", "b", "c", "d"], "force_limit": 100.0, "displacement_limit": 0.1,
-         "a.form": "M1_I_A1", "b.form": "M3_II_B2", "b.solver": "ide", "c.form": "M2_I_C3",
+         "a.form": "M1_I_A1", "a.solver": "ide", "b.form": "M3_II_B2", "c.form": "M2_I_C3",
          "c.drive": "displacement", "d.form": "M1_II_A1", "d.solver": "ide", "d.drive": "displacement",
          "d.force_limit": 5.0}
 
@@ -96,8 +96,9 @@ def _applied_row(core, i):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_one_muscle_group_equals_the_single_node_core(seed):
     rng = np.random.default_rng(seed)
-    raw = {"form": "M2_II_B1", "solver": "ide" if seed else "des", "force_limit": 100.0, "displacement_limit": 0.1}
-    single = MuscleCore(parse_params(raw), form("M2_II_B1"))
+    name = "M1_II_A1" if seed else "M2_II_B1"          # IDE on a form other tests derive too
+    raw = {"form": name, "solver": "ide" if seed else "des", "force_limit": 100.0, "displacement_limit": 0.1}
+    single = MuscleCore(parse_params(raw), form(name))
     group = _core({"muscles": ["m"], **raw})
     for k in range(400):
         t = k * 1000

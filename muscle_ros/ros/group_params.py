@@ -27,13 +27,14 @@ from ..model import Chain, Drive, Solver
 from .errors import ParameterError
 from .params import DEFAULTS, NodeParams, build_chain, parse_params
 
-__all__ = ["PER_MUSCLE_KEYS", "GROUP_KEYS", "ROS_STANDARD", "MuscleSpec", "GroupParams", "parse_group",
+__all__ = ["PER_MUSCLE_KEYS", "GROUP_KEYS", "GROUP_NODE_KEYS", "ROS_STANDARD", "MuscleSpec", "GroupParams", "parse_group",
            "build_chains", "group_defaults", "solvers", "drives", "single"]
 
 # what a single node has per muscle (everything else is a property of the loop / process)
 PER_MUSCLE_KEYS = ("form", "solver", "drive", "max_internal_force", "force_limit", "displacement_limit",
                    "stale_timeout_s")
 GROUP_ONLY_KEYS = ("muscles", "per_muscle_topics")
+GROUP_NODE_KEYS = tuple(k for k in DEFAULTS.as_ros() if k not in PER_MUSCLE_KEYS)   # one value per group
 GROUP_KEYS = tuple(DEFAULTS.as_ros()) + GROUP_ONLY_KEYS
 # parameters every rclpy node has (or may have) that are not ours
 ROS_STANDARD = frozenset({"use_sim_time", "start_type_description_service"})

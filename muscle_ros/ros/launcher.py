@@ -28,9 +28,12 @@ import yaml
 from .errors import LaunchError, ParameterError
 from .params import DEFAULTS, parse_params
 
-__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLE", "EXECUTABLE_ARGS"]
+__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLE", "EXECUTABLE_ARGS",
+           "GROUP_MODULE", "GROUP_NODE_NAME"]
 
 NODE_MODULE = "muscle_ros.node"
+GROUP_MODULE = "muscle_ros.ros.group_node"   # --one-process: every section as one muscle of one group node
+GROUP_NODE_NAME = "muscles"
 EXECUTABLE = "muscle-ros"           # lib/muscle_ros/muscle-ros in a colcon install ...
 EXECUTABLE_ARGS = ("node",)         # ... run as `muscle-ros node --ros-args ...`
 _WILDCARDS = ("/**", "**")
@@ -44,6 +47,8 @@ class NodeLaunch:
     parameters: Mapping[str, Any]           # effective values (shared /** merged with the section)
     params_file: Path
     ros_args: tuple[str, ...] = ()
+    module: str = NODE_MODULE
+    param_args: tuple[str, ...] = ()        # -p name:=value pairs (the one-process group's parameters)
 
     @property
     def fqn(self) -> str:
@@ -56,14 +61,17 @@ class NodeLaunch:
         return self.fqn if private else self.namespace.rstrip("/")
 
     def argv(self, python: str = sys.executable) -> list[str]:
-        return [python, "-m", NODE_MODULE, *self.node_ros_args()]
+        return [python, "-m", self.module, *self.node_ros_args()]
 
     def node_ros_args(self) -> list[str]:
         args = ["--ros-args", "-r", f"__node:={self.name}"]
         if self.namespace != "/":
             args += ["-r", f"__ns:={self.namespace}"]
-        args += ["--params-file", str(self.params_file), *self.ros_args]
-        return args
+        if self.param_args:      # one-process group: the sections arrive as -p, not the file
+            args += list(self.param_args)
+        else:
+            args += ["--params-file", str(self.params_file)]
+        return args + list(self.ros_args)
 
 
 @dataclass(frozen=True)
@@ -87,8 +95,10 @@ def _split(key: str) -> tuple[str, str]:
     return "/" + "/".join(parts[:-1]), parts[-1]
 
 
-def plan_launch(params_file: str | Path, ros_args: Sequence[str] = ()) -> LaunchPlan:
-    """The nodes of ``params_file`` with their validated effective parameters."""
+def plan_launch(params_file: str | Path, ros_args: Sequence[str] = (), one_process: bool = False) -> LaunchPlan:
+    """The nodes of ``params_file`` with their validated effective parameters.
+
+    ``one_process``: the same sections as the muscles of one group node (``group_plan``)."""
     path = Path(params_file).resolve()
     if not path.is_file():
         raise LaunchError(f"params file not found: {path}")
@@ -134,7 +144,53 @@ def plan_launch(params_file: str | Path, ros_args: Sequence[str] = ()) -> Launch
         seen.add(node.fqn)
         nodes.append(node)
     _check_topic_collisions(path, nodes)
+    if one_process:
+        return LaunchPlan(path, (group_plan(path, nodes, tuple(ros_args)),))
     return LaunchPlan(path, tuple(nodes))
+
+
+def group_plan(path: Path, nodes: Sequence[NodeLaunch], ros_args: tuple[str, ...] = ()) -> NodeLaunch:
+    """One group node ``<namespace>/muscles`` hosting every section as a muscle.
+
+    The group serves each muscle's single-node topics under ``<namespace>/<muscle>/`` (the
+    names a private-scope node has), so controllers written for the per-process launch keep
+    working; hence the sections must share one namespace and use ``topic_scope: private``.
+    Per-muscle keys go to ``<muscle>.<key>``; every other parameter must agree across sections.
+    """
+    from .group_params import GROUP_NODE_KEYS, PER_MUSCLE_KEYS, parse_group
+
+    namespaces = sorted({n.namespace for n in nodes})
+    if len(namespaces) != 1:
+        raise LaunchError(f"{path}: --one-process needs every section in one namespace (found {', '.join(namespaces)})")
+    flat: dict[str, Any] = {"muscles": [n.name for n in nodes], "per_muscle_topics": True}
+    for n in nodes:
+        scope = str(n.parameters.get("topic_scope", DEFAULTS.topic_scope.value)).lower()
+        if scope != "private":
+            raise LaunchError(f"{path}: section {n.fqn}: --one-process serves the muscle's topics under "
+                              f"{n.fqn}/ (topic_scope: private); set topic_scope: private")
+        for key, value in n.parameters.items():
+            if key in ("topic_scope", "use_sim_time"):
+                continue
+            if key in PER_MUSCLE_KEYS:
+                flat[f"{n.name}.{key}"] = value
+            elif key in GROUP_NODE_KEYS:
+                if key in flat and flat[key] != value:
+                    raise LaunchError(f"{path}: --one-process: '{key}' differs between sections "
+                                      f"({flat[key]!r} vs {value!r} in {n.fqn}); one group has one {key}")
+                flat[key] = value
+    try:
+        parse_group(flat)
+    except ParameterError as exc:
+        raise LaunchError(f"{path}: --one-process: {exc}") from None
+    args: list[str] = []
+    for key, value in flat.items():
+        args += ["-p", f"{key}:={_ros_value(value)}"]
+    return NodeLaunch(GROUP_NODE_NAME, namespaces[0], flat, path, ros_args, GROUP_MODULE, tuple(args))
+
+
+def _ros_value(value: Any) -> str:
+    """A parameter value as ``-p name:=VALUE`` reads it (YAML)."""
+    return str(yaml.safe_dump(value, default_flow_style=True, width=1 << 20)).strip().removesuffix("...").strip()
 
 
 def _check_topic_collisions(path: Path, nodes: Sequence[NodeLaunch]) -> None:

@@ -1,0 +1,260 @@
+"""The muscle group node as a real process over real DDS (issue 7): statics of mixed muscles
+against closed forms, exact re-simulation from applied_input, bad-input counters per muscle,
+bad configuration, the one-process launch of config/arm_muscles.yaml, a 100-muscle group."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from muscle_ros.model import Drive, form, form_names, make_stepper  # noqa: E402
+from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+
+pytestmark = [pytest.mark.ros]
+
+ROOT = Path(__file__).resolve().parents[1]
+DOMAIN = os.getpid() % 200 + 20 + 11
+GROUP = "muscle_ros.ros.group_node"
+# TEMPORARY until the batch branch lands: subprocesses get the test-only stand-in BatchStepper
+ENV = {"PYTHONPATH": os.pathsep.join([str(ROOT / "tests" / "_standin_site"), str(ROOT),
+                                      os.environ.get("PYTHONPATH", "")])}
+
+# a: force/DES, b: force/IDE, c: displacement/DES, d: displacement/IDE (IDE on forms other tests derive)
+MUSCLES = ["a", "b", "c", "d"]
+ARGS = ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b,c,d]",
+        "-p", "force_limit:=100.0", "-p", "displacement_limit:=0.1",
+        "-p", "a.form:=M3_II_B2", "-p", "b.form:=M1_I_A1", "-p", "b.solver:=ide",
+        "-p", "c.form:=M2_I_C3", "-p", "c.drive:=displacement",
+        "-p", "d.form:=M1_II_A1", "-p", "d.solver:=ide", "-p", "d.drive:=displacement"]
+FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3", "M1_II_A1"]
+SOLVERS = ["des", "ide", "des", "ide"]
+DRIVES = [Drive.FORCE, Drive.FORCE, Drive.DISPLACEMENT, Drive.DISPLACEMENT]
+
+
+def _stamp(m) -> int:
+    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+
+def _closed_form(chain, p_kurcz: float, a: float) -> np.ndarray:
+    """Series chain at rest: element j carries T_j = P_kurcz + a w_j; x_j = Σ_{k>=j} T_k / K_k."""
+    k = np.array(chain.stiffness)
+    t = p_kurcz + a * np.array(chain.internal_force_weights())
+    return np.cumsum((t / k)[::-1])[::-1]
+
+
+@pytest.fixture(scope="module")
+def group():
+    from muscle_ros.ros.group_probe import GroupProbe
+
+    node = NodeProcess(DOMAIN, ARGS, module=GROUP, env=ENV)
+    probe = GroupProbe(DOMAIN, "/g", listen=("state", "applied_input", "surface_points", "origin_force"))
+    try:
+        probe.wait_connected(timeout=120.0)
+        yield node, probe
+    finally:
+        probe.close()
+        rc = node.stop()
+        assert rc == 0, node.output
+
+
+def _hold(probe, values: dict[str, list[float]], seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for k, v in values.items():
+            probe.publish(k, v)
+        time.sleep(0.02)
+
+
+def test_statics_of_mixed_muscles_and_exact_resimulation(group):
+    node, probe = group
+    assert probe.probe.call_reset("/g/muscles").success
+    p_zew = [7.5, -3.0, 0.0, 0.0]
+    act = [0.6, 0.2, 0.8, 1.0]
+    x_cmd = [0.0, 0.0, -0.004, 0.0]
+    _hold(probe, {"external_force": p_zew, "activation": act, "insertion_displacement": x_cmd}, 3.0)
+    state = {_stamp(m): m for _t, m in probe.messages("state")}
+    applied = sorted(((_stamp(m), np.array(m.position).reshape(4, 5)) for _t, m in probe.messages("applied_input")),
+                     key=lambda r: r[0])
+    first = max(i for i, (_s, a) in enumerate(applied) if np.all(a[:, 4] == 1.0))      # the reset
+    rows = applied[first:]
+    stamps = np.array([s for s, _ in rows])
+    assert np.all(np.diff(stamps) % 1_000_000 == 0) and np.all(np.diff(stamps) > 0)   # on the tick grid
+    # re-simulate the ticks received without a gap (a loaded machine may lose or skip one)
+    steps = np.array([a[0, 4] for _s, a in rows])
+    gap = np.flatnonzero(np.diff(steps) != 1.0)
+    contiguous = rows[: gap[0] + 1] if gap.size else rows
+    assert len(contiguous) >= 1000, (len(contiguous), len(rows))
+    assert all(np.all(a[:, 4] == a[0, 4]) for _s, a in rows)          # one step index for all muscles
+    last = state[max(set(state) & set(stamps.tolist()))]
+    assert list(last.name) == MUSCLES
+    chains = [form(f) for f in FORMS]
+    for i, ch in enumerate(chains):
+        if DRIVES[i] is Drive.FORCE:        # P_kurcz = -P_zew, x_0 from the series chain
+            assert last.effort[i] == pytest.approx(-p_zew[i], rel=1e-3)
+            x0 = _closed_form(ch, -p_zew[i], act[i])[0]
+            assert last.position[i] == pytest.approx(x0, rel=1e-3)
+        else:                               # isometric force at the imposed x_0
+            k = np.array(ch.stiffness)
+            pk = (x_cmd[i] - np.sum(act[i] * np.array(ch.internal_force_weights()) / k)) / np.sum(1 / k)
+            assert last.effort[i] == pytest.approx(pk, rel=1e-3)
+            assert last.position[i] == x_cmd[i]
+    # every published tick again, offline, from applied_input with the single-muscle Stepper
+    steppers = [make_stepper(ch, s, 1000.0) for ch, s in zip(chains, SOLVERS)]
+    points = {_stamp(m): m for _t, m in probe.messages("surface_points")}
+    compared = 0
+    for stamp, a in contiguous:
+        for i, st in enumerate(steppers):
+            if a[i, 4] == 1.0:
+                st.reset()
+            st.step(a[i, 0], a[i, 1], a[i, 2], Drive.FORCE if a[i, 3] == 0.0 else Drive.DISPLACEMENT)
+        if stamp in state and stamp in points:
+            m, pts = state[stamp], points[stamp]
+            want = np.concatenate([st.out for st in steppers])
+            got = np.concatenate([np.concatenate([np.array(pts.position)[lo:hi], np.array(pts.velocity)[lo:hi],
+                                                  np.array(pts.effort)[lo:hi]]) for lo, hi in _spans(chains)])
+            want_pts = np.concatenate([st.out[:3 * st.n] for st in steppers])
+            np.testing.assert_allclose(got, want_pts, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+            np.testing.assert_allclose(m.effort, [st.p_kurcz for st in steppers], rtol=1e-12, atol=1e-9)
+            compared += 1
+    assert compared >= 0.5 * len(contiguous)           # (a loaded client may miss some of the 4 streams)
+
+
+def _spans(chains):
+    lo = 0
+    for ch in chains:
+        yield lo, lo + ch.n
+        lo += ch.n
+
+
+def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
+    node, probe = group
+    probe.publish("activation", [0.1, 0.2, 0.3])                        # wrong length: all muscles
+    probe.publish("external_force", [1.0, math.nan, 2.0, 3.0])          # b: NaN
+    probe.publish("insertion_displacement", [0.0, 0.0, 0.5, -0.001])    # c: beyond 0.1 m
+    probe.publish("activation", [0.5, 0.5, 0.5, 7.0])                   # d: clamped
+    end = time.monotonic() + 10.0
+    want = None
+    while time.monotonic() < end:
+        st = {m: probe.statuses(f"/g/{m}: muscle") for m in MUSCLES}
+        if all(st.values()) and all(int(st[m][-1]["activation.rejected_length"]) >= 1 for m in MUSCLES) \
+                and int(st["c"][-1]["insertion_displacement.rejected_range"]) >= 1 \
+                and int(st["d"][-1]["activation.clamped"]) >= 1:
+            want = {m: st[m][-1] for m in MUSCLES}
+            break
+        time.sleep(0.2)
+    assert want is not None, "per-muscle diagnostics did not show the rejections"
+    assert [int(want[m]["external_force.rejected_nonfinite"]) for m in MUSCLES] == [0, 1, 0, 0]
+    assert [int(want[m]["insertion_displacement.rejected_range"]) for m in MUSCLES] == [0, 0, 1, 0]
+    assert [int(want[m]["activation.rejected_length"]) for m in MUSCLES] == [1, 1, 1, 1]
+    assert [int(want[m]["activation.clamped"]) for m in MUSCLES] == [0, 0, 0, 1]
+    assert [want[m]["_hardware_id"] for m in MUSCLES] == FORMS
+    assert [want[m]["solver"] for m in MUSCLES] == SOLVERS
+    g = probe.statuses("/g/muscles: muscle group")[-1]
+    assert int(g["muscles"]) == 4 and int(g["activation.wrong_length"]) >= 1
+    assert int(g["rejected_inputs"]) >= 4 + 1 + 1
+    n0 = len(probe.received["state"])
+    time.sleep(0.5)
+    assert node.alive() and len(probe.received["state"]) > n0 + 100
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["-p", "muscles:=[a,b]", "-p", "b.solver:=rk4"], "b.solver"),
+    (["-p", "muscles:=[a,b]", "-p", "a.colour:=red"], "a.colour"),
+    (["-p", "muscles:=[a,b]", "-p", "c.form:=M1_I_A1"], "c.form"),
+    (["-p", "muscles:=[a]", "-p", "a.form:=M9_X_Z9"], "a.form"),
+])
+def test_bad_configuration_exits_2_naming_the_muscle_key(args, needle):
+    node = NodeProcess(DOMAIN + 1, args, module=GROUP, env=ENV)
+    try:
+        node.proc.wait(timeout=120)
+    finally:
+        rc = node.stop()
+    assert rc == 2, node.output
+    assert f"parameter '{needle}'" in node.output and "allowed:" in node.output, node.output
+    assert "Traceback" not in node.output
+
+
+def test_one_process_launch_of_the_arm_config():
+    domain = DOMAIN + 2
+    env = {**os.environ, **ENV, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
+    log = open(os.devnull, "w")
+    import tempfile
+
+    out = tempfile.NamedTemporaryFile("w+", suffix=".log")
+    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "launch", str(ROOT / "config" / "arm_muscles.yaml"),
+                             "--one-process"], env=env, stdout=out, stderr=subprocess.STDOUT)
+    names = ("biceps", "triceps", "brachialis", "deltoid")
+    probe = Probe(domain, bases=tuple(f"/arm/{n}" for n in names), listen=("applied_input",), name="onep_probe")
+    try:
+        probe.wait_connected(timeout=120.0)
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        assert len(kids) == 1                                        # one process for all four muscles
+        end = time.monotonic() + 10
+        seen = None
+        while time.monotonic() < end and seen is None:
+            probe.publish("/arm/brachialis/activation", 0.25)
+            time.sleep(0.05)
+            for _t, m in probe.messages("/arm/brachialis/applied_input")[-50:]:
+                if m.position[1] == 0.25:
+                    seen = m
+        assert seen is not None and seen.position[3] == 1.0            # brachialis: displacement drive
+        time.sleep(1.2)
+        assert {d["form"] for d in probe.diagnostics("/arm/biceps")} == {"M1_I_A1"}
+        assert {d["solver"] for d in probe.diagnostics("/arm/brachialis")} == {"ide"}
+        assert {d["form"] for d in probe.diagnostics("/arm/triceps")} == {"M3_I_B2"}
+    finally:
+        probe.close()
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=30)
+        log.close()
+    out.seek(0)
+    text = out.read()
+    assert rc == 0, text
+    assert "[/arm/muscles] " in text and "started 1 node(s): /arm/muscles" in text
+
+
+@pytest.mark.slow
+def test_a_hundred_muscle_group_keeps_ticking():
+    """Loose functional check only (timing targets belong to ``muscle-ros bench-node --group``)."""
+    from muscle_ros.ros.group_probe import GroupProbe
+
+    m = 100
+    forms = form_names()
+    args = ["-r", "__ns:=/h", "-r", "__node:=muscles", "-p", f"muscles:=[{','.join(f'm{i}' for i in range(m))}]"]
+    for i in range(m):
+        args += ["-p", f"m{i}.form:={forms[i % len(forms)]}"]
+        if i % 3 == 1:
+            args += ["-p", f"m{i}.drive:=displacement"]
+        if i % 10 == 5:
+            args += ["-p", f"m{i}.solver:=ide", "-p", f"m{i}.form:={'M1_I_A1' if i % 20 == 5 else 'M1_II_A1'}"]
+    node = NodeProcess(DOMAIN + 3, args, module=GROUP, env=ENV)
+    probe = GroupProbe(DOMAIN + 3, "/h", listen=("state",), name="hundred_probe")
+    try:
+        probe.wait_connected(timeout=180.0)
+        t0 = time.monotonic()
+        probe.received["state"].clear()
+        while time.monotonic() - t0 < 3.0:
+            probe.publish("activation", np.full(m, 0.5))
+            time.sleep(0.01)
+        probe.stop_receiving()
+        msgs = probe.messages("state")
+        stamps = np.array(sorted({_stamp(x) for _t, x in msgs}))
+        grid = (stamps[-1] - stamps[0]) // 1_000_000 + 1
+        assert len(msgs[-1][1].name) == m
+        assert len(stamps) >= 0.5 * grid and grid >= 1500, (len(stamps), grid)
+        assert np.all(np.diff(stamps) % 1_000_000 == 0)
+        assert node.alive()
+    finally:
+        probe.close()
+        rc = node.stop()
+    assert rc == 0, node.output
