@@ -17,18 +17,9 @@ from muscle_ros.ros.params import parse_params
 E, A, X = Channel.EXTERNAL_FORCE, Channel.ACTIVATION, Channel.INSERTION_DISPLACEMENT
 
 
-def _batch(chains, solvers, rate):
-    try:
-        from muscle_ros.model.batch import BatchStepper
-    except ModuleNotFoundError:              # until the batch branch lands
-        from _batch_standin import LoopBatch as BatchStepper
-    return BatchStepper.build(chains, solvers, rate)
-
-
 def _core(raw):
     g = parse_group(raw)
-    chains = build_chains(g)
-    return GroupCore(g, chains, _batch(chains, [s.params.solver for s in g.muscles], g.node.rate_hz))
+    return GroupCore(g, build_chains(g))
 
 
 MIXED = {"muscles": ["a", "b", "c", "d"], "force_limit": 100.0, "displacement_limit": 0.1,

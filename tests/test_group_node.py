@@ -25,9 +25,6 @@ pytestmark = [pytest.mark.ros]
 ROOT = Path(__file__).resolve().parents[1]
 DOMAIN = os.getpid() % 200 + 20 + 11
 GROUP = "muscle_ros.ros.group_node"
-# TEMPORARY until the batch branch lands: subprocesses get the test-only stand-in BatchStepper
-ENV = {"PYTHONPATH": os.pathsep.join([str(ROOT / "tests" / "_standin_site"), str(ROOT),
-                                      os.environ.get("PYTHONPATH", "")])}
 
 # a: force/DES, b: force/IDE, c: displacement/DES, d: displacement/IDE (IDE on forms other tests derive)
 MUSCLES = ["a", "b", "c", "d"]
@@ -56,7 +53,7 @@ def _closed_form(chain, p_kurcz: float, a: float) -> np.ndarray:
 def group():
     from muscle_ros.ros.group_probe import GroupProbe
 
-    node = NodeProcess(DOMAIN, ARGS, module=GROUP, env=ENV)
+    node = NodeProcess(DOMAIN, ARGS, module=GROUP)
     probe = GroupProbe(DOMAIN, "/g", listen=("state", "applied_input", "surface_points", "origin_force"))
     try:
         probe.wait_connected(timeout=120.0)
@@ -174,7 +171,7 @@ def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
     (["-p", "muscles:=[a]", "-p", "a.form:=M9_X_Z9"], "a.form"),
 ])
 def test_bad_configuration_exits_2_naming_the_muscle_key(args, needle):
-    node = NodeProcess(DOMAIN + 1, args, module=GROUP, env=ENV)
+    node = NodeProcess(DOMAIN + 1, args, module=GROUP)
     try:
         node.proc.wait(timeout=120)
     finally:
@@ -186,7 +183,7 @@ def test_bad_configuration_exits_2_naming_the_muscle_key(args, needle):
 
 def test_one_process_launch_of_the_arm_config():
     domain = DOMAIN + 2
-    env = {**os.environ, **ENV, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
     log = open(os.devnull, "w")
     import tempfile
 
@@ -237,7 +234,7 @@ def test_a_hundred_muscle_group_keeps_ticking():
             args += ["-p", f"m{i}.drive:=displacement"]
         if i % 10 == 5:
             args += ["-p", f"m{i}.solver:=ide", "-p", f"m{i}.form:={'M1_I_A1' if i % 20 == 5 else 'M1_II_A1'}"]
-    node = NodeProcess(DOMAIN + 3, args, module=GROUP, env=ENV)
+    node = NodeProcess(DOMAIN + 3, args, module=GROUP)
     probe = GroupProbe(DOMAIN + 3, "/h", listen=("state",), name="hundred_probe")
     try:
         probe.wait_connected(timeout=180.0)
