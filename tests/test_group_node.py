@@ -56,7 +56,7 @@ def group():
     node = NodeProcess(DOMAIN, ARGS, module=GROUP)
     probe = GroupProbe(DOMAIN, "/g", listen=("state", "applied_input", "surface_points", "origin_force"))
     try:
-        probe.wait_connected(timeout=120.0)
+        probe.wait_connected(timeout=240.0)     # start-up derives IDE coefficients (a fresh cache)
         yield node, probe
     finally:
         probe.close()
@@ -162,6 +162,48 @@ def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
     n0 = len(probe.received["state"])
     time.sleep(0.5)
     assert node.alive() and len(probe.received["state"]) > n0 + 100
+
+
+def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group):
+    from muscle_ros.ros.contract import Direction, load_group_contract, message_class
+
+    node, probe = group
+    g = probe.node
+    end = time.monotonic() + 10
+    while ("muscles", "/g") not in g.get_node_names_and_namespaces():
+        assert time.monotonic() < end
+        time.sleep(0.05)
+    pubs = dict(g.get_publisher_names_and_types_by_node("muscles", "/g"))
+    subs = dict(g.get_subscriber_names_and_types_by_node("muscles", "/g"))
+    contract = load_group_contract()
+    for t in contract.topics:
+        table = subs if t.direction is Direction.IN else pubs
+        assert table.get(t.resolved("/g", "muscles")) == [t.type], (t.name, table)
+        msg = message_class(t.type)()
+        for path in t.fields:
+            obj = msg
+            for part in path.split("."):
+                assert hasattr(obj, part), f"{t.name}: {t.type} has no field {path}"
+                obj = getattr(obj, part)
+    extra = set(pubs) - {t.resolved("/g", "muscles") for t in contract.outputs()} - {"/rosout", "/parameter_events"}
+    assert not extra, extra                                  # per_muscle_topics is off by default
+    assert dict(g.get_service_names_and_types_by_node("muscles", "/g")).get("/g/muscles/reset") == ["std_srvs/srv/Trigger"]
+    # run-time: <muscle>.drive (state carries over); everything else read-only
+    res = probe.probe.set_parameters({"a.drive": "displacement"}, "/g/muscles")
+    assert res.results[0].successful, res.results[0].reason
+    bad = probe.probe.set_parameters({"a.drive": "sideways"}, "/g/muscles")
+    assert not bad.results[0].successful and "force, displacement" in bad.results[0].reason
+    ro = probe.probe.set_parameters({"rate_hz": 10.0}, "/g/muscles")
+    assert not ro.results[0].successful and "read-only" in ro.results[0].reason
+    end = time.monotonic() + 5
+    while time.monotonic() < end:
+        rows = [np.array(m.position).reshape(4, 5) for _t, m in probe.messages("applied_input")[-20:]]
+        if rows and rows[-1][0, 3] == 1.0 and rows[-1][1, 3] == 0.0:
+            break
+        time.sleep(0.05)
+    else:
+        raise AssertionError("a.drive did not switch to displacement")
+    assert probe.probe.set_parameters({"a.drive": "force"}, "/g/muscles").results[0].successful
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -77,13 +77,12 @@ class GroupCore:
         self._ok = np.zeros(m, dtype=bool)
         self._bad = np.zeros(m, dtype=bool)
         self._val = np.zeros(m)
-        self._ext = np.zeros(m)
-        self._xcmd = np.zeros(m)
-        # applied inputs of the last step, muscle-major (m x 5, each row = the single node's applied_input)
+        # applied inputs of the last step, muscle-major (m x 5, each row = the single node's applied_input);
+        # its columns are the very arrays the batch step reads
         self.applied = np.zeros((m, len(APPLIED_NAMES)))
         self._cols = tuple(self.applied[:, k] for k in range(len(APPLIED_NAMES)))
-        b = batch
-        self._check = (b.surface_x, b.surface_v, b.surface_f, b.p_kurcz, b.f_origin)
+        np.copyto(self._cols[3], self.drive)
+        self._check = _output_span(batch)
 
     # -- inputs (the thread that runs the ticks) ---------------------------------------------
     def offer(self, channel: Channel, values: Any, now_ns: int) -> Verdict:
@@ -226,23 +225,21 @@ class GroupCore:
                 self.drive[i] = DRIVE_CODE[drv]
             np.equal(self.drive, 0, out=self._is_force)
             np.logical_not(self._is_force, out=self._is_disp)
-        held, ext, xcmd = self.held, self._ext, self._xcmd
+            np.copyto(self._cols[3], self.drive)
+        held, cols = self.held, self._cols
+        ext, act, xcmd = cols[0], cols[1], cols[2]
         # force drive uses P_zew (x_0 command 0); displacement drive the x_0 command (P_zew 0)
         ext.fill(0.0)
         np.copyto(ext, held[0], where=self._is_force)
+        np.copyto(act, held[1])
         xcmd.fill(0.0)
         np.copyto(xcmd, held[2], where=self._is_disp)
-        act = held[1]
         b.step(ext, act, xcmd, self.drive)
-        # a NaN or Inf anywhere makes a sum non-finite: never publish a non-finite output
-        sx, sv, sf, pk, fo = self._check
-        if not math.isfinite(float(sx.sum()) + float(sv.sum()) + float(sf.sum()) + float(pk.sum()) + float(fo.sum())):
-            self._fault_reset()
-        cols = self._cols
-        np.copyto(cols[0], ext)
-        np.copyto(cols[1], act)
-        np.copyto(cols[2], xcmd)
-        np.copyto(cols[3], self.drive)
+        # a NaN or Inf anywhere makes the sum non-finite: never publish a non-finite output
+        for arr in self._check:
+            if not math.isfinite(float(arr.sum())):
+                self._fault_reset()
+                break
         np.copyto(cols[4], b.steps)
 
     def _fault_reset(self) -> None:
@@ -259,3 +256,17 @@ class GroupCore:
     def out(self, i: int) -> NDArray[np.float64]:
         """Muscle i's outputs in the single Stepper's ``out`` layout (a copy)."""
         return self.batch.out(i)
+
+
+def _output_span(b: "BatchStepper") -> tuple[NDArray[np.float64], ...]:
+    """Arrays covering every published output, for the per-tick finiteness check: one view when
+    the batch keeps them in one buffer (one sum per tick), else the arrays themselves."""
+    arrays = (b.x0, b.v0, b.p_kurcz, b.f_origin, b.surface_x, b.surface_v, b.surface_f)
+    base = arrays[0].base
+    if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == np.float64 and \
+            all(a.base is base and a.strides == (8,) for a in arrays):
+        starts = [(a.ctypes.data - base.ctypes.data) // 8 for a in arrays]
+        lo, hi = min(starts), max(st + a.size for st, a in zip(starts, arrays))
+        if hi - lo == sum(a.size for a in arrays):            # contiguous, nothing else in between
+            return (base[lo:hi],)
+    return arrays
