@@ -48,6 +48,19 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         return RtAuto.AUTO if v == "auto" else int(v)
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
+    if ns.group:
+        from ..ros.group_bench import format_group_table, group_figures_json, run_group_bench
+
+        cfg = BenchConfig(duration_s=ns.duration, rate_hz=ns.rate, loop=loops[0], gc_mode=GcMode(ns.gc),
+                          realtime_priority=prio(ns.rt_priority), client_rt_priority=prio(ns.client_rt_priority),
+                          cpu_dma_latency_us=prio(ns.cpu_dma_latency), input_rate_hz=ns.input_rate,
+                          domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
+        gfigs = run_group_bench(cfg, ns.group)
+        print(format_group_table(gfigs), flush=True)
+        if ns.json:
+            with open(ns.json, "w") as fh:
+                fh.write(group_figures_json(gfigs))
+        return 0
     out: list[Any] = []
     for loop in loops:
         cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
@@ -63,6 +76,16 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         with open(ns.json, "w") as fh:
             fh.write(figures_json(out))
     return 0
+
+
+def _sizes_arg(v: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(x) for x in v.split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or any(n < 1 for n in sizes):
+        raise argparse.ArgumentTypeError(f"invalid group sizes {v!r} (allowed: comma-separated integers >= 1)")
+    return sizes
 
 
 def _prio_arg(v: str) -> str:
@@ -105,6 +128,10 @@ def register(sub: Any) -> None:
                        description="Start N muscle nodes (N>1 through `muscle-ros launch`), stream unique "
                                    "inputs, report published ticks, period error and input latency.")
     p.add_argument("--nodes", type=int, default=1)
+    p.add_argument("--group", type=_sizes_arg, default=(), metavar="N[,N...]",
+                   help="instead: one group node of N muscles per size (forms cycling over the 54, solvers and "
+                        "drives mixed), e.g. --group 1,10,50,100,200,500; reports ticks published, node-side "
+                        "period error, the group process's CPU (from /proc) and input latency")
     p.add_argument("--duration", type=float, default=30.0, help="measured seconds (after 1 s warm-up)")
     p.add_argument("--rate", type=float, default=1000.0)
     p.add_argument("--loop", default="thread", help="thread, timer, events or a comma list to compare")

@@ -1,0 +1,192 @@
+"""``muscle-ros bench-node --group N[,N...]``: one group node of N muscles over real DDS.
+
+For each N it starts ``muscle_ros.ros.group_node`` with N muscles (forms cycling
+over the 54, every 4th on IDE, every 3rd in displacement drive), streams array
+activations whose first entry is unique per message, listens to
+``muscles/applied_input`` and reports:
+
+- published: distinct tick stamps received / grid ticks between the first and the last;
+- node-side period error p99: the group's own whole-run figure and its worst second (/diagnostics);
+- CPU: the group process's utime + stime over the window (/proc/<pid>/stat, all threads)
+  as a fraction of one core;
+- latency: from sending an input to receiving the first applied_input that used it, in periods.
+
+Figures on a shared machine are noisy; the benchmark belongs on an otherwise idle one.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .bench import BenchConfig, _prio_yaml, lift_client
+
+__all__ = ["GroupFigures", "run_group_bench", "format_group_table", "group_args", "process_cpu_seconds",
+           "group_figures_json"]
+
+
+@dataclass(frozen=True)
+class GroupFigures:
+    muscles: int
+    points: int
+    seconds: float
+    grid_ticks: int
+    received_ticks: int
+    published_percent: float
+    node_period_error_p99_ms_run: float
+    node_period_error_p99_ms_worst_second: float
+    node_step_time_p99_us_worst_second: float
+    node_overruns: int
+    node_skipped: int
+    cpu_fraction: float               # of one core, group process, over the window
+    inputs_sent: int
+    inputs_seen: int
+    latency_p50_periods: float
+    latency_p99_periods: float
+    latency_max_periods: float
+    node_rt_priority: int
+    client_rt_priority: int
+
+
+def group_args(cfg: BenchConfig, m: int, namespace: str = "/bench") -> list[str]:
+    """--ros-args of a group of m mixed muscles (forms cycling over the 54)."""
+    from ..model import form_names
+
+    forms = form_names()
+    args = ["-r", f"__ns:={namespace}", "-r", "__node:=muscles",
+            "-p", f"muscles:=[{','.join(f'm{i}' for i in range(m))}]",
+            "-p", f"rate_hz:={cfg.rate_hz}", "-p", f"loop:={cfg.loop.value}", "-p", f"gc_mode:={cfg.gc_mode.value}",
+            "-p", f"realtime_priority:={_prio_yaml(cfg.realtime_priority)}",
+            "-p", f"cpu_dma_latency_us:={_prio_yaml(cfg.cpu_dma_latency_us)}", "-p", "stale_timeout_s:=1.0"]
+    for i in range(m):
+        args += ["-p", f"m{i}.form:={forms[i % len(forms)]}"]
+        if i % 4 == 3:
+            args += ["-p", f"m{i}.solver:=ide"]
+        if i % 3 == 2:
+            args += ["-p", f"m{i}.drive:=displacement"]
+    return args
+
+
+def process_cpu_seconds(pid: int) -> float:
+    """utime + stime of every thread of ``pid`` so far (/proc/<pid>/stat fields 14, 15)."""
+    text = Path(f"/proc/{pid}/stat").read_text()
+    fields = text[text.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _pct(a: np.ndarray, q: float) -> float:
+    return float(np.percentile(a, q)) if a.size else float("nan")
+
+
+def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr) -> list[GroupFigures]:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
+    tmp = Path(tempfile.mkdtemp(prefix="muscle_group_bench_"))
+    out = []
+    prio = lift_client(cfg, log)
+    for m in sizes:
+        logf = open(tmp / f"group{m}.log", "w")
+        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.ros.group_node", "--ros-args", *group_args(cfg, m)],
+                                env=env, stdout=logf, stderr=subprocess.STDOUT)
+        try:
+            out.append(_measure(cfg, m, proc.pid, prio))
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            logf.close()
+        print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
+    return out
+
+
+def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigures:
+    from .group_probe import GroupProbe
+
+    probe = GroupProbe(cfg.domain_id, "/bench", listen=("applied_input",), name="group_bench")
+    try:
+        probe.wait_connected(timeout=600.0)            # IDE coefficients may be derived at start-up
+        time.sleep(2.0)
+        probe.received["applied_input"].clear()
+        probe.probe.clear()
+        gc_was = gc.isenabled()
+        gc.disable()
+        period = 1.0 / cfg.rate_hz
+        sent: list[tuple[float, int]] = []
+        cpu0, wall0 = process_cpu_seconds(pid), time.monotonic()
+        t_start = time.time_ns()
+        k = 0
+        next_t = time.monotonic()
+        end = next_t + cfg.duration_s
+        values = np.full(m, 0.5)
+        while time.monotonic() < end:
+            k += 1
+            values[0] = k * 1e-7
+            sent.append((values[0], probe.publish("activation", values)))
+            next_t += 1.0 / cfg.input_rate_hz
+            time.sleep(max(0.0, next_t - time.monotonic()))
+        cpu1, wall1 = process_cpu_seconds(pid), time.monotonic()
+        time.sleep(0.2)
+        t_end = time.time_ns()
+        time.sleep(1.2)                                 # the next diagnostics
+        probe.stop_receiving()
+        if gc_was:
+            gc.enable()
+        rows = [(r, msg) for r, msg in probe.messages("applied_input") if t_start <= r <= t_end]
+        recv = np.array([r for r, _ in rows], dtype=np.int64)
+        stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows], dtype=np.int64)
+        uniq = np.unique(stamps)
+        p_ns = 1e9 * period
+        grid = int(round((uniq[-1] - uniq[0]) / p_ns)) + 1 if uniq.size else 0
+        first_seen: dict[float, int] = {}
+        for (r, x) in rows:
+            a = x.position[1]
+            if a not in first_seen:
+                first_seen[a] = r
+        lat = np.array([(first_seen[v] - t) / p_ns for v, t in sent if v in first_seen])
+        diags = [d for d in probe.statuses("/bench/muscles: muscle group")]
+        jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]])
+        stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
+        last, first = (diags[-1], diags[0]) if diags else ({}, {})
+        return GroupFigures(
+            muscles=m, points=int(last.get("points", -1)), seconds=(t_end - t_start) / 1e9, grid_ticks=grid,
+            received_ticks=int(uniq.size), published_percent=100.0 * uniq.size / grid if grid else 0.0,
+            node_period_error_p99_ms_run=float(last.get("period_jitter_p99_ms_run", "nan")),
+            node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
+            node_step_time_p99_us_worst_second=float(stp.max()) if stp.size else float("nan"),
+            node_overruns=int(last.get("overruns", -1)) - int(first.get("overruns", 0)),
+            node_skipped=int(last.get("skipped_ticks", -1)) - int(first.get("skipped_ticks", 0)),
+            cpu_fraction=(cpu1 - cpu0) / (wall1 - wall0), inputs_sent=len(sent), inputs_seen=int(lat.size),
+            latency_p50_periods=_pct(lat, 50), latency_p99_periods=_pct(lat, 99),
+            latency_max_periods=float(lat.max()) if lat.size else float("nan"),
+            node_rt_priority=int(last.get("realtime_priority", -1)), client_rt_priority=client_prio)
+    finally:
+        probe.close()
+
+
+def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str:
+    head = ("| muscles | points | published | node p99 period error (run / worst s) | step p99 worst | "
+            "CPU (one core) | latency p50 / p99 / max | overruns / skipped | rt node/client |\n"
+            "|---|---|---|---|---|---|---|---|---|")
+    rows = [f"| {f.muscles} | {f.points} | {f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
+            f"{f.node_period_error_p99_ms_run:.3f} / {f.node_period_error_p99_ms_worst_second:.3f} ms | "
+            f"{f.node_step_time_p99_us_worst_second:.0f} us | {100 * f.cpu_fraction:.0f}% | "
+            f"{f.latency_p50_periods:.2f} / {f.latency_p99_periods:.2f} / {f.latency_max_periods:.2f} periods | "
+            f"{f.node_overruns} / {f.node_skipped} | {f.node_rt_priority}/{f.client_rt_priority} |" for f in figs]
+    return "\n".join(([head] if header else []) + rows)
+
+
+def group_figures_json(figs: Sequence[GroupFigures]) -> str:
+    return json.dumps([asdict(f) for f in figs], indent=2)
