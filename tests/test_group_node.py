@@ -49,6 +49,34 @@ def _closed_form(chain, p_kurcz: float, a: float) -> np.ndarray:
     return np.cumsum((t / k)[::-1])[::-1]
 
 
+@pytest.mark.parametrize("m", [1, 3, 7])
+def test_preserialized_messages_equal_rclpy_serialization(m):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from muscle_ros.ros.preserialized import PreSerialized
+
+    msg = JointState()
+    msg.header.frame_id = "muscles"
+    msg.name = [f"m{i}/x{j}" for i in range(m) for j in range(2)]
+    msg.position, msg.velocity, msg.effort = [0.0] * 2 * m, [0.0] * 2 * m, [0.0] * 2 * m
+    ps = PreSerialized(msg, ("position", "velocity", "effort"))
+    rng = np.random.default_rng(m)
+    for _ in range(3):
+        vals = {f: rng.normal(size=2 * m) for f in ("position", "velocity", "effort")}
+        for f, v in vals.items():
+            ps.views[f][:] = memoryview(v)
+        ps.set_stamp(1_700_000_123, 999_999_999)
+        got = deserialize_message(ps.data(), JointState)
+        for f, v in vals.items():
+            setattr(msg, f, v.tolist())
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_123, 999_999_999
+        ref = serialize_message(msg)
+        assert len(ps.data()) == len(ref)          # same layout (padding bytes are unspecified in CDR)
+        assert got == deserialize_message(ref, JointState)
+        assert list(got.name) == list(msg.name) and list(got.effort) == vals["effort"].tolist()
+
+
 @pytest.fixture(scope="module")
 def group():
     from muscle_ros.ros.group_probe import GroupProbe

@@ -40,6 +40,7 @@ from .group_topics import PerMuscleTopics
 from .loop import TickLoop, make_loop, runs_in_thread
 from .params import GcMode, TopicScope, parse_params
 from .polled import PolledGroup
+from .preserialized import PreSerialized
 from .record_sink import RecordSink
 
 __all__ = ["MuscleGroupNode", "main", "GROUP_RUNTIME_SETTABLE"]
@@ -122,14 +123,21 @@ class MuscleGroupNode(Node):
         self._origin.effort = [0.0] * m
         self._points.position, self._points.velocity, self._points.effort = [0.0] * total, [0.0] * total, [0.0] * total
         self._applied.position = [0.0] * (m * len(APPLIED_NAMES))
+        # serialized once; each tick patches the stamp and the numbers in place (see preserialized.py)
+        pv = ("position", "velocity", "effort")
+        ser = (PreSerialized(self._state, pv), PreSerialized(self._origin, ("effort",)),
+               PreSerialized(self._points, pv), PreSerialized(self._applied, ("position",)))
+        self._ser = ser
         mv = memoryview
-        self._copies = ((mv(self._state.position), mv(b.x0)), (mv(self._state.velocity), mv(b.v0)),
-                        (mv(self._state.effort), mv(b.p_kurcz)), (mv(self._origin.effort), mv(b.f_origin)),
-                        (mv(self._points.position), mv(b.surface_x)), (mv(self._points.velocity), mv(b.surface_v)),
-                        (mv(self._points.effort), mv(b.surface_f)),
-                        (mv(self._applied.position), mv(self.core.applied.reshape(-1))))
-        self._publish = tuple((self.pubs[r], msg) for r, msg in
-                              zip(("state", "origin_force", "surface_points", "applied_input"), self._msgs))
+        self._copies = ((ser[0].views["position"], mv(b.x0)), (ser[0].views["velocity"], mv(b.v0)),
+                        (ser[0].views["effort"], mv(b.p_kurcz)), (ser[1].views["effort"], mv(b.f_origin)),
+                        (ser[2].views["position"], mv(b.surface_x)), (ser[2].views["velocity"], mv(b.surface_v)),
+                        (ser[2].views["effort"], mv(b.surface_f)),
+                        (ser[3].views["position"], mv(self.core.applied.reshape(-1))))
+        self._publish = tuple((self.pubs[r], ps) for r, ps in
+                              zip(("state", "origin_force", "surface_points", "applied_input"), ser))
+        self._out_names = tuple(next(t.name for t in self.contract.outputs() if role(t) == r)
+                                for r in ("state", "origin_force", "surface_points", "applied_input"))
 
         # -- per-muscle topics (the single-muscle contract under <muscle>/) -------------------
         self._queue: collections.deque[tuple[Channel, int, float | None, int]] = collections.deque()
@@ -142,7 +150,6 @@ class MuscleGroupNode(Node):
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private)) for t in self.contract.topics}
             self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
-            self._rec_names = tuple(t.name for t in self.contract.outputs() if t.relative)
 
         # -- loop and diagnostics -------------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
@@ -204,20 +211,23 @@ class MuscleGroupNode(Node):
         if self._queue:
             self._drain_queue()
         self.core.step()
-        stamp = self._stamp
-        stamp.sec = stamp_ns // 1_000_000_000
-        stamp.nanosec = stamp_ns % 1_000_000_000
+        sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
+        for ps in self._ser:
+            ps.set_stamp(sec, nanosec)
         for dst, src in self._copies:
             dst[:] = src
-        for pub, msg in self._publish:
-            pub.publish(msg)
-        if self.per_muscle is not None:
-            self.per_muscle.publish(stamp)
         rec = self.recorder
-        if rec is not None:
-            t = time.time_ns()
-            for name, msg in zip(self._rec_names, self._msgs):
-                rec.write_msg(name, msg, t, stamp_ns)
+        t = time.time_ns() if rec is not None else 0
+        for (pub, ps), name in zip(self._publish, self._out_names):
+            data = ps.data()
+            pub.publish(data)
+            if rec is not None:
+                rec.write_raw(name, data, t, stamp_ns)
+        if self.per_muscle is not None:
+            stamp = self._stamp
+            stamp.sec = sec
+            stamp.nanosec = nanosec
+            self.per_muscle.publish(stamp)
 
     # -- services and parameters ------------------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
