@@ -75,3 +75,4 @@ def test_colcon_build_installs_the_ament_layout(tmp_path):
         [sys.executable, "-c", "import muscle_ros, muscle_ros.model as m; print(muscle_ros.CONFIG_DIR, m.form_names())"],
         capture_output=True, text=True, env=env, cwd=tmp_path).stdout
     assert (prefix / "lib" / "muscle_ros" / "muscle_node").is_file()     # `ros2 run muscle_ros muscle_node`
+    assert (prefix / "lib" / "muscle_ros" / "muscle_group").is_file()    # `ros2 run muscle_ros muscle_group`

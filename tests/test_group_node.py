@@ -17,8 +17,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.model import Drive, form, form_names, make_stepper  # noqa: E402
-from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+from muscle_ros.model import Drive, form, form_names, make_stepper
+from muscle_ros.ros.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 
@@ -101,7 +101,7 @@ def _hold(probe, values: dict[str, list[float]], seconds: float) -> None:
 
 
 def test_statics_of_mixed_muscles_and_exact_resimulation(group):
-    node, probe = group
+    _node, probe = group
     assert probe.probe.call_reset("/g/muscles").success
     p_zew = [7.5, -3.0, 0.0, 0.0]
     act = [0.6, 0.2, 0.8, 1.0]
@@ -195,7 +195,7 @@ def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
 def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group):
     from muscle_ros.ros.contract import Direction, load_group_contract, message_class
 
-    node, probe = group
+    _node, probe = group
     g = probe.node
     end = time.monotonic() + 10
     while ("muscles", "/g") not in g.get_node_names_and_namespaces():
@@ -254,17 +254,16 @@ def test_bad_configuration_exits_2_naming_the_muscle_key(args, needle):
 def test_one_process_launch_of_the_arm_config():
     domain = DOMAIN + 2
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
-    log = open(os.devnull, "w")
     import tempfile
 
-    out = tempfile.NamedTemporaryFile("w+", suffix=".log")
+    out = tempfile.NamedTemporaryFile("w+", suffix=".log")  # noqa: SIM115 - closed at the end
     proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "launch", str(ROOT / "config" / "arm_muscles.yaml"),
                              "--one-process"], env=env, stdout=out, stderr=subprocess.STDOUT)
     names = ("biceps", "triceps", "brachialis", "deltoid")
     probe = Probe(domain, bases=tuple(f"/arm/{n}" for n in names), listen=("applied_input",), name="onep_probe")
     try:
         probe.wait_connected(timeout=120.0)
-        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True, check=False).stdout.split()
         assert len(kids) == 1                                        # one process for all four muscles
         end = time.monotonic() + 10
         seen = None
@@ -283,9 +282,9 @@ def test_one_process_launch_of_the_arm_config():
         probe.close()
         proc.send_signal(signal.SIGINT)
         rc = proc.wait(timeout=30)
-        log.close()
     out.seek(0)
     text = out.read()
+    out.close()
     assert rc == 0, text
     assert "[/arm/muscles] " in text and "started 1 node(s): /arm/muscles" in text
 

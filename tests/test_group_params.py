@@ -6,7 +6,12 @@ import pytest
 
 from muscle_ros.model import Drive, Solver
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.group_params import GROUP_KEYS, PER_MUSCLE_KEYS, build_chains, parse_group
+from muscle_ros.ros.group_params import (
+    GROUP_KEYS,
+    PER_MUSCLE_KEYS,
+    build_chains,
+    parse_group,
+)
 from muscle_ros.ros.params import DEFAULTS, parse_params
 
 ISSUE = {"rate_hz": 1000.0, "muscles": ["biceps", "triceps", "brachialis"], "solver": "des", "drive": "force",

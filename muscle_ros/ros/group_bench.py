@@ -24,16 +24,23 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .bench import BenchConfig, _prio_yaml, lift_client
 
-__all__ = ["GroupFigures", "run_group_bench", "format_group_table", "group_args", "process_cpu_seconds",
-           "group_figures_json"]
+__all__ = [
+    "GroupFigures",
+    "format_group_table",
+    "group_args",
+    "group_figures_json",
+    "process_cpu_seconds",
+    "run_group_bench",
+]
 
 
 @dataclass(frozen=True)
@@ -145,11 +152,10 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
         if gc_was:
             gc.enable()
         rows = [(r, msg) for r, msg in probe.messages("applied_input") if t_start <= r <= t_end]
-        recv = np.array([r for r, _ in rows], dtype=np.int64)
         stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows], dtype=np.int64)
         uniq = np.unique(stamps)
         p_ns = 1e9 * period
-        grid = int(round((uniq[-1] - uniq[0]) / p_ns)) + 1 if uniq.size else 0
+        grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0
         first_seen: dict[float, int] = {}
         for (r, x) in rows:
             a = x.position[1]

@@ -14,7 +14,8 @@ Python reference, atomic under the GIL; the tick applies them).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,7 +27,7 @@ from .group_params import GroupParams
 if TYPE_CHECKING:
     from ..model.batch import BatchStepper
 
-__all__ = ["GroupCore", "DRIVE_CODE"]
+__all__ = ["DRIVE_CODE", "GroupCore"]
 
 DRIVE_CODE = {Drive.FORCE: 0, Drive.DISPLACEMENT: 1}
 _NCH = len(Channel)
@@ -35,7 +36,7 @@ _NCH = len(Channel)
 class GroupCore:
     """Holds the latest accepted inputs of m muscles and steps them as one batch per ``step()``."""
 
-    def __init__(self, params: GroupParams, chains: Sequence[Chain], batch: "BatchStepper | None" = None) -> None:
+    def __init__(self, params: GroupParams, chains: Sequence[Chain], batch: BatchStepper | None = None) -> None:
         if len(chains) != params.m:
             raise ValueError(f"{len(chains)} chains for {params.m} muscles")
         self.params = params
@@ -258,7 +259,7 @@ class GroupCore:
         return self.batch.out(i)
 
 
-def _output_span(b: "BatchStepper") -> tuple[NDArray[np.float64], ...]:
+def _output_span(b: BatchStepper) -> tuple[NDArray[np.float64], ...]:
     """Arrays covering every published output, for the per-tick finiteness check: one view when
     the batch keeps them in one buffer (one sum per tick), else the arrays themselves."""
     arrays = (b.x0, b.v0, b.p_kurcz, b.f_origin, b.surface_x, b.surface_v, b.surface_f)

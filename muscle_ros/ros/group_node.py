@@ -16,7 +16,8 @@ import json
 import os
 import sys
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -29,21 +30,34 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ..model import ConfigError, Drive
-from .contract import INPUT_TOPICS, Contract, load_contract, load_group_contract, message_class, role
+from ..model import ConfigError
+from .contract import (
+    INPUT_TOPICS,
+    Contract,
+    load_contract,
+    load_group_contract,
+    message_class,
+    role,
+)
 from .core import APPLIED_NAMES, Channel, Verdict
 from .errors import ParameterError, RecordingUnavailable
-from .group_diag import group_statuses
 from .group_core import GroupCore
-from .group_params import PER_MUSCLE_KEYS, GroupParams, build_chains, group_defaults, parse_group
+from .group_diag import group_statuses
+from .group_params import (
+    PER_MUSCLE_KEYS,
+    GroupParams,
+    build_chains,
+    group_defaults,
+    parse_group,
+)
 from .group_topics import PerMuscleTopics
 from .loop import TickLoop, make_loop, runs_in_thread
-from .params import GcMode, TopicScope, parse_params
+from .params import GcMode, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
 from .record_sink import RecordSink
 
-__all__ = ["MuscleGroupNode", "main", "GROUP_RUNTIME_SETTABLE"]
+__all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
 _EXIT_BAD_PARAM = 2
 _MAX_TAKE = 64
@@ -60,7 +74,8 @@ class MuscleGroupNode(Node):
         for name, value in group_defaults().items():
             if not self.has_parameter(name) and name != "muscles":     # muscles has no default
                 self.declare_parameter(name, value, dyn)
-        raw = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}
+        # (rclpy's annotation says values; it returns the Parameter objects)
+        raw = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}  # type: ignore[union-attr]
         self.gparams: GroupParams = parse_group(raw)                   # ParameterError -> exit 2
         g = self.gparams
         for s in g.muscles:                                            # every muscle's effective keys
@@ -248,7 +263,7 @@ class MuscleGroupNode(Node):
                     reason=f"parameter '{prm.name}' is read-only at run time (settable: <muscle>."
                            f"{{{', '.join(sorted(GROUP_RUNTIME_SETTABLE))}}}); restart the node to change it")
             updates.append((index[muscle], key, prm.value))
-        news = {}
+        news: dict[int, NodeParams] = {}
         for i, key, value in updates:
             base = news.get(i, self.gparams.muscles[i].params)
             try:

@@ -20,15 +20,28 @@ key, a muscle not in ``muscles``, a bad value — raises ParameterError naming
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from ..model import Chain, Drive, Solver
 from .errors import ParameterError
 from .params import DEFAULTS, NodeParams, build_chain, parse_params
 
-__all__ = ["PER_MUSCLE_KEYS", "GROUP_KEYS", "GROUP_NODE_KEYS", "ROS_STANDARD", "MuscleSpec", "GroupParams", "parse_group",
-           "build_chains", "group_defaults", "solvers", "drives", "single"]
+__all__ = [
+    "GROUP_KEYS",
+    "GROUP_NODE_KEYS",
+    "PER_MUSCLE_KEYS",
+    "ROS_STANDARD",
+    "GroupParams",
+    "MuscleSpec",
+    "build_chains",
+    "drives",
+    "group_defaults",
+    "parse_group",
+    "single",
+    "solvers",
+]
 
 # what a single node has per muscle (everything else is a property of the loop / process)
 PER_MUSCLE_KEYS = ("form", "solver", "drive", "max_internal_force", "force_limit", "displacement_limit",

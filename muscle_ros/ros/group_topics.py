@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import collections
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
@@ -31,7 +32,7 @@ Queue = collections.deque  # of (Channel, muscle index, value or None = undecoda
 
 class PerMuscleTopics:
     def __init__(self, node: Any, contract: Contract, core: GroupCore, names: Sequence[str], private: bool,
-                 queue: "collections.deque[Any]") -> None:
+                 queue: collections.deque[Any]) -> None:
         b = core.batch
         self._pk = memoryview(b.p_kurcz)
         self._fo = memoryview(b.f_origin)
@@ -67,7 +68,7 @@ class PerMuscleTopics:
         self._items = tuple(items)
 
     @staticmethod
-    def _callback(queue: "collections.deque[Any]", channel: Channel, i: int) -> Any:
+    def _callback(queue: collections.deque[Any], channel: Channel, i: int) -> Any:
         def cb(data: bytes) -> None:
             now = time.monotonic_ns()
             try:

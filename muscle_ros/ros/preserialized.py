@@ -12,7 +12,8 @@ sentinel values, and from then on only copies the new numbers into that buffer.
 from __future__ import annotations
 
 import struct
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from rclpy.serialization import serialize_message
