@@ -10,14 +10,16 @@ muscle's outputs are bitwise those of its own Stepper.
 
 Layout choice (measured, ``muscle-ros bench`` shows the numbers):
   * padded single product (every map zero-padded to the largest shape, one
-    matmul or einsum): more work (M2 maps are 1/10 of M3-IDE ones) and NOT
-    bitwise - padding rows or columns changes OpenBLAS's blocking of the dot
-    products, so results move by rounding (IDE outputs then differ by ~1e-13);
+    matmul or einsum): more work (an M2-DES map is 1/10 of an M3-IDE one),
+    slower from ~100 muscles on, and not bitwise - padding changes OpenBLAS's
+    blocking of the dot products (measured: outputs move by <= 4e-16 of the
+    signal over the complex exertion, inside the 1e-14 requirement);
   * block-diagonal dense: O(m^2) work, 40x slower at 100 muscles;
   * scipy.sparse CSR block diagonal: one call but ~2x slower than the grouped
     stacks, and its row sums are in another order (not bitwise either).
-  Stacked matmul per shape group wins at every group size we ran and is exact
-  by construction; the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE).
+  Stacked matmul per shape group is fastest from ~100 muscles (at 10 muscles
+  padded is within noise of it: 2 shapes there) and exact by construction;
+  the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE), custom chains add theirs.
 
 Buffers (flat, group-major, muscle order inside a group):
   X  inputs  [z; u] per muscle (c entries)    - each group a (k, c) block
@@ -182,7 +184,7 @@ class BatchStepper:
         self._force_idx, self._disp_idx = force_idx, disp_idx
         self._if_force = self._i_f[force_idx]
         self._ix0_disp, self._iv0_disp = self._i_x0[disp_idx], self._i_v0[disp_idx]
-        self._patch_disp = np.concatenate([self._r_x0[disp_idx], self._r_ox0[disp_idx]])
+        self._rx0_disp, self._rox0_disp = self._r_x0[disp_idx], self._r_ox0[disp_idx]
         self._pattern = drive.astype(np.int8).tobytes()
 
     # -- stepping --------------------------------------------------------------
@@ -200,24 +202,27 @@ class BatchStepper:
             d = d.astype(np.int8)
         if d.tobytes() != self._pattern:
             self._set_pattern(d)
-        x, r, put = self._x, self._r, np.put
+        # fancy setitem, and take without bounds mode: np.put / take(mode="raise")
+        # buffer and check every element (measured 3-5x slower at 100 muscles)
+        x, r = self._x, self._r
         if self._all_force:
-            put(x, self._i_f, f)
+            x[self._i_f] = f
         else:
             if self._force_idx.size:
-                put(x, self._if_force, f[self._force_idx])
+                x[self._if_force] = f[self._force_idx]
             xd = xc[self._disp_idx]
             v = np.subtract(xd, x[self._ix0_disp])
             np.multiply(v, self.rate_hz, out=v)
-            put(x, self._iv0_disp, v)
-        put(x, self._i_a, a)
+            x[self._iv0_disp] = v
+        x[self._i_a] = a
         matmul = np.matmul
         for maps, xv, rv in self._groups:
             matmul(maps, xv, out=rv)
         if not self._all_force:
-            put(r, self._patch_disp, xd)              # x0 state and published x0 := x_cmd
-        np.take(r, self._gather, out=self._t)
-        put(x, self._state_dst, self._t_state)
+            r[self._rx0_disp] = xd                    # x0 state and published x0 := x_cmd
+            r[self._rox0_disp] = xd
+        np.take(r, self._gather, out=self._t, mode="wrap")      # indices are in range by construction
+        x[self._state_dst] = self._t_state
         np.add(self.steps, 1, out=self.steps)
         np.multiply(self.steps, self.dt, out=self.time)
 
