@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from .core import Channel
 from .diagnostics import HealthInputs, assess, build_status
+from .overload import LoopWindow
 
 __all__ = ["group_statuses"]
 
@@ -26,12 +27,15 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     w = loop.stats.window()
     rejected = core.rejected()                     # (3, m)
     rej_m = rejected.sum(axis=0)
-    now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped,
+    now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped, "ticks": loop.stats.count,
            "rejected": rej_m.copy(), "faults": core.model_faults.copy()}
-    last = node._diag_last or {"overruns": 0, "skipped": 0, "rejected": np.zeros_like(rej_m),
+    last = node._diag_last or {"overruns": 0, "skipped": 0, "ticks": 0, "rejected": np.zeros_like(rej_m),
                                "faults": np.zeros_like(core.model_faults)}
     node._diag_last = now
     d_over, d_skip = now["overruns"] - last["overruns"], now["skipped"] - last["skipped"]
+    line = node._overload.update(LoopWindow(time.monotonic(), now["ticks"] - last["ticks"], d_skip, d_over))
+    if line is not None:                           # the single node's terminal lines on overload
+        (node.get_logger().info if line.cleared else node.get_logger().warning)(line.message)
     d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
     stale = core.stale(time.monotonic_ns())        # (3, m)
     stale_topics = tuple(c.topic for c in Channel if stale[c.value].any())

@@ -26,6 +26,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -52,10 +53,12 @@ from .group_params import (
 )
 from .group_topics import PerMuscleTopics
 from .loop import TickLoop, make_loop, runs_in_thread
+from .overload import OverloadReporter, startup_rate_check
 from .params import GcMode, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
 from .record_sink import RecordSink
+from .shutdown import SPIN_TIMEOUT_S, StopRequest
 
 __all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
@@ -164,11 +167,12 @@ class MuscleGroupNode(Node):
         self.recorder: RecordSink | None = None
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private)) for t in self.contract.topics}
-            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self)
 
         # -- loop and diagnostics -------------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
         self._diag_last: dict[str, Any] = {}
+        self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -283,6 +287,8 @@ class MuscleGroupNode(Node):
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
+        if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
+            return
         rec_err = self.recorder.error if self.recorder else ""
         if rec_err and not self.recording_error_logged:
             self.recording_error_logged = True
@@ -326,7 +332,25 @@ class MuscleGroupNode(Node):
             gc.freeze()
             if self.params.gc_mode is GcMode.DISABLE:
                 gc.disable()
+        warning = startup_rate_check(self.params.rate_hz, self._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
         self.loop.start()
+
+    def _tick_cost_ns(self, reps: int = 15) -> float:
+        """A lower bound on one tick: the batch step and copying out the outputs (median of ``reps``)."""
+        times = []
+        for _ in range(reps + 3):
+            t0 = time.perf_counter_ns()
+            self.core.step()
+            for dst, src in self._copies:
+                dst[:] = src
+            for ps in self._ser:
+                ps.data()
+            times.append(time.perf_counter_ns() - t0)
+        self.core.batch.reset()                 # back to rest, model time 0, before the first tick
+        self.core.applied[:, 4] = 0.0
+        return float(sorted(times[3:])[reps // 2])
 
     def stop(self) -> None:
         self.loop.stop()
@@ -337,9 +361,10 @@ class MuscleGroupNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """rclpy.init, spin until SIGINT/SIGTERM, shutdown.  Returns the exit code (2: bad parameters)."""
+    """rclpy.init, spin until SIGINT/SIGTERM, an ordered stop (as ``node.main``).  Exit code 2: bad parameters."""
     argv = list(sys.argv if args is None else ["muscle_group", *args])
-    rclpy.init(args=argv)
+    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: MuscleGroupNode | None = None
     code = 0
     try:
@@ -348,11 +373,13 @@ def main(args: Sequence[str] | None = None) -> int:
         except (ParameterError, RecordingUnavailable) as exc:
             print(f"muscle_ros group: {exc}", file=sys.stderr)
             return _EXIT_BAD_PARAM
+        node.loop.on_fail = stop.request
         executor = node.loop.make_executor()
         executor.add_node(node)
         node.start()
         try:
-            executor.spin()
+            while not stop() and executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         if node.loop.error is not None:
@@ -362,8 +389,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
+        stop.restore()
     return code
 
 
