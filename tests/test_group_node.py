@@ -324,3 +324,39 @@ def test_a_hundred_muscle_group_keeps_ticking():
         probe.close()
         rc = node.stop()
     assert rc == 0, node.output
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_saturated_recording_group_stops_cleanly_with_a_complete_bag(tmp_path, sig):
+    """As the single node (test_ros_shutdown): an unreachable rate, recording; an ordered stop,
+    the overload said on the terminal, and a bag whose every topic re-reads with rosbags."""
+    pytest.importorskip("rosbags")
+    from rosbags.rosbag2 import Reader
+
+    bag = tmp_path / f"group_{sig.name}"
+    log = tmp_path / "group.log"
+    node = NodeProcess(DOMAIN + 4, ["-p", "muscles:=[a,b,c]", "-p", "c.form:=M3_II_C3", "-p", "rate_hz:=200000.0",
+                                    "-p", "diagnostics_rate_hz:=20.0", "-p", f"record:={bag}"],
+                       module=GROUP, log_path=str(log))
+    try:
+        end = time.monotonic() + 120
+        while "loop overloaded" not in log.read_text():
+            assert time.monotonic() < end and node.alive(), log.read_text()
+            time.sleep(0.05)
+        time.sleep(0.3)
+    finally:
+        rc = node.stop(sig, timeout=15.0)
+    assert rc == 0, node.output
+    assert "Traceback" not in node.output and "is unreachable here" in node.output
+    with Reader(bag) as reader:
+        counts = dict.fromkeys((c.topic for c in reader.connections), 0)
+        for conn, _t, _raw in reader.messages():
+            counts[conn.topic] += 1
+    assert counts["/muscles/state"] > 100 and counts["/muscles/applied_input"] > 100
+    assert counts["/diagnostics"] >= 1
+    import yaml
+
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == sum(counts.values())
+    raw = b"".join(p.read_bytes() for p in bag.glob("*.mcap"))      # MCAP metadata records are not compressed
+    assert b"M3_II_C3" in raw and b"applied_input_layout" in raw and b'"solver": "des"' in raw
