@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from .core import Channel
 from .diagnostics import HealthInputs, assess, build_status
-from .overload import LoopWindow
+from .overload import LoopWindow, log_overload_line
 
 __all__ = ["group_statuses"]
 
@@ -34,11 +34,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     node._diag_last = now
     d_over, d_skip = now["overruns"] - last["overruns"], now["skipped"] - last["skipped"]
     line = node._overload.update(LoopWindow(time.monotonic(), now["ticks"] - last["ticks"], d_skip, d_over))
-    # (two call sites: rclpy refuses one call site logging at two severities)
-    if line is not None and line.cleared:          # the single node's terminal lines on overload
-        node.get_logger().info(line.message)
-    elif line is not None:
-        node.get_logger().warning(line.message)
+    log_overload_line(node.get_logger(), line)      # the single node's terminal lines on overload
     d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
     stale = core.stale(time.monotonic_ns())        # (3, m)
     stale_topics = tuple(c.topic for c in Channel if stale[c.value].any())
