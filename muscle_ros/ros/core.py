@@ -42,6 +42,7 @@ class Verdict(str, Enum):
     REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
     REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
     REJECTED_MISSING = "missing_joint"   # a JointState without the muscle's joint
+    REJECTED_LENGTH = "wrong_length"     # an array command whose length is not the muscle count
 
 
 @dataclass(frozen=True)
