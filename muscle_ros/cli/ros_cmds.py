@@ -57,6 +57,25 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_soak(ns: argparse.Namespace) -> int:
+    from ..ros.soak import SoakConfig, format_soak, run_soak, write_json
+
+    try:
+        cfg = SoakConfig(duration_s=ns.duration, warmup_s=ns.warmup, sample_s=ns.sample, form=ns.form,
+                         solver=ns.solver, rate_hz=ns.rate, input_rate_hz=ns.input_rate, record=not ns.no_record,
+                         bag=ns.bag, record_max_duration_s=ns.max_duration, record_max_size_mb=ns.max_size_mb,
+                         domain_id=ns.domain if ns.domain is not None
+                         else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
+    except ValueError as exc:
+        print(f"muscle-ros soak: {exc}", file=sys.stderr)
+        return 2
+    result = run_soak(cfg, progress=lambda s: print(s, flush=True))
+    print(format_soak(result), flush=True)
+    if ns.json:
+        write_json(result, ns.json)
+    return 0 if result.node_exit_code == 0 else 1
+
+
 def _prio_arg(v: str) -> str:
     if v == "auto" or (v.isdigit() and 0 <= int(v) <= 99):
         return v
@@ -111,3 +130,24 @@ def register(sub: Any) -> None:
                    help="measure an already running node FQN (private topics) instead of starting nodes")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("soak", help="run one node for a long time and report its memory (RSS) slope",
+                       description="Start one muscle node (recording by default), drive it with activation "
+                                   "messages, sample its VmRSS and report the least-squares slope in MB/h "
+                                   "after the warm-up.")
+    p.add_argument("--duration", type=float, default=3600.0, help="seconds driven (default 3600)")
+    p.add_argument("--warmup", type=float, default=60.0, help="seconds left out of the fit (default 60)")
+    p.add_argument("--sample", type=float, default=5.0, help="seconds between RSS samples")
+    p.add_argument("--form", default="M3_II_B2")
+    p.add_argument("--solver", default="ide", choices=["des", "ide"])
+    p.add_argument("--rate", type=float, default=1000.0, help="node rate_hz")
+    p.add_argument("--input-rate", type=float, default=100.0, help="activation messages per second")
+    p.add_argument("--no-record", action="store_true", help="run without recording (the reference)")
+    p.add_argument("--bag", default="", help="bag directory to keep (default: a temporary one, deleted)")
+    p.add_argument("--max-duration", type=float, default=None, metavar="S",
+                   help="node parameter record_max_duration_s (default: the node's)")
+    p.add_argument("--max-size-mb", type=float, default=None, metavar="MB",
+                   help="node parameter record_max_size_mb (default: the node's)")
+    p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
+    p.add_argument("--json", default="", help="also write the result (with every sample) to this JSON file")
+    p.set_defaults(func=_cmd_soak)

@@ -12,7 +12,7 @@ from .errors import RecordingError
 from .qos import QosProfile, qos_to_dicts
 from .schema import type_hash
 
-__all__ = ["TopicSummary", "bag_metadata_dict", "metadata_yaml", "write_metadata_yaml",
+__all__ = ["TopicSummary", "FileSummary", "bag_metadata_dict", "metadata_yaml", "write_metadata_yaml",
            "BAG_VERSION", "ROS_DISTRO"]
 
 BAG_VERSION = 9
@@ -27,11 +27,24 @@ class TopicSummary:
     message_count: int
 
 
+@dataclass(frozen=True)
+class FileSummary:
+    """One file of a (split) bag, as metadata.yaml ``files`` lists it."""
+    path: str               # relative to the bag directory
+    start_ns: int
+    duration_ns: int
+    message_count: int
+
+
 def bag_metadata_dict(mcap_name: str, topics: Sequence[TopicSummary], start_ns: int, end_ns: int,
-                      custom_data: Mapping[str, str] | None = None) -> dict[str, Any]:
+                      custom_data: Mapping[str, str] | None = None, *,
+                      files: Sequence[FileSummary] | None = None) -> dict[str, Any]:
+    """``files``: every file of a split bag, in order (default: ``mcap_name`` holding it all)."""
     count = sum(t.message_count for t in topics)
     start = start_ns if count else 0
     duration = max(0, end_ns - start_ns) if count else 0
+    if files is None:
+        files = [FileSummary(mcap_name, start, duration, count)]
     return {
         "rosbag2_bagfile_information": {
             "version": BAG_VERSION,
@@ -54,14 +67,15 @@ def bag_metadata_dict(mcap_name: str, topics: Sequence[TopicSummary], start_ns: 
             ],
             "compression_format": "",
             "compression_mode": "",
-            "relative_file_paths": [mcap_name],
+            "relative_file_paths": [f.path for f in files],
             "files": [
                 {
-                    "path": mcap_name,
-                    "starting_time": {"nanoseconds_since_epoch": start},
-                    "duration": {"nanoseconds": duration},
-                    "message_count": count,
+                    "path": f.path,
+                    "starting_time": {"nanoseconds_since_epoch": f.start_ns if f.message_count else 0},
+                    "duration": {"nanoseconds": f.duration_ns if f.message_count else 0},
+                    "message_count": f.message_count,
                 }
+                for f in files
             ],
             # {} rather than null: rosbag2 (yaml-cpp) decodes custom_data as a map and rejects null
             "custom_data": dict(custom_data) if custom_data else {},

@@ -1,4 +1,4 @@
-"""``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``), SPEC §7.
+"""``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``, ``<dir>_1.mcap``, …).
 
 The caller's ``write`` only validates and puts a tuple on a queue (~1 µs); a writer
 thread owns the ``mcap`` Writer, closes a zstd/lz4 chunk every ``chunk_size`` bytes or
@@ -8,6 +8,15 @@ lost.  The thread yields the GIL every few messages so that a real-time caller i
 held up.  An I/O error (disk full, file size limit) stops the recording; it is reported
 by ``error``, by the next ``write`` and by ``close`` as a ``RecordingError`` — never by
 an exception in the caller's thread at an arbitrary time.
+
+Splitting (as rosbag2's SequentialWriter does): before a message is written, the current
+file is finished and ``<dir>_<n+1>.mcap`` started when the file holds ``max_file_size``
+bytes or more, or the message is more than ``max_file_duration_s`` after the file's first
+message.  Every file is a complete MCAP (header, all schemas, channels and metadata
+records, summary, indexes and the ``rosbag2`` metadata record); metadata.yaml, written at
+close, lists them all.  Splitting is what bounds memory over long recordings: the mcap
+library keeps one ChunkIndex per chunk until the file is finished.  The writer also packs
+those indexes into bytes as it goes (``_pack_chunk_indexes``), ~1/5 of their size.
 """
 
 from __future__ import annotations
@@ -23,9 +32,10 @@ from enum import Enum
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from mcap.data_stream import RecordBuilder
 from mcap.writer import CompressionType, IndexType, Writer
 
-from .bagmeta import TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml, ROS_DISTRO
+from .bagmeta import FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml, ROS_DISTRO
 from .errors import RecordingError, RecordingInputError
 from .qos import QosProfile, dump_qos_yaml, parse_qos
 from .schema import definition_text, normalize_type, type_hash
@@ -61,11 +71,49 @@ class WriterStats:
     messages_dropped: int
     log_times_clamped: int
     timed_chunk_flushes: int
-    bytes_written: int
+    bytes_written: int          # of all files
+    files: int = 1              # files started (1 + splits)
 
 
-def mcap_file_name(bag_dir: Path) -> str:
-    return f"{bag_dir.name}_0.mcap"
+def mcap_file_name(bag_dir: Path, index: int = 0) -> str:
+    """rosbag2's name of the ``index``-th file of bag directory ``bag_dir``: ``<dir>_<index>.mcap``."""
+    return f"{bag_dir.name}_{index}.mcap"
+
+
+class _PackedChunkIndexes:
+    """Stands in for the mcap Writer's list of ChunkIndex records: the same records, already
+    serialised into one bytearray (~130 B per chunk instead of ~750 B of Python objects)."""
+
+    __slots__ = ("data",)
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(bytes(self.data))
+
+
+def _pack_chunk_indexes(mcap: Writer) -> None:
+    """Serialise the ChunkIndex records the Writer has collected so far into one
+    _PackedChunkIndexes (its ``finish`` then writes the identical bytes).  Reaches into the
+    Writer's private list (mcap 1.x); with any other layout it does nothing, and memory
+    stays bounded by file splitting alone."""
+    indexes = getattr(mcap, "_Writer__chunk_indices", None)
+    if not isinstance(indexes, list) or not indexes:
+        return
+    packed = indexes[0] if isinstance(indexes[0], _PackedChunkIndexes) else None
+    start = 1 if packed is not None else 0
+    if start == len(indexes):
+        return
+    if packed is None:
+        packed = _PackedChunkIndexes()
+    b = RecordBuilder()
+    for idx in indexes[start:]:
+        if not hasattr(idx, "message_index_offsets"):
+            return  # not a ChunkIndex: an mcap version this was not written for
+        idx.write(b)
+    packed.data += b.end()
+    indexes[:] = [packed]
 
 
 class _FdStream:
@@ -88,6 +136,15 @@ class _FdStream:
 
     def flush(self) -> None:
         pass
+
+
+@dataclass
+class _File:
+    """One file of the bag: its name and what it holds (for metadata.yaml ``files``)."""
+    name: str
+    start_ns: int = 0
+    end_ns: int = 0
+    count: int = 0
 
 
 @dataclass
@@ -117,30 +174,33 @@ _BATCH_S = 0.005    # the writer thread sleeps this long whenever its queue runs
 
 class BagWriter:
     def __init__(self, path: "str | os.PathLike[str]", compression: "str | Compression" = "zstd", *,
-                 chunk_size: int = 64 * 1024, chunk_interval_s: float = 0.25,
-                 max_pending: int = 200_000) -> None:
+                 chunk_size: int = 256 * 1024, chunk_interval_s: float = 0.25,
+                 max_pending: int = 200_000, max_file_duration_s: float = 0.0,
+                 max_file_size: int = 0) -> None:
+        """``chunk_size``: uncompressed bytes after which a chunk is closed (the time limit
+        ``chunk_interval_s`` usually comes first: a node's full stream is ~0.7 MB/s).
+        ``max_file_duration_s`` / ``max_file_size`` (bytes): split limits, 0 = no limit."""
         self.compression = Compression.parse(compression)
         if not isinstance(chunk_size, int) or chunk_size < 1024:
             raise RecordingInputError("chunk_size", chunk_size, "an integer >= 1024 bytes")
         if not chunk_interval_s > 0:
             raise RecordingInputError("chunk_interval_s", chunk_interval_s, "a number > 0 seconds")
+        if isinstance(max_file_duration_s, bool) or not isinstance(max_file_duration_s, (int, float)) \
+                or not 0 <= max_file_duration_s < float("inf"):
+            raise RecordingInputError("max_file_duration_s", max_file_duration_s,
+                                      "a number of seconds >= 0 (0 = no split by duration)")
+        if isinstance(max_file_size, bool) or not isinstance(max_file_size, int) or \
+                not (max_file_size == 0 or max_file_size >= 64 * 1024):
+            raise RecordingInputError("max_file_size", max_file_size,
+                                      "an integer number of bytes >= 65536, or 0 (no split by size)")
         self.path = Path(path)
-        self.mcap_path = self.path / mcap_file_name(self.path)
+        self._chunk_size = chunk_size
+        self._max_file_ns = int(max_file_duration_s * 1e9)
+        self._max_file_size = max_file_size
+        self._files: list[_File] = []
+        self._bytes_before = 0   # bytes of the files already finished
         self._open_dir()
-        try:
-            fd = os.open(self.mcap_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        except OSError as exc:
-            raise RecordingError(f"cannot create bag file {self.mcap_path}: {exc.strerror or exc}") from None
-        self._fd = fd
-        self._stream = _FdStream(fd)
-        self._mcap = Writer(self._stream, chunk_size=chunk_size, compression=self.compression.mcap_type(),
-                            index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
-                            use_summary_offsets=True, enable_crcs=True)
-        try:
-            self._mcap.start(profile="ros2", library=LIBRARY)
-        except OSError as exc:
-            os.close(fd)
-            raise RecordingError(f"cannot write bag file {self.mcap_path}: {exc.strerror or exc}") from None
+        self._open_file()  # file 0 in the caller: a start-up error raises here
         self._chunk_interval = float(chunk_interval_s)
         self._max_pending = max_pending
         self._topics: dict[str, _Topic] = {}
@@ -162,6 +222,39 @@ class BagWriter:
         self._thread = threading.Thread(target=self._run, name=f"bag-writer:{self.path.name}", daemon=True)
         self._thread.start()
         _OPEN.add(self)
+
+    # ---------------------------------------------------------------- files
+    @property
+    def mcap_path(self) -> Path:
+        """The file being written (the last one after close)."""
+        return self.path / self._files[-1].name
+
+    @property
+    def mcap_paths(self) -> list[Path]:
+        """Every file of the bag so far, in order."""
+        return [self.path / f.name for f in self._files]
+
+    def _open_file(self) -> None:
+        """Create ``<dir>_<n>.mcap`` and start an mcap Writer on it (raises RecordingError)."""
+        name = mcap_file_name(self.path, len(self._files))
+        path = self.path / name
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            raise RecordingError(f"cannot create bag file {path}: {exc.strerror or exc}") from None
+        stream = _FdStream(fd)
+        mcap = Writer(stream, chunk_size=self._chunk_size, compression=self.compression.mcap_type(),
+                      index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
+                      use_summary_offsets=True, enable_crcs=True)
+        try:
+            mcap.start(profile="ros2", library=LIBRARY)
+        except OSError as exc:
+            os.close(fd)
+            raise RecordingError(f"cannot write bag file {path}: {exc.strerror or exc}") from None
+        if self._files:
+            self._bytes_before += self._stream.pos
+        self._fd, self._stream, self._mcap = fd, stream, mcap
+        self._files.append(_File(name))
 
     # ---------------------------------------------------------------- caller side
     def _open_dir(self) -> None:
@@ -252,7 +345,7 @@ class BagWriter:
 
     def stats(self) -> WriterStats:
         return WriterStats(self._put, self._written, self._dropped_caller + self._dropped_writer,
-                           self._clamped, self._chunks, self._stream.pos)
+                           self._clamped, self._chunks, self._bytes_before + self._stream.pos, len(self._files))
 
     def _check_open(self) -> None:
         if self._error is not None:
@@ -290,10 +383,7 @@ class BagWriter:
             self._loop()
         except BaseException as exc:  # a bug must not leave close() waiting or the error unreported
             self._fail("writer thread failed", exc)
-            try:
-                os.close(self._fd)
-            except OSError:
-                pass
+            self._close_fd()
         finally:
             _OPEN.discard(self)
 
@@ -301,6 +391,8 @@ class BagWriter:
         channels: dict[int, int] = {}
         schemas: dict[str, int] = {}
         by_index: dict[int, _Topic] = {}
+        texts: dict[int, str] = {}                       # topic index -> schema text
+        metas: list[tuple[str, dict[str, str]]] = []     # metadata records, repeated in every file
         mcap = self._mcap
         q = self._queue
         last_log = 0
@@ -332,6 +424,16 @@ class BagWriter:
                         log = last_log
                         self._clamped += 1
                     last_log = log
+                    file = self._files[-1]
+                    if file.count and self._split_due(file, log):
+                        if not self._split(by_index, texts, metas):
+                            self._dropped_writer += 1
+                            continue
+                        mcap, channels, schemas = self._mcap, {}, {}
+                        for topic in sorted(by_index.values(), key=lambda t: t.index):
+                            self._register(mcap, topic, texts[topic.index], channels, schemas)
+                        file = self._files[-1]
+                        unflushed = 0
                     try:
                         mcap.add_message(channels[index], log, data, pub, by_index[index].count)
                     except OSError as exc:
@@ -342,6 +444,10 @@ class BagWriter:
                     if self._start_ns == 0:
                         self._start_ns = log
                     self._end_ns = log
+                    if file.count == 0:
+                        file.start_ns = log
+                    file.end_ns = log
+                    file.count += 1
                     unflushed += 1
                     processed += 1
                     if processed % _YIELD_EVERY == 0:
@@ -349,19 +455,11 @@ class BagWriter:
                 elif kind == _TOPIC:
                     _, topic, text = item
                     by_index[topic.index] = topic
+                    texts[topic.index] = text
                     if self._error is None:
-                        try:
-                            sid = schemas.get(topic.msgtype)
-                            if sid is None:
-                                sid = mcap.register_schema(topic.msgtype, "ros2msg", text.encode("utf-8"))
-                                schemas[topic.msgtype] = sid
-                            channels[topic.index] = mcap.register_channel(
-                                topic.name, "cdr", sid,
-                                {"offered_qos_profiles": dump_qos_yaml(topic.qos),
-                                 "topic_type_hash": type_hash(topic.msgtype)})
-                        except OSError as exc:
-                            self._fail("write failed", exc)
+                        self._register(mcap, topic, text, channels, schemas)
                 elif kind == _META:
+                    metas.append((item[1], item[2]))
                     if self._error is None:
                         try:
                             mcap.add_metadata(item[1], item[2])
@@ -375,33 +473,89 @@ class BagWriter:
                     mcap.flush()
                 except OSError as exc:
                     self._fail("write failed", exc)
+                _pack_chunk_indexes(mcap)
                 unflushed = 0
                 last_flush = time.monotonic()
                 self._chunks += 1
             elif not unflushed:
                 last_flush = time.monotonic()
 
-    def _finish(self, by_index: dict[int, _Topic]) -> None:
+    def _register(self, mcap: Writer, topic: _Topic, text: str, channels: dict[int, int],
+                  schemas: dict[str, int]) -> None:
+        """Schema (once per type) and channel of ``topic`` in the current file."""
         try:
-            if self._error is None:
-                topics = [TopicSummary(t.name, t.msgtype, t.qos, t.count)
-                          for t in sorted(by_index.values(), key=lambda t: t.index)]
-                meta = bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
-                                         self._custom)
-                text = metadata_yaml(meta)
-                try:
-                    self._mcap.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
-                    self._mcap.finish()
-                    os.fsync(self._fd)
-                except OSError as exc:
-                    self._fail("finishing the file failed", exc)
-                else:
-                    try:
-                        write_metadata_yaml(self.path, text)
-                    except RecordingError as exc:
-                        self._error = exc
-        finally:
+            sid = schemas.get(topic.msgtype)
+            if sid is None:
+                sid = mcap.register_schema(topic.msgtype, "ros2msg", text.encode("utf-8"))
+                schemas[topic.msgtype] = sid
+            channels[topic.index] = mcap.register_channel(
+                topic.name, "cdr", sid,
+                {"offered_qos_profiles": dump_qos_yaml(topic.qos),
+                 "topic_type_hash": type_hash(topic.msgtype)})
+        except OSError as exc:
+            self._fail("write failed", exc)
+
+    def _split_due(self, file: _File, log_ns: int) -> bool:
+        """rosbag2's rule (SequentialWriter::should_split_bagfile), checked before each message."""
+        return bool((self._max_file_size and self._stream.pos >= self._max_file_size)
+                    or (self._max_file_ns and log_ns - file.start_ns > self._max_file_ns))
+
+    def _split(self, by_index: dict[int, _Topic], texts: dict[int, str],
+               metas: list[tuple[str, dict[str, str]]]) -> bool:
+        """Finish the current file and start the next one with every schema, channel and
+        metadata record (the caller registers the topics).  False if that failed."""
+        if not self._finish_file(by_index):
+            return False
+        try:
+            self._open_file()
+        except RecordingError as exc:
+            self._error = exc
+            return False
+        for name, data in metas:
             try:
-                os.close(self._fd)
+                self._mcap.add_metadata(name, data)
+            except OSError as exc:
+                self._fail("write failed", exc)
+                return False
+        return True
+
+    def _bag_metadata_text(self, by_index: dict[int, _Topic]) -> str:
+        topics = [TopicSummary(t.name, t.msgtype, t.qos, t.count)
+                  for t in sorted(by_index.values(), key=lambda t: t.index)]
+        files = [FileSummary(f.name, f.start_ns, max(0, f.end_ns - f.start_ns), f.count) for f in self._files]
+        meta = bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
+                                 self._custom, files=files)
+        return metadata_yaml(meta)
+
+    def _finish_file(self, by_index: dict[int, _Topic]) -> bool:
+        """The rosbag2 record (the bag so far, as rosbag2 writes it), summary and footer of the
+        current file, fsync and close.  False (and ``error`` set) if that failed."""
+        try:
+            if self._error is not None:
+                return False
+            text = self._bag_metadata_text(by_index)
+            try:
+                self._mcap.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
+                self._mcap.finish()
+                os.fsync(self._fd)
+            except OSError as exc:
+                self._fail("finishing the file failed", exc)
+                return False
+            return True
+        finally:
+            self._close_fd()
+
+    def _close_fd(self) -> None:
+        fd, self._fd = self._fd, -1
+        if fd >= 0:
+            try:
+                os.close(fd)
             except OSError:
                 pass
+
+    def _finish(self, by_index: dict[int, _Topic]) -> None:
+        if self._finish_file(by_index):
+            try:
+                write_metadata_yaml(self.path, self._bag_metadata_text(by_index))
+            except RecordingError as exc:
+                self._error = exc
