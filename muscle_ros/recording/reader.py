@@ -1,14 +1,18 @@
 """``BagReader``: a rosbag2 MCAP bag (directory or .mcap file), complete or truncated.
 
-A complete file (footer + summary) is read through the mcap library's indexed reader in
-log-time order; a file without footer (a killed recording) is scanned sequentially and
-yields every message of every complete chunk (``complete`` is then False).
+A bag directory may hold several files (a split recording): those metadata.yaml lists
+in ``relative_file_paths``, or without metadata.yaml (a killed recording) the files
+``<dir>_0.mcap``, ``<dir>_1.mcap``, … in numeric order.  They are read one after the
+other.  A complete file (footer + summary) is read through the mcap library's indexed
+reader in log-time order; a file without footer is scanned sequentially and yields every
+message of every complete chunk (``complete`` is then False).
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -21,7 +25,7 @@ from .errors import BagFormatError
 from .qos import parse_qos
 from .scan import ScanResult, scan_mcap
 
-__all__ = ["BagReader", "BagMessage", "TopicInfo", "find_mcap"]
+__all__ = ["BagReader", "BagMessage", "TopicInfo", "find_mcap", "find_bag_files"]
 
 
 @dataclass(frozen=True)
@@ -40,8 +44,15 @@ class TopicInfo(TopicSummary):
     schema_text: str
 
 
-def find_mcap(path: Path) -> tuple[Path, Path | None]:
-    """(the .mcap file, the bag directory or None) for a directory or .mcap path."""
+def _numbered(path: Path) -> list[Path]:
+    """``<dir>_<n>.mcap`` files of bag directory ``path`` in numeric order (rosbag2's names)."""
+    pat = re.compile(re.escape(path.name) + r"_(\d+)\.mcap")
+    found = [(int(m.group(1)), p) for p in path.iterdir() if (m := pat.fullmatch(p.name)) and p.is_file()]
+    return [p for _, p in sorted(found)]
+
+
+def find_bag_files(path: Path) -> tuple[list[Path], Path | None]:
+    """(the bag's .mcap files in order, the bag directory or None) for a directory or .mcap path."""
     if path.is_dir():
         meta = path / "metadata.yaml"
         if meta.is_file():
@@ -50,108 +61,153 @@ def find_mcap(path: Path) -> tuple[Path, Path | None]:
                 files = [path / Path(p).name for p in info["relative_file_paths"]]
             except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
                 raise BagFormatError(f"{meta} is not a rosbag2 metadata file: {exc}") from None
-            if len(files) != 1 or files[0].suffix != ".mcap":
-                raise BagFormatError(f"{meta}: expected exactly one .mcap file, found {files}")
-            return files[0], path
-        default = path / f"{path.name}_0.mcap"
-        if default.is_file():
-            return default, path
+            if not files or any(f.suffix != ".mcap" for f in files):
+                raise BagFormatError(f"{meta}: expected one or more .mcap files, found {files}")
+            missing = [f.name for f in files if not f.is_file()]
+            if missing:
+                raise BagFormatError(f"{meta} lists files that do not exist: {missing}")
+            return files, path
+        numbered = _numbered(path)
+        if numbered:
+            return numbered, path
         found = sorted(path.glob("*.mcap"))
         if len(found) == 1:
-            return found[0], path
-        raise BagFormatError(f"{path}: no metadata.yaml and {len(found)} .mcap files (expected 1)")
+            return found, path
+        raise BagFormatError(f"{path}: no metadata.yaml, no {path.name}_<n>.mcap files and "
+                             f"{len(found)} other .mcap files (expected 1)")
     if path.is_file():
         if path.suffix != ".mcap":
             raise BagFormatError(f"{path}: expected a bag directory or a .mcap file")
-        return path, None
+        return [path], None
     raise BagFormatError(f"bag {path} does not exist")
+
+
+def find_mcap(path: Path) -> tuple[Path, Path | None]:
+    """(the first .mcap file, the bag directory or None) for a directory or .mcap path."""
+    files, bag_dir = find_bag_files(path)
+    return files[0], bag_dir
+
+
+@dataclass
+class _Part:
+    """What one file of the bag holds."""
+    path: Path
+    complete: bool
+    profile: str
+    library: str
+    schemas: dict[int, Any]
+    channels: dict[int, Any]
+    counts: dict[int, int]
+    message_count: int
+    start_time: int
+    end_time: int
+    chunk_count: int
+    metadata: list[Any]
+    scan: ScanResult
+
+
+def _load_part(path: Path) -> _Part:
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            header = reader.get_header()
+            summary = reader.get_summary()
+            metadata = list(reader.iter_metadata()) if summary is not None else []
+    except (McapError, OSError, ValueError, EOFError, KeyError):  # missing footer
+        summary = None
+        header = None
+        metadata = []
+    scan = ScanResult()
+    if summary is not None and header is not None:
+        stats = summary.statistics
+        counts = dict(stats.channel_message_counts) if stats else {}
+        return _Part(path, True, header.profile, header.library, dict(summary.schemas), dict(summary.channels),
+                     counts, stats.message_count if stats else sum(counts.values()),
+                     stats.message_start_time if stats else 0, stats.message_end_time if stats else 0,
+                     len(summary.chunk_indexes), metadata, scan)
+    counts = {}
+    start = end = 0
+    for msg in scan_mcap(path, scan):
+        counts[msg.channel_id] = counts.get(msg.channel_id, 0) + 1
+        start = msg.log_time if not start else min(start, msg.log_time)
+        end = max(end, msg.log_time)
+    if not scan.profile and not scan.channels:
+        raise BagFormatError(f"{path}: no readable MCAP records")
+    return _Part(path, False, scan.profile, scan.library, scan.schemas, scan.channels, counts,
+                 sum(counts.values()), start, end, scan.complete_chunks, scan.metadata, scan)
 
 
 class BagReader:
     def __init__(self, path: "str | os.PathLike[str]") -> None:
         self.path = Path(path)
-        self.mcap_path, self.bag_dir = find_mcap(self.path)
+        self.mcap_paths, self.bag_dir = find_bag_files(self.path)
+        self.mcap_path = self.mcap_paths[0]
         self.bag_metadata: dict[str, Any] | None = None
         if self.bag_dir is not None and (self.bag_dir / "metadata.yaml").is_file():
             self.bag_metadata = yaml.safe_load((self.bag_dir / "metadata.yaml").read_text(encoding="utf-8"))
-        self.scan = ScanResult()
-        self._summary = None
-        self._load()
-
-    def _load(self) -> None:
-        try:
-            with open(self.mcap_path, "rb") as f:
-                reader = make_reader(f)
-                header = reader.get_header()
-                summary = reader.get_summary()
-                metadata = list(reader.iter_metadata()) if summary is not None else []
-        except (McapError, OSError, ValueError, EOFError, KeyError) as exc:  # missing footer
-            summary = None
-            header = None
-            metadata = []
-            del exc
-        if summary is not None and header is not None:
-            self.complete = True
-            self.profile = header.profile
-            self.library = header.library
-            self._summary = summary
-            schemas, channels = summary.schemas, summary.channels
-            counts = dict(summary.statistics.channel_message_counts) if summary.statistics else {}
-            self.message_count = summary.statistics.message_count if summary.statistics else sum(counts.values())
-            self.start_time = summary.statistics.message_start_time if summary.statistics else 0
-            self.end_time = summary.statistics.message_end_time if summary.statistics else 0
-            self.chunk_count = len(summary.chunk_indexes)
-            self._metadata_records = metadata
-        else:
-            self.complete = False
-            counts: dict[int, int] = {}
-            start = end = 0
-            for msg in scan_mcap(self.mcap_path, self.scan):
-                counts[msg.channel_id] = counts.get(msg.channel_id, 0) + 1
-                start = msg.log_time if not start else min(start, msg.log_time)
-                end = max(end, msg.log_time)
-            if not self.scan.profile and not self.scan.channels:
-                raise BagFormatError(f"{self.mcap_path}: no readable MCAP records")
-            self.profile, self.library = self.scan.profile, self.scan.library
-            schemas, channels = self.scan.schemas, self.scan.channels
-            self.message_count = sum(counts.values())
-            self.start_time, self.end_time = start, end
-            self.chunk_count = self.scan.complete_chunks
-            self._metadata_records = self.scan.metadata
-        self._channels = channels
+        self._parts = [_load_part(p) for p in self.mcap_paths]
+        first = self._parts[0]
+        self.scan = first.scan if len(self._parts) == 1 else ScanResult()
+        self.complete = all(p.complete for p in self._parts)
+        self.profile, self.library = first.profile, first.library
+        self.message_count = sum(p.message_count for p in self._parts)
+        starts = [p.start_time for p in self._parts if p.message_count]
+        self.start_time = min(starts) if starts else 0
+        self.end_time = max((p.end_time for p in self._parts), default=0)
+        self.chunk_count = sum(p.chunk_count for p in self._parts)
         self.topics: dict[str, TopicInfo] = {}
-        for cid, ch in sorted(channels.items()):
-            schema = schemas.get(ch.schema_id)
-            self.topics[ch.topic] = TopicInfo(
-                name=ch.topic,
-                msgtype=schema.name if schema else "",
-                qos=parse_qos(ch.metadata.get("offered_qos_profiles", "")),
-                message_count=counts.get(cid, 0),
-                schema_encoding=schema.encoding if schema else "",
-                schema_text=schema.data.decode("utf-8") if schema else "",
-            )
-        self.metadata: dict[str, dict[str, str]] = {m.name: dict(m.metadata) for m in self._metadata_records}
+        counts: dict[str, int] = {}
+        for part in self._parts:
+            for cid, ch in sorted(part.channels.items()):
+                counts[ch.topic] = counts.get(ch.topic, 0) + part.counts.get(cid, 0)
+                if ch.topic in self.topics:
+                    continue
+                schema = part.schemas.get(ch.schema_id)
+                self.topics[ch.topic] = TopicInfo(
+                    name=ch.topic,
+                    msgtype=schema.name if schema else "",
+                    qos=parse_qos(ch.metadata.get("offered_qos_profiles", "")),
+                    message_count=0,
+                    schema_encoding=schema.encoding if schema else "",
+                    schema_text=schema.data.decode("utf-8") if schema else "",
+                )
+        self.topics = {n: replace(t, message_count=counts[n]) for n, t in self.topics.items()}
+        # every file repeats the metadata records; the first file's win, except
+        # the rosbag2 record: the last file's (it describes the whole bag as rosbag2 writes it)
+        self.metadata: dict[str, dict[str, str]] = {}
+        for part in self._parts:
+            for m in part.metadata:
+                if m.name == "rosbag2" or m.name not in self.metadata:
+                    self.metadata[m.name] = dict(m.metadata)
 
     @property
     def types(self) -> dict[str, str]:
         return {t.name: t.msgtype for t in self.topics.values()}
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-        """Messages (of ``topics``, default all) in log-time order."""
+        """Messages (of ``topics``, default all): file after file, each in log-time order."""
         wanted = set(topics) if topics is not None else None
         if wanted is not None and (unknown := wanted - set(self.topics)):
             raise BagFormatError(f"topics {sorted(unknown)} are not in {self.path}; it has {sorted(self.topics)}")
-        if self.complete:
-            with open(self.mcap_path, "rb") as f:
-                reader = make_reader(f)
-                for _schema, channel, message in reader.iter_messages(
-                        topics=list(wanted) if wanted is not None else None, log_time_order=True):
-                    yield BagMessage(channel.topic, message.log_time, message.publish_time, message.data)
-        else:
-            names = {cid: ch.topic for cid, ch in self._channels.items()}
-            for msg in scan_mcap(self.mcap_path, ScanResult()):
-                topic = names.get(msg.channel_id)
-                if topic is None:
-                    continue
-                if wanted is None or topic in wanted:
-                    yield BagMessage(topic, msg.log_time, msg.publish_time, msg.data)
+        for part in self._parts:
+            yield from _part_messages(part, wanted)
+
+
+def _part_messages(part: _Part, wanted: set[str] | None) -> Iterator[BagMessage]:
+    if part.complete:
+        present = [c.topic for c in part.channels.values()]
+        names = None if wanted is None else [t for t in present if t in wanted]
+        if names is not None and not names:
+            return
+        with open(part.path, "rb") as f:
+            reader = make_reader(f)
+            for _schema, channel, message in reader.iter_messages(topics=names, log_time_order=True):
+                yield BagMessage(channel.topic, message.log_time, message.publish_time, message.data)
+    else:
+        names_by_id = {cid: ch.topic for cid, ch in part.channels.items()}
+        for msg in scan_mcap(part.path, ScanResult()):
+            topic = names_by_id.get(msg.channel_id)
+            if topic is None:
+                continue
+            if wanted is None or topic in wanted:
+                yield BagMessage(topic, msg.log_time, msg.publish_time, msg.data)

@@ -1,14 +1,17 @@
 """``recover``: rebuild a complete, indexed bag after a crash (kill -9, power cut, full disk).
 
-Everything in every complete chunk is copied into a new MCAP file with summary, chunk
-and message indexes, statistics and the ``rosbag2`` metadata record, and metadata.yaml
-is written beside it.  The damaged original is kept as ``<name>.mcap.orig`` (it is not
-listed in metadata.yaml, so readers ignore it) unless ``keep_original=False``.
+Every file of the bag (a split recording has ``<dir>_0.mcap``, ``<dir>_1.mcap``, …; the
+ones before the last are complete) is checked; for a damaged one, everything in every
+complete chunk is copied into a new MCAP file with summary, chunk and message indexes,
+statistics and the ``rosbag2`` metadata record.  metadata.yaml is (re)written listing
+every file.  The damaged original is kept as ``<name>.mcap.orig`` (it is not listed in
+metadata.yaml, so readers ignore it) unless ``keep_original=False``.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,10 +19,10 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from .bagmeta import ROS_DISTRO, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml
+from .bagmeta import ROS_DISTRO, FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml
 from .errors import BagFormatError, RecordingError
 from .qos import parse_qos
-from .reader import find_mcap
+from .reader import find_bag_files
 from .scan import ScanResult, scan_mcap
 from .writer import LIBRARY
 
@@ -37,6 +40,8 @@ class RecoverSummary:
     truncated_bytes: int
     topics: dict[str, int]
     original_kept: Path | None
+    files: tuple[Path, ...] = ()        # every file of the bag, in order
+    rebuilt: tuple[Path, ...] = ()      # the files that were damaged and are rebuilt
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -49,6 +54,8 @@ class RecoverSummary:
             "truncated_bytes": self.truncated_bytes,
             "topics": dict(self.topics),
             "original_kept": str(self.original_kept) if self.original_kept else None,
+            "files": [str(p) for p in self.files],
+            "rebuilt": [str(p) for p in self.rebuilt],
         }
 
 
@@ -60,33 +67,81 @@ def _is_complete(path: Path) -> bool:
         return False
 
 
-def _bag_dir_for(mcap_path: Path, bag_dir: Path | None) -> Path | None:
-    if bag_dir is not None:
-        return bag_dir
+def _bag_dir_for(mcap_path: Path) -> Path | None:
     parent = mcap_path.parent
-    return parent if mcap_path.name == f"{parent.name}_0.mcap" else None
+    return parent if re.fullmatch(re.escape(parent.name) + r"_\d+\.mcap", mcap_path.name) else None
+
+
+@dataclass
+class _FileResult:
+    path: Path
+    scan: ScanResult
+    counts: dict[int, int]      # by channel id of the (original) file
+    start: int
+    end: int
+    kept: Path | None = None
+    rebuilt: bool = False
 
 
 def recover(path: "str | os.PathLike[str]", *, keep_original: bool = True,
             compression: CompressionType = CompressionType.ZSTD) -> RecoverSummary:
-    mcap_path, bag_dir = find_mcap(Path(path))
-    bag_dir = _bag_dir_for(mcap_path, bag_dir)
-    scan = ScanResult()
-    if _is_complete(mcap_path):
-        counts: dict[int, int] = {}
-        start = end = 0
-        for msg in scan_mcap(mcap_path, scan):
-            counts[msg.channel_id] = counts.get(msg.channel_id, 0) + 1
-            start = msg.log_time if not start else min(start, msg.log_time)
-            end = max(end, msg.log_time)
-        topics = _topic_summaries(scan, counts)
-        if bag_dir is not None and not (bag_dir / "metadata.yaml").is_file():
-            write_metadata_yaml(bag_dir, metadata_yaml(bag_metadata_dict(mcap_path.name, topics, start, end)))
-        return RecoverSummary(bag_dir, mcap_path, True, sum(counts.values()), scan.complete_chunks,
-                              scan.bad_chunks, scan.truncated_bytes, {t.name: t.message_count for t in topics}, None)
+    files, bag_dir = find_bag_files(Path(path))
+    if bag_dir is None and (bag_dir := _bag_dir_for(files[0])) is not None:
+        files, _ = find_bag_files(bag_dir)   # a file of a bag directory: the whole bag
+    done: list[_FileResult] = []
+    for mcap_path in files:
+        if _is_complete(mcap_path):
+            done.append(_count(mcap_path))
+        else:
+            done.append(_rebuild(mcap_path, done, keep_original, compression))
+    topics = _bag_topics(done)
+    if bag_dir is not None and (any(r.rebuilt for r in done) or not (bag_dir / "metadata.yaml").is_file()):
+        custom = {"recovered_by": "muscle_ros recover"} if any(r.rebuilt for r in done) else None
+        write_metadata_yaml(bag_dir, _metadata_text(done, topics, custom))
+    rebuilt = [r for r in done if r.rebuilt]
+    main = rebuilt[0] if rebuilt else done[-1]
+    return RecoverSummary(bag_dir, main.path, not rebuilt, sum(t.message_count for t in topics),
+                          sum(r.scan.complete_chunks for r in done), sum(r.scan.bad_chunks for r in done),
+                          sum(r.scan.truncated_bytes for r in done), {t.name: t.message_count for t in topics},
+                          main.kept, tuple(r.path for r in done), tuple(r.path for r in rebuilt))
 
+
+def _count(mcap_path: Path) -> _FileResult:
+    scan = ScanResult()
+    counts: dict[int, int] = {}
+    start = end = 0
+    for msg in scan_mcap(mcap_path, scan):
+        counts[msg.channel_id] = counts.get(msg.channel_id, 0) + 1
+        start = msg.log_time if not start else min(start, msg.log_time)
+        end = max(end, msg.log_time)
+    return _FileResult(mcap_path, scan, counts, start, end)
+
+
+def _bag_topics(done: list[_FileResult]) -> list[TopicSummary]:
+    """Topics of all files (by name, in order of first appearance), message counts summed."""
+    out: dict[str, TopicSummary] = {}
+    for r in done:
+        for t in _topic_summaries(r.scan, r.counts):
+            prev = out.get(t.name)
+            out[t.name] = t if prev is None else TopicSummary(prev.name, prev.msgtype, prev.qos,
+                                                              prev.message_count + t.message_count)
+    return list(out.values())
+
+
+def _metadata_text(done: list[_FileResult], topics: list[TopicSummary],
+                   custom: dict[str, str] | None) -> str:
+    files = [FileSummary(r.path.name, r.start, max(0, r.end - r.start), sum(r.counts.values())) for r in done]
+    starts = [r.start for r in done if r.counts]
+    return metadata_yaml(bag_metadata_dict(done[-1].path.name, topics, min(starts, default=0),
+                                           max((r.end for r in done), default=0), custom, files=files))
+
+
+def _rebuild(mcap_path: Path, before: list[_FileResult], keep_original: bool,
+             compression: CompressionType) -> _FileResult:
+    """Copy every complete chunk of ``mcap_path`` into a new, complete file in its place."""
+    scan = ScanResult()
     tmp = mcap_path.with_name(mcap_path.name + ".recovering")
-    counts = {}
+    counts: dict[int, int] = {}
     start = end = 0
     try:
         with open(tmp, "wb") as out:
@@ -130,17 +185,16 @@ def recover(path: "str | os.PathLike[str]", *, keep_original: bool = True,
             for md in scan.metadata:
                 if md.name != "rosbag2":
                     writer.add_metadata(md.name, dict(md.metadata))
-            topics = _topic_summaries(scan, counts)
-            text = metadata_yaml(bag_metadata_dict(mcap_path.name, topics, start, end,
-                                                   {"recovered_by": "muscle_ros recover"}))
+            result = _FileResult(mcap_path, scan, counts, start, end, rebuilt=True)
+            upto = [*before, result]
+            text = _metadata_text(upto, _bag_topics(upto), {"recovered_by": "muscle_ros recover"})
             writer.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
             writer.finish()
             out.flush()
             os.fsync(out.fileno())
-        kept: Path | None = None
         if keep_original:
-            kept = mcap_path.with_name(mcap_path.name + ".orig")
-            os.replace(mcap_path, kept)
+            result.kept = mcap_path.with_name(mcap_path.name + ".orig")
+            os.replace(mcap_path, result.kept)
         os.replace(tmp, mcap_path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
@@ -148,10 +202,7 @@ def recover(path: "str | os.PathLike[str]", *, keep_original: bool = True,
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    if bag_dir is not None:
-        write_metadata_yaml(bag_dir, text)
-    return RecoverSummary(bag_dir, mcap_path, False, sum(counts.values()), scan.complete_chunks,
-                          scan.bad_chunks, scan.truncated_bytes, {t.name: t.message_count for t in topics}, kept)
+    return result
 
 
 def _topic_summaries(scan: ScanResult, counts: dict[int, int]) -> list[TopicSummary]:
