@@ -130,7 +130,8 @@ class MuscleNode(Node):
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private))
                         for t in self.contract.topics}
-            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata())
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(),
+                                       max_duration_s=p.record_max_duration_s, max_size_mb=p.record_max_size_mb)
 
         # -- loop and diagnostics ------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)

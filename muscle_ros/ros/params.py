@@ -64,6 +64,11 @@ class NodeParams:
     rate_hz: float = 1000.0
     max_internal_force: float = 20.0
     record: str = ""
+    # split the recording into <record>_0.mcap, _1.mcap, ... (as rosbag2 --max-bag-duration /
+    # --max-bag-size); 0 = no split.  Splitting bounds the recorder's memory (one index entry
+    # per chunk until a file is finished) and what a crash can leave unfinished.
+    record_max_duration_s: float = 600.0
+    record_max_size_mb: float = 256.0   # 1 MB = 10^6 bytes
     loop: LoopKind = LoopKind.THREAD
     gc_mode: GcMode = GcMode.FREEZE
     # SCHED_FIFO priority of the loop thread (the executor and DDS threads run one below);
@@ -139,6 +144,14 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             if not isinstance(value, str):
                 raise ParameterError(name, value, "a string" + (" (MCAP bag path, empty = off)" if name == "record" else ""))
             kw[name] = value
+        elif name == "record_max_duration_s":
+            kw[name] = _number(name, value, non_negative=True,
+                               allowed="a finite time >= 0 s (0 = no split by duration)")
+        elif name == "record_max_size_mb":
+            v = _number(name, value, non_negative=True, allowed="a finite size >= 1 MB, or 0 (no split by size)")
+            if 0 < v < 1:
+                raise ParameterError(name, value, "a finite size >= 1 MB, or 0 (no split by size)")
+            kw[name] = v
         elif name == "loop":
             kw[name] = _enum(LoopKind, name, value)
         elif name == "topic_scope":

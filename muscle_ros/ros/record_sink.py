@@ -24,7 +24,8 @@ def qos_description(reliability: str, depth: int) -> dict[str, Any]:
 
 class RecordSink:
     def __init__(self, path: str, contract: Contract, resolved: Mapping[str, str],
-                 metadata: Mapping[str, Any], compression: str = "zstd") -> None:
+                 metadata: Mapping[str, Any], compression: str = "zstd", *,
+                 max_duration_s: float = 0.0, max_size_mb: float = 0.0) -> None:
         try:
             from ..recording import BagWriter, RecordingError, prepare_cdr, serialize_cdr
         except ImportError as exc:
@@ -38,7 +39,8 @@ class RecordSink:
         self.dropped = 0
         self.written = 0
         try:
-            self._w = BagWriter(path, compression=compression)
+            self._w = BagWriter(path, compression=compression, max_file_duration_s=max_duration_s,
+                                max_file_size=int(max_size_mb * 1e6))
         except RecordingError as exc:
             raise RecordingUnavailable(f"parameter 'record': cannot record to {path!r}: {exc}") from None
         self.topics: dict[str, str] = {}
