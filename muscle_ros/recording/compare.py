@@ -39,7 +39,7 @@ class Comparison:
     sim: dict[str, dict[str, np.ndarray]]  # solver -> p_kurcz, f_origin, x
 
 
-_CACHE: dict[tuple[str, float], Comparison] = {}
+_CACHE: dict[tuple[tuple[str, float], ...], Comparison] = {}
 
 
 def _topic(reader: BagReader, suffix: str) -> str | None:
@@ -99,7 +99,7 @@ def _load(path: Path) -> Comparison:
     from ..model.compare import relative_error_percent as _rel_percent
 
     reader = BagReader(path)
-    key = (str(reader.mcap_path.resolve()), reader.mcap_path.stat().st_mtime)
+    key = tuple((str(p.resolve()), p.stat().st_mtime) for p in reader.mcap_paths)  # every file of a split bag
     if key in _CACHE:
         return _CACHE[key]
     meta = reader.metadata.get("muscle_ros")

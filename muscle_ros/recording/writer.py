@@ -16,7 +16,7 @@ message.  Every file is a complete MCAP (header, all schemas, channels and metad
 records, summary, indexes and the ``rosbag2`` metadata record); metadata.yaml, written at
 close, lists them all.  Splitting is what bounds memory over long recordings: the mcap
 library keeps one ChunkIndex per chunk until the file is finished.  The writer also packs
-those indexes into bytes as it goes (``_pack_chunk_indexes``), ~1/5 of their size.
+those indexes into bytes as it goes (``mcapio.pack_chunk_indexes``), ~1/5 of their size.
 """
 
 from __future__ import annotations
@@ -28,40 +28,20 @@ import threading
 import time
 import weakref
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import IO, Any, Mapping, Sequence, cast
 
-from mcap.data_stream import RecordBuilder
-from mcap.writer import CompressionType, IndexType, Writer
+from mcap.writer import IndexType, Writer
 
 from .bagmeta import FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml, ROS_DISTRO
 from .errors import RecordingError, RecordingInputError
+from .mcapio import Compression, FdStream, pack_chunk_indexes
 from .qos import QosProfile, dump_qos_yaml, parse_qos
 from .schema import definition_text, normalize_type, type_hash
 
 __all__ = ["BagWriter", "Compression", "WriterStats", "mcap_file_name"]
 
 LIBRARY = "muscle_ros.recording (mcap python)"
-
-
-class Compression(Enum):
-    ZSTD = "zstd"
-    LZ4 = "lz4"
-    NONE = "none"
-
-    @classmethod
-    def parse(cls, value: "str | Compression") -> "Compression":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise RecordingInputError("compression", value, "one of zstd, lz4, none") from None
-
-    def mcap_type(self) -> CompressionType:
-        return {Compression.ZSTD: CompressionType.ZSTD, Compression.LZ4: CompressionType.LZ4,
-                Compression.NONE: CompressionType.NONE}[self]
 
 
 @dataclass(frozen=True)
@@ -78,64 +58,6 @@ class WriterStats:
 def mcap_file_name(bag_dir: Path, index: int = 0) -> str:
     """rosbag2's name of the ``index``-th file of bag directory ``bag_dir``: ``<dir>_<index>.mcap``."""
     return f"{bag_dir.name}_{index}.mcap"
-
-
-class _PackedChunkIndexes:
-    """Stands in for the mcap Writer's list of ChunkIndex records: the same records, already
-    serialised into one bytearray (~130 B per chunk instead of ~750 B of Python objects)."""
-
-    __slots__ = ("data",)
-
-    def __init__(self) -> None:
-        self.data = bytearray()
-
-    def write(self, builder: RecordBuilder) -> None:
-        builder.write(bytes(self.data))
-
-
-def _pack_chunk_indexes(mcap: Writer) -> None:
-    """Serialise the ChunkIndex records the Writer has collected so far into one
-    _PackedChunkIndexes (its ``finish`` then writes the identical bytes).  Reaches into the
-    Writer's private list (mcap 1.x); with any other layout it does nothing, and memory
-    stays bounded by file splitting alone."""
-    indexes = getattr(mcap, "_Writer__chunk_indices", None)
-    if not isinstance(indexes, list) or not indexes:
-        return
-    packed = indexes[0] if isinstance(indexes[0], _PackedChunkIndexes) else None
-    start = 1 if packed is not None else 0
-    if start == len(indexes):
-        return
-    if packed is None:
-        packed = _PackedChunkIndexes()
-    b = RecordBuilder()
-    for idx in indexes[start:]:
-        if not hasattr(idx, "message_index_offsets"):
-            return  # not a ChunkIndex: an mcap version this was not written for
-        idx.write(b)
-    packed.data += b.end()
-    indexes[:] = [packed]
-
-
-class _FdStream:
-    """Unbuffered file stream for the mcap Writer: every write goes to the kernel."""
-
-    def __init__(self, fd: int) -> None:
-        self.fd = fd
-        self.pos = 0
-
-    def write(self, data: bytes) -> int:
-        view = memoryview(data)
-        while view:
-            n = os.write(self.fd, view)
-            view = view[n:]
-            self.pos += n
-        return len(data)
-
-    def tell(self) -> int:
-        return self.pos
-
-    def flush(self) -> None:
-        pass
 
 
 @dataclass
@@ -199,6 +121,9 @@ class BagWriter:
         self._max_file_size = max_file_size
         self._files: list[_File] = []
         self._bytes_before = 0   # bytes of the files already finished
+        self._fd = -1
+        self._stream: FdStream
+        self._mcap: Writer
         self._open_dir()
         self._open_file()  # file 0 in the caller: a start-up error raises here
         self._chunk_interval = float(chunk_interval_s)
@@ -242,8 +167,9 @@ class BagWriter:
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:
             raise RecordingError(f"cannot create bag file {path}: {exc.strerror or exc}") from None
-        stream = _FdStream(fd)
-        mcap = Writer(stream, chunk_size=self._chunk_size, compression=self.compression.mcap_type(),
+        stream = FdStream(fd)
+        # FdStream is duck-typed to what Writer uses of a file: write, tell, flush
+        mcap = Writer(cast("IO[bytes]", stream), chunk_size=self._chunk_size, compression=self.compression.mcap_type(),
                       index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
                       use_summary_offsets=True, enable_crcs=True)
         try:
@@ -473,7 +399,7 @@ class BagWriter:
                     mcap.flush()
                 except OSError as exc:
                     self._fail("write failed", exc)
-                _pack_chunk_indexes(mcap)
+                pack_chunk_indexes(mcap)
                 unflushed = 0
                 last_flush = time.monotonic()
                 self._chunks += 1
