@@ -1,0 +1,84 @@
+"""Short soak of the bag writer: its memory must not grow with the number of chunks.
+
+A node's stream (four outputs per tick, an input every tenth tick) goes into a BagWriter
+in batches; after each batch the writer is let go quiet (queue drained, the timed flush
+done, so no open chunk), and the traced Python memory (tracemalloc, deterministic unlike
+RSS) is sampled.  Chunks close every 10 ms here (a node's 0.25 s, 25 times faster), so a
+few seconds hold as many chunks as minutes of a real recording.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+import tracemalloc
+from pathlib import Path
+
+import pytest
+
+from muscle_ros.recording import BagWriter
+
+from test_recording_support import float64_cdr, joint_state_cdr
+
+T0 = 1_700_000_000_000_000_000
+TOPICS = (("/m/contractile_force", "std_msgs/msg/Float64"), ("/m/origin_force", "std_msgs/msg/Float64"),
+          ("/m/surface_points", "sensor_msgs/msg/JointState"), ("/m/applied_input", "sensor_msgs/msg/JointState"),
+          ("/m/activation", "std_msgs/msg/Float64"))
+
+
+def _quiet(w: BagWriter, interval_s: float) -> None:
+    end = time.monotonic() + 10.0
+    while w.stats().messages_written < w.stats().messages_queued and time.monotonic() < end:
+        time.sleep(0.002)
+    time.sleep(3 * interval_s)   # the timed flush of the last open chunk
+
+
+def soak(path: Path, batches: int, **kw) -> tuple[list[int], int, int]:
+    """(traced bytes after every 10th batch, chunks, files)."""
+    interval = 0.01
+    w = BagWriter(path, chunk_interval_s=interval, **kw)
+    for name, msgtype in TOPICS:
+        w.add_topic(name, msgtype)
+    w.add_metadata("muscle_ros", {"form": "M3_II_B2"})
+    joints = [joint_state_cdr(i, 6) for i in range(64)]
+    samples = []
+    tick = 0
+    for b in range(batches):
+        for _ in range(10):   # 10 ticks of 1 ms log time
+            tick += 1
+            t = T0 + tick * 1_000_000
+            w.write("/m/contractile_force", float64_cdr(tick * 1e-3), t, t)
+            w.write("/m/origin_force", float64_cdr(-tick * 1e-3), t, t)
+            w.write("/m/surface_points", joints[tick % 64], t, t)
+            w.write("/m/applied_input", joints[(tick + 7) % 64], t, t)
+            if tick % 10 == 0:
+                w.write("/m/activation", float64_cdr(0.5), t, t)
+        if b % 10 == 9:
+            _quiet(w, interval)
+            gc.collect()
+            samples.append(tracemalloc.get_traced_memory()[0])
+        else:
+            time.sleep(1.5 * interval)
+    st = w.stats()
+    w.close()
+    return samples, st.timed_chunk_flushes, st.files
+
+
+@pytest.mark.slow
+def test_writer_memory_stays_bounded(tmp_path):
+    tracemalloc.start()
+    try:
+        # One file: the mcap library keeps an index record per chunk until the file is finished;
+        # packed, that is ~130-170 B per chunk (as ChunkIndex objects it was ~750 B).
+        samples, chunks, files = soak(tmp_path / "one", 150)
+        grown = samples[-1] - samples[2]
+        chunks_between = chunks * (len(samples) - 3) / len(samples)
+        assert files == 1 and chunks > 100
+        assert grown / chunks_between < 300, (grown, chunks_between, samples)
+        # Split every 0.1 s of log time (~10 chunks per file): nothing accumulates over the files.
+        samples, chunks, files = soak(tmp_path / "split", 120, max_file_duration_s=0.1)
+        assert files >= 10
+        tail = samples[3:]
+        assert max(tail) - min(tail) < 8_000, samples
+    finally:
+        tracemalloc.stop()
