@@ -67,7 +67,7 @@ def test_split_by_duration_round_trip(tmp_path):
             assert summary.statistics.message_count == info["files"][k]["message_count"]
             meta = {m.name: m.metadata for m in reader.iter_metadata()}
             assert meta["muscle_ros"] == {"form": "M1_I_A1"}
-            own = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])["rosbag2_bagfile_information"]
+            own = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])   # bare, as rosbag2_storage_mcap
             assert own["relative_file_paths"] == names[:k + 1]   # the bag so far, as rosbag2 writes it
             assert sum(1 for _ in reader.iter_messages()) == summary.statistics.message_count
 

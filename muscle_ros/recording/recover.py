@@ -19,7 +19,8 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from .bagmeta import ROS_DISTRO, FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml
+from .bagmeta import (FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata,
+                      write_metadata_yaml)
 from .errors import BagFormatError, RecordingError
 from .qos import parse_qos
 from .reader import find_bag_files
@@ -97,7 +98,7 @@ def recover(path: "str | os.PathLike[str]", *, keep_original: bool = True,
     topics = _bag_topics(done)
     if bag_dir is not None and (any(r.rebuilt for r in done) or not (bag_dir / "metadata.yaml").is_file()):
         custom = {"recovered_by": "muscle_ros recover"} if any(r.rebuilt for r in done) else None
-        write_metadata_yaml(bag_dir, _metadata_text(done, topics, custom))
+        write_metadata_yaml(bag_dir, metadata_yaml(_metadata(done, topics, custom)))
     rebuilt = [r for r in done if r.rebuilt]
     main = rebuilt[0] if rebuilt else done[-1]
     return RecoverSummary(bag_dir, main.path, not rebuilt, sum(t.message_count for t in topics),
@@ -128,12 +129,12 @@ def _bag_topics(done: list[_FileResult]) -> list[TopicSummary]:
     return list(out.values())
 
 
-def _metadata_text(done: list[_FileResult], topics: list[TopicSummary],
-                   custom: dict[str, str] | None) -> str:
+def _metadata(done: list[_FileResult], topics: list[TopicSummary],
+              custom: dict[str, str] | None) -> dict[str, object]:
     files = [FileSummary(r.path.name, r.start, max(0, r.end - r.start), sum(r.counts.values())) for r in done]
     starts = [r.start for r in done if r.counts]
-    return metadata_yaml(bag_metadata_dict(done[-1].path.name, topics, min(starts, default=0),
-                                           max((r.end for r in done), default=0), custom, files=files))
+    return bag_metadata_dict(done[-1].path.name, topics, min(starts, default=0),
+                             max((r.end for r in done), default=0), custom, files=files)
 
 
 def _rebuild(mcap_path: Path, before: list[_FileResult], keep_original: bool,
@@ -187,8 +188,8 @@ def _rebuild(mcap_path: Path, before: list[_FileResult], keep_original: bool,
                     writer.add_metadata(md.name, dict(md.metadata))
             result = _FileResult(mcap_path, scan, counts, start, end, rebuilt=True)
             upto = [*before, result]
-            text = _metadata_text(upto, _bag_topics(upto), {"recovered_by": "muscle_ros recover"})
-            writer.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
+            meta = _metadata(upto, _bag_topics(upto), {"recovered_by": "muscle_ros recover"})
+            writer.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta)})
             writer.finish()
             out.flush()
             os.fsync(out.fileno())

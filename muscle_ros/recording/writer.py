@@ -33,7 +33,8 @@ from typing import IO, Any, Mapping, Sequence, cast
 
 from mcap.writer import IndexType, Writer
 
-from .bagmeta import FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, write_metadata_yaml, ROS_DISTRO
+from .bagmeta import (FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata,
+                      write_metadata_yaml)
 from .errors import RecordingError, RecordingInputError
 from .mcapio import Compression, FdStream, pack_chunk_indexes
 from .qos import QosProfile, dump_qos_yaml, parse_qos
@@ -445,13 +446,12 @@ class BagWriter:
                 return False
         return True
 
-    def _bag_metadata_text(self, by_index: dict[int, _Topic]) -> str:
+    def _bag_metadata(self, by_index: dict[int, _Topic]) -> dict[str, Any]:
         topics = [TopicSummary(t.name, t.msgtype, t.qos, t.count)
                   for t in sorted(by_index.values(), key=lambda t: t.index)]
         files = [FileSummary(f.name, f.start_ns, max(0, f.end_ns - f.start_ns), f.count) for f in self._files]
-        meta = bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
+        return bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
                                  self._custom, files=files)
-        return metadata_yaml(meta)
 
     def _finish_file(self, by_index: dict[int, _Topic]) -> bool:
         """The rosbag2 record (the bag so far, as rosbag2 writes it), summary and footer of the
@@ -459,9 +459,10 @@ class BagWriter:
         try:
             if self._error is not None:
                 return False
-            text = self._bag_metadata_text(by_index)
+            meta = self._bag_metadata(by_index)
             try:
-                self._mcap.add_metadata("rosbag2", {"serialized_metadata": text, "ROS_DISTRO": ROS_DISTRO})
+                # bare BagMetadata, only this key: as rosbag2_storage_mcap's update_metadata writes it
+                self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta)})
                 self._mcap.finish()
                 os.fsync(self._fd)
             except OSError as exc:
@@ -482,6 +483,6 @@ class BagWriter:
     def _finish(self, by_index: dict[int, _Topic]) -> None:
         if self._finish_file(by_index):
             try:
-                write_metadata_yaml(self.path, self._bag_metadata_text(by_index))
+                write_metadata_yaml(self.path, metadata_yaml(self._bag_metadata(by_index)))
             except RecordingError as exc:
                 self._error = exc

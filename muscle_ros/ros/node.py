@@ -24,7 +24,8 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -34,9 +35,11 @@ from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError, RecordingUnavailable
 from .loop import TickLoop, make_loop, runs_in_thread
+from .overload import LoopWindow, OverloadReporter, startup_rate_check
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
+from .shutdown import SPIN_TIMEOUT_S, StopRequest
 
 __all__ = ["MuscleNode", "main"]
 
@@ -130,12 +133,13 @@ class MuscleNode(Node):
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private))
                         for t in self.contract.topics}
-            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(),
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self,
                                        max_duration_s=p.record_max_duration_s, max_size_mb=p.record_max_size_mb)
 
         # -- loop and diagnostics ------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
-        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0}
+        self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0, "ticks": 0}
+        self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics,
                                             clock=steady)
@@ -240,13 +244,18 @@ class MuscleNode(Node):
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
+        if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
+            return
         core, loop = self.core, self.loop
         w = loop.stats.window()
         last = self._diag_last
         now = {"overruns": loop.stats.overruns, "skipped": loop.scheduler.skipped,
-               "rejected": core.total_rejected(), "faults": core.model_faults}
+               "rejected": core.total_rejected(), "faults": core.model_faults, "ticks": loop.stats.count}
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
+        line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
+        if line is not None:
+            (self.get_logger().info if line.cleared else self.get_logger().warning)(line.message)
         stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
         rec_err = self.recorder.error if self.recorder else ""
@@ -325,7 +334,23 @@ class MuscleNode(Node):
             gc.freeze()
             if self.params.gc_mode is GcMode.DISABLE:
                 gc.disable()
+        warning = startup_rate_check(self.params.rate_hz, self._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
         self.loop.start()
+
+    def _tick_cost_ns(self, reps: int = 15) -> float:
+        """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
+        st = self.core.stepper
+        times = []
+        for _ in range(reps + 3):
+            t0 = time.perf_counter_ns()
+            st.step(0.0, 0.0)
+            for msg in self._msgs:
+                serialize_message(msg)
+            times.append(time.perf_counter_ns() - t0)
+        st.reset()                              # back to rest, model time 0, before the first tick
+        return float(sorted(times[3:])[reps // 2])
 
     def stop(self) -> None:
         self.loop.stop()
@@ -336,9 +361,15 @@ class MuscleNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """rclpy.init, spin until SIGINT/SIGTERM, shutdown.  Returns the exit code."""
+    """rclpy.init, spin until SIGINT/SIGTERM, an ordered stop.  Returns the exit code.
+
+    rclpy's own signal handlers are off (see ``shutdown``): a signal ends the spin loop;
+    then the tick loop is joined, the bag closed, the node destroyed and only then the
+    context shut down, so no callback or tick ever runs against a dead context.
+    """
     argv = list(sys.argv if args is None else ["muscle_ros_node", *args])
-    rclpy.init(args=argv)
+    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: MuscleNode | None = None
     code = 0
     try:
@@ -347,11 +378,13 @@ def main(args: Sequence[str] | None = None) -> int:
         except (ParameterError, RecordingUnavailable) as exc:
             print(f"muscle_ros node: {exc}", file=sys.stderr)
             return _EXIT_BAD_PARAM
+        node.loop.on_fail = stop.request
         executor = node.loop.make_executor()
         executor.add_node(node)
         node.start()
         try:
-            executor.spin()
+            while not stop() and executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         if node.loop.error is not None:
@@ -361,8 +394,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
+        stop.restore()
     return code
 
 
