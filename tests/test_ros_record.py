@@ -183,3 +183,37 @@ def test_offered_qos_are_the_real_publishers(tmp_path):
     assert meta["/qos/activation"][1] >= 10
     assert {k: v[0] for k, v in meta.items()} == expected
     assert channels == expected and record == expected
+
+
+def test_node_splits_its_recording_and_split_bag_compares(tmp_path):
+    """record_max_duration_s: the node's bag is split into <dir>_0.mcap, _1, …; every file is
+    read (ours, rosbags) and compare re-simulates across the files."""
+    from muscle_ros.recording import BagReader
+    from muscle_ros.recording.compare import compare_bag
+
+    from test_recording_support import read_all_rosbags
+
+    bag = tmp_path / "split"
+    node = NodeProcess(DOMAIN + 1, ["-r", "__ns:=/spl", "-p", f"record:={bag}", "-p", "form:=M2_I_A1",
+                                    "-p", "record_max_duration_s:=0.5"])
+    probe = Probe(DOMAIN + 1, bases=("/spl",), listen=("applied_input",), name="split_probe")
+    try:
+        probe.wait_connected(timeout=20.0)
+        for k in range(200):
+            probe.publish("/spl/activation", 0.5 if k < 100 else 1.0)
+            time.sleep(0.01)
+        time.sleep(0.5)
+    finally:
+        probe.close()
+        rc = node.stop(signal.SIGINT)
+    assert rc == 0, node.output
+    r = BagReader(bag)
+    assert r.complete and len(r.mcap_paths) >= 3, r.mcap_paths
+    assert [p.name for p in r.mcap_paths] == [f"split_{k}.mcap" for k in range(len(r.mcap_paths))]
+    msgs = read_all_rosbags(bag)
+    assert len(msgs) == r.message_count
+    stamps = [t for topic, t, _ in msgs if topic == "/spl/applied_input"]
+    assert stamps == sorted(stamps) and len(stamps) == r.topics["/spl/applied_input"].message_count
+    summary = compare_bag(bag)
+    assert summary["steps"] == len(stamps) and summary["missing_steps"] == 0
+    assert summary["des_vs_recorded"]["p_kurcz"]["max_rel"] < 1e-9
