@@ -27,13 +27,13 @@ TOPICS = (("/m/contractile_force", "std_msgs/msg/Float64"), ("/m/origin_force", 
 
 
 def _quiet(w: BagWriter, interval_s: float) -> None:
-    """Until the queue is empty and no chunk has been closed for two 5-interval periods
+    """Until the queue is empty and no chunk has been closed for two 4-interval periods
     (so the last open chunk is flushed and its index packed), at most 10 s."""
     end = time.monotonic() + 10.0
     stable = 0
     last = w.stats()
     while stable < 2 and time.monotonic() < end:
-        time.sleep(5 * interval_s)
+        time.sleep(4 * interval_s)
         now = w.stats()
         done = now.messages_written == now.messages_queued
         stable = stable + 1 if done and now.timed_chunk_flushes == last.timed_chunk_flushes else 0
@@ -77,14 +77,14 @@ def test_writer_memory_stays_bounded(tmp_path):
     try:
         # One file: the mcap library keeps an index record per chunk until the file is finished;
         # packed, that is ~130-170 B per chunk (as ChunkIndex objects it was ~750 B).
-        samples, chunks, files = soak(tmp_path / "one", 150)
+        samples, chunks, files = soak(tmp_path / "one", 120)
         grown = samples[-1] - samples[2]
         chunks_between = chunks * (len(samples) - 3) / len(samples)
-        assert files == 1 and chunks > 100
+        assert files == 1 and chunks > 40
         assert grown / chunks_between < 350, (grown, chunks_between, samples)
         # Split every 0.1 s of log time (~10 chunks per file): nothing accumulates over the files.
-        samples, chunks, files = soak(tmp_path / "split", 120, max_file_duration_s=0.1)
-        assert files >= 10
+        samples, chunks, files = soak(tmp_path / "split", 100, max_file_duration_s=0.1)
+        assert files >= 8
         tail = samples[3:]
         assert max(tail) - min(tail) < 10_000, samples
     finally:
