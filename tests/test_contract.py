@@ -1,4 +1,4 @@
-"""SPEC §6, msgs_spec/ and a running node agree on the topic contract."""
+"""docs/contract.md, msgs_spec/ and a running node agree on the topic contract."""
 
 from __future__ import annotations
 
@@ -9,50 +9,44 @@ from pathlib import Path
 
 import pytest
 
-from muscle_ros.ros.contract import Direction, Reliability, contract_from_dict, load_contract
+from muscle_ros.ros.contract import Direction, Reliability, contract_from_dict, load_contract, load_group_contract
 from muscle_ros.ros.errors import ContractError
 from muscle_ros.ros.params import DEFAULTS
 
 ROOT = Path(__file__).resolve().parents[1]
-# CI clones the repo with a copy of shared/ beside it
-_SPEC_CANDIDATES = (ROOT.parent / "shared" / "SPEC.md", ROOT / "docs" / "SPEC.md", Path("/work/shared/SPEC.md"))
+CONTRACT_DOC = ROOT / "docs" / "contract.md"      # the project's own contract documentation
 
 
-def _spec_table() -> list[tuple[str, str, str]]:
-    spec = next((p for p in _SPEC_CANDIDATES if p.is_file()), None)
-    if spec is None:
-        pytest.skip("SPEC.md not found (looked in " + ", ".join(map(str, _SPEC_CANDIDATES)) + ")")
-    text = spec.read_text()
-    section = text.split("## 6.", 1)[1].split("\n## ", 1)[0]
-    rows = []
-    for line in section.splitlines():
+def _doc_section(title: str) -> str:
+    text = CONTRACT_DOC.read_text()
+    assert f"\n## {title}" in text, f"no section '## {title}' in {CONTRACT_DOC}"
+    return text.split(f"\n## {title}", 1)[1].split("\n## ", 1)[0]
+
+
+def _doc_table(title: str) -> set[tuple[str, str, str]]:
+    rows = set()
+    for line in _doc_section(title).splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) >= 3 and cells[1] in ("in", "out"):
-            rows.append((cells[0], cells[1], cells[2]))
-    assert rows, f"no topic table in §6 of {spec}"
+            rows.add((cells[0], cells[1], cells[2]))
+    assert rows, f"no topic table under '## {title}' in {CONTRACT_DOC}"
     return rows
 
 
-def test_spec_table_equals_msgs_spec():
-    contract = load_contract()
-    spec = {(t, d, ty) for t, d, ty in _spec_table()}
-    ours = {(t.name, t.direction.value, t.type) for t in contract.topics}
-    assert spec <= ours
-    # SPEC §6: groups, joint space and timed inputs add the topics their issues name (§6b)
-    extra = {name for name, _d, _t in ours - spec}
-    assert extra <= {"insertion_displacement_stamped", "/joint_states", "joint_torques"}, extra
+def test_contract_doc_tables_equal_msgs_spec():
+    single = {(t.name, t.direction.value, t.type) for t in load_contract().topics}
+    group = {(t.name, t.direction.value, t.type) for t in load_group_contract().topics}
+    assert _doc_table("Single muscle node") == single
+    assert _doc_table("Muscle group node") == group
 
 
-def test_spec_parameters_are_node_parameters():
-    spec = next((p for p in _SPEC_CANDIDATES if p.is_file()), None)
-    if spec is None:
-        pytest.skip("SPEC.md not found")
-    section = spec.read_text().split("## 6.", 1)[1].split("\n## ", 1)[0]
-    line = next(ln for ln in section.split("\n\n") if ln.startswith("Parameters:"))
-    names = set(re.findall(r"\b([a-z_]+)\b(?: \(|,)", line.replace("\n", " ")))
-    names &= {"form", "solver", "drive", "rate_hz", "max_internal_force", "record"}
-    assert names == {"form", "solver", "drive", "rate_hz", "max_internal_force", "record"}
-    assert names <= set(DEFAULTS.as_ros())
+def test_contract_doc_parameters_are_node_parameters():
+    section = _doc_section("Single muscle node")
+    para = next(p for p in section.split("\n\n") if p.startswith("Parameters:"))
+    body = re.sub(r"\([^)]*\)", "", para.replace("\n", " ")).split("Parameters:", 1)[1].split(" — ", 1)[0]
+    names = {item.strip().removeprefix("plus ").strip() for item in body.split(",")}
+    assert {"form", "solver", "drive", "rate_hz", "max_internal_force", "record"} <= names
+    assert names == set(DEFAULTS.as_ros()) - {"use_sim_time"}, names ^ set(DEFAULTS.as_ros())
 
 
 def test_msgs_spec_fields_exist_on_the_message_types():
