@@ -37,4 +37,5 @@ def test_replay_and_recover_name_a_missing_path(capsys, tmp_path, cmd):
 @pytest.mark.parametrize("cmd", ["replay", "recover"])
 def test_replay_and_recover_name_a_directory_that_is_not_a_bag(capsys, tmp_path, cmd):
     assert main([cmd, str(tmp_path)]) == 2
-    assert f"{tmp_path}: no metadata.yaml and 0 .mcap files" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{tmp_path}: no metadata.yaml, no {tmp_path.name}_<n>.mcap files and 0 other .mcap files" in err
