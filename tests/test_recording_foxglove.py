@@ -99,7 +99,10 @@ def test_live_bag_opens_in_three_independent_readers(checker, tmp_path):
 
     code, out = check(checker, bag)
     assert code == 0 and out["ok"], out["problems"]
-    assert out["profile"] == "ros2" and out["schemas_parsed"] == out["channels"] == 8
+    from muscle_ros.ros.contract import load_contract
+
+    recorded = len(load_contract().for_node(joint_space=False).topics)   # every topic the node has, in one bag
+    assert out["profile"] == "ros2" and out["schemas_parsed"] == out["channels"] == recorded == 9
     assert out["decoded"] == out["messages"] == out["summary_messages"]
     assert out["rosbag2_metadata"] == {"present": True, "bare": True, "version": 9, "keys": ["serialized_metadata"]}
     topics = out["topics"]
