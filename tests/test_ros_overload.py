@@ -82,3 +82,17 @@ def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger():
         log_overload_line(logger, OverloadLine("loop overloaded: test", cleared=False))
         log_overload_line(logger, OverloadLine("loop overload cleared: test", cleared=True))
         log_overload_line(logger, None)
+
+
+def test_saturation_guard_drops_and_retakes_realtime_priority():
+    from muscle_ros.ros.loop import SaturationGuard
+
+    g = SaturationGuard(saturated_s=0.5, recovered_s=2.0)
+    ms = 1_000_000
+    assert [g.update(t * ms, behind=True) for t in range(0, 500, 10)] == [0] * 50   # behind < 0.5 s
+    assert g.update(400 * ms, behind=False) == 0                                    # kept up once: restart
+    assert all(g.update(t * ms, behind=True) == 0 for t in range(410, 900, 10))
+    assert g.update(910 * ms, behind=True) == -1 and g.demoted                       # 0.5 s behind: drop
+    assert g.update(920 * ms, behind=True) == 0                                      # stays dropped
+    assert all(g.update(t * ms, behind=False) == 0 for t in range(930, 2930, 10))    # < 2 s keeping up
+    assert g.update(2930 * ms, behind=False) == 1 and not g.demoted                  # 2 s: retake

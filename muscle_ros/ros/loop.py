@@ -34,6 +34,43 @@ __all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "make_loop", "runs_in_thread"]
 
 Tick = Callable[[int], None]
 _PR_SET_TIMERSLACK = 29
+# A loop thread that is behind never sleeps, and at SCHED_FIFO nothing of lower priority
+# runs beside it: not its own executor (which handles SIGINT/SIGTERM and diagnostics), not
+# the launcher or a shell on a machine with fewer cores than saturated nodes.  So a wake-up
+# that finds the next deadline already past still sleeps before ticking: BEHIND_PAUSE_S, or
+# BEHIND_SHARE of the previous batch's work if longer (so lower priorities keep ~10 % of a
+# core however long the ticks take under load).
+BEHIND_PAUSE_S = 50e-6
+BEHIND_SHARE = 0.1
+# With more saturated real-time loops than cores those pauses rarely line up, so a loop
+# thread that has been behind for SATURATED_S gives up SCHED_FIFO (normal scheduling) until
+# it has kept up again for RECOVERED_S: a rate this machine cannot hold gains nothing from
+# real-time priority, and SIGINT/SIGTERM must still reach the executor.
+SATURATED_S = 0.5
+RECOVERED_S = 2.0
+
+
+class SaturationGuard:
+    """Pure: when a real-time loop thread should drop (-1) or retake (+1) its priority."""
+
+    def __init__(self, saturated_s: float = SATURATED_S, recovered_s: float = RECOVERED_S) -> None:
+        self.saturated_ns = int(saturated_s * 1e9)
+        self.recovered_ns = int(recovered_s * 1e9)
+        self.demoted = False
+        self._since = 0                  # start of the current behind (or, demoted, keeping-up) stretch
+
+    def update(self, now_ns: int, behind: bool) -> int:
+        if self.demoted == behind:       # demoted and still behind, or real-time and keeping up
+            self._since = 0
+            return 0
+        if not self._since:
+            self._since = now_ns
+            return 0
+        if now_ns - self._since < (self.recovered_ns if self.demoted else self.saturated_ns):
+            return 0
+        self._since = 0
+        self.demoted = not self.demoted
+        return -1 if self.demoted else 1
 
 
 def _set_timer_slack_ns(ns: int) -> bool:
@@ -88,6 +125,7 @@ class ThreadLoop(TickLoop):
         self._offset_ns = 0
         self._want_priority = 0
         self._latency: CpuLatencyRequest | None = None
+        self.demoted_count = 0            # times the saturated loop gave up SCHED_FIFO
 
     def start(self) -> None:
         # The executor thread runs Python between waits; a waiting loop thread gets the GIL
@@ -131,6 +169,21 @@ class ThreadLoop(TickLoop):
         if self._latency is not None:
             self._latency.close()
 
+    def _change_priority(self, change: int, prio: int) -> None:
+        """Loop thread: drop SCHED_FIFO while saturated (-1), take it back once keeping up (+1)."""
+        log = self.node.get_logger()
+        try:
+            if change < 0:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+                self.demoted_count += 1
+                log.warning(f"loop behind for {SATURATED_S:g} s: SCHED_FIFO {prio} dropped while this rate "
+                            "cannot be held (real-time priority would starve every other thread)")
+            else:
+                set_fifo(0, prio)
+                log.info(f"loop kept up for {RECOVERED_S:g} s: SCHED_FIFO {prio} again")
+        except OSError as exc:
+            log.error(f"loop priority change refused: {exc}")
+
     def _run(self) -> None:
         _set_timer_slack_ns(1)
         prio = self._want_priority
@@ -145,17 +198,23 @@ class ThreadLoop(TickLoop):
         mono = time.monotonic_ns
         sleep = time.sleep
         stop = self._stop
+        batch_ns = 0
+        guard = SaturationGuard()
         try:
             while not stop.is_set():
-                wait = sched.next_deadline() - mono()
-                if wait > 0:
-                    sleep(wait * 1e-9)
-                due = sched.due(mono())
+                now = mono()
+                wait = sched.next_deadline() - now
+                if prio > 0 and self.realtime_priority and (change := guard.update(now, wait <= 0)):
+                    self._change_priority(change, prio)
+                sleep(wait * 1e-9 if wait > 0 else max(BEHIND_PAUSE_S, BEHIND_SHARE * 1e-9 * batch_ns))
+                batch_start = mono()
+                due = sched.due(batch_start)
                 for k in range(due.first_index, due.first_index + due.run):
                     deadline = sched.deadline(k)
                     start = mono()
                     tick(deadline + offset)
                     stats.record(deadline, start, mono())
+                batch_ns = mono() - batch_start
         except BaseException as exc:  # noqa: BLE001 - report and stop the node
             self._fail(exc)
 
