@@ -30,7 +30,7 @@ from .params import LoopKind, NodeParams, RtAuto
 from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
 from .timing import Scheduler, TickStats
 
-__all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "make_loop", "runs_in_thread"]
+__all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "executor_for", "make_loop", "runs_in_thread"]
 
 Tick = Callable[[int], None]
 _PR_SET_TIMERSLACK = 29
@@ -59,9 +59,10 @@ class TickLoop:
         self.on_fail: Callable[[], None] | None = None   # how a failed tick stops the process
 
     def make_executor(self) -> Executor:
-        return SingleThreadedExecutor()
+        return executor_for(self.kind)
 
     def start(self) -> None:
+        """Start ticking; after ``stop()`` this resumes on the same grid and state."""
         raise NotImplementedError
 
     def stop(self) -> None:
@@ -86,10 +87,25 @@ class ThreadLoop(TickLoop):
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
         self._offset_ns = 0
-        self._want_priority = 0
+        self._want_priority = -1          # not decided yet (the first start decides)
         self._latency: CpuLatencyRequest | None = None
 
     def start(self) -> None:
+        if self._thread.is_alive():
+            return
+        if self._want_priority < 0:
+            self._decide_priority()
+        self._request_latency()
+        mono = time.monotonic_ns()
+        ros = self.node.get_clock().now().nanoseconds
+        self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
+        self.scheduler.resume_at(mono + self.scheduler.period_ns)   # next tick one period from now
+        if self._thread.ident is not None:                # a resume: a fresh thread
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
+        self._thread.start()
+
+    def _decide_priority(self) -> None:
         # The executor thread runs Python between waits; a waiting loop thread gets the GIL
         # only after the switch interval (default 5 ms).  Keep it well below one period.
         sys.setswitchinterval(min(sys.getswitchinterval(), float(os.environ.get("MUSCLE_ROS_SWITCH_S", "0.00005"))))
@@ -108,9 +124,12 @@ class ThreadLoop(TickLoop):
                 (log.info if auto else log.warning)(msg)
                 want = 0
         self._want_priority = want
+
+    def _request_latency(self) -> None:
+        log = self.node.get_logger()
         latency = self.params.cpu_dma_latency_us
         auto_latency = isinstance(latency, RtAuto)
-        us = (0 if want > 0 else -1) if isinstance(latency, RtAuto) else latency
+        us = (0 if self._want_priority > 0 else -1) if isinstance(latency, RtAuto) else latency
         if us >= 0:
             self._latency = CpuLatencyRequest(us)
             if self._latency.error:
@@ -118,18 +137,16 @@ class ThreadLoop(TickLoop):
                     f"cpu_dma_latency_us {'auto' if auto_latency else us}: {self._latency.error}; "
                     "CPU idle states unchanged")
             self.cpu_latency_us = us if self._latency.active else -1
-        mono = time.monotonic_ns()
-        ros = self.node.get_clock().now().nanoseconds
-        self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
-        self.scheduler.t0_ns = mono + self.scheduler.period_ns   # first tick one period from now
-        self._thread.start()
 
     def stop(self) -> None:
         self._stop.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
+        self.stats.pause()
         if self._latency is not None:
             self._latency.close()
+            self._latency = None
+            self.cpu_latency_us = -1
 
     def _run(self) -> None:
         _set_timer_slack_ns(1)
@@ -169,19 +186,17 @@ class TimerLoop(TickLoop):
         self._timer: Any = None
         self._started = False
 
-    def make_executor(self) -> Executor:
-        if self.kind is LoopKind.EVENTS:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor()  # type: ignore[no-any-return]
-        return SingleThreadedExecutor()
-
     def start(self) -> None:
-        self._timer = self.node.create_timer(1.0 / self.params.rate_hz, self._on_timer)
+        self._started = False                 # (re-)anchor the grid at the first timer call
+        if self._timer is None:
+            self._timer = self.node.create_timer(1.0 / self.params.rate_hz, self._on_timer)
+        else:
+            self._timer.reset()
 
     def stop(self) -> None:
         if self._timer is not None:
             self._timer.cancel()
+        self.stats.pause()
 
     def _on_timer(self) -> None:
         clock = self.node.get_clock()
@@ -191,7 +206,7 @@ class TimerLoop(TickLoop):
             self._started = True
             # half a period of phase margin: a timer firing a little early or late still
             # finds exactly one tick due (no flapping between 0 and 2)
-            sched.t0_ns = now - sched.period_ns // 2
+            sched.resume_at(now - sched.period_ns // 2)
         try:
             due = sched.due(now)
             for k in range(due.first_index, due.first_index + due.run):
@@ -201,6 +216,15 @@ class TimerLoop(TickLoop):
                 self.stats.record(deadline, start, clock.now().nanoseconds)
         except Exception as exc:  # noqa: BLE001 - report and stop the node
             self._fail(exc)
+
+
+def executor_for(kind: LoopKind) -> Executor:
+    """The executor a node with loop ``kind`` spins in (the EventsExecutor for EVENTS)."""
+    if kind is LoopKind.EVENTS:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()  # type: ignore[no-any-return]
+    return SingleThreadedExecutor()
 
 
 def runs_in_thread(params: NodeParams, sim_time: bool) -> bool:

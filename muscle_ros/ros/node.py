@@ -16,16 +16,14 @@ import os
 import json
 import sys
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
-import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -33,18 +31,25 @@ from std_srvs.srv import Trigger
 from .contract import INPUT_TOPICS, Contract, load_contract, message_class
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
-from .errors import ParameterError, RecordingUnavailable
-from .loop import TickLoop, make_loop, runs_in_thread
+from .errors import ParameterError
+from .loop import TickLoop, executor_for, make_loop, runs_in_thread
+from .managed import ManagedMixin
 from .overload import LoopWindow, OverloadReporter, startup_rate_check
 from .polled import PolledGroup
-from .params import DEFAULTS, RUNTIME_SETTABLE, GcMode, NodeParams, TopicScope, build_chain, parse_params
+from .params import (DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, TopicScope, build_chain,
+                     parse_params)
 from .record_sink import RecordSink
-from .shutdown import SPIN_TIMEOUT_S, StopRequest
+from .runner import run_node
 
-__all__ = ["MuscleNode", "main"]
+__all__ = ["ManagedMuscleNode", "MuscleNode", "main"]
 
-_EXIT_BAD_PARAM = 2
 _MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
+
+
+def _declared_loop(node: Node) -> LoopKind:
+    """The ``loop`` parameter as declared (before configure parses it; THREAD if invalid)."""
+    value = node.get_parameter("loop").value
+    return LoopKind(value) if value in {k.value for k in LoopKind} else LoopKind.THREAD
 
 
 
@@ -52,13 +57,23 @@ _MAX_TAKE = 64          # input messages taken per topic and tick at most (the r
 class MuscleNode(Node):
     """One muscle: inputs -> zero-order hold -> one model step per tick -> outputs."""
 
+    configure_at_init: ClassVar[bool] = True     # a managed node (managed.py) configures on request
+
     def __init__(self, node_name: str = "muscle", *, contract: Contract | None = None,
-                 **kwargs: Any) -> None:
+                 on_loop_fail: Callable[[], None] | None = None, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self.contract = contract or load_contract()
+        self.on_loop_fail = on_loop_fail         # how a failed tick stops the process (None: context shutdown)
+        self.configured = False
         dyn = ParameterDescriptor(dynamic_typing=True)
         for name, value in DEFAULTS.as_ros().items():
             self.declare_parameter(name, value, dyn)
+        if self.configure_at_init:
+            self.configure()
+
+    def configure(self) -> None:
+        """Parse the parameters, build the model, create the topics, service and timers, open
+        the bag.  Raises ParameterError / RecordingUnavailable."""
         raw = {name: self.get_parameter(name).value for name in DEFAULTS.as_ros()}
         self.params: NodeParams = parse_params(raw)           # ParameterError -> exit 2
         p = self.params
@@ -137,12 +152,17 @@ class MuscleNode(Node):
 
         # -- loop and diagnostics ------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
+        self.loop.on_fail = self.on_loop_fail
         self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0, "ticks": 0}
         self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics,
                                             clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.configured = True
+        warning = startup_rate_check(p.rate_hz, self._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
         self.get_logger().info(
             f"muscle {self.get_fully_qualified_name()}: form {self.chain.name} (n={self.chain.n}), "
             f"solver {p.solver.value}, drive {p.drive.value}, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
@@ -325,18 +345,27 @@ class MuscleNode(Node):
                 "model": json.dumps(desc, default=str),
                 "contract_version": str(self.contract.version)}
 
-    # -- lifecycle ----------------------------------------------------------------------------
+    # -- start / pause / stop ------------------------------------------------------------------
+    def make_executor(self) -> Executor:
+        """The executor this node spins in (chosen by the loop; before configure: by ``loop``)."""
+        if self.configured:
+            return self.loop.make_executor()
+        return executor_for(_declared_loop(self))
+
     def start(self) -> None:
-        """Start ticking (after the executor exists); freeze the GC first if asked."""
+        """Start (or resume) ticking and diagnostics, after the executor exists; freeze the GC first if asked."""
         if self.params.gc_mode is not GcMode.DEFAULT:
             gc.collect()
             gc.freeze()
             if self.params.gc_mode is GcMode.DISABLE:
                 gc.disable()
-        warning = startup_rate_check(self.params.rate_hz, self._tick_cost_ns())
-        if warning:
-            self.get_logger().warning(warning)
+        self.diag_timer.reset()
         self.loop.start()
+
+    def pause(self) -> None:
+        """Stop ticking and diagnostics; the model state, inputs held and the bag stay."""
+        self.loop.stop()
+        self.diag_timer.cancel()
 
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
@@ -352,50 +381,25 @@ class MuscleNode(Node):
         return float(sorted(times[3:])[reps // 2])
 
     def stop(self) -> None:
+        """Stop ticking and close the bag (nothing to do when not configured)."""
+        if not self.configured:
+            return
         self.loop.stop()
         if self.recorder is not None:
             self.recorder.close()
             if self.recorder.error:
                 self.get_logger().error(f"recording ended with an error: {self.recorder.error}")
+            self.recorder = None
+
+
+class ManagedMuscleNode(ManagedMixin, MuscleNode):
+    """The muscle node as an rclpy lifecycle (managed) node; see ``managed``."""
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """rclpy.init, spin until SIGINT/SIGTERM, an ordered stop.  Returns the exit code.
-
-    rclpy's own signal handlers are off (see ``shutdown``): a signal ends the spin loop;
-    then the tick loop is joined, the bag closed, the node destroyed and only then the
-    context shut down, so no callback or tick ever runs against a dead context.
-    """
-    argv = list(sys.argv if args is None else ["muscle_ros_node", *args])
-    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node: MuscleNode | None = None
-    code = 0
-    try:
-        try:
-            node = MuscleNode()
-        except (ParameterError, RecordingUnavailable) as exc:
-            print(f"muscle_ros node: {exc}", file=sys.stderr)
-            return _EXIT_BAD_PARAM
-        node.loop.on_fail = stop.request
-        executor = node.loop.make_executor()
-        executor.add_node(node)
-        node.start()
-        try:
-            while not stop() and executor.context.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        if node.loop.error is not None:
-            print(f"muscle_ros node: loop failed: {node.loop.error!r}", file=sys.stderr)
-            code = 1
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        stop.restore()
-    return code
+    """Run a muscle node (``--managed``: as a lifecycle node) until SIGINT/SIGTERM; the exit code."""
+    return run_node(lambda fail: MuscleNode(on_loop_fail=fail),
+                    lambda fail: ManagedMuscleNode(on_loop_fail=fail), args, "node")
 
 
 if __name__ == "__main__":

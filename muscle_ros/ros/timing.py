@@ -51,6 +51,11 @@ class Scheduler:
     def next_deadline(self) -> int:
         return self.deadline(self.next_index)
 
+    def resume_at(self, t_ns: int) -> None:
+        """Re-anchor the grid so that the next tick is due at ``t_ns`` (a start or a resume
+        after a pause: the ticks of the pause are neither caught up nor counted as skipped)."""
+        self.t0_ns = t_ns - (self.next_index * self._num) // self._den
+
     def due(self, now_ns: int) -> Due:
         """Ticks due at ``now_ns`` (run = 0 if the next deadline has not come)."""
         if self.next_index > 0 and now_ns < self.deadline(self.next_index - 2):
@@ -103,11 +108,17 @@ class TickStats:
         self.work[i] = end_ns - start_ns
         if end_ns > deadline_ns + self.period_ns:
             self.overruns += 1
-        if self.count:
+        if self._prev_start:
             b = abs(start_ns - self._prev_start - self.period_ns) // 10_000
             self.hist[b if b < 2000 else 2000] += 1
         self._prev_start = start_ns
         self.count += 1
+
+    def pause(self) -> None:
+        """The loop pauses: the first tick after it is no period sample, and the next
+        window starts after the pause."""
+        self._prev_start = 0
+        self._read = self.count
 
     def total_period_error_ms(self, q: float) -> float:
         """Quantile ``q`` (0..100) of |period error| over the whole run (10 us resolution, upper edge)."""

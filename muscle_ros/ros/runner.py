@@ -1,0 +1,64 @@
+"""``main()`` of the node processes: rclpy.init, spin until SIGINT/SIGTERM, an ordered stop.
+
+rclpy's own signal handlers are off (see ``shutdown``): a signal ends the spin loop;
+then the tick loop is joined, the bag closed, the node destroyed and only then the
+context shut down, so no callback or tick ever runs against a dead context.  The
+same for a plain node (configured and started here) and a managed one (left
+unconfigured for its lifecycle manager; it may be in any state when the signal comes).
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
+
+from .errors import ParameterError, RecordingUnavailable
+from .managed import managed_flag
+from .shutdown import SPIN_TIMEOUT_S, StopRequest
+
+__all__ = ["EXIT_BAD_PARAM", "run_node"]
+
+EXIT_BAD_PARAM = 2
+
+NodeFactory = Callable[[Callable[[], None]], Any]      # on_loop_fail -> a node with start/stop
+
+
+def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | None, label: str) -> int:
+    """Run one node until stopped; ``--managed`` (before ``--ros-args``) selects ``managed``.
+    Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters at start)."""
+    argv = list(sys.argv if args is None else [label, *args])
+    is_managed, argv = managed_flag(argv)
+    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node: Any = None
+    code = 0
+    try:
+        try:
+            node = (managed if is_managed else plain)(stop.request)
+        except (ParameterError, RecordingUnavailable) as exc:
+            print(f"muscle_ros {label}: {exc}", file=sys.stderr)
+            return EXIT_BAD_PARAM
+        executor = node.make_executor()
+        executor.add_node(node)
+        if not is_managed:
+            node.start()
+        try:
+            while not stop() and executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        error = node.loop.error if node.configured else None
+        if error is not None:
+            print(f"muscle_ros {label}: loop failed: {error!r}", file=sys.stderr)
+            code = 1
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        stop.restore()
+    return code
