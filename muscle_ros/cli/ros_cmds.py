@@ -13,7 +13,7 @@ __all__ = ["register"]
 def _cmd_node(ns: argparse.Namespace) -> int:
     from ..ros.node import main
 
-    return main(list(ns.ros_args))
+    return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
 
 
 def _cmd_launch(ns: argparse.Namespace) -> int:
@@ -74,6 +74,9 @@ def register(sub: Any) -> None:
                        description="Run one muscle node. All ROS arguments go after --ros-args, e.g. "
                                    "muscle-ros node --ros-args -p form:=M2_I_B1 -r __node:=biceps "
                                    "--params-file config/arm_muscles.yaml")
+    p.add_argument("--managed", action="store_true",
+                   help="a lifecycle (managed) node: it waits unconfigured for configure/activate on "
+                        "<node>/change_state (e.g. `ros2 lifecycle set /muscle configure`)")
     p.set_defaults(func=_cmd_node)
 
     p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",

@@ -18,7 +18,7 @@ __all__ = [
     "ContractError", "LaunchError", "ParameterError", "RecordingUnavailable", "RosLayerError",
     "LaunchPlan", "NodeLaunch", "plan_launch", "run_plan",
     "DEFAULTS", "GcMode", "LoopKind", "NodeParams", "parse_params",
-    "MuscleNode", "main",
+    "ManagedMuscleNode", "MuscleNode", "main",
 ]
 
 
@@ -27,4 +27,8 @@ def __getattr__(name: str) -> Any:
         from . import node
 
         return getattr(node, name)
+    if name == "ManagedMuscleNode":
+        from . import managed
+
+        return managed.ManagedMuscleNode
     raise AttributeError(name)

@@ -34,10 +34,9 @@ from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallba
 from rclpy.lifecycle.managed_entity import ManagedEntity
 
 from .errors import ParameterError, RecordingUnavailable
+from .node import MuscleNode
 
-__all__ = ["ManagedMixin", "managed_flag"]
-
-MANAGED_FLAG = "--managed"
+__all__ = ["ManagedMixin", "ManagedMuscleNode"]
 
 
 @dataclass(frozen=True)
@@ -141,8 +140,5 @@ class ManagedMixin(LifecycleNodeMixin):
             delattr(self, name)
 
 
-def managed_flag(argv: list[str]) -> tuple[bool, list[str]]:
-    """``--managed`` among the arguments before ``--ros-args``: (found, argv without it)."""
-    end = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
-    head = argv[:end]
-    return MANAGED_FLAG in head, [a for a in head if a != MANAGED_FLAG] + argv[end:]
+class ManagedMuscleNode(ManagedMixin, MuscleNode):
+    """The muscle node as an rclpy lifecycle (managed) node (``muscle-ros node --managed``)."""

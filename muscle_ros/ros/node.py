@@ -33,7 +33,6 @@ from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError
 from .loop import TickLoop, executor_for, make_loop, runs_in_thread
-from .managed import ManagedMixin
 from .overload import LoopWindow, OverloadReporter, startup_rate_check
 from .polled import PolledGroup
 from .params import (DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, TopicScope, build_chain,
@@ -41,7 +40,7 @@ from .params import (DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, T
 from .record_sink import RecordSink
 from .runner import run_node
 
-__all__ = ["ManagedMuscleNode", "MuscleNode", "main"]
+__all__ = ["MuscleNode", "main"]
 
 _MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
@@ -392,14 +391,15 @@ class MuscleNode(Node):
             self.recorder = None
 
 
-class ManagedMuscleNode(ManagedMixin, MuscleNode):
-    """The muscle node as an rclpy lifecycle (managed) node; see ``managed``."""
+def _managed(on_loop_fail: Callable[[], None]) -> MuscleNode:
+    from .managed import ManagedMuscleNode       # rclpy.lifecycle only when asked for
+
+    return ManagedMuscleNode(on_loop_fail=on_loop_fail)
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run a muscle node (``--managed``: as a lifecycle node) until SIGINT/SIGTERM; the exit code."""
-    return run_node(lambda fail: MuscleNode(on_loop_fail=fail),
-                    lambda fail: ManagedMuscleNode(on_loop_fail=fail), args, "node")
+    return run_node(lambda fail: MuscleNode(on_loop_fail=fail), _managed, args, "node")
 
 
 if __name__ == "__main__":

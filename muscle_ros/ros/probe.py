@@ -52,6 +52,7 @@ class Probe:
         self.received: dict[str, list[Received]] = {}
         self._lock = threading.Lock()
         self.pubs: dict[str, Any] = {}
+        self._clients: dict[str, Any] = {}
         self._subs = []
         reader_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -202,6 +203,39 @@ class Probe:
             raise TimeoutError("set_parameters service not available")
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         return self._call(cli, req, timeout)
+
+    def change_state(self, transition: str, node_fqn: str = "/muscle", timeout: float = 10.0) -> bool:
+        """Trigger lifecycle ``transition`` (configure, activate, deactivate, cleanup, shutdown)
+        through ``<node>/change_state`` (lifecycle_msgs/srv/ChangeState); its success."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        ids = {"configure": Transition.TRANSITION_CONFIGURE, "activate": Transition.TRANSITION_ACTIVATE,
+               "deactivate": Transition.TRANSITION_DEACTIVATE, "cleanup": Transition.TRANSITION_CLEANUP}
+        req = ChangeState.Request()
+        if transition == "shutdown":        # by label: the id depends on the current state
+            req.transition.label = "shutdown"
+        elif transition in ids:
+            req.transition.id = ids[transition]
+        else:
+            raise ValueError(f"transition {transition!r}: expected one of {', '.join([*ids, 'shutdown'])}")
+        cli = self._client(ChangeState, f"{node_fqn}/change_state", timeout)
+        return bool(self._call(cli, req, timeout).success)
+
+    def lifecycle_state(self, node_fqn: str = "/muscle", timeout: float = 10.0) -> str:
+        """The label of the node's current lifecycle state (``<node>/get_state``)."""
+        from lifecycle_msgs.srv import GetState
+
+        cli = self._client(GetState, f"{node_fqn}/get_state", timeout)
+        return str(self._call(cli, GetState.Request(), timeout).current_state.label)
+
+    def _client(self, srv_type: Any, name: str, timeout: float) -> Any:
+        clients = self._clients
+        if name not in clients:
+            clients[name] = self.node.create_client(srv_type, name)
+        if not clients[name].wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {name} not available")
+        return clients[name]
 
     def _call(self, cli: Any, req: Any, timeout: float) -> Any:
         fut = cli.call_async(req)

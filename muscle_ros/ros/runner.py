@@ -17,12 +17,12 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import ParameterError, RecordingUnavailable
-from .managed import managed_flag
 from .shutdown import SPIN_TIMEOUT_S, StopRequest
 
-__all__ = ["EXIT_BAD_PARAM", "run_node"]
+__all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "managed_flag", "run_node"]
 
 EXIT_BAD_PARAM = 2
+MANAGED_FLAG = "--managed"
 
 NodeFactory = Callable[[Callable[[], None]], Any]      # on_loop_fail -> a node with start/stop
 
@@ -62,3 +62,10 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
         rclpy.try_shutdown()
         stop.restore()
     return code
+
+
+def managed_flag(argv: list[str]) -> tuple[bool, list[str]]:
+    """``--managed`` among the arguments before ``--ros-args``: (found, argv without it)."""
+    end = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    head = argv[:end]
+    return MANAGED_FLAG in head, [a for a in head if a != MANAGED_FLAG] + argv[end:]

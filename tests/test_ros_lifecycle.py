@@ -1,0 +1,219 @@
+"""The managed (lifecycle) muscle node as a real process over real DDS, driven through the
+standard lifecycle services (lifecycle_msgs ChangeState / GetState) by a client with its
+own rclpy context: configure, activate, deactivate, cleanup, configure again, shutdown;
+a bad parameter; clean exits on SIGINT/SIGTERM in every state."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+pytest.importorskip("rosbags")
+
+from muscle_ros.model import form  # noqa: E402
+from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+
+pytestmark = [pytest.mark.ros]
+
+BASE = os.getpid() % 200 + 20
+DOMAIN, DOMAIN_BAD, DOMAIN_SIG = BASE + 5, BASE + 7, {signal.SIGINT: BASE + 9, signal.SIGTERM: BASE + 10}
+FQN = "/lc/arm"
+OUT = "/lc/contractile_force"
+
+
+def _managed(domain: int, ros_args: list[str], log: Path) -> NodeProcess:
+    return NodeProcess(domain, ["-r", "__ns:=/lc", "-r", "__node:=arm", *ros_args],
+                       extra_args=["--managed"], log_path=str(log))
+
+
+def _hold(probe: Probe, values: dict[str, float], seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for k, v in values.items():
+            probe.publish(f"/lc/{k}", v)
+        time.sleep(0.02)
+
+
+def _wait_count(probe: Probe, topic: str, n: int, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if probe.count(topic) >= n:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"fewer than {n} messages on {topic} within {timeout} s")
+
+
+def _wait_subscribed(probe: Probe, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if all(p.get_subscription_count() > 0 for p in probe.pubs.values()):
+            return
+        time.sleep(0.05)
+    raise AssertionError("the node's input subscriptions never appeared")
+
+
+def _quiet(probe: Probe, seconds: float) -> int:
+    """Messages of the node's outputs and diagnostics arriving during ``seconds``."""
+    before = {t: probe.count(t) for t in probe.received}
+    time.sleep(seconds)
+    return sum(probe.count(t) - before[t] for t in probe.received)
+
+
+def _bag_counts(bag: Path) -> dict[str, int]:
+    from rosbags.highlevel import AnyReader
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    with AnyReader([bag]) as reader:
+        counts = dict.fromkeys((c.topic for c in reader.connections), 0)
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] += 1
+    assert sum(counts.values()) == meta["message_count"]
+    return counts
+
+
+def _last(probe: Probe, topic: str):
+    return probe.messages(topic)[-1][1]
+
+
+def test_transitions_statics_state_kept_and_bags(tmp_path):
+    chain = form("M1_I_A1")
+    x0_static = -10.0 * sum(1.0 / k for k in chain.stiffness)
+    bag1, bag2 = tmp_path / "first", tmp_path / "second"
+    log = tmp_path / "node.log"
+    node = _managed(DOMAIN, ["-p", f"record:={bag1}", "-p", "diagnostics_rate_hz:=5.0"], log)
+    probe = Probe(DOMAIN, bases=("/lc",), name="lifecycle_probe")
+    try:
+        assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
+        assert not bag1.exists()                                  # nothing opened before configure
+
+        # configure: model built, topics created, bag opened; inactive publishes nothing
+        assert probe.change_state("configure", FQN)
+        assert probe.lifecycle_state(FQN) == "inactive"
+        assert bag1.exists()
+        _wait_subscribed(probe)
+        _hold(probe, {"external_force": 10.0, "activation": 0.0}, 0.3)
+        assert _quiet(probe, 1.0) == 0
+        assert probe.count(OUT) == 0 and probe.count("/diagnostics") == 0
+
+        # activate: outputs flow; force drive P_zew = 10 N, a = 0 -> P_kurcz = -10 N, x0 static
+        assert probe.change_state("activate", FQN)
+        assert probe.lifecycle_state(FQN) == "active"
+        _hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.5)
+        _wait_count(probe, "/diagnostics", 1)
+        pk = _last(probe, OUT).wrench.force.x
+        x0 = _last(probe, "/lc/surface_points").position[0]
+        assert abs(pk - (-10.0)) <= 1e-3 * 10.0, pk
+        assert abs(x0 - x0_static) <= 1e-3 * abs(x0_static), (x0, x0_static)
+        step_before = _last(probe, "/lc/applied_input").position[4]
+
+        # deactivate: ticking stops (nothing more published), state kept
+        assert probe.change_state("deactivate", FQN)
+        assert probe.lifecycle_state(FQN) == "inactive"
+        time.sleep(0.3)                                           # what was in flight has arrived
+        assert _quiet(probe, 1.0) == 0
+        n_before = probe.count(OUT)
+        last_step = _last(probe, "/lc/applied_input").position[4]
+        assert last_step >= step_before
+
+        # reactivate: continues from the static state (not from rest), step index continues
+        assert probe.change_state("activate", FQN)
+        _wait_count(probe, OUT, n_before + 50)
+        after = probe.messages("/lc/applied_input")
+        first_new = next(m for _t, m in after if m.position[4] > last_step)
+        assert first_new.position[4] == last_step + 1
+        pts = [m for _t, m in probe.messages("/lc/surface_points")][n_before:n_before + 5]
+        for m in pts:
+            assert abs(m.position[0] - x0_static) <= 1e-3 * abs(x0_static), m.position[0]
+
+        # cleanup: the bag is closed and readable, the node unconfigured (and publishes nothing)
+        assert probe.change_state("deactivate", FQN)
+        assert probe.change_state("cleanup", FQN)
+        assert probe.lifecycle_state(FQN) == "unconfigured"
+        time.sleep(0.3)
+        published = probe.count(OUT)
+        counts = _bag_counts(bag1)
+        assert abs(counts["/lc/contractile_force"] - published) <= 2, (counts, published)
+        assert counts["/lc/external_force"] > 0 and counts["/diagnostics"] >= 1
+        assert _quiet(probe, 0.5) == 0
+
+        # configure again (a new bag: parameters are settable while unconfigured), from rest
+        res = probe.set_parameters({"record": str(bag2)}, FQN)
+        assert res.results[0].successful, res.results[0].reason
+        assert probe.change_state("configure", FQN)
+        assert probe.change_state("activate", FQN)
+        _wait_count(probe, OUT, published + 20)
+        _wait_count(probe, "/lc/applied_input", published + 20)
+        first = probe.messages("/lc/applied_input")[published][1]
+        assert first.position[4] < 50                              # a new model: steps count from 1 again
+
+        # shutdown from active: finalized, the bag closed, nothing published, the process still up
+        assert probe.change_state("shutdown", FQN)
+        assert probe.lifecycle_state(FQN) == "finalized"
+        time.sleep(0.3)
+        assert _quiet(probe, 0.5) == 0
+        assert _bag_counts(bag2)["/lc/contractile_force"] >= 20
+        assert node.alive()
+    finally:
+        probe.close()
+        rc = node.stop(signal.SIGINT, timeout=15.0)
+    assert rc == 0, node.output
+    assert "Traceback" not in node.output, node.output
+    assert node.output.count("recording ended with an error") == 0
+
+
+def test_bad_parameter_fails_configure_and_the_node_stays_up(tmp_path):
+    log = tmp_path / "node.log"
+    node = _managed(DOMAIN_BAD, ["-p", "form:=M9_X"], log)
+    probe = Probe(DOMAIN_BAD, bases=("/lc",), listen=(), diagnostics=False, name="lifecycle_bad")
+    try:
+        assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
+        assert not probe.change_state("configure", FQN)
+        assert probe.lifecycle_state(FQN) == "unconfigured"
+        assert node.alive()
+        deadline = time.monotonic() + 5.0
+        while "configure failed: parameter 'form'" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "configure failed: parameter 'form': invalid value 'M9_X'" in log.read_text()
+        # fix it while unconfigured, configure again
+        assert probe.set_parameters({"form": "M1_I_A1"}, FQN).results[0].successful
+        assert probe.change_state("configure", FQN)
+        assert probe.lifecycle_state(FQN) == "inactive"
+    finally:
+        probe.close()
+        rc = node.stop(signal.SIGTERM, timeout=15.0)
+    assert rc == 0, node.output
+    assert "Traceback" not in node.output, node.output
+
+
+@pytest.mark.parametrize(("state", "sig"), [("unconfigured", signal.SIGTERM), ("active", signal.SIGINT),
+                                            pytest.param("inactive", signal.SIGINT, marks=pytest.mark.slow),
+                                            pytest.param("active", signal.SIGTERM, marks=pytest.mark.slow)])
+def test_signal_in_any_state_stops_cleanly(tmp_path, state, sig):
+    bag = tmp_path / "bag"
+    node = _managed(DOMAIN_SIG[sig], ["-p", f"record:={bag}"], tmp_path / "node.log")
+    probe = Probe(DOMAIN_SIG[sig], bases=("/lc",), listen=(), diagnostics=False, name="lifecycle_sig")
+    try:
+        assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
+        for transition in {"unconfigured": (), "inactive": ("configure",),
+                           "active": ("configure", "activate")}[state]:
+            assert probe.change_state(transition, FQN)
+        assert probe.lifecycle_state(FQN) == state
+        time.sleep(0.5)
+    finally:
+        probe.close()
+        rc = node.stop(sig, timeout=15.0)
+    assert rc == 0, node.output
+    assert "Traceback" not in node.output, node.output
+    if state == "unconfigured":
+        assert not bag.exists()
+    else:
+        counts = _bag_counts(bag)                               # closed by the ordered stop
+        assert (counts.get("/lc/contractile_force", 0) > 0) == (state == "active")
