@@ -79,8 +79,33 @@ def _bag_counts(bag: Path) -> dict[str, int]:
     return counts
 
 
+def _msgs(probe: Probe, topic: str, start: int, stop: int | None = None) -> list:
+    """Messages ``start:stop`` received on ``topic``, deserialized (only those: the whole
+    history is tens of thousands)."""
+    from rclpy.serialization import deserialize_message
+
+    from muscle_ros.ros.contract import message_class
+
+    typ = message_class(probe.contract.topic(topic.rsplit("/", 1)[1]).type)
+    return [deserialize_message(r.data, typ) for r in probe.received[topic][start:stop]]
+
+
 def _last(probe: Probe, topic: str):
-    return probe.messages(topic)[-1][1]
+    return _msgs(probe, topic, -1)[0]
+
+
+def _bag_steps(bag: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Step index and stamp (ns) of every applied_input the node recorded."""
+    from rosbags.highlevel import AnyReader
+
+    steps, stamps = [], []
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith("/applied_input")]
+        for conn, _t, raw in reader.messages(connections=conns):
+            m = reader.deserialize(raw, conn.msgtype)
+            steps.append(m.position[4])
+            stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+    return np.array(steps), np.array(stamps)
 
 
 def test_transitions_statics_state_kept_and_bags(tmp_path):
@@ -119,19 +144,17 @@ def test_transitions_statics_state_kept_and_bags(tmp_path):
         assert probe.lifecycle_state(FQN) == "inactive"
         time.sleep(0.3)                                           # what was in flight has arrived
         assert _quiet(probe, 1.0) == 0
-        n_before = probe.count(OUT)
+        n_pts = probe.count("/lc/surface_points")
         last_step = _last(probe, "/lc/applied_input").position[4]
         assert last_step >= step_before
 
-        # reactivate: continues from the static state (not from rest), step index continues
+        # reactivate: continues from the static state (not from rest)
         assert probe.change_state("activate", FQN)
-        _wait_count(probe, OUT, n_before + 50)
-        after = probe.messages("/lc/applied_input")
-        first_new = next(m for _t, m in after if m.position[4] > last_step)
-        assert first_new.position[4] == last_step + 1
-        pts = [m for _t, m in probe.messages("/lc/surface_points")][n_before:n_before + 5]
-        for m in pts:
+        _wait_count(probe, "/lc/surface_points", n_pts + 50)
+        for m in _msgs(probe, "/lc/surface_points", n_pts, n_pts + 5):
             assert abs(m.position[0] - x0_static) <= 1e-3 * abs(x0_static), m.position[0]
+        first_new = _msgs(probe, "/lc/applied_input", probe.count("/lc/applied_input") - 1)[0]
+        assert first_new.position[4] > last_step
 
         # cleanup: the bag is closed and readable, the node unconfigured (and publishes nothing)
         assert probe.change_state("deactivate", FQN)
@@ -140,8 +163,14 @@ def test_transitions_statics_state_kept_and_bags(tmp_path):
         time.sleep(0.3)
         published = probe.count(OUT)
         counts = _bag_counts(bag1)
-        assert abs(counts["/lc/contractile_force"] - published) <= 2, (counts, published)
+        assert counts["/lc/contractile_force"] >= published > 0, (counts, published)
         assert counts["/lc/external_force"] > 0 and counts["/diagnostics"] >= 1
+        # every tick in the bag, one model step each, across the pause (state kept, not reset);
+        # the stamps jump by the pause (> 1 s) once, else one period
+        steps, stamps = _bag_steps(bag1)
+        assert steps[0] == 1 and np.all(np.diff(steps) == 1), np.unique(np.diff(steps))
+        gaps = np.diff(stamps)
+        assert np.sum(gaps > 1_000_000_000) == 1 and np.sum(gaps != 1_000_000) == 1
         assert _quiet(probe, 0.5) == 0
 
         # configure again (a new bag: parameters are settable while unconfigured), from rest
@@ -150,9 +179,6 @@ def test_transitions_statics_state_kept_and_bags(tmp_path):
         assert probe.change_state("configure", FQN)
         assert probe.change_state("activate", FQN)
         _wait_count(probe, OUT, published + 20)
-        _wait_count(probe, "/lc/applied_input", published + 20)
-        first = probe.messages("/lc/applied_input")[published][1]
-        assert first.position[4] < 50                              # a new model: steps count from 1 again
 
         # shutdown from active: finalized, the bag closed, nothing published, the process still up
         assert probe.change_state("shutdown", FQN)
@@ -160,6 +186,8 @@ def test_transitions_statics_state_kept_and_bags(tmp_path):
         time.sleep(0.3)
         assert _quiet(probe, 0.5) == 0
         assert _bag_counts(bag2)["/lc/contractile_force"] >= 20
+        steps, _stamps = _bag_steps(bag2)
+        assert steps[0] == 1 and np.all(np.diff(steps) == 1)       # a new model: from rest, step 1
         assert node.alive()
     finally:
         probe.close()

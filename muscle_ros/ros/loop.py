@@ -101,8 +101,8 @@ class ThreadLoop(TickLoop):
         self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
         self.scheduler.resume_at(mono + self.scheduler.period_ns)   # next tick one period from now
         if self._thread.ident is not None:                # a resume: a fresh thread
-            self._stop.clear()
             self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
+        self._stop.clear()
         self._thread.start()
 
     def _decide_priority(self) -> None:

@@ -85,6 +85,7 @@ class ManagedMixin(LifecycleNodeMixin):
         if code is not TransitionCallbackReturn.SUCCESS:
             self._release()                             # whatever a failed configure left behind
             return code
+        self.pause()                                    # inactive: built, not ticking, no diagnostics
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -117,6 +118,7 @@ class ManagedMixin(LifecycleNodeMixin):
         except Exception as exc:  # noqa: BLE001 - rclpy would turn it into ERROR without a word
             self.get_logger().error(f"{name} failed: {exc!r}")
             return TransitionCallbackReturn.ERROR
+        self.get_logger().info(f"lifecycle: {name} done")
         return TransitionCallbackReturn.SUCCESS
 
     def _release(self) -> None:

@@ -272,8 +272,11 @@ class MuscleNode(Node):
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
         line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
-        if line is not None:
-            (self.get_logger().info if line.cleared else self.get_logger().warning)(line.message)
+        if line is not None:        # two call sites: rclpy refuses two severities from one
+            if line.cleared:
+                self.get_logger().info(line.message)
+            else:
+                self.get_logger().warning(line.message)
         stale = tuple(c.topic for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
         rec_err = self.recorder.error if self.recorder else ""
@@ -365,6 +368,7 @@ class MuscleNode(Node):
         """Stop ticking and diagnostics; the model state, inputs held and the bag stay."""
         self.loop.stop()
         self.diag_timer.cancel()
+        self._overload = OverloadReporter(self.params.rate_hz)     # a pause is no overload
 
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
