@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from typing import Any
 
@@ -16,18 +17,25 @@ def _cmd_node(ns: argparse.Namespace) -> int:
     return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
 
 
+def _cmd_group(ns: argparse.Namespace) -> int:
+    from ..ros.group_node import main
+
+    return main(list(ns.ros_args))
+
+
 def _cmd_launch(ns: argparse.Namespace) -> int:
     from ..ros.errors import LaunchError
     from ..ros.launcher import plan_launch, run_plan
 
     try:
-        plan = plan_launch(ns.params_file, ros_args=tuple(ns.ros_args[1:]) if ns.ros_args else ())
+        plan = plan_launch(ns.params_file, ros_args=tuple(ns.ros_args[1:]) if ns.ros_args else (),
+                           one_process=ns.one_process)
     except LaunchError as exc:
         print(f"muscle-ros launch: {exc}", file=sys.stderr)
         return 2
     if ns.dry_run:
         for node in plan.nodes:
-            print(" ".join(node.argv()))
+            print(shlex.join(node.argv()))
         return 0
     return run_plan(plan, grace_s=ns.grace)
 
@@ -40,6 +48,19 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         return RtAuto.AUTO if v == "auto" else int(v)
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
+    if ns.group:
+        from ..ros.group_bench import format_group_table, group_figures_json, run_group_bench
+
+        cfg = BenchConfig(duration_s=ns.duration, rate_hz=ns.rate, loop=loops[0], gc_mode=GcMode(ns.gc),
+                          realtime_priority=prio(ns.rt_priority), client_rt_priority=prio(ns.client_rt_priority),
+                          cpu_dma_latency_us=prio(ns.cpu_dma_latency), input_rate_hz=ns.input_rate,
+                          domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
+        gfigs = run_group_bench(cfg, ns.group)
+        print(format_group_table(gfigs), flush=True)
+        if ns.json:
+            with open(ns.json, "w") as fh:
+                fh.write(group_figures_json(gfigs))
+        return 0
     out: list[Any] = []
     for loop in loops:
         cfg = BenchConfig(nodes=ns.nodes, duration_s=ns.duration, rate_hz=ns.rate, loop=loop,
@@ -55,6 +76,16 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         with open(ns.json, "w") as fh:
             fh.write(figures_json(out))
     return 0
+
+
+def _sizes_arg(v: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(x) for x in v.split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or any(n < 1 for n in sizes):
+        raise argparse.ArgumentTypeError(f"invalid group sizes {v!r} (allowed: comma-separated integers >= 1)")
+    return sizes
 
 
 def _prio_arg(v: str) -> str:
@@ -79,11 +110,20 @@ def register(sub: Any) -> None:
                         "<node>/change_state (e.g. `ros2 lifecycle set /muscle configure`)")
     p.set_defaults(func=_cmd_node)
 
+    p = sub.add_parser("group", help="run a muscle group node (many muscles, one process, one loop; ROS 2)",
+                       description="Run N muscles in one real-time process, stepped as one batch. "
+                                   "muscle-ros group --ros-args --params-file config/arm_group.yaml "
+                                   "(parameters: muscles, group defaults, <muscle>.<key>)")
+    p.set_defaults(func=_cmd_group)
+
     p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",
                        description="Start one node per section of PARAMS_FILE; logs are prefixed with the "
                                    "muscle name; Ctrl-C stops all; exits 1 (naming it) if a node dies.")
     p.add_argument("params_file", help="ROS 2 params file, e.g. config/arm_muscles.yaml")
     p.add_argument("--dry-run", action="store_true", help="print the node command lines and exit")
+    p.add_argument("--one-process", action="store_true",
+                   help="run every section as one muscle of a single group node <namespace>/muscles "
+                        "(each muscle keeps its topics under <namespace>/<muscle>/)")
     p.add_argument("--grace", type=float, default=5.0, help="seconds to wait for nodes after SIGINT")
     p.set_defaults(func=_cmd_launch)
 
@@ -91,6 +131,10 @@ def register(sub: Any) -> None:
                        description="Start N muscle nodes (N>1 through `muscle-ros launch`), stream unique "
                                    "inputs, report published ticks, period error and input latency.")
     p.add_argument("--nodes", type=int, default=1)
+    p.add_argument("--group", type=_sizes_arg, default=(), metavar="N[,N...]",
+                   help="instead: one group node of N muscles per size (forms cycling over the 54, solvers and "
+                        "drives mixed), e.g. --group 1,10,50,100,200,500; reports ticks published, node-side "
+                        "period error, the group process's CPU (from /proc) and input latency")
     p.add_argument("--duration", type=float, default=30.0, help="measured seconds (after 1 s warm-up)")
     p.add_argument("--rate", type=float, default=1000.0)
     p.add_argument("--loop", default="thread", help="thread, timer, events or a comma list to compare")
