@@ -20,7 +20,7 @@ def _cmd_node(ns: argparse.Namespace) -> int:
 def _cmd_group(ns: argparse.Namespace) -> int:
     from ..ros.group_node import main
 
-    return main(list(ns.ros_args))
+    return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
 
 
 def _cmd_launch(ns: argparse.Namespace) -> int:
@@ -114,6 +114,9 @@ def register(sub: Any) -> None:
                        description="Run N muscles in one real-time process, stepped as one batch. "
                                    "muscle-ros group --ros-args --params-file config/arm_group.yaml "
                                    "(parameters: muscles, group defaults, <muscle>.<key>)")
+    p.add_argument("--managed", action="store_true",
+                   help="a lifecycle (managed) node: it waits unconfigured for configure/activate on "
+                        "<node>/change_state (e.g. `ros2 lifecycle set /muscles configure`)")
     p.set_defaults(func=_cmd_group)
 
     p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",

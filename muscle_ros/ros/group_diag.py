@@ -35,7 +35,10 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     d_over, d_skip = now["overruns"] - last["overruns"], now["skipped"] - last["skipped"]
     line = node._overload.update(LoopWindow(time.monotonic(), now["ticks"] - last["ticks"], d_skip, d_over))
     if line is not None:                           # the single node's terminal lines on overload
-        (node.get_logger().info if line.cleared else node.get_logger().warning)(line.message)
+        if line.cleared:                           # two call sites: rclpy refuses two severities from one
+            node.get_logger().info(line.message)
+        else:
+            node.get_logger().warning(line.message)
     d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
     stale = core.stale(time.monotonic_ns())        # (3, m)
     stale_topics = tuple(c.topic for c in Channel if stale[c.value].any())

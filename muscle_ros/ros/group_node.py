@@ -11,22 +11,18 @@ node (the loop thread takes the array inputs itself at the start of each tick).
 from __future__ import annotations
 
 import collections
-import gc
 import json
 import os
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Callable, ClassVar
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -54,29 +50,41 @@ from .group_params import (
 from .group_topics import PerMuscleTopics
 from .loop import TickLoop, make_loop, runs_in_thread
 from .overload import OverloadReporter, startup_rate_check
-from .params import GcMode, NodeParams, TopicScope, parse_params
+from .params import NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
 from .record_sink import RecordSink
-from .shutdown import SPIN_TIMEOUT_S, StopRequest
+from .runner import run_node
+from .ticking import TickingNode
 
 __all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
-_EXIT_BAD_PARAM = 2
 _MAX_TAKE = 64
 GROUP_RUNTIME_SETTABLE = frozenset({"drive", "force_limit", "displacement_limit"})   # as <muscle>.<key>
 
 
-class MuscleGroupNode(Node):
+class MuscleGroupNode(TickingNode, Node):
     """m muscles: array inputs -> zero-order hold -> one batch step per tick -> array outputs."""
 
-    def __init__(self, node_name: str = "muscles", *, contract: Contract | None = None, **kwargs: Any) -> None:
+    configure_at_init: ClassVar[bool] = True     # a managed node (managed.py) configures on request
+
+    def __init__(self, node_name: str = "muscles", *, contract: Contract | None = None,
+                 on_loop_fail: Callable[[], None] | None = None, **kwargs: Any) -> None:
         super().__init__(node_name, automatically_declare_parameters_from_overrides=True, **kwargs)
         self.contract = contract or load_group_contract()
+        self.on_loop_fail = on_loop_fail         # how a failed tick stops the process (None: context shutdown)
+        self.configured = False
         dyn = ParameterDescriptor(dynamic_typing=True)
         for name, value in group_defaults().items():
             if not self.has_parameter(name) and name != "muscles":     # muscles has no default
                 self.declare_parameter(name, value, dyn)
+        if self.configure_at_init:
+            self.configure()
+
+    def configure(self) -> None:
+        """Parse the parameters, build the batch model, create the topics, service and timers,
+        open the bag.  Raises ParameterError / RecordingUnavailable."""
+        dyn = ParameterDescriptor(dynamic_typing=True)
         # (rclpy's annotation says values; it returns the Parameter objects)
         raw = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}  # type: ignore[union-attr]
         self.gparams: GroupParams = parse_group(raw)                   # ParameterError -> exit 2
@@ -171,11 +179,16 @@ class MuscleGroupNode(Node):
 
         # -- loop and diagnostics -------------------------------------------------------------
         self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
+        self.loop.on_fail = self.on_loop_fail
         self._diag_last: dict[str, Any] = {}
         self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.configured = True
+        warning = startup_rate_check(p.rate_hz, self._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
         self.get_logger().info(
             f"muscle group {self.get_fully_qualified_name()}: {m} muscles ({', '.join(names[:8])}"
             f"{' ...' if m > 8 else ''}), {total} points, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
@@ -325,18 +338,7 @@ class MuscleGroupNode(Node):
                 "rate_hz": json.dumps(g.node.rate_hz), "contract_section": "group",
                 "contract_version": str(self.contract.version)}
 
-    # -- lifecycle ------------------------------------------------------------------------------------
-    def start(self) -> None:
-        if self.params.gc_mode is not GcMode.DEFAULT:
-            gc.collect()
-            gc.freeze()
-            if self.params.gc_mode is GcMode.DISABLE:
-                gc.disable()
-        warning = startup_rate_check(self.params.rate_hz, self._tick_cost_ns())
-        if warning:
-            self.get_logger().warning(warning)
-        self.loop.start()
-
+    # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: the batch step and copying out the outputs (median of ``reps``)."""
         times = []
@@ -352,46 +354,17 @@ class MuscleGroupNode(Node):
         self.core.applied[:, 4] = 0.0
         return float(sorted(times[3:])[reps // 2])
 
-    def stop(self) -> None:
-        self.loop.stop()
-        if self.recorder is not None:
-            self.recorder.close()
-            if self.recorder.error:
-                self.get_logger().error(f"recording ended with an error: {self.recorder.error}")
+
+def _managed(on_loop_fail: Callable[[], None]) -> MuscleGroupNode:
+    from .managed import ManagedMuscleGroupNode      # rclpy.lifecycle only when asked for
+
+    return ManagedMuscleGroupNode(on_loop_fail=on_loop_fail)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """rclpy.init, spin until SIGINT/SIGTERM, an ordered stop (as ``node.main``).  Exit code 2: bad parameters."""
-    argv = list(sys.argv if args is None else ["muscle_group", *args])
-    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node: MuscleGroupNode | None = None
-    code = 0
-    try:
-        try:
-            node = MuscleGroupNode()
-        except (ParameterError, RecordingUnavailable) as exc:
-            print(f"muscle_ros group: {exc}", file=sys.stderr)
-            return _EXIT_BAD_PARAM
-        node.loop.on_fail = stop.request
-        executor = node.loop.make_executor()
-        executor.add_node(node)
-        node.start()
-        try:
-            while not stop() and executor.context.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        if node.loop.error is not None:
-            print(f"muscle_ros group: loop failed: {node.loop.error!r}", file=sys.stderr)
-            code = 1
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        stop.restore()
-    return code
+    """Run a group node (``--managed``: as a lifecycle node) until SIGINT/SIGTERM; the exit code
+    (as ``node.main``; 2: bad parameters)."""
+    return run_node(lambda fail: MuscleGroupNode(on_loop_fail=fail), _managed, args, "group")
 
 
 if __name__ == "__main__":

@@ -20,9 +20,9 @@ rclpy turns an exception in a transition callback into ERROR silently; here ever
 callback logs what failed.  ``on_error`` releases what was built and returns SUCCESS
 (the node goes to unconfigured).
 
-The host class (MuscleNode, MuscleGroupNode) provides ``configure()``, ``start()``,
-``pause()``, ``stop()``, a ``configured`` flag and its ``_on_set_parameters``
-callback; its ``configure_at_init`` is switched off here.
+The host class (MuscleNode, MuscleGroupNode) provides ``configure()``, a ``configured``
+flag and its ``_on_set_parameters`` callback, and ``start()``, ``pause()``, ``stop()``
+(``ticking.TickingNode``); its ``configure_at_init`` is switched off here.
 """
 
 from __future__ import annotations
@@ -34,9 +34,10 @@ from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallba
 from rclpy.lifecycle.managed_entity import ManagedEntity
 
 from .errors import ParameterError, RecordingUnavailable
+from .group_node import MuscleGroupNode
 from .node import MuscleNode
 
-__all__ = ["ManagedMixin", "ManagedMuscleNode"]
+__all__ = ["ManagedMixin", "ManagedMuscleGroupNode", "ManagedMuscleNode"]
 
 
 @dataclass(frozen=True)
@@ -144,3 +145,7 @@ class ManagedMixin(LifecycleNodeMixin):
 
 class ManagedMuscleNode(ManagedMixin, MuscleNode):
     """The muscle node as an rclpy lifecycle (managed) node (``muscle-ros node --managed``)."""
+
+
+class ManagedMuscleGroupNode(ManagedMixin, MuscleGroupNode):
+    """The group node as an rclpy lifecycle (managed) node (``muscle-ros group --managed``)."""

@@ -11,7 +11,6 @@ hands the inputs back to the executor (for comparisons only).
 
 from __future__ import annotations
 
-import gc
 import os
 import json
 import sys
@@ -21,7 +20,6 @@ from typing import Any, Callable, ClassVar, Sequence
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -32,28 +30,20 @@ from .contract import INPUT_TOPICS, Contract, load_contract, message_class
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status
 from .errors import ParameterError
-from .loop import TickLoop, executor_for, make_loop, runs_in_thread
+from .loop import TickLoop, make_loop, runs_in_thread
 from .overload import LoopWindow, OverloadReporter, startup_rate_check
 from .polled import PolledGroup
-from .params import (DEFAULTS, RUNTIME_SETTABLE, GcMode, LoopKind, NodeParams, TopicScope, build_chain,
-                     parse_params)
+from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
 from .runner import run_node
+from .ticking import TickingNode
 
 __all__ = ["MuscleNode", "main"]
 
 _MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
 
-def _declared_loop(node: Node) -> LoopKind:
-    """The ``loop`` parameter as declared (before configure parses it; THREAD if invalid)."""
-    value = node.get_parameter("loop").value
-    return LoopKind(value) if value in {k.value for k in LoopKind} else LoopKind.THREAD
-
-
-
-
-class MuscleNode(Node):
+class MuscleNode(TickingNode, Node):
     """One muscle: inputs -> zero-order hold -> one model step per tick -> outputs."""
 
     configure_at_init: ClassVar[bool] = True     # a managed node (managed.py) configures on request
@@ -347,29 +337,7 @@ class MuscleNode(Node):
                 "model": json.dumps(desc, default=str),
                 "contract_version": str(self.contract.version)}
 
-    # -- start / pause / stop ------------------------------------------------------------------
-    def make_executor(self) -> Executor:
-        """The executor this node spins in (chosen by the loop; before configure: by ``loop``)."""
-        if self.configured:
-            return self.loop.make_executor()
-        return executor_for(_declared_loop(self))
-
-    def start(self) -> None:
-        """Start (or resume) ticking and diagnostics, after the executor exists; freeze the GC first if asked."""
-        if self.params.gc_mode is not GcMode.DEFAULT:
-            gc.collect()
-            gc.freeze()
-            if self.params.gc_mode is GcMode.DISABLE:
-                gc.disable()
-        self.diag_timer.reset()
-        self.loop.start()
-
-    def pause(self) -> None:
-        """Stop ticking and diagnostics; the model state, inputs held and the bag stay."""
-        self.loop.stop()
-        self.diag_timer.cancel()
-        self._overload = OverloadReporter(self.params.rate_hz)     # a pause is no overload
-
+    # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
         st = self.core.stepper
@@ -382,17 +350,6 @@ class MuscleNode(Node):
             times.append(time.perf_counter_ns() - t0)
         st.reset()                              # back to rest, model time 0, before the first tick
         return float(sorted(times[3:])[reps // 2])
-
-    def stop(self) -> None:
-        """Stop ticking and close the bag (nothing to do when not configured)."""
-        if not self.configured:
-            return
-        self.loop.stop()
-        if self.recorder is not None:
-            self.recorder.close()
-            if self.recorder.error:
-                self.get_logger().error(f"recording ended with an error: {self.recorder.error}")
-            self.recorder = None
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleNode:

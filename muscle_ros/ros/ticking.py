@@ -1,0 +1,75 @@
+"""Start, pause and stop of a ticking node, shared by the muscle node and the group node.
+
+A host class (a ``rclpy.node.Node`` subclass) builds in its ``configure()`` the
+attributes used here: ``params`` (NodeParams), ``loop`` (TickLoop), ``diag_timer``,
+``recorder`` (RecordSink or None) and ``_overload`` (OverloadReporter), and sets
+``configured``.  A plain node calls ``start()`` once after its executor exists; a
+managed node (``managed``) calls ``start()`` / ``pause()`` on activate / deactivate.
+"""
+
+from __future__ import annotations
+
+import gc
+from typing import TYPE_CHECKING, Any
+
+from rclpy.executors import Executor
+
+from .loop import executor_for
+from .overload import OverloadReporter
+from .params import GcMode, LoopKind
+
+if TYPE_CHECKING:
+    from .loop import TickLoop
+    from .params import NodeParams
+    from .record_sink import RecordSink
+
+__all__ = ["TickingNode"]
+
+
+class TickingNode:
+    """Mixin: ``class MuscleNode(TickingNode, Node)``."""
+
+    if TYPE_CHECKING:
+        configured: bool
+        params: NodeParams
+        loop: TickLoop
+        diag_timer: Any
+        recorder: RecordSink | None
+        _overload: OverloadReporter
+
+        def get_logger(self) -> Any: ...
+        def get_parameter(self, name: str) -> Any: ...
+
+    def make_executor(self) -> Executor:
+        """The executor this node spins in (chosen by the loop; before configure: by ``loop``)."""
+        if self.configured:
+            return self.loop.make_executor()
+        value = self.get_parameter("loop").value            # as declared, not parsed yet
+        return executor_for(LoopKind(value) if value in {k.value for k in LoopKind} else LoopKind.THREAD)
+
+    def start(self) -> None:
+        """Start (or resume) ticking and diagnostics, after the executor exists; freeze the GC first if asked."""
+        if self.params.gc_mode is not GcMode.DEFAULT:
+            gc.collect()
+            gc.freeze()
+            if self.params.gc_mode is GcMode.DISABLE:
+                gc.disable()
+        self.diag_timer.reset()
+        self.loop.start()
+
+    def pause(self) -> None:
+        """Stop ticking and diagnostics; the model state, inputs held and the bag stay."""
+        self.loop.stop()
+        self.diag_timer.cancel()
+        self._overload = OverloadReporter(self.params.rate_hz)     # a pause is no overload
+
+    def stop(self) -> None:
+        """Stop ticking and close the bag (nothing to do when not configured)."""
+        if not self.configured:
+            return
+        self.loop.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+            if self.recorder.error:
+                self.get_logger().error(f"recording ended with an error: {self.recorder.error}")
+            self.recorder = None
