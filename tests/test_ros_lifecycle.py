@@ -23,7 +23,8 @@ from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
 pytestmark = [pytest.mark.ros]
 
 BASE = os.getpid() % 200 + 20
-DOMAIN, DOMAIN_BAD, DOMAIN_SIG = BASE + 5, BASE + 7, {signal.SIGINT: BASE + 9, signal.SIGTERM: BASE + 10}
+DOMAIN, DOMAIN_BAD, DOMAIN_GROUP = BASE + 5, BASE + 7, BASE + 12
+DOMAIN_SIG = {signal.SIGINT: BASE + 9, signal.SIGTERM: BASE + 10}
 FQN = "/lc/arm"
 OUT = "/lc/contractile_force"
 
@@ -94,16 +95,19 @@ def _last(probe: Probe, topic: str):
     return _msgs(probe, topic, -1)[0]
 
 
-def _bag_steps(bag: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Step index and stamp (ns) of every applied_input the node recorded."""
+def _bag_steps(bag: Path, muscles: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Step index (of each muscle) and stamp (ns) of every applied_input the node recorded."""
     from rosbags.highlevel import AnyReader
 
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
     steps, stamps = [], []
-    with AnyReader([bag]) as reader:
+    with AnyReader([bag]) as reader:          # rosbags reads; rclpy decodes (see the group test)
         conns = [c for c in reader.connections if c.topic.endswith("/applied_input")]
-        for conn, _t, raw in reader.messages(connections=conns):
-            m = reader.deserialize(raw, conn.msgtype)
-            steps.append(m.position[4])
+        for _conn, _t, raw in reader.messages(connections=conns):
+            m = deserialize_message(raw, JointState)
+            steps.append(np.asarray(m.position).reshape(muscles, 5)[:, 4] if muscles > 1 else m.position[4])
             stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
     return np.array(steps), np.array(stamps)
 
@@ -245,3 +249,93 @@ def test_signal_in_any_state_stops_cleanly(tmp_path, state, sig):
     else:
         counts = _bag_counts(bag)                               # closed by the ordered stop
         assert (counts.get("/lc/contractile_force", 0) > 0) == (state == "active")
+
+
+def test_group_node_transitions(tmp_path):
+    """The group node, managed: a bad per-muscle parameter fails configure (node up), fixed while
+    unconfigured; configure (inactive: quiet), activate (statics), deactivate (quiet), activate
+    (continues), shutdown (bag closed and readable, every tick once); SIGINT exits 0."""
+    from muscle_ros.ros.group_probe import GroupProbe
+
+    bag = tmp_path / "group"
+    log = tmp_path / "group.log"
+    fqn = "/g/muscles"
+    args = ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b]", "-p", "a.form:=M9_X",
+            "-p", "b.form:=M2_I_B1", "-p", f"record:={bag}", "-p", "diagnostics_rate_hz:=5.0"]
+    node = NodeProcess(DOMAIN_GROUP, args, module="muscle_ros.ros.group_node", extra_args=["--managed"],
+                       log_path=str(log))
+    probe = GroupProbe(DOMAIN_GROUP, "/g", listen=("state", "applied_input"), name="group_lifecycle")
+    lc = probe.probe
+    p_zew, act = [10.0, 10.0], [0.0, 0.0]
+
+    def hold(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            probe.publish("external_force", p_zew)
+            probe.publish("activation", act)
+            time.sleep(0.02)
+
+    def quiet(seconds: float) -> int:
+        before = {r: len(v) for r, v in probe.received.items()} | {"d": lc.count("/diagnostics")}
+        time.sleep(seconds)
+        return sum(len(v) - before[r] for r, v in probe.received.items()) + lc.count("/diagnostics") - before["d"]
+
+    def last(r: str):
+        from rclpy.serialization import deserialize_message
+
+        return deserialize_message(probe.received[r][-1].data, probe.types[r])
+
+    try:
+        assert lc.lifecycle_state(fqn, timeout=60.0) == "unconfigured"
+        assert not lc.change_state("configure", fqn)
+        assert lc.lifecycle_state(fqn) == "unconfigured" and node.alive()
+        assert "configure failed: parameter 'a.form'" in log.read_text() or \
+            "configure failed: parameter 'form'" in log.read_text(), log.read_text()
+        assert lc.set_parameters({"a.form": "M1_I_A1"}, fqn).results[0].successful
+        assert lc.change_state("configure", fqn) and lc.lifecycle_state(fqn) == "inactive"
+        assert bag.exists()
+        end = time.monotonic() + 20.0
+        while not all(p.get_subscription_count() > 0 for p in probe.pubs.values()) and time.monotonic() < end:
+            time.sleep(0.05)
+        hold(0.3)
+        assert quiet(1.0) == 0
+
+        assert lc.change_state("activate", fqn)
+        hold(2.5)
+        state = last("state")
+        assert list(state.name) == ["a", "b"]
+        for i, f in enumerate(("M1_I_A1", "M2_I_B1")):
+            assert state.effort[i] == pytest.approx(-10.0, rel=1e-3)
+            x0 = -10.0 * sum(1.0 / k for k in form(f).stiffness)
+            assert state.position[i] == pytest.approx(x0, rel=1e-3)
+        x0_static = list(state.position)
+
+        assert lc.change_state("deactivate", fqn) and lc.lifecycle_state(fqn) == "inactive"
+        time.sleep(0.3)
+        assert quiet(1.0) == 0
+        n_state = len(probe.received["state"])
+
+        assert lc.change_state("activate", fqn)
+        end = time.monotonic() + 20.0
+        while len(probe.received["state"]) < n_state + 50 and time.monotonic() < end:
+            time.sleep(0.02)
+        from rclpy.serialization import deserialize_message
+
+        resumed = deserialize_message(probe.received["state"][n_state].data, probe.types["state"])
+        assert list(resumed.position) == pytest.approx(x0_static, rel=1e-3)        # not from rest
+
+        assert lc.change_state("shutdown", fqn) and lc.lifecycle_state(fqn) == "finalized"
+        time.sleep(0.3)
+        assert quiet(0.5) == 0
+        steps, stamps = _bag_steps(bag, muscles=2)
+        assert np.all(steps[0] == 1) and np.all(np.diff(steps, axis=0) == 1)
+        assert np.sum(np.diff(stamps) > 1_000_000_000) == 1                     # the one pause
+        assert len(steps) >= len(probe.received["applied_input"]) > 0
+        assert node.alive()
+    finally:
+        probe.close()
+        rc = node.stop(signal.SIGINT, timeout=15.0)
+    assert rc == 0, node.output
+    assert "Traceback" not in node.output, node.output
+    # (rosbags 0.10 refuses to decode the group's applied_input / origin_force JointStates, which
+    # rclpy serialises to the same bytes: "CDR message size mismatch"; reported, not this test's subject)
