@@ -34,6 +34,14 @@ def _managed(domain: int, ros_args: list[str], log: Path) -> NodeProcess:
                        extra_args=["--managed"], log_path=str(log))
 
 
+def _close_and_stop(probe: Probe | object, node: NodeProcess, sig: signal.Signals) -> None:
+    """Close the client, stop the node with ``sig``: exit 0 and no traceback, whatever its state."""
+    probe.close()  # type: ignore[attr-defined]
+    rc = node.stop(sig, timeout=15.0)
+    assert rc == 0, node.output
+    assert "Traceback" not in node.output, node.output
+
+
 def _hold(probe: Probe, values: dict[str, float], seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -194,10 +202,7 @@ def test_transitions_statics_state_kept_and_bags(tmp_path):
         assert steps[0] == 1 and np.all(np.diff(steps) == 1)       # a new model: from rest, step 1
         assert node.alive()
     finally:
-        probe.close()
-        rc = node.stop(signal.SIGINT, timeout=15.0)
-    assert rc == 0, node.output
-    assert "Traceback" not in node.output, node.output
+        _close_and_stop(probe, node, signal.SIGINT)
     assert node.output.count("recording ended with an error") == 0
 
 
@@ -219,10 +224,7 @@ def test_bad_parameter_fails_configure_and_the_node_stays_up(tmp_path):
         assert probe.change_state("configure", FQN)
         assert probe.lifecycle_state(FQN) == "inactive"
     finally:
-        probe.close()
-        rc = node.stop(signal.SIGTERM, timeout=15.0)
-    assert rc == 0, node.output
-    assert "Traceback" not in node.output, node.output
+        _close_and_stop(probe, node, signal.SIGTERM)
 
 
 @pytest.mark.parametrize(("state", "sig"), [("unconfigured", signal.SIGTERM), ("active", signal.SIGINT),
@@ -240,10 +242,7 @@ def test_signal_in_any_state_stops_cleanly(tmp_path, state, sig):
         assert probe.lifecycle_state(FQN) == state
         time.sleep(0.5)
     finally:
-        probe.close()
-        rc = node.stop(sig, timeout=15.0)
-    assert rc == 0, node.output
-    assert "Traceback" not in node.output, node.output
+        _close_and_stop(probe, node, sig)
     if state == "unconfigured":
         assert not bag.exists()
     else:
@@ -333,9 +332,6 @@ def test_group_node_transitions(tmp_path):
         assert len(steps) >= len(probe.received["applied_input"]) > 0
         assert node.alive()
     finally:
-        probe.close()
-        rc = node.stop(signal.SIGINT, timeout=15.0)
-    assert rc == 0, node.output
-    assert "Traceback" not in node.output, node.output
+        _close_and_stop(probe, node, signal.SIGINT)
     # (rosbags 0.10 refuses to decode the group's applied_input / origin_force JointStates, which
     # rclpy serialises to the same bytes: "CDR message size mismatch"; reported, not this test's subject)

@@ -90,27 +90,25 @@ class ManagedMixin(LifecycleNodeMixin):
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        code = self._transition("activate", self.start)
-        return code if code is not TransitionCallbackReturn.SUCCESS else super().on_activate(state)
+        return self._transition("activate", self.start, super().on_activate, state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        code = self._transition("deactivate", self.pause)
-        return code if code is not TransitionCallbackReturn.SUCCESS else super().on_deactivate(state)
+        return self._transition("deactivate", self.pause, super().on_deactivate, state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        code = self._transition("cleanup", self._release)
-        return code if code is not TransitionCallbackReturn.SUCCESS else super().on_cleanup(state)
+        return self._transition("cleanup", self._release, super().on_cleanup, state)
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        code = self._transition("shutdown", self._release)
-        return code if code is not TransitionCallbackReturn.SUCCESS else super().on_shutdown(state)
+        return self._transition("shutdown", self._release, super().on_shutdown, state)
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.get_logger().error(f"error while leaving state '{state.label}': releasing the muscle")
-        code = self._transition("error processing", self._release)
-        return code if code is not TransitionCallbackReturn.SUCCESS else super().on_error(state)
+        return self._transition("error processing", self._release, super().on_error, state)
 
-    def _transition(self, name: str, action: Callable[[], None]) -> TransitionCallbackReturn:
+    def _transition(self, name: str, action: Callable[[], None],
+                    then: Callable[[LifecycleState], TransitionCallbackReturn] | None = None,
+                    state: LifecycleState | None = None) -> TransitionCallbackReturn:
+        """Run ``action``; on success rclpy's own callback ``then`` (the managed entities)."""
         try:
             action()
         except (ParameterError, RecordingUnavailable) as exc:
@@ -120,6 +118,8 @@ class ManagedMixin(LifecycleNodeMixin):
             self.get_logger().error(f"{name} failed: {exc!r}")
             return TransitionCallbackReturn.ERROR
         self.get_logger().info(f"lifecycle: {name} done")
+        if then is not None and state is not None:
+            return then(state)
         return TransitionCallbackReturn.SUCCESS
 
     def _release(self) -> None:
