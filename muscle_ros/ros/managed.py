@@ -34,6 +34,11 @@ from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallba
 from rclpy.lifecycle.managed_entity import ManagedEntity
 
 from .errors import ParameterError, RecordingUnavailable
+
+if TYPE_CHECKING:                      # for the checker a managed node is a Node
+    from rclpy.node import Node as _NodeBase
+else:
+    _NodeBase = object
 from .group_node import MuscleGroupNode
 from .node import MuscleNode
 
@@ -55,7 +60,7 @@ def _entities(node: Any) -> tuple[tuple[Any, ...], ...]:
     return (tuple(node.publishers), tuple(node.subscriptions), tuple(node.services), tuple(node.timers))
 
 
-class ManagedMixin(LifecycleNodeMixin):
+class ManagedMixin(LifecycleNodeMixin, _NodeBase):
     """First base of a managed node class: ``class ManagedX(ManagedMixin, X)`` for a plain node X
     (as rclpy's ``LifecycleNode(LifecycleNodeMixin, Node)``)."""
 
@@ -81,8 +86,8 @@ class ManagedMixin(LifecycleNodeMixin):
         attrs = set(vars(self))
         code = self._transition("configure", self.configure)
         after = _entities(self)
-        self._built = _Built(*(tuple(e for e in a if e not in b) for a, b in zip(after, before)),
-                             attributes=tuple(k for k in vars(self) if k not in attrs))
+        pubs, subs, srvs, timers = (tuple(e for e in a if e not in b) for a, b in zip(after, before))
+        self._built = _Built(pubs, subs, srvs, timers, tuple(k for k in vars(self) if k not in attrs))
         if code is not TransitionCallbackReturn.SUCCESS:
             self._release()                             # whatever a failed configure left behind
             return code
