@@ -61,6 +61,30 @@ def test_tick_stats_window_and_overruns():
     assert st.window().ticks == 0                       # the next window starts empty
 
 
+def test_scheduler_resume_after_a_pause_neither_catches_up_nor_skips():
+    s = Scheduler(1000.0, t0_ns=0, max_catch_up=3)
+    for k in range(5):
+        s.due(k * P)                                    # ticks 0..4
+    s.resume_at(10**9)                                  # paused; resumed: next tick (5) due at 1 s
+    assert s.next_deadline() == 10**9 and s.due(10**9 - 1).run == 0
+    d = s.due(10**9)
+    assert (d.run, d.skipped, d.first_index) == (1, 0, 5) and s.skipped == 0
+    assert s.due(10**9 + P).first_index == 6            # the grid goes on one period apart
+
+
+def test_tick_stats_pause_is_no_period_sample_and_ends_the_window():
+    st = TickStats(P, capacity=64)
+    for k in range(10):
+        st.record(k * P, k * P, k * P + 10_000)
+    st.pause()
+    assert st.window().ticks == 0                       # what came before the pause is not reported after it
+    for k in range(10, 20):
+        t = 5 * 10**9 + k * P                           # 5 s later
+        st.record(t, t, t + 10_000)
+    assert st.window().ticks == 10
+    assert st.total_period_error_ms(100) == pytest.approx(0.01)   # the 5 s gap is no period error
+
+
 def _core(**kw):
     p = parse_params({"force_limit": 100.0, "displacement_limit": 0.1, **kw})
     return MuscleCore(p, form("M1_I_A1"))

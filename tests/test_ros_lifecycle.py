@@ -120,6 +120,14 @@ def _bag_steps(bag: Path, muscles: int = 1) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps), np.array(stamps)
 
 
+def test_managed_flag_only_before_ros_args():
+    from muscle_ros.ros.runner import managed_flag
+
+    assert managed_flag(["node", "--managed", "--ros-args", "-p", "a:=1"]) == (True, ["node", "--ros-args", "-p", "a:=1"])
+    assert managed_flag(["node", "--ros-args", "--managed"]) == (False, ["node", "--ros-args", "--managed"])
+    assert managed_flag(["node"]) == (False, ["node"])
+
+
 def test_transitions_statics_state_kept_and_bags(tmp_path):
     chain = form("M1_I_A1")
     x0_static = -10.0 * sum(1.0 / k for k in chain.stiffness)
