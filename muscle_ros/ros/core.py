@@ -1,4 +1,4 @@
-"""The node's pure tick logic: input validation, zero-order hold, one model step.
+"""The node's pure tick logic: input validation, timed inputs (jitter buffer), one model step.
 
 No rclpy here: the node feeds ``offer()`` from its subscriptions and calls
 ``step()`` once per tick; everything numeric is the model layer's stepper.
@@ -18,6 +18,7 @@ import numpy as np
 
 from ..model import Chain, Drive, Stepper, make_stepper
 from .params import NodeParams
+from .timed import ChannelTiming, TimedChannel
 
 __all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES"]
 
@@ -40,6 +41,7 @@ class Verdict(str, Enum):
     REJECTED_NONFINITE = "non_finite"    # NaN or +-Inf, not applied
     REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
     REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
+    REJECTED_MISSING = "missing_joint"   # a JointState without the muscle's joint
     REJECTED_LENGTH = "wrong_length"     # an array command whose length is not the muscle count
 
 
@@ -74,6 +76,15 @@ class MuscleCore:
         self.rejected_range = [0, 0, 0]
         self.rejected_malformed = [0, 0, 0]
         self.clamped = [0, 0, 0]
+        # one jitter buffer per Channel: samples applied at their time + input_delay
+        delay_ns = int(round(params.input_delay_s() * 1e9))
+        self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns) for c in Channel]
+        # joint space: the angle is timed like x_0 and mapped at the tick, x_0 = x_0(q)
+        self.joint = params.joint_muscle()
+        self.angle = TimedChannel(params.hold_insertion_displacement, delay_ns)
+        self.missing_joint = 0
+        self.q = 0.0                                 # the joint angle of the last step
+        self.torque = 0.0                            # r(q)·F_t of the last step [N·m]
         self.model_faults = 0                        # steps whose outputs were not finite (model reset)
         self.resets = 0
         self._reset_pending = False
@@ -84,8 +95,12 @@ class MuscleCore:
         self._out_view = memoryview(self.stepper.out)       # overwritten in place by every step
 
     # -- inputs (the thread that runs the ticks) ------------------------------------
-    def offer(self, channel: Channel, value: float, now_ns: int) -> Verdict:
-        """Validate one received value; accepted values replace the held one."""
+    def offer(self, channel: Channel, value: float, now_ns: int, time_ns: int | None = None) -> Verdict:
+        """Validate one received value; accepted values go to the channel's jitter buffer.
+
+        ``now_ns`` (monotonic) dates the value for staleness; ``time_ns`` is the sample's time
+        on the tick clock (header stamp or receive time): it is applied at the first tick at or
+        after ``time_ns + input_delay``.  Without ``time_ns`` it is used by the next tick."""
         i = channel.value
         self.received[i] += 1
         if not math.isfinite(value):
@@ -104,7 +119,39 @@ class MuscleCore:
                 return Verdict.REJECTED_RANGE
         self.held[i] = float(value)
         self.last_rx_ns[i] = now_ns
+        timed = self.timed[i]
+        if time_ns is None:
+            timed.push_now(float(value))
+        else:
+            timed.push(time_ns, float(value))
         return verdict
+
+    def offer_angle(self, q: float, now_ns: int, time_ns: int | None = None) -> Verdict:
+        """Validate one joint angle [rad] (joint space): its x_0(q) is the displacement input."""
+        i = Channel.INSERTION_DISPLACEMENT.value
+        self.received[i] += 1
+        joint = self.joint
+        if joint is None:
+            raise RuntimeError("offer_angle without a joint")
+        if not math.isfinite(q):
+            self.rejected_nonfinite[i] += 1
+            return Verdict.REJECTED_NONFINITE
+        x0 = joint.x0(q)
+        if not abs(x0) <= self.displacement_limit:
+            self.rejected_range[i] += 1
+            return Verdict.REJECTED_RANGE
+        self.held[i] = x0
+        self.last_rx_ns[i] = now_ns
+        if time_ns is None:
+            self.angle.push_now(float(q))
+        else:
+            self.angle.push(time_ns, float(q))
+        return Verdict.ACCEPTED
+
+    def joint_missing(self) -> Verdict:
+        self.received[Channel.INSERTION_DISPLACEMENT.value] += 1
+        self.missing_joint += 1
+        return Verdict.REJECTED_MISSING
 
     def malformed(self, channel: Channel) -> Verdict:
         self.received[channel.value] += 1
@@ -116,8 +163,15 @@ class MuscleCore:
         return InputCounters(self.received[i], self.rejected_nonfinite[i], self.rejected_range[i],
                              self.rejected_malformed[i], self.clamped[i])
 
+    def timing(self, channel: Channel) -> ChannelTiming:
+        return self.timed[channel.value].counters()
+
+    def total_late(self) -> int:
+        return sum(t.late for t in self.timed)
+
     def total_rejected(self) -> int:
-        return sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
+        return (sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
+                + self.missing_joint)
 
     def total_clamped(self) -> int:
         return sum(self.clamped)
@@ -144,8 +198,12 @@ class MuscleCore:
         self._drive_pending = drive
 
     # -- the tick (loop thread) -------------------------------------------------------
-    def step(self) -> np.ndarray:
-        """One model step with the held inputs; returns the stepper's output vector."""
+    def step(self, tick_ns: int | None = None) -> np.ndarray:
+        """One model step; returns the stepper's output vector.
+
+        With ``tick_ns`` (the tick's time on the clock of the input times) each input is its
+        jitter buffer's value at that time (FOH/ZOH of the samples due by then); without it,
+        the latest accepted values (immediate)."""
         if self._reset_pending:
             self._reset_pending = False
             self.stepper.reset()
@@ -155,7 +213,18 @@ class MuscleCore:
             self._drive_pending = None
             self.drive = pending
         st = self.stepper
-        held = self.held
+        joint = self.joint
+        if tick_ns is None:
+            held = self.held
+            if joint is not None:
+                self.q = self.angle.value
+        else:
+            t0, t1, t2 = self.timed
+            if joint is None:
+                held = (t0.at(tick_ns), t1.at(tick_ns), t2.at(tick_ns))
+            else:
+                self.q = q = self.angle.at(tick_ns)
+                held = (t0.at(tick_ns), t1.at(tick_ns), joint.x0(q))
         drive = self.drive
         if drive is Drive.FORCE:
             p_zew, a, x_cmd = held[0], held[1], 0.0
@@ -168,6 +237,8 @@ class MuscleCore:
             self.model_faults += 1
             st.reset()
             out = st.out
+        if joint is not None:
+            self.torque = joint.moment_arm.torque(self.q, out[3 * self.n])
         ap = self._applied_view
         ap[0] = p_zew
         ap[1] = a

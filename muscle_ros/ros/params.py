@@ -12,12 +12,15 @@ from enum import Enum
 from typing import Any, Mapping
 
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
+from ..model.joints import JointMuscle, MomentArm
 from .errors import ParameterError
+from .timed import Hold
 
 __all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE",
-           "AUTO_RT_PRIORITY", "parse_params", "build_chain"]
+           "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "Hold", "parse_params", "build_chain"]
 
 AUTO_RT_PRIORITY = 20        # SCHED_FIFO priority that realtime_priority 'auto' asks for
+AUTO_INPUT_DELAY_PERIODS = 2  # input_delay 'auto' = this many tick periods (chosen by measurement)
 
 
 class LoopKind(str, Enum):
@@ -51,7 +54,8 @@ class TopicScope(str, Enum):
 class RtAuto(str, Enum):
     """``realtime_priority: auto``: SCHED_FIFO at AUTO_RT_PRIORITY when the process may
     (root / CAP_SYS_NICE / an RLIMIT_RTPRIO allowance), else normal scheduling (one log line).
-    ``cpu_dma_latency_us: auto``: a 0 us request while the loop runs SCHED_FIFO, else none."""
+    ``cpu_dma_latency_us: auto``: a 0 us request while the loop runs SCHED_FIFO, else none.
+    ``input_delay: auto``: AUTO_INPUT_DELAY_PERIODS tick periods."""
 
     AUTO = "auto"
 
@@ -79,13 +83,43 @@ class NodeParams:
     diagnostics_rate_hz: float = 1.0
     frame_id: str = ""                  # header.frame_id of the outputs; empty = the node name
     topic_scope: TopicScope = TopicScope.RELATIVE
+    # timed inputs: a sample is applied at its time (header stamp, else receive time) plus
+    # input_delay [s] (a jitter buffer); 0 = immediate (the latest sample, at the next tick);
+    # auto = AUTO_INPUT_DELAY_PERIODS tick periods
+    input_delay: float | RtAuto = RtAuto.AUTO
+    hold_external_force: Hold = Hold.ZOH
+    hold_activation: Hold = Hold.ZOH
+    hold_insertion_displacement: Hold = Hold.FOH
+    dejitter: bool = True               # unstamped inputs: place samples on the sender's estimated grid
+    # joint space: the muscle's joint in /joint_states (empty = none), its moment arm r(q) [m]
+    # (coefficients c_0, c_1, ... of r = sum c_i q^i; one value = constant) and the angle
+    # where x_0 = 0 [rad].  With a joint the node runs in displacement drive from /joint_states.
+    joint: str = ""
+    moment_arm: tuple[float, ...] = (0.0,)
+    joint_ref: float = 0.0
+
+    def joint_muscle(self) -> JointMuscle | None:
+        """The joint-space mapping, or None without a joint."""
+        if not self.joint:
+            return None
+        return JointMuscle(self.joint, MomentArm(self.moment_arm), self.joint_ref)
+
+    def input_delay_s(self) -> float:
+        """input_delay in seconds (auto resolved)."""
+        if isinstance(self.input_delay, RtAuto):
+            return AUTO_INPUT_DELAY_PERIODS / self.rate_hz
+        return self.input_delay
+
+    def hold_of(self, channel: str) -> Hold:
+        """The hold mode of input ``channel`` (external_force, activation, insertion_displacement)."""
+        return getattr(self, f"hold_{channel}")  # type: ignore[no-any-return]
 
     def as_ros(self) -> dict[str, Any]:
         """Plain values (str/float/int) as ROS parameters carry them."""
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.value if isinstance(v, Enum) else v
+            out[f.name] = v.value if isinstance(v, Enum) else (list(v) if isinstance(v, tuple) else v)
         return out
 
 
@@ -169,9 +203,43 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = _number(name, value, non_negative=True, allowed="a finite time >= 0 s (0 = never stale)")
         elif name in ("force_limit", "displacement_limit"):
             kw[name] = _number(name, value, positive=True, allowed="a finite limit > 0")
+        elif name == "input_delay":
+            allowed = "auto or a delay >= 0 s (0 = apply each input at the next tick)"
+            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
+                kw[name] = RtAuto.AUTO
+                continue
+            v = _number(name, value, non_negative=True, allowed=allowed)
+            if v > 10.0:
+                raise ParameterError(name, value, allowed + ", at most 10 s")
+            kw[name] = v
+        elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement"):
+            kw[name] = _enum(Hold, name, value)
+        elif name == "dejitter":
+            if isinstance(value, bool):
+                kw[name] = value
+            elif isinstance(value, str) and value.strip().lower() in ("true", "false"):
+                kw[name] = value.strip().lower() == "true"
+            else:
+                raise ParameterError(name, value, "true or false")
+        elif name == "joint":
+            if not isinstance(value, str):
+                raise ParameterError(name, value, "a joint name as in /joint_states (empty = no joint)")
+            kw[name] = value
+        elif name == "moment_arm":
+            try:
+                kw[name] = MomentArm.parse(value).coefficients
+            except ConfigError:
+                raise ParameterError(name, value, "a finite moment arm [m] or a list of polynomial "
+                                                  "coefficients c_0, c_1, ... (r = sum c_i q^i)") from None
+        elif name == "joint_ref":
+            kw[name] = _number(name, value, allowed="a finite angle [rad]")
         elif name == "diagnostics_rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
-    return replace(base, **kw)
+    out = replace(base, **kw)
+    if out.joint and out.drive is not Drive.DISPLACEMENT:
+        raise ParameterError("drive", out.drive.value, "displacement for a muscle with a joint "
+                                                      f"({out.joint!r}: x_0 follows /joint_states)")
+    return out
 
 
 def build_chain(p: NodeParams) -> Chain:

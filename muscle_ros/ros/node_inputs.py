@@ -1,0 +1,77 @@
+"""The node's input topics beyond the Float64 ones: which channel a contract input feeds, and
+the /joint_states callback of joint-space muscles (angle -> x_0(q) through the core)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from geometry_msgs.msg import PointStamped
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from .contract import INPUT_TOPICS
+from .core import Channel, Verdict
+from .errors import ParameterError
+
+__all__ = ["JOINT_STATES", "STAMPED_INPUTS", "input_kind", "joint_state_callback"]
+
+JOINT_STATES = "/joint_states"     # joint-space muscles: angles in, x_0(q) to the displacement input
+
+# stamped inputs: topic -> the channel it feeds (header.stamp = the time the command is for)
+STAMPED_INPUTS = {"insertion_displacement_stamped": Channel.INSERTION_DISPLACEMENT}
+
+
+def input_kind(name: str, cls: type) -> tuple[Channel, bool]:
+    """(channel, stamped) of a contract input topic."""
+    if name in STAMPED_INPUTS:
+        if cls is not PointStamped:
+            raise ParameterError("msgs_spec", name, "geometry_msgs/msg/PointStamped for a stamped input")
+        return STAMPED_INPUTS[name], True
+    if name not in INPUT_TOPICS or cls is not Float64:
+        raise ParameterError("msgs_spec", name, "std_msgs/msg/Float64 inputs " + ", ".join(INPUT_TOPICS)
+                             + " or stamped " + ", ".join(STAMPED_INPUTS))
+    return Channel(INPUT_TOPICS.index(name)), False
+
+
+def joint_state_callback(node: Any, topic: str) -> Any:
+    """/joint_states: the muscle's joint angle -> x_0(q) (stamps as for stamped inputs)."""
+    core = node.core
+    log = node.get_logger()
+    joint = core.joint
+    assert joint is not None
+    name = joint.joint
+    cache: list[Any] = [None, -1]          # the last name list seen and the joint's index in it
+
+    def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
+        now = time.monotonic_ns()
+        rec = node.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_raw(topic, data, t, t)
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
+            core.malformed(Channel.INSERTION_DISPLACEMENT)
+            log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+            return
+        names = msg.name
+        if names != cache[0]:
+            cache[0] = list(names)
+            cache[1] = cache[0].index(name) if name in cache[0] else -1
+        i = cache[1]
+        if i < 0 or i >= len(msg.position):
+            core.joint_missing()
+            log.warning(f"{topic}: no position for joint {name!r} (names {list(names)}); "
+                        "holding the last valid angle", throttle_duration_sec=1.0)
+            return
+        q = float(msg.position[i])
+        st = msg.header.stamp
+        t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns
+        verdict = core.offer_angle(q, now, t_ns)
+        if verdict is not Verdict.ACCEPTED:
+            log.warning(f"{topic}: {name} = {q!r} rejected ({verdict.value}); holding the last valid angle",
+                        throttle_duration_sec=1.0)
+
+    return callback
