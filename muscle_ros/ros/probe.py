@@ -216,7 +216,7 @@ class Probe:
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         return self._call(cli, req, timeout)
 
-    def change_state(self, transition: str, node_fqn: str = "/muscle", timeout: float = 10.0) -> bool:
+    def change_state(self, transition: str, node_fqn: str = "/muscle", timeout: float = 30.0) -> bool:
         """Trigger lifecycle ``transition`` (configure, activate, deactivate, cleanup, shutdown)
         through ``<node>/change_state`` (lifecycle_msgs/srv/ChangeState); its success."""
         from lifecycle_msgs.msg import Transition
@@ -234,7 +234,7 @@ class Probe:
         cli = self._client(ChangeState, f"{node_fqn}/change_state", timeout)
         return bool(self._call(cli, req, timeout).success)
 
-    def lifecycle_state(self, node_fqn: str = "/muscle", timeout: float = 10.0) -> str:
+    def lifecycle_state(self, node_fqn: str = "/muscle", timeout: float = 30.0) -> str:
         """The label of the node's current lifecycle state (``<node>/get_state``)."""
         from lifecycle_msgs.srv import GetState
 
