@@ -244,7 +244,29 @@ def _compare_bag(path: str, ns: argparse.Namespace) -> int:
 
 
 def _text(summary: dict[str, Any]) -> str:
+    if summary.get("kind") == "group":
+        return _group_text(summary)
     return "\n".join(f"{k}: {v}" for k, v in summary.items() if not isinstance(v, (list, dict))) or str(summary)
+
+
+def _group_text(summary: dict[str, Any]) -> str:
+    """One line per muscle: max relative difference over x_0, v_0, P_kurcz, F_origin and the surface points."""
+    lines = [f"{k}: {summary[k]}" for k in ("bag", "node", "muscles", "rate_hz", "steps", "duration_s",
+                                            "max_rel_recorded_vs_resim", "max_rel_des_vs_ide")]
+    lines.append("max rel. difference over x0, v0, p_kurcz, f_origin, x, v, element_force:")
+    lines.append(f"  {'muscle':<14} {'form':<10} {'solver':<6} {'drive':<13} {'ticks':>6} {'resets':>6}"
+                 f" {'recorded-resim':>15} {'DES-IDE':>10} {'static %':>10}")
+
+    def worst(block: dict[str, Any]) -> float:
+        vals = [float(v["max_rel"]) for v in block.values()]
+        return max((v for v in vals if v == v), default=float("nan"))
+
+    for mu in summary["per_muscle"]:
+        lines.append(f"  {mu['name']:<14} {mu['form']:<10} {mu['solver']:<6} {mu['drive']:<13}"
+                     f" {mu['recorded_outputs']['p_kurcz']:>6} {mu['resets']:>6}"
+                     f" {worst(mu['recorded_vs_resim']):>15.2e} {worst(mu['des_vs_ide']):>10.2e}"
+                     f" {float(mu['max_static_rel_error_percent']):>10.2e}")
+    return "\n".join(lines)
 
 
 def cmd_bench(ns: argparse.Namespace) -> int:

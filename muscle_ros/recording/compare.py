@@ -6,13 +6,13 @@ and an IDE stepper, and reports the differences of both to the recorded outputs 
 each other (max over time, and the study's relative error (DES - IDE)/DES·100 % at the
 last sample of every stretch of constant inputs, i.e. the static states).  It returns a
 JSON-able dict; ``plot_bag_comparison`` draws surface-point displacements and forces for
-both solvers and their difference.  Numerics via muscle_ros.model only; no rclpy.
+both solvers and their difference.  A muscle group recording (metadata kind 'group') is
+handed to ``group_compare``; the replay of applied inputs both share is ``resim``.
+Numerics via muscle_ros.model only; no rclpy.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,14 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from .cdr_decode import decode_cdr
 from .errors import CompareError, RecordingError
 from .reader import BagReader
+from .resim import MIN_SEGMENT_S, clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
 
 __all__ = ["compare_bag", "plot_bag_comparison", "load_comparison", "Comparison"]
 
 OUTPUTS = ("applied_input", "contractile_force", "origin_force", "surface_points")
-MIN_SEGMENT_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -43,46 +42,7 @@ _CACHE: dict[tuple[str, float], Comparison] = {}
 
 
 def _topic(reader: BagReader, suffix: str) -> str | None:
-    found = [t for t in reader.topics if t == suffix or t.endswith("/" + suffix)]
-    if len(found) > 1:
-        raise CompareError(f"{reader.path}: several {suffix} topics {found}; one muscle per bag expected")
-    return found[0] if found else None
-
-
-def _json_field(meta: dict[str, str], key: str, path: Path) -> Any:
-    if key not in meta:
-        raise CompareError(f"{path}: metadata 'muscle_ros' has no {key!r} (keys: {sorted(meta)})")
-    try:
-        return json.loads(meta[key])
-    except ValueError as exc:
-        raise CompareError(f"{path}: metadata muscle_ros.{key} is not JSON ({exc})") from None
-
-
-def _stamp_values(reader: BagReader, topic: str | None, extract: Any) -> dict[int, Any]:
-    if topic is None:
-        return {}
-    msgtype = reader.topics[topic].msgtype
-    return {m.publish_time: extract(decode_cdr(m.data, msgtype)) for m in reader.messages([topic])}
-
-
-def _metrics(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
-    ok = np.isfinite(a) & np.isfinite(b)
-    if not ok.any():
-        return {"max_abs": float("nan"), "max_rel": float("nan")}
-    d = float(np.max(np.abs(a[ok] - b[ok])))
-    scale = float(np.max(np.abs(a[ok])))
-    return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
-
-
-def _clean(x: Any) -> Any:
-    """JSON-safe: NaN/inf as strings."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_clean(v) for v in x]
-    return x
+    return find_topic(reader, suffix)
 
 
 def load_comparison(path: "str | os.PathLike[str]") -> Comparison:
@@ -95,8 +55,7 @@ def load_comparison(path: "str | os.PathLike[str]") -> Comparison:
 
 
 def _load(path: Path) -> Comparison:
-    from ..model import Drive, chain_from_dict, make_stepper
-    from ..model.compare import relative_error_percent as _rel_percent
+    from ..model import chain_from_dict
 
     reader = BagReader(path)
     key = (str(reader.mcap_path.resolve()), reader.mcap_path.stat().st_mtime)
@@ -106,14 +65,16 @@ def _load(path: Path) -> Comparison:
     if meta is None:
         raise CompareError(f"{path}: no 'muscle_ros' metadata record; not a muscle node recording "
                            f"(metadata records: {sorted(reader.metadata)})")
-    chain = chain_from_dict(_json_field(meta, "chain", path))
-    params = _json_field(meta, "parameters", path)
+    if meta.get("kind") == "group":
+        raise CompareError(f"{path}: a muscle group recording; use muscle_ros.recording.group_compare")
+    chain = chain_from_dict(json_field(meta, "chain", path))
+    params = json_field(meta, "parameters", path)
     rate_hz = float(params.get("rate_hz", 1000.0))
     recorded_solver = str(params.get("solver", "des"))
     topics = {name: _topic(reader, name) for name in OUTPUTS}
     if topics["applied_input"] is None:
         raise CompareError(f"{path}: no applied_input topic; topics are {sorted(reader.topics)}")
-    applied_by_stamp = _stamp_values(reader, topics["applied_input"], lambda d: np.asarray(d["position"], float))
+    applied_by_stamp = stamp_values(reader, topics["applied_input"], lambda d: np.asarray(d["position"], float))
     stamps = np.array(sorted(applied_by_stamp), dtype=np.int64)
     if len(stamps) == 0:
         raise CompareError(f"{path}: applied_input has no messages")
@@ -122,9 +83,9 @@ def _load(path: Path) -> Comparison:
         raise CompareError(f"{path}: applied_input.position must hold 5 values "
                            "(external_force, activation, insertion_displacement, drive, step)")
     n = chain.n
-    pk_rec = _stamp_values(reader, topics["contractile_force"], lambda d: d["wrench"]["force"]["x"])
-    fo_rec = _stamp_values(reader, topics["origin_force"], lambda d: d["wrench"]["force"]["x"])
-    x_rec = _stamp_values(reader, topics["surface_points"], lambda d: np.asarray(d["position"], float))
+    pk_rec = stamp_values(reader, topics["contractile_force"], lambda d: d["wrench"]["force"]["x"])
+    fo_rec = stamp_values(reader, topics["origin_force"], lambda d: d["wrench"]["force"]["x"])
+    x_rec = stamp_values(reader, topics["surface_points"], lambda d: np.asarray(d["position"], float))
     N = len(stamps)
     nan_x = np.full(n, np.nan)
     recorded = {
@@ -132,57 +93,14 @@ def _load(path: Path) -> Comparison:
         "f_origin": np.array([fo_rec.get(s, np.nan) for s in stamps], float),
         "x": np.array([x_rec.get(s, nan_x) if len(x_rec.get(s, nan_x)) == n else nan_x for s in stamps], float),
     }
-    steppers = {"des": make_stepper(chain, "des", rate_hz), "ide": make_stepper(chain, "ide", rate_hz)}
-    sim = {k: {"p_kurcz": np.empty(N), "f_origin": np.empty(N), "x": np.empty((N, n))} for k in steppers}
-    resets = gaps = 0
-    prev = 0
-    for k in range(N):
-        pz, a, xc, drv, step = applied[k, :5]
-        step_i = int(round(step))
-        drive = Drive.FORCE if drv < 0.5 else Drive.DISPLACEMENT
-        if k and step_i <= prev:
-            resets += 1
-            for st in steppers.values():
-                st.reset()
-            prev = 0
-        missing = step_i - prev - 1 if k else 0
-        if missing > 0:  # steps whose applied_input was not recorded: hold these inputs over them
-            gaps += missing
-        for name, st in steppers.items():
-            for _ in range(max(missing, 0) + 1):
-                st.step(pz, a, xc, drive)
-            out = sim[name]
-            out["p_kurcz"][k] = st.p_kurcz
-            out["f_origin"][k] = st.f_origin
-            out["x"][k] = st.x
-        prev = step_i
+    rs = resimulate(chain, rate_hz, applied)
+    sim = rs.sim
     t = (stamps - stamps[0]) / 1e9
 
     def block(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any]:
-        return {q: _metrics(a[q], b[q]) for q in ("p_kurcz", "f_origin", "x")}
+        return {q: metrics(a[q], b[q]) for q in ("p_kurcz", "f_origin", "x")}
 
-    # Static states: last sample of every stretch of constant inputs lasting >= MIN_SEGMENT_S.
-    change = np.any(np.diff(applied[:, :4], axis=0) != 0, axis=1)
-    ends = list(np.nonzero(change)[0]) + [N - 1]
-    segments = []
-    start = 0
-    for e in ends:
-        if (e - start + 1) / rate_hz >= MIN_SEGMENT_S:
-            d, i = sim["des"], sim["ide"]
-            segments.append({
-                "t_end_s": float(t[e]),
-                "inputs": {"external_force": float(applied[e, 0]), "activation": float(applied[e, 1]),
-                           "insertion_displacement": float(applied[e, 2]),
-                           "drive": "force" if applied[e, 3] < 0.5 else "displacement"},
-                "des": {"p_kurcz": float(d["p_kurcz"][e]), "f_origin": float(d["f_origin"][e]), "x0": float(d["x"][e, 0])},
-                "ide": {"p_kurcz": float(i["p_kurcz"][e]), "f_origin": float(i["f_origin"][e]), "x0": float(i["x"][e, 0])},
-                "rel_error_percent": {
-                    "p_kurcz": _rel_percent(float(d["p_kurcz"][e]), float(i["p_kurcz"][e])),
-                    "f_origin": _rel_percent(float(d["f_origin"][e]), float(i["f_origin"][e])),
-                    "x0": _rel_percent(float(d["x"][e, 0]), float(i["x"][e, 0])),
-                },
-            })
-        start = e + 1
+    segments = static_segments(applied, t, rate_hz, sim)
     summary = {
         "bag": str(path),
         "node": meta.get("node", ""),
@@ -193,8 +111,8 @@ def _load(path: Path) -> Comparison:
         "steps": N,
         "duration_s": float(t[-1]) if N else 0.0,
         "first_step": int(round(applied[0, 4])),
-        "resets": resets,
-        "missing_steps": gaps,
+        "resets": rs.resets,
+        "missing_steps": rs.missing_steps,
         "recorded_outputs": {q: int(np.isfinite(recorded[q]).all(axis=-1).sum() if recorded[q].ndim > 1
                                     else np.isfinite(recorded[q]).sum()) for q in recorded},
         "des_vs_recorded": block(recorded, sim["des"]),
@@ -204,24 +122,33 @@ def _load(path: Path) -> Comparison:
         "max_static_rel_error_percent": max((abs(v) for s in segments for v in s["rel_error_percent"].values()),
                                             default=0.0),
     }
-    result = Comparison(_clean(summary), t, applied, recorded, sim)
+    result = Comparison(clean(summary), t, applied, recorded, sim)
     _CACHE.clear()
     _CACHE[key] = result
     return result
 
 
 def compare_bag(path: "str | os.PathLike[str]") -> dict[str, Any]:
-    """JSON-able summary of the DES/IDE re-simulation of a muscle recording."""
+    """JSON-able summary of the DES/IDE re-simulation of a muscle (or muscle group) recording."""
+    from .group_compare import compare_group_bag, is_group_bag
+
+    if is_group_bag(path):
+        return compare_group_bag(path)
     return load_comparison(path).summary
 
 
 def plot_bag_comparison(result: "dict[str, Any] | Comparison", png_path: "str | os.PathLike[str]") -> Path:
-    """Surface-point displacements and forces over time for both solvers, and their difference."""
+    """Surface-point displacements and forces over time for both solvers, and their difference
+    (a group recording: ``group_compare.plot_group_comparison``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .group_compare import GroupComparison, plot_group_comparison
+
+    if isinstance(result, GroupComparison) or (isinstance(result, dict) and result.get("kind") == "group"):
+        return plot_group_comparison(result, png_path)
     cmp = result if isinstance(result, Comparison) else load_comparison(result["bag"])
     s, t = cmp.summary, cmp.t
     des, ide, rec = cmp.sim["des"], cmp.sim["ide"], cmp.recorded

@@ -1,0 +1,149 @@
+"""Shared by the single-muscle and the group bag comparison: replaying applied inputs offline.
+
+``resimulate`` feeds one muscle's recorded ``applied_input`` rows (external_force,
+activation, insertion_displacement, drive code, step index; in step order) to a DES
+and an IDE ``Stepper``: a step index that does not increase is a reset, a step index
+that jumps holds the row's inputs over the steps that were not recorded.
+``static_segments`` picks the last sample of every stretch of constant inputs (the
+static states of the study's error measure).  Plus the bag helpers both use.
+Numerics via muscle_ros.model only; no rclpy.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .cdr_decode import decode_cdr
+from .errors import CompareError
+from .reader import BagReader
+
+__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "static_segments", "metrics", "clean",
+           "json_field", "stamp_values", "find_topic"]
+
+MIN_SEGMENT_S = 0.2
+SOLVERS = ("des", "ide")
+
+
+@dataclass(frozen=True)
+class Resimulation:
+    sim: dict[str, dict[str, np.ndarray]]   # solver -> p_kurcz (N,), f_origin (N,), x, v, element_force (N, n)
+    resets: int
+    missing_steps: int
+
+
+def resimulate(chain: Any, rate_hz: float, applied: np.ndarray) -> Resimulation:
+    """DES and IDE outputs after each of the N applied-input rows (N x 5) of one muscle."""
+    from ..model import Drive, make_stepper
+
+    steppers = {s: make_stepper(chain, s, rate_hz) for s in SOLVERS}
+    N, n = len(applied), chain.n
+    sim = {s: {"p_kurcz": np.empty(N), "f_origin": np.empty(N), "x": np.empty((N, n)), "v": np.empty((N, n)),
+               "element_force": np.empty((N, n))} for s in steppers}
+    resets = gaps = 0
+    prev = 0
+    for k in range(N):
+        pz, a, xc, drv, step = applied[k, :5]
+        step_i = int(round(step))
+        drive = Drive.FORCE if drv < 0.5 else Drive.DISPLACEMENT
+        if k and step_i <= prev:
+            resets += 1
+            for st in steppers.values():
+                st.reset()
+            prev = 0
+        missing = step_i - prev - 1 if k else 0
+        if missing > 0:  # steps whose applied_input was not recorded: hold these inputs over them
+            gaps += missing
+        for name, st in steppers.items():
+            for _ in range(max(missing, 0) + 1):
+                st.step(pz, a, xc, drive)
+            out = sim[name]
+            out["p_kurcz"][k] = st.p_kurcz
+            out["f_origin"][k] = st.f_origin
+            out["x"][k] = st.x
+            out["v"][k] = st.v
+            out["element_force"][k] = st.element_force
+        prev = step_i
+    return Resimulation(sim, resets, gaps)
+
+
+def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
+                    sim: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]]:
+    """DES vs IDE at the last sample of every stretch of constant inputs lasting >= MIN_SEGMENT_S."""
+    from ..model.compare import relative_error_percent as rel_percent
+
+    N = len(applied)
+    change = np.any(np.diff(applied[:, :4], axis=0) != 0, axis=1)
+    ends = [int(e) for e in np.nonzero(change)[0]] + [N - 1]
+    segments = []
+    start = 0
+    d, i = sim["des"], sim["ide"]
+    for e in ends:
+        if (e - start + 1) / rate_hz >= MIN_SEGMENT_S:
+            segments.append({
+                "t_end_s": float(t[e]),
+                "inputs": {"external_force": float(applied[e, 0]), "activation": float(applied[e, 1]),
+                           "insertion_displacement": float(applied[e, 2]),
+                           "drive": "force" if applied[e, 3] < 0.5 else "displacement"},
+                "des": {"p_kurcz": float(d["p_kurcz"][e]), "f_origin": float(d["f_origin"][e]),
+                        "x0": float(d["x"][e, 0])},
+                "ide": {"p_kurcz": float(i["p_kurcz"][e]), "f_origin": float(i["f_origin"][e]),
+                        "x0": float(i["x"][e, 0])},
+                "rel_error_percent": {
+                    "p_kurcz": rel_percent(float(d["p_kurcz"][e]), float(i["p_kurcz"][e])),
+                    "f_origin": rel_percent(float(d["f_origin"][e]), float(i["f_origin"][e])),
+                    "x0": rel_percent(float(d["x"][e, 0]), float(i["x"][e, 0])),
+                },
+            })
+        start = e + 1
+    return segments
+
+
+def metrics(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+    """max |a - b| and that over max |a|, over the samples where both are finite."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    if not ok.any():
+        return {"max_abs": float("nan"), "max_rel": float("nan")}
+    d = float(np.max(np.abs(a[ok] - b[ok])))
+    scale = float(np.max(np.abs(a[ok])))
+    return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
+
+
+def clean(x: Any) -> Any:
+    """JSON-safe: NaN/inf as strings."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    if isinstance(x, dict):
+        return {k: clean(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [clean(v) for v in x]
+    return x
+
+
+def json_field(meta: dict[str, str], key: str, path: Path) -> Any:
+    if key not in meta:
+        raise CompareError(f"{path}: metadata 'muscle_ros' has no {key!r} (keys: {sorted(meta)})")
+    try:
+        return json.loads(meta[key])
+    except ValueError as exc:
+        raise CompareError(f"{path}: metadata muscle_ros.{key} is not JSON ({exc})") from None
+
+
+def stamp_values(reader: BagReader, topic: str | None, extract: Callable[[dict[str, Any]], Any]) -> dict[int, Any]:
+    """Decoded values of ``topic`` by publish time (the tick's stamp for the node's outputs)."""
+    if topic is None:
+        return {}
+    msgtype = reader.topics[topic].msgtype
+    return {m.publish_time: extract(decode_cdr(m.data, msgtype)) for m in reader.messages([topic])}
+
+
+def find_topic(reader: BagReader, suffix: str, what: str = "one muscle per bag expected") -> str | None:
+    found = [t for t in reader.topics if t == suffix or t.endswith("/" + suffix)]
+    if len(found) > 1:
+        raise CompareError(f"{reader.path}: several {suffix} topics {found}; {what}")
+    return found[0] if found else None

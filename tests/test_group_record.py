@@ -1,0 +1,165 @@
+"""A muscle group's recording over real DDS (issue 7, item 4): `record:=` writes one bag,
+`compare BAG` re-simulates every muscle exactly, `replay BAG` drives a fresh group again."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from muscle_ros.ros.probe import NodeProcess  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+DOMAIN = os.getpid() % 200 + 20 + 41
+GROUP = "muscle_ros.ros.group_node"
+MUSCLES = ["a", "b", "c", "d"]
+FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3", "M1_II_A1"]
+SOLVERS = ["des", "ide", "des", "ide"]
+DRIVES = ["force", "force", "displacement", "displacement"]
+
+
+def _args(ns: str, record: Path) -> list[str]:
+    args = ["-r", f"__ns:={ns}", "-r", "__node:=muscles", "-p", "muscles:=[a,b,c,d]",
+            "-p", "force_limit:=100.0", "-p", "displacement_limit:=0.1", "-p", f"record:={record}"]
+    for nm, f, s, d in zip(MUSCLES, FORMS, SOLVERS, DRIVES):
+        args += ["-p", f"{nm}.form:={f}", "-p", f"{nm}.solver:={s}", "-p", f"{nm}.drive:={d}"]
+    return args
+
+
+# the controller's commands: 8 stretches of 0.2 s, each muscle its own values
+ACTS = [[round(0.1 + 0.1 * k, 2), round(0.9 - 0.1 * k, 2), round(0.05 * k, 2), 1.0 if k % 2 else 0.3]
+        for k in range(8)]
+FORCES = [[2.0 * k, -1.5 * k, 0.0, 0.0] for k in range(8)]
+XCMD = [[0.0, 0.0, -0.0005 * k, 0.0004 * (k % 3)] for k in range(8)]
+
+
+def _applied(bag: Path, topic_suffix: str = "muscles/applied_input") -> np.ndarray:
+    from muscle_ros.recording import BagReader
+    from muscle_ros.recording.cdr_decode import decode_cdr
+
+    r = BagReader(bag)
+    (topic,) = [t for t in r.topics if t.endswith(topic_suffix)]
+    return np.array([decode_cdr(m.data, r.topics[topic].msgtype)["position"] for m in r.messages([topic])])
+
+
+def _distinct(rows: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
+    out: list[tuple[float, ...]] = []
+    for r in rows:
+        if not out or out[-1] != r:
+            out.append(r)
+    return out
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    from muscle_ros.ros.group_probe import GroupProbe
+
+    bag = tmp_path_factory.mktemp("group_rec") / "run"
+    node = NodeProcess(DOMAIN, _args("/g", bag), module=GROUP)
+    probe = GroupProbe(DOMAIN, "/g", listen=("state",))
+    try:
+        probe.wait_connected(timeout=240.0)     # start-up may derive IDE coefficients (a fresh cache)
+        for act, force, x in zip(ACTS, FORCES, XCMD):
+            end = time.monotonic() + 0.2
+            while time.monotonic() < end:
+                probe.publish("external_force", force)
+                probe.publish("activation", act)
+                probe.publish("insertion_displacement", x)
+                time.sleep(0.02)
+        time.sleep(0.2)
+    finally:
+        probe.close()
+        rc = node.stop()
+    assert rc == 0, node.output
+    return bag
+
+
+def test_compare_group_bag_every_muscle_exact(recorded):
+    from muscle_ros.recording.compare import compare_bag
+
+    s = compare_bag(recorded)
+    assert s["kind"] == "group" and s["muscles"] == 4 and s["steps"] > 1000
+    assert [mu["name"] for mu in s["per_muscle"]] == MUSCLES
+    assert [mu["form"] for mu in s["per_muscle"]] == FORMS
+    assert [mu["solver"] for mu in s["per_muscle"]] == SOLVERS
+    assert [mu["drive"] for mu in s["per_muscle"]] == DRIVES
+    for mu in s["per_muscle"]:
+        assert mu["recorded_outputs"]["p_kurcz"] >= 0.95 * s["steps"], mu["recorded_outputs"]
+        for q, v in mu["recorded_vs_resim"].items():
+            assert v["max_rel"] <= 1e-12, (mu["name"], q, v)
+        for q in ("x0", "p_kurcz", "f_origin", "x", "element_force"):
+            assert mu["des_vs_ide"][q]["max_rel"] <= 1e-6, (mu["name"], q, mu["des_vs_ide"][q])
+        assert mu["static_states"], mu["name"]          # the 0.2 s stretches of constant inputs
+    # the inputs the muscles applied are the controller's, in order
+    ap = _applied(recorded).reshape(-1, 4, 5)
+    seq = _distinct([tuple(r) for r in ap[:, :, 1]])
+    assert [list(r) for r in seq if any(r)] == [list(map(float, a)) for a in ACTS]
+    # a recording of mixed forces/displacements: the drives' columns are as configured
+    assert np.all(ap[:, :, 3] == [0.0, 0.0, 1.0, 1.0])
+    print(json.dumps({mu["name"]: {"recorded_vs_resim": max(v["max_rel"] for v in mu["recorded_vs_resim"].values()),
+                                   "des_vs_ide": max(v["max_rel"] for v in mu["des_vs_ide"].values())}
+                      for mu in s["per_muscle"]}))
+
+
+def test_compare_cli_json_text_and_plot(recorded, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    png = tmp_path / "group.png"
+    proc = subprocess.run([sys.executable, "-m", "muscle_ros", "compare", str(recorded), "--json", "--plot", str(png)],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert [mu["name"] for mu in s["per_muscle"]] == MUSCLES
+    assert s["max_rel_recorded_vs_resim"] <= 1e-12 and s["max_rel_des_vs_ide"] <= 1e-6
+    assert png.stat().st_size > 10_000
+    proc = subprocess.run([sys.executable, "-m", "muscle_ros", "compare", str(recorded)],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    rows = [ln.split() for ln in proc.stdout.splitlines() if ln.startswith("  ") and ln.split()[0] in MUSCLES]
+    assert [r[0] for r in rows] == MUSCLES and [r[1] for r in rows] == FORMS
+    assert all(float(r[6]) <= 1e-12 for r in rows)
+
+
+def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
+    """The group bag's array inputs, replayed (remapped to another namespace), drive a fresh group."""
+    out = tmp_path / "again"
+    node = NodeProcess(DOMAIN, _args("/h", out), module=GROUP)
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN)}
+    remap = [a for t in ("external_force", "activation", "insertion_displacement")
+             for a in ("-r", f"/g/muscles/{t}:=/h/muscles/{t}")]
+    try:
+        proc = subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(recorded), "--wait", "120",
+                               "--ros-args", *remap], capture_output=True, text=True, timeout=240, env=env)
+        assert proc.returncode == 0, proc.stderr
+        stats = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert set(stats["published"]) == {f"/g/muscles/{t}" for t in ("external_force", "activation",
+                                                                        "insertion_displacement")}
+        assert min(stats["published"].values()) >= 0.9 * 8 * 10
+        time.sleep(0.3)
+    finally:
+        rc = node.stop()
+    assert rc == 0, node.output
+    src = _applied(recorded).reshape(-1, 4, 5)
+    again = _applied(out).reshape(-1, 4, 5)
+    for col in (0, 1, 2):       # external_force, activation, insertion_displacement: the same sequence of values
+        want = [r for r in _distinct([tuple(r) for r in src[:, :, col]]) if any(r)]
+        got = [r for r in _distinct([tuple(r) for r in again[:, :, col]]) if any(r)]
+        assert got == want, (col, got, want)
+    # each stretch held about as long as recorded (±30 ticks on a loaded machine)
+    runs_src = [len(list(g)) for _k, g in itertools.groupby(map(tuple, src[:, :, 1])) if any(_k)]
+    runs_again = [len(list(g)) for _k, g in itertools.groupby(map(tuple, again[:, :, 1])) if any(_k)]
+    assert len(runs_src) == len(runs_again)
+    assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1])), (runs_src, runs_again)
+    from muscle_ros.recording.compare import compare_bag
+
+    s = compare_bag(out)         # the replay-driven group is exact too
+    assert s["node"] == "/h/muscles" and s["max_rel_recorded_vs_resim"] <= 1e-12
