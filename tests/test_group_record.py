@@ -130,15 +130,13 @@ def test_compare_cli_json_text_and_plot(recorded, tmp_path):
 
 
 def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
-    """The group bag's array inputs, replayed (remapped to another namespace), drive a fresh group."""
+    """The group bag's array inputs, replayed into another namespace, drive a fresh group."""
     out = tmp_path / "again"
     node = NodeProcess(DOMAIN, _args("/h", out), module=GROUP)
     env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN)}
-    remap = [a for t in ("external_force", "activation", "insertion_displacement")
-             for a in ("-r", f"/g/muscles/{t}:=/h/muscles/{t}")]
     try:
         proc = subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(recorded), "--wait", "120",
-                               "--ros-args", *remap], capture_output=True, text=True, timeout=240, env=env)
+                               "--namespace", "/h"], capture_output=True, text=True, timeout=240, env=env)
         assert proc.returncode == 0, proc.stderr
         stats = json.loads(proc.stdout.strip().splitlines()[-1])
         assert set(stats["published"]) == {f"/g/muscles/{t}" for t in ("external_force", "activation",
@@ -163,3 +161,21 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
 
     s = compare_bag(out)         # the replay-driven group is exact too
     assert s["node"] == "/h/muscles" and s["max_rel_recorded_vs_resim"] <= 1e-12
+
+
+def test_replay_topic_selection_and_namespace_of_a_group_bag(recorded):
+    from muscle_ros.recording import BagReader, RecordingError
+    from muscle_ros.ros.replay import ReplayOptions, default_topics, target_names
+
+    r = BagReader(recorded)
+    topics = default_topics(r)
+    inputs = {f"/g/muscles/{t}" for t in ("external_force", "activation", "insertion_displacement")}
+    assert set(topics) == inputs                           # no outputs, no /diagnostics
+    assert all(r.topics[t].msgtype == "std_msgs/msg/Float64MultiArray" for t in topics)
+    assert target_names(r, topics, None) == {t: t for t in topics}
+    assert target_names(r, topics, "/arm2/") == {t: "/arm2" + t[2:] for t in topics}
+    assert target_names(r, topics, "/") == {t: t[2:] for t in topics}
+    with pytest.raises(RecordingError, match="not in the recorded node's namespace /g"):
+        target_names(r, ["/diagnostics"], "/h")
+    with pytest.raises(RecordingError, match="namespace='h' is invalid"):
+        ReplayOptions(namespace="h")

@@ -96,7 +96,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     stop = _StopFlag()
     try:
         opts = ReplayOptions(rate=ns.rate, loop=ns.loop, topics=tuple(ns.topics) if ns.topics else None,
-                             clock_hz=ns.clock, wait_s=ns.wait)
+                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace)
     except RecordingError as exc:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
@@ -154,6 +154,8 @@ def register(sub: Any) -> None:
                    help="publish /clock at HZ (default 40, as ros2 bag play --clock)")
     p.add_argument("--wait", type=float, default=2.0, metavar="S",
                    help="wait up to S seconds for subscribers before starting (default 2)")
+    p.add_argument("--namespace", default=None, metavar="NS",
+                   help="publish the recorded node's topics under namespace NS instead (e.g. /arm2)")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("recover", help="rebuild a complete, indexed bag after a crash")

@@ -5,7 +5,13 @@ Messages go out raw (the recorded CDR bytes) in log-time order at
 published on /clock (rosgraph_msgs/Clock, best effort, keep last 1 — rclcpp's ClockQoS,
 as ``ros2 bag play --clock`` does) so ``use_sim_time`` nodes follow the recording.
 Default topics: a muscle node's recording replays only its input topics (so the bag
-drives a live node again); any other bag replays every topic.
+drives a live node again): a single node's Float64 ``external_force``, ``activation``,
+``insertion_displacement``; a muscle group's (metadata kind 'group') Float64MultiArray
+``muscles/external_force``, ``muscles/activation``, ``muscles/insertion_displacement``
+(entries in the recorded ``muscles`` order: the live group must list the same muscles).
+Any other bag replays every topic.  ``namespace`` moves the topics of the recorded node's
+namespace (from the metadata's node name) to another one, e.g. the recording of /arm/muscles
+drives /arm2/muscles; ``--ros-args -r FROM:=TO`` remaps single topics.
 """
 
 from __future__ import annotations
@@ -19,9 +25,10 @@ from ..recording import BagReader, RecordingError
 from ..recording.qos import Durability, QosProfile, Reliability
 from .recorder import message_class
 
-__all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "INPUT_TOPICS"]
+__all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "target_names", "INPUT_TOPICS"]
 
 INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")
+GROUP_INPUT_TOPICS = tuple(f"muscles/{t}" for t in INPUT_TOPICS)
 
 
 @dataclass(frozen=True)
@@ -31,8 +38,13 @@ class ReplayOptions:
     topics: tuple[str, ...] | None = None
     clock_hz: float | None = None
     wait_s: float = 2.0   # wait up to this long for every publisher to be matched before starting
+    namespace: str | None = None   # publish the recorded node's namespace's topics under this one
 
     def __post_init__(self) -> None:
+        ns = self.namespace
+        if ns is not None and not (ns.startswith("/") and "//" not in ns and
+                                   all(c.isalnum() or c in "_/" for c in ns)):
+            raise RecordingError(f"namespace={ns!r} is invalid: expected an absolute ROS namespace such as /arm")
         if not (self.rate > 0):
             raise RecordingError(f"rate={self.rate!r} is invalid: expected a number > 0")
         if self.clock_hz is not None and not (self.clock_hz > 0):
@@ -51,11 +63,34 @@ class ReplayStats:
 
 
 def default_topics(reader: BagReader) -> list[str]:
-    if "muscle_ros" in reader.metadata:
-        inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
+    meta = reader.metadata.get("muscle_ros")
+    if meta is not None:
+        if meta.get("kind") == "group":
+            inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in GROUP_INPUT_TOPICS)]
+        else:
+            inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
         if inputs:
             return inputs
     return list(reader.topics)
+
+
+def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None) -> dict[str, str]:
+    """Bag topic -> the name to publish it on: itself, or moved from the recorded node's namespace."""
+    if namespace is None:
+        return {t: t for t in topics}
+    fqn = (reader.metadata.get("muscle_ros") or {}).get("node", "")
+    if not fqn.startswith("/"):
+        raise RecordingError(f"{reader.path}: --namespace needs a muscle_ros recording (its metadata names the "
+                             "recorded node); remap single topics with --ros-args -r FROM:=TO")
+    old = fqn.rsplit("/", 1)[0]                       # "" for a node in the root namespace
+    new = namespace.rstrip("/")
+    out = {}
+    for t in topics:
+        if old and not t.startswith(old + "/"):
+            raise RecordingError(f"topic {t} is not in the recorded node's namespace {old}; "
+                                 "remap it with --ros-args -r FROM:=TO")
+        out[t] = new + t[len(old):]
+    return out
 
 
 def _publisher_qos(profiles: Sequence[QosProfile]) -> Any:
@@ -82,6 +117,7 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
     unknown = [t for t in topics if t not in reader.topics]
     if unknown:
         raise RecordingError(f"topics {unknown} are not in {bag}; it has {sorted(reader.topics)}")
+    names = target_names(reader, topics, options.namespace)
     pubs: dict[str, Any] = {}
     for t in topics:
         info = reader.topics[t]
@@ -89,7 +125,7 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
             cls = message_class(info.msgtype)
         except (ImportError, AttributeError, ValueError) as exc:
             raise RecordingError(f"cannot publish {t}: type {info.msgtype!r} is not installed ({exc})") from None
-        pubs[t] = node.create_publisher(cls, t, _publisher_qos(info.qos))
+        pubs[t] = node.create_publisher(cls, names[t], _publisher_qos(info.qos))
     clock_pub = None
     if options.clock_hz:
         clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -109,7 +145,8 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
     if not messages:
         say(f"{bag}: no messages on {topics}")
         return stats
-    say(f"replaying {len(messages)} messages on {topics} at rate {options.rate}")
+    moved = f" as {[names[t] for t in topics]}" if options.namespace is not None else ""
+    say(f"replaying {len(messages)} messages on {topics}{moved} at rate {options.rate}")
     t_first = messages[0].log_time
     clock_msg = Clock()
     clock_period = 1.0 / options.clock_hz if options.clock_hz else 0.0
