@@ -100,6 +100,14 @@ def test_compare_group_bag_every_muscle_exact(recorded):
         for q in ("x0", "p_kurcz", "f_origin", "x", "element_force"):
             assert mu["des_vs_ide"][q]["max_rel"] <= 1e-6, (mu["name"], q, mu["des_vs_ide"][q])
         assert mu["static_states"], mu["name"]          # the 0.2 s stretches of constant inputs
+    # the batched re-simulation (one BatchStepper per solver) is bitwise the per-muscle Steppers'
+    from muscle_ros.recording.group_compare import load_group_comparison
+
+    batched, single = load_group_comparison(recorded), load_group_comparison(recorded, batched=False)
+    for i in range(4):
+        for solver in ("des", "ide"):
+            for q, arr in batched.sim[i][solver].items():
+                assert np.array_equal(arr, single.sim[i][solver][q]), (MUSCLES[i], solver, q)
     # the inputs the muscles applied are the controller's, in order
     ap = _applied(recorded).reshape(-1, 4, 5)
     seq = _distinct([tuple(r) for r in ap[:, :, 1]])

@@ -3,8 +3,8 @@
 The group node's ``muscle_ros`` metadata holds per muscle its chain, solver, drive and
 parameters, and the layout of ``muscles/applied_input`` (JointState, names
 ``<muscle>/<field>``, m x 5 muscle-major).  Every muscle's applied rows are replayed
-through a DES and an IDE Stepper exactly as for a single muscle (``resim.resimulate``:
-drive code, step index, resets, unrecorded steps) and compared, per muscle, with the
+through DES and IDE exactly as for a single muscle (drive code, step index, resets,
+unrecorded steps; ``resim.resimulate_group``: one BatchStepper per solver) and compared, per muscle, with the
 recorded ``muscles/state`` (x_0, v_0, P_kurcz), ``muscles/origin_force`` and
 ``muscles/surface_points`` (x, v, element force).  ``recorded_vs_resim`` is the
 recording against the re-simulation with the muscle's own solver (the node's claim
@@ -23,7 +23,8 @@ import numpy as np
 
 from .errors import CompareError, RecordingError
 from .reader import BagReader
-from .resim import clean, find_topic, json_field, metrics, resimulate, stamp_values, static_segments
+from .resim import (Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values,
+                    static_segments)
 
 __all__ = ["GroupComparison", "QUANTITIES", "compare_group_bag", "is_group_bag", "load_group_comparison",
            "plot_group_comparison"]
@@ -60,16 +61,17 @@ def _rows(names: list[str], layout: list[str], what: str, path: Path) -> np.ndar
     return np.array([where[nm] for nm in layout], dtype=np.intp)
 
 
-def load_group_comparison(path: "str | os.PathLike[str]") -> GroupComparison:
+def load_group_comparison(path: "str | os.PathLike[str]", *, batched: bool = True) -> GroupComparison:
+    """``batched=False`` re-simulates every muscle with its own single-muscle Steppers instead."""
     try:
-        return _load(Path(path))
+        return _load(Path(path), batched)
     except CompareError:
         raise
     except RecordingError as exc:
         raise CompareError(str(exc)) from None
 
 
-def _load(path: Path) -> GroupComparison:
+def _load(path: Path, batched: bool) -> GroupComparison:
     from ..model import chain_from_dict
 
     reader = BagReader(path)
@@ -122,12 +124,14 @@ def _load(path: Path) -> GroupComparison:
     point_names = [f"{nm}/x{j}" for nm, c in zip(names, chains) for j in range(c.n)]
     px, pv, pf = columns(topics["surface_points"], ("position", "velocity", "effort"), point_names, len(nan_p))
     t = (stamps - stamps[0]) / 1e9
+    resims: list[Resimulation] = (resimulate_group(chains, rate_hz, applied) if batched else
+                                  [resimulate(c, rate_hz, applied[:, i, :]) for i, c in enumerate(chains)])
     recorded, sims, per_muscle = [], [], []
     for i, (mu, chain) in enumerate(zip(muscles, chains)):
         lo, hi = int(offsets[i]), int(offsets[i + 1])
         rec = {"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
                "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]}
-        rs = resimulate(chain, rate_hz, applied[:, i, :])
+        rs = resims[i]
         sim = {s: {**q, "x0": q["x"][:, 0], "v0": q["v"][:, 0]} for s, q in rs.sim.items()}
         solver = str(mu.get("solver", "des"))
         if solver not in sim:

@@ -4,6 +4,9 @@
 activation, insertion_displacement, drive code, step index; in step order) to a DES
 and an IDE ``Stepper``: a step index that does not increase is a reset, a step index
 that jumps holds the row's inputs over the steps that were not recorded.
+``resimulate_group`` does the same for the m muscles of a group recording with one
+``BatchStepper`` per solver (bitwise equal to the Steppers; one batched step per recorded
+tick), falling back to ``resimulate`` per muscle when the muscles lost different ticks.
 ``static_segments`` picks the last sample of every stretch of constant inputs (the
 static states of the study's error measure).  Plus the bag helpers both use.
 Numerics via muscle_ros.model only; no rclpy.
@@ -15,7 +18,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -23,7 +26,7 @@ from .cdr_decode import decode_cdr
 from .errors import CompareError
 from .reader import BagReader
 
-__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "static_segments", "metrics", "clean",
+__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "resimulate_group", "static_segments", "metrics", "clean",
            "json_field", "stamp_values", "find_topic"]
 
 MIN_SEGMENT_S = 0.2
@@ -70,6 +73,50 @@ def resimulate(chain: Any, rate_hz: float, applied: np.ndarray) -> Resimulation:
             out["element_force"][k] = st.element_force
         prev = step_i
     return Resimulation(sim, resets, gaps)
+
+
+def resimulate_group(chains: Sequence[Any], rate_hz: float, applied: np.ndarray) -> list[Resimulation]:
+    """``resimulate`` for every muscle of ``applied`` (N x m x 5), batched."""
+    from ..model.batch import BatchStepper
+
+    N, m = applied.shape[0], applied.shape[1]
+    steps = np.rint(applied[:, :, 4]).astype(np.int64)
+    reset = np.zeros((N, m), dtype=bool)
+    reset[1:] = steps[1:] <= steps[:-1]
+    missing = np.zeros((N, m), dtype=np.int64)
+    missing[1:] = steps[1:] - np.where(reset[1:], 0, steps[:-1]) - 1
+    if np.any(missing.min(axis=1) != missing.max(axis=1)):     # muscles lost different ticks: one by one
+        return [resimulate(c, rate_hz, applied[:, i, :]) for i, c in enumerate(chains)]
+    extra: list[int] = [int(e) for e in np.maximum(missing[:, 0], 0)]
+    ext, act, xcmd = (np.ascontiguousarray(applied[:, :, k]) for k in range(3))
+    drive = np.where(applied[:, :, 3] < 0.5, 0, 1).astype(np.int8)
+    any_reset: list[bool] = [bool(r.any()) for r in reset]
+    offsets = np.concatenate([[0], np.cumsum([c.n for c in chains])]).astype(np.intp)
+    total = int(offsets[-1])
+    sims: dict[str, dict[str, np.ndarray]] = {}
+    for solver in SOLVERS:
+        b = BatchStepper.build(chains, [solver] * m, rate_hz)
+        out = {"p_kurcz": np.empty((N, m)), "f_origin": np.empty((N, m)), "x": np.empty((N, total)),
+               "v": np.empty((N, total)), "element_force": np.empty((N, total))}
+        for k in range(N):
+            if any_reset[k]:
+                b.reset(reset[k])
+            for _ in range(int(extra[k]) + 1):
+                b.step(ext[k], act[k], xcmd[k], drive[k])
+            out["p_kurcz"][k] = b.p_kurcz
+            out["f_origin"][k] = b.f_origin
+            out["x"][k] = b.surface_x
+            out["v"][k] = b.surface_v
+            out["element_force"][k] = b.surface_f
+        sims[solver] = out
+    result = []
+    for i in range(m):
+        lo, hi = int(offsets[i]), int(offsets[i + 1])
+        sim = {s: {"p_kurcz": q["p_kurcz"][:, i].copy(), "f_origin": q["f_origin"][:, i].copy(),
+                   "x": q["x"][:, lo:hi].copy(), "v": q["v"][:, lo:hi].copy(),
+                   "element_force": q["element_force"][:, lo:hi].copy()} for s, q in sims.items()}
+        result.append(Resimulation(sim, int(reset[:, i].sum()), int(np.maximum(missing[:, i], 0).sum())))
+    return result
 
 
 def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,

@@ -1,0 +1,57 @@
+"""recording.resim.resimulate_group (the group compare's batched replay of applied inputs)
+against the single-muscle replay: resets of all or some muscles, ticks lost by all or some."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from muscle_ros.model import form
+from muscle_ros.recording.resim import resimulate, resimulate_group
+
+FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3"]
+RATE = 1000.0
+
+
+def _applied(rng: np.random.Generator, steps: np.ndarray) -> np.ndarray:
+    N, m = steps.shape
+    a = np.zeros((N, m, 5))
+    seg = np.repeat(rng.uniform(size=(N // 20 + 1, m, 3)), 20, axis=0)[:N]
+    a[:, :, 0] = (seg[:, :, 0] - 0.5) * 20.0
+    a[:, :, 1] = seg[:, :, 1]
+    a[:, :, 2] = (seg[:, :, 2] - 0.5) * 0.004
+    a[:, 2, 3] = 1.0                               # muscle 2 displacement-driven
+    a[:, 2, 0] = 0.0
+    a[:, :2, 2] = 0.0
+    a[:, :, 4] = steps
+    return a
+
+
+def _steps(N: int, m: int) -> np.ndarray:
+    s = np.tile(np.arange(1, N + 1), (m, 1)).T.copy()
+    s[60:] -= 60                                   # a reset of the whole group at row 60
+    s[90:] += 3                                    # 3 ticks lost by every muscle
+    return s
+
+
+@pytest.mark.parametrize("case", ["group", "one_muscle_reset", "one_muscle_lost"])
+def test_batched_equals_per_muscle(case):
+    rng = np.random.default_rng(7)
+    chains = [form(f) for f in FORMS]
+    steps = _steps(150, 3)
+    if case == "one_muscle_reset":                 # a model fault resets muscle 1 alone at row 120
+        steps[120:, 1] = np.arange(1, 31)
+    if case == "one_muscle_lost":                  # muscle 0 skips 2 more ticks: the per-muscle fallback
+        steps[130:, 0] += 2
+    applied = _applied(rng, steps)
+    got = resimulate_group(chains, RATE, applied)
+    for i, ch in enumerate(chains):
+        want = resimulate(ch, RATE, applied[:, i, :])
+        assert got[i].resets == want.resets and got[i].missing_steps == want.missing_steps
+        for solver, q in want.sim.items():
+            for k, arr in q.items():
+                assert np.array_equal(got[i].sim[solver][k], arr), (i, solver, k)
+    assert got[0].resets == 1 and got[1].resets == (2 if case == "one_muscle_reset" else 1)
+    assert got[0].missing_steps == (5 if case == "one_muscle_lost" else 3)
+    # the outputs move (not all zeros: the inputs reached the steppers)
+    assert all(np.ptp(r.sim["des"]["p_kurcz"]) > 0 for r in got)
