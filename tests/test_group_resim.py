@@ -55,3 +55,44 @@ def test_batched_equals_per_muscle(case):
     assert got[0].missing_steps == (5 if case == "one_muscle_lost" else 3)
     # the outputs move (not all zeros: the inputs reached the steppers)
     assert all(np.ptp(r.sim["des"]["p_kurcz"]) > 0 for r in got)
+
+
+def _group_bag(path, layout_rows, with_applied=True):
+    import json
+
+    from muscle_ros.recording import BagWriter
+    from test_recording_compare import _joints
+
+    ch = form("M1_I_A1")
+    w = BagWriter(path)
+    w.add_topic("/g/muscles/applied_input", "sensor_msgs/msg/JointState")
+    w.add_metadata("muscle_ros", {
+        "node": "/g/muscles", "kind": "group", "rate_hz": "1000.0",
+        "muscles": json.dumps([{"name": "a", "chain": ch.to_dict(), "solver": "des", "drive": "force"}]),
+        "applied_input_layout": json.dumps({"rows": layout_rows,
+                                            "columns": ["external_force", "activation", "insertion_displacement",
+                                                        "drive", "step"]})})
+    if with_applied:
+        t0 = 1_700_000_000_000_000_000
+        for k in range(3):
+            w.write("/g/muscles/applied_input",
+                    _joints(t0 + k * 10**6, [f"a/{f}" for f in ("external_force", "activation",
+                                                               "insertion_displacement", "drive", "step")],
+                            [1.0, 0.5, 0.0, 0.0, k + 1]), t0 + k * 10**6, t0 + k * 10**6)
+    w.close()
+    return path
+
+
+def test_group_bag_errors_name_the_problem(tmp_path, capsys):
+    from muscle_ros.cli import main
+    from muscle_ros.recording.compare import compare_bag
+    from muscle_ros.recording.errors import CompareError
+
+    ok = compare_bag(_group_bag(tmp_path / "ok", ["a"]))
+    assert ok["kind"] == "group" and ok["steps"] == 3 and ok["per_muscle"][0]["recorded_outputs"]["p_kurcz"] == 0
+    with pytest.raises(CompareError, match="applied_input_layout"):
+        compare_bag(_group_bag(tmp_path / "bad_layout", ["b"]))
+    with pytest.raises(CompareError, match="no muscles/applied_input topic|has no messages"):
+        compare_bag(_group_bag(tmp_path / "empty", ["a"], with_applied=False))
+    assert main(["compare", str(tmp_path / "bad_layout")]) == 2
+    assert "applied_input_layout" in capsys.readouterr().err
