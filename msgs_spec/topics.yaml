@@ -134,7 +134,16 @@ group:
       type: std_msgs/msg/Float64MultiArray
       qos: input
       fields:
-        data: {meaning: "imposed x_0 per muscle at the end of the next step (displacement drive; ignored in force drive)", unit: m}
+        data: {meaning: "imposed x_0 per muscle at the end of the next step (displacement drive; ignored in force drive and for joint-space muscles)", unit: m}
+    - name: /joint_states
+      direction: in
+      type: sensor_msgs/msg/JointState
+      qos: input
+      when: joint_space
+      fields:
+        header.stamp: {meaning: "the time of the angles (ROS clock); applied at stamp + input_delay, interpolated as hold_insertion_displacement (one jitter buffer per joint); zero = from the next tick", unit: s}
+        name: {meaning: "joint names; each joint-space muscle uses the entry named by <muscle>.joint (missing: rejected for that joint, counted per muscle, last good angle held)"}
+        position: {meaning: "joint angle q; x_0 = integral of <muscle>.moment_arm from <muscle>.joint_ref to q (OpenSim convention r = -dL/dq)", unit: rad}
     - name: muscles/state
       direction: out
       type: sensor_msgs/msg/JointState
@@ -172,6 +181,26 @@ group:
         header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
         name: {meaning: "<muscle>/<joint_name>, muscle-major (m x 5)"}
         position: {meaning: "per muscle the values its step used, as applied_input of a single node"}
+    - name: joint_torques
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      when: joint_space
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "the joints of the group's joint-space muscles, in order of first appearance in 'muscles'"}
+        position: {meaning: "the joint angle q the tick used", unit: rad}
+        effort: {meaning: "joint torque: sum over the muscles on the joint of r(q) * F_t, F_t = -P_kurcz", unit: N*m}
+    - name: muscles/moment
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      when: joint_space
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "the joint-space muscles in configured order"}
+        position: {meaning: "moment arm r(q) at the tick's angle", unit: m}
+        effort: {meaning: "the muscle's moment about its joint, tau = r(q) * F_t, F_t = -P_kurcz", unit: N*m}
     - name: /diagnostics
       direction: out
       type: diagnostic_msgs/msg/DiagnosticArray

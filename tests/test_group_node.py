@@ -203,7 +203,7 @@ def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group
         time.sleep(0.05)
     pubs = dict(g.get_publisher_names_and_types_by_node("muscles", "/g"))
     subs = dict(g.get_subscriber_names_and_types_by_node("muscles", "/g"))
-    contract = load_group_contract()
+    contract = load_group_contract().for_node(joint_space=False)
     for t in contract.topics:
         table = subs if t.direction is Direction.IN else pubs
         assert table.get(t.resolved("/g", "muscles")) == [t.type], (t.name, table)

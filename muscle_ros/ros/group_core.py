@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from ..model import Chain, Drive
 from .core import APPLIED_NAMES, Channel, Verdict
+from .group_joints import GroupJoints
 from .group_params import GroupParams
 
 if TYPE_CHECKING:
@@ -70,6 +71,11 @@ class GroupCore:
         self.messages = np.zeros(_NCH, dtype=np.int64)                 # array messages received
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
+        self.missing_joint = np.zeros(m, dtype=np.int64)                # JointStates without the muscle's joint
+        # joint-space muscles: x_0 from /joint_states (their insertion_displacement entries are ignored)
+        self.joints: GroupJoints | None = None
+        if any(p.joint for p in mp):
+            self.joints = GroupJoints(params, self.displacement_limit)
         self.resets = 0
         self.last_problem = ""                                         # text of the last rejected input
         self._reset_pending: NDArray[np.bool_] | None = None
@@ -168,6 +174,33 @@ class GroupCore:
             self.rejected_malformed[c, i] += 1
         return Verdict.REJECTED_MALFORMED
 
+    def offer_joint_state(self, names: Sequence[str], positions: Sequence[float], now_ns: int,
+                          time_ns: int | None) -> Verdict:
+        """One JointState for the joint-space muscles (``time_ns``: its stamp, None = now).
+
+        Counted per muscle under insertion_displacement: a missing joint (``missing_joint``), a
+        non-finite angle, an x_0 beyond the displacement limit; a rejected joint keeps its angle."""
+        jn = self.joints
+        if jn is None:
+            raise RuntimeError("offer_joint_state without joint-space muscles")
+        c = Channel.INSERTION_DISPLACEMENT.value
+        chk, qj = jn.check(names, positions)
+        idx = jn.index
+        self.received[c, idx] += 1
+        self.missing_joint[idx] += chk.missing
+        self.rejected_nonfinite[c, idx] += chk.nonfinite
+        self.rejected_range[c, idx] += chk.out_of_range
+        self.last_rx_ns[c, idx[chk.accepted]] = now_ns
+        jn.push(chk, qj, time_ns)
+        if chk.joints_ok.all():
+            return Verdict.ACCEPTED
+        bad = [(jn.joints[j], float(qj[j])) for j in np.flatnonzero(~chk.joints_ok)]
+        self.last_problem = ("/joint_states: " + ", ".join(f"{n}={q!r}" for n, q in bad[:5])
+                             + " rejected (missing, not finite or x_0 beyond the limit); last good angle held")
+        if chk.missing.any():
+            return Verdict.REJECTED_MISSING
+        return Verdict.REJECTED_NONFINITE if chk.nonfinite.any() else Verdict.REJECTED_RANGE
+
     def _problem(self, channel: Channel, v: NDArray[np.float64], mask: NDArray[np.bool_], what: str) -> None:
         idx = np.flatnonzero(mask)
         shown = ", ".join(f"{self.names[i]}={float(v[i])!r}" for i in idx[:5]) + (" ..." if idx.size > 5 else "")
@@ -176,7 +209,9 @@ class GroupCore:
     # -- counters ----------------------------------------------------------------------------
     def rejected(self) -> NDArray[np.int64]:
         """Rejected entries per Channel and muscle (3 x m)."""
-        return self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+        out = self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+        out[Channel.INSERTION_DISPLACEMENT.value] += self.missing_joint
+        return out
 
     def total_rejected(self) -> int:
         return int(self.rejected().sum())
@@ -211,8 +246,12 @@ class GroupCore:
         self._drive_pending = {**self._drive_pending, i: drive}
 
     # -- the tick ------------------------------------------------------------------------------
-    def step(self) -> None:
-        """One batched model step of every muscle with the held inputs; outputs stay in ``batch``."""
+    def step(self, tick_ns: int | None = None) -> None:
+        """One batched model step of every muscle with the held inputs; outputs stay in ``batch``.
+
+        Joint-space muscles take x_0(q) of their joint's angle at ``tick_ns`` (the jitter buffer's
+        value at the tick's time; None: the latest accepted angle); their moments and the joint
+        torques are in ``joints`` after the step."""
         b = self.batch
         reset = self._reset_pending
         if reset is not None:
@@ -235,6 +274,9 @@ class GroupCore:
         np.copyto(act, held[1])
         xcmd.fill(0.0)
         np.copyto(xcmd, held[2], where=self._is_disp)
+        jn = self.joints
+        if jn is not None:
+            xcmd[jn.index] = jn.update(tick_ns)
         b.step(ext, act, xcmd, self.drive)
         # a NaN or Inf anywhere makes the sum non-finite: never publish a non-finite output
         for arr in self._check:
@@ -242,6 +284,8 @@ class GroupCore:
                 self._fault_reset()
                 break
         np.copyto(cols[4], b.steps)
+        if jn is not None:
+            jn.moments(b.p_kurcz)
 
     def _fault_reset(self) -> None:
         """Reset exactly the muscles whose outputs are not finite (rare path)."""

@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from .core import Channel
 from .diagnostics import HealthInputs, assess, build_status
+from .node_inputs import JOINT_STATES
 from .overload import LoopWindow, log_overload_line
 
 __all__ = ["group_statuses"]
@@ -37,7 +38,24 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     log_overload_line(node.get_logger(), line)      # the single node's terminal lines on overload
     d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
     stale = core.stale(time.monotonic_ns())        # (3, m)
-    stale_topics = tuple(c.topic for c in Channel if stale[c.value].any())
+    jn = core.joints
+    is_joint = np.zeros(g.m, dtype=bool)
+    if jn is not None:
+        is_joint[jn.index] = True
+    disp = Channel.INSERTION_DISPLACEMENT.value
+
+    def topics(mask: Any) -> tuple[str, ...]:          # mask: (3,) or (3, m) stale flags
+        out = []
+        for c in Channel:
+            row = mask[c.value]
+            if c.value == disp and np.ndim(row) and np.any(row & is_joint):
+                out.append(JOINT_STATES)
+                row = row & ~is_joint
+            if np.any(row):
+                out.append(c.topic)
+        return tuple(out)
+
+    stale_topics = topics(stale)
     health = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej.sum()), stale_topics,
                                  wrong_type_publishers, rec_err, int(d_faults.sum())))
     values: dict[str, object] = {
@@ -72,11 +90,20 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     for c in Channel:
         values[f"{c.topic}.messages"] = int(core.messages[c.value])
         values[f"{c.topic}.wrong_length"] = int(core.messages_wrong_length[c.value])
+    if jn is not None:
+        values["joints"] = ",".join(jn.joints)
+        values["joint_states.missing_joint"] = int(core.missing_joint.sum())
+        values["joint_states.late"] = jn.late()
+        for j, name in enumerate(jn.joints):
+            values[f"{name}.angle_rad"] = float(jn.q_joint[j])
+            values[f"{name}.torque_nm"] = float(jn.torque[j])
+    col = {int(i): c for c, i in enumerate(jn.index)} if jn is not None else {}
     fqn = node.get_fully_qualified_name()
     out = [build_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)]
     ns = node.get_namespace().rstrip("/")
     for i, s in enumerate(g.muscles):
-        st_i = tuple(c.topic for c in Channel if stale[c.value, i])
+        st_i = tuple((JOINT_STATES if is_joint[i] and c.value == disp else c.topic)
+                     for c in Channel if stale[c.value, i])
         h = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej[i]), st_i, 0, rec_err,
                                 int(d_faults[i])))
         v: dict[str, object] = {
@@ -102,5 +129,12 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             v[f"{c.topic}.rejected_range"] = int(core.rejected_range[k, i])
             v[f"{c.topic}.rejected_length"] = int(core.rejected_length[k, i])
             v[f"{c.topic}.clamped"] = int(core.clamped[k, i])
+        if i in col:
+            k = col[i]
+            v["joint"] = jn.joints[int(jn.joint_of[k])]
+            v["joint_states.missing_joint"] = int(core.missing_joint[i])
+            v["joint_angle_rad"] = float(jn.q[k])
+            v["moment_arm_m"] = float(jn.r[k])
+            v["joint_moment_nm"] = float(jn.tau[k])
         out.append(build_status(f"{ns}/{s.name}: muscle", node.chains[i].name, h, v))
     return out

@@ -44,6 +44,7 @@ from .core import APPLIED_NAMES, Channel, Verdict
 from .errors import ParameterError, RecordingUnavailable
 from .group_core import GroupCore
 from .group_diag import group_statuses
+from .group_joint_topics import JOINT_OUTPUT_NAMES, joint_outputs, joint_states_callback
 from .group_params import (
     PER_MUSCLE_KEYS,
     GroupParams,
@@ -52,6 +53,7 @@ from .group_params import (
     parse_group,
 )
 from .group_topics import PerMuscleTopics
+from .node_inputs import JOINT_STATES
 from .loop import TickLoop, make_loop, runs_in_thread
 from .overload import OverloadReporter, startup_rate_check
 from .params import GcMode, NodeParams, TopicScope, parse_params
@@ -93,6 +95,7 @@ class MuscleGroupNode(Node):
             self.core = GroupCore(g, self.chains)
         except ConfigError as exc:                                     # e.g. a model the batch refuses
             raise ParameterError(exc.field, str(exc), exc.allowed or "a valid model") from None
+        self.contract = self.contract.for_node(joint_space=self.core.joints is not None)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -107,16 +110,24 @@ class MuscleGroupNode(Node):
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
         group = PolledGroup() if self._polled else None
         self.subs = []
-        self._takers: list[tuple[Any, Any]] = []
+        self._takers: list[tuple[Any, Any, Any]] = []
+        self._sub_types: list[str] = []
         for t in self.contract.inputs():
-            channel = Channel(INPUT_TOPICS.index(role(t)))
-            if message_class(t.type) is not Float64MultiArray:
-                raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64MultiArray for the group inputs")
-            cb = self._input_callback(channel, t.name)
-            sub = self.create_subscription(Float64MultiArray, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
+            cls = message_class(t.type)
+            if t.name == JOINT_STATES:
+                if cls is not JointState:
+                    raise ParameterError("msgs_spec", t.type, f"sensor_msgs/msg/JointState for {JOINT_STATES}")
+                cb = joint_states_callback(self, t.name)
+            else:
+                channel = Channel(INPUT_TOPICS.index(role(t)))
+                if cls is not Float64MultiArray:
+                    raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64MultiArray for the group inputs")
+                cb = self._input_callback(channel, t.name)
+            sub = self.create_subscription(cls, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
                                            callback_group=group)
             self.subs.append(sub)
-            self._takers.append((sub.handle.take_message, cb))
+            self._sub_types.append(t.type)
+            self._takers.append((sub.handle.take_message, cls, cb))
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
@@ -156,6 +167,12 @@ class MuscleGroupNode(Node):
                               zip(("state", "origin_force", "surface_points", "applied_input"), ser))
         self._out_names = tuple(next(t.name for t in self.contract.outputs() if role(t) == r)
                                 for r in ("state", "origin_force", "surface_points", "applied_input"))
+        if self.core.joints is not None:            # joint space: joint_torques and muscles/moment
+            ser_j, copies_j, pub_j = joint_outputs(self.core.joints, self.frame_id, self.pubs)
+            self._ser += ser_j
+            self._copies += copies_j
+            self._publish += pub_j
+            self._out_names += JOINT_OUTPUT_NAMES
 
         # -- per-muscle topics (the single-muscle contract under <muscle>/) -------------------
         self._queue: collections.deque[tuple[Channel, int, float | None, int]] = collections.deque()
@@ -206,9 +223,9 @@ class MuscleGroupNode(Node):
         return callback
 
     def _take_inputs(self) -> None:
-        for take, cb in self._takers:
+        for take, cls, cb in self._takers:
             for _ in range(_MAX_TAKE):
-                got = take(Float64MultiArray, True)
+                got = take(cls, True)
                 if got is None:
                     break
                 cb(got[0])
@@ -229,7 +246,7 @@ class MuscleGroupNode(Node):
             self._take_inputs()
         if self._queue:
             self._drain_queue()
-        self.core.step()
+        self.core.step(stamp_ns)
         sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
         for ps in self._ser:
             ps.set_stamp(sec, nanosec)
@@ -305,12 +322,12 @@ class MuscleGroupNode(Node):
 
     def _wrong_type_publishers(self) -> int:
         n = 0
-        for sub in self.subs:
+        for sub, typ in zip(self.subs, self._sub_types):
             try:
                 infos = self.get_publishers_info_by_topic(sub.topic_name)
             except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
                 return 0
-            n += sum(1 for i in infos if i.topic_type != "std_msgs/msg/Float64MultiArray")
+            n += sum(1 for i in infos if i.topic_type != typ)
         return n
 
     def _metadata(self) -> dict[str, Any]:

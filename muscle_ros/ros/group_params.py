@@ -9,10 +9,13 @@ A params file for the group node ``/arm/muscles``::
         solver: des                      # group default of a per-muscle key
         biceps:  {form: M1_I_A1}         # arrives as the parameter biceps.form
         triceps: {form: M3_II_B2, solver: ide}
+        brachialis: {drive: displacement, joint: elbow, moment_arm: 0.035}   # joint space
 
 Group-level names are NodeParams' (one validation, ``params.parse_params``) plus
 ``muscles`` and ``per_muscle_topics``; ``<muscle>.<key>`` may set any of
-PER_MUSCLE_KEYS and falls back to the group value.  Anything else — an unknown
+PER_MUSCLE_KEYS and falls back to the group value.  A muscle with ``joint`` is a
+joint-space muscle (``joint``/``moment_arm``/``joint_ref`` as the single node's, the
+same validation: it must be in displacement drive; x_0 follows ``/joint_states``).  Anything else — an unknown
 key, a muscle not in ``muscles``, a bad value — raises ParameterError naming
 ``<muscle>.<key>`` (or the group name) and what is allowed.
 """
@@ -45,7 +48,7 @@ __all__ = [
 
 # what a single node has per muscle (everything else is a property of the loop / process)
 PER_MUSCLE_KEYS = ("form", "solver", "drive", "max_internal_force", "force_limit", "displacement_limit",
-                   "stale_timeout_s")
+                   "stale_timeout_s", "joint", "moment_arm", "joint_ref")
 GROUP_ONLY_KEYS = ("muscles", "per_muscle_topics")
 GROUP_NODE_KEYS = tuple(k for k in DEFAULTS.as_ros() if k not in PER_MUSCLE_KEYS)   # one value per group
 GROUP_KEYS = tuple(DEFAULTS.as_ros()) + GROUP_ONLY_KEYS

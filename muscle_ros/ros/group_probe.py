@@ -37,6 +37,8 @@ class GroupProbe:
         self.pubs: dict[str, Any] = {}
         self.types: dict[str, type] = {}
         for t in self.contract.inputs():
+            if not t.relative:          # /joint_states: a joint-space client publishes it itself
+                continue
             self.pubs[role(t)] = self.node.create_publisher(message_class(t.type), f"{self.base}/{t.name}", writer)
         wanted = set(listen)
         self.received: dict[str, list[Received]] = {}

@@ -1,0 +1,64 @@
+"""The group node's joint-space topics: the ``/joint_states`` callback and the preserialized
+``joint_torques`` (name = joints, position = q, effort = Σ τ) and ``muscles/moment``
+(name = joint-space muscles, position = r(q), effort = τ) outputs (msgs_spec ``group:``,
+``when: joint_space``)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+from .core import Channel, Verdict
+from .group_joints import GroupJoints
+from .preserialized import PreSerialized
+
+__all__ = ["JOINT_OUTPUT_NAMES", "joint_outputs", "joint_states_callback"]
+
+JOINT_OUTPUT_NAMES = ("joint_torques", "muscles/moment")     # msgs_spec group topics, in this order
+
+
+def joint_outputs(jn: GroupJoints, frame_id: str, pubs: dict[str, Any]) -> tuple[tuple[Any, ...], ...]:
+    """(serialized messages, (destination, source) copies, (publisher, message) pairs) of the two topics."""
+    torques, moment = JointState(), JointState()
+    for msg in (torques, moment):
+        msg.header.frame_id = frame_id
+    torques.name = list(jn.joints)
+    torques.position, torques.effort = [0.0] * jn.nj, [0.0] * jn.nj
+    moment.name = list(jn.muscles)
+    moment.position, moment.effort = [0.0] * jn.k, [0.0] * jn.k
+    ser = (PreSerialized(torques, ("position", "effort")), PreSerialized(moment, ("position", "effort")))
+    mv = memoryview
+    copies = ((ser[0].views["position"], mv(jn.q_joint)), (ser[0].views["effort"], mv(jn.torque)),
+              (ser[1].views["position"], mv(jn.r)), (ser[1].views["effort"], mv(jn.tau)))
+    roles = tuple(n.rsplit("/", 1)[-1] for n in JOINT_OUTPUT_NAMES)
+    return ser, copies, tuple((pubs[r], ps) for r, ps in zip(roles, ser))
+
+
+def joint_states_callback(node: Any, topic: str) -> Any:
+    """/joint_states -> ``GroupCore.offer_joint_state`` (the header stamp is the angles' time; zero = now)."""
+    core = node.core
+    log = node.get_logger()
+
+    def callback(data: bytes) -> None:
+        now = time.monotonic_ns()
+        rec = node.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_raw(topic, data, t, t)
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
+            for i in core.joints.index:
+                core.malformed(Channel.INSERTION_DISPLACEMENT, int(i))
+            log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+            return
+        st = msg.header.stamp
+        stamp = st.sec * 1_000_000_000 + st.nanosec
+        verdict = core.offer_joint_state(msg.name, msg.position, now, stamp or None)
+        if verdict is not Verdict.ACCEPTED:
+            log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)
+
+    return callback
