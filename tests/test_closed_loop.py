@@ -1,4 +1,4 @@
-"""The closed-loop demo over real DDS: plant + biceps/triceps joint-space nodes, one bag, a plot."""
+"""The closed-loop demo over real DDS: plant + one biceps/triceps joint-space group node, one bag, a plot."""
 
 from __future__ import annotations
 
@@ -23,9 +23,13 @@ def test_closed_loop_demo_records_and_plots(tmp_path):
     r = BagReader(bag)
     counts = {t: info.message_count for t, info in r.topics.items()}
     # (a loaded machine makes the plant pause: skipped plant ticks are not published)
-    for m in ("biceps", "triceps"):
-        assert counts[f"/elbow/{m}/joint_torques"] > 200, counts
-        assert counts[f"/elbow/{m}/activation"] > 20, counts
+    for topic in ("/elbow/joint_torques", "/elbow/muscles/moment", "/elbow/muscles/state"):
+        assert counts[topic] > 200, counts
+    assert counts["/elbow/muscles/activation"] > 20, counts
+    tq = [decode_cdr(m.data, "sensor_msgs/msg/JointState") for m in r.messages(["/elbow/joint_torques"])]
+    assert list(tq[-1]["name"]) == ["elbow"]
+    last = decode_cdr(list(r.messages(["/elbow/muscles/moment"]))[-1].data, "sensor_msgs/msg/JointState")
+    assert list(last["name"]) == ["biceps", "triceps"] and last["position"][0] > 0 > last["position"][1]
     assert counts["/joint_states"] > 200
     q = np.array([decode_cdr(m.data, "sensor_msgs/msg/JointState")["position"][0]
                   for m in r.messages(["/joint_states"])])

@@ -76,7 +76,7 @@ class GroupJoints:
         self._sum = np.zeros((nj, k))
         self._sum[self.joint_of, np.arange(k)] = 1.0
         node = params.node
-        delay_ns = int(round(node.input_delay_s() * 1e9))
+        delay_ns = round(node.input_delay_s() * 1e9)
         self.timed = tuple(TimedChannel(node.hold_insertion_displacement, delay_ns) for _ in joints)
         # per tick values (written in place)
         self.q_joint = np.zeros(nj)           # angle per joint the last tick used [rad]

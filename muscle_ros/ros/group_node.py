@@ -53,8 +53,8 @@ from .group_params import (
     parse_group,
 )
 from .group_topics import PerMuscleTopics
-from .node_inputs import JOINT_STATES
 from .loop import TickLoop, make_loop, runs_in_thread
+from .node_inputs import JOINT_STATES
 from .overload import OverloadReporter, startup_rate_check
 from .params import GcMode, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup

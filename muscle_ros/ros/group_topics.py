@@ -38,7 +38,9 @@ class PerMuscleTopics:
         self._fo = memoryview(b.f_origin)
         self.subs = []
         items = []
-        for t in contract.inputs():
+        # the Float64 inputs only (not the single node's stamped or joint-space inputs)
+        inputs = tuple(t for t in contract.inputs() if t.name in INPUT_TOPICS)
+        for t in inputs:
             if message_class(t.type) is not Float64:
                 raise ValueError(f"msgs_spec: {t.name} must be std_msgs/msg/Float64")
         kinds = {name: message_class(contract.topic(name).type) for name in OUTPUT_TOPICS}
@@ -61,7 +63,7 @@ class PerMuscleTopics:
             copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
                       (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
             items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap)))))
-            for t in contract.inputs():
+            for t in inputs:
                 channel = Channel(INPUT_TOPICS.index(t.name))
                 self.subs.append(node.create_subscription(Float64, f"{base}/{t.name}", self._callback(queue, channel, i),
                                                           t.qos.to_rclpy(), raw=True))

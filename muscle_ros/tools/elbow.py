@@ -1,11 +1,13 @@
 """``muscle-ros demo --closed-loop``: an elbow plant driven by an antagonist muscle pair over DDS.
 
-Two joint-space muscle node processes (biceps r > 0, triceps r < 0, config/elbow_closed_loop.yaml)
-subscribe to ``/joint_states`` and publish ``joint_torques`` and ``contractile_force``.  This
+One muscle group node process ``/elbow/muscles`` with two joint-space muscles (biceps r > 0,
+triceps r < 0, config/elbow_closed_loop.yaml) subscribes to ``/joint_states`` and publishes
+``joint_torques`` (their sum on the elbow), ``muscles/moment`` and ``muscles/state``.  This
 process is the plant node and the controller: at 1 kHz (absolute deadlines) it integrates
-I·q̈ = τ − m·g·l·cos(q) − b·q̇ (muscle_ros.model.plant) with the sum of the latest joint
-torques received, publishes the angle (header.stamp = the plant tick's time); at 100 Hz a PID
-controller with co-contraction sets both activations (biceps a0 + u, triceps a0 − u, clipped).  Everything it publishes and receives
+I·q̈ = τ − m·g·l·cos(q) − b·q̇ (muscle_ros.model.plant) with the latest joint torque
+received, publishes the angle (header.stamp = the plant tick's time); at 100 Hz a PID
+controller with co-contraction sets both activations (biceps a0 + u, triceps a0 − u, clipped;
+one ``muscles/activation`` array).  Everything it publishes and receives
 goes to one rosbag2 MCAP bag; ``plot_closed_loop`` draws angle and target, activations,
 muscle tensions and joint torque.
 """
@@ -33,6 +35,7 @@ __all__ = ["CONFIG_FILE", "ClosedLoopConfig", "load_config", "plot_closed_loop",
 
 CONFIG_FILE = CONFIG_DIR / "elbow_closed_loop.yaml"
 _NS = "/elbow"
+_GROUP_NODE = "muscles"
 _JOINT = "elbow"
 
 
@@ -78,16 +81,16 @@ def load_config(path: str | os.PathLike[str] = CONFIG_FILE) -> ClosedLoopConfig:
         targets=tuple((float(t), float(v)) for t, v in c["targets"]), duration_s=float(d.get("duration_s", 6.0)))
 
 
-def _start_muscles(cfg: ClosedLoopConfig, out: Path, env: Mapping[str, str]) -> list[subprocess.Popen[bytes]]:
-    procs = []
+def _start_group(cfg: ClosedLoopConfig, out: Path, env: Mapping[str, str]) -> subprocess.Popen[bytes]:
+    """One group node with every muscle of the config as a joint-space muscle on the elbow."""
+    argv = [sys.executable, "-m", "muscle_ros.ros.group_node", "--ros-args", "-r", f"__ns:={_NS}",
+            "-r", f"__node:={_GROUP_NODE}", "-p", f"muscles:=[{','.join(m.name for m in cfg.muscles)}]",
+            "-p", f"rate_hz:={cfg.rate_hz}", "-p", "stale_timeout_s:=0.5"]
     for m in cfg.muscles:
-        argv = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", f"__ns:={_NS}/{m.name}",
-                "-r", "__node:=muscle", "-p", f"form:={m.form}", "-p", "drive:=displacement",
-                "-p", f"joint:={_JOINT}", "-p", f"moment_arm:={m.moment_arm}", "-p", f"joint_ref:={m.joint_ref}",
-                "-p", f"rate_hz:={cfg.rate_hz}", "-p", "stale_timeout_s:=0.5"]
-        log = open(out / f"{m.name}.log", "w")
-        procs.append(subprocess.Popen(argv, env=dict(env), stdout=log, stderr=subprocess.STDOUT))
-    return procs
+        argv += ["-p", f"{m.name}.form:={m.form}", "-p", f"{m.name}.drive:=displacement", "-p", f"{m.name}.joint:={_JOINT}",
+                 "-p", f"{m.name}.moment_arm:={m.moment_arm}", "-p", f"{m.name}.joint_ref:={m.joint_ref}"]
+    log = open(out / f"{_GROUP_NODE}.log", "w")  # noqa: SIM115 - the child keeps it open
+    return subprocess.Popen(argv, env=dict(env), stdout=log, stderr=subprocess.STDOUT)
 
 
 def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: int | None = None,
@@ -95,25 +98,26 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
     """Run the loop for cfg.duration_s; returns the bag directory."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, Float64MultiArray
 
     from ..recording import BagWriter, serialize_cdr
-    from ..ros.probe import Probe
+    from ..ros.group_probe import GroupProbe
 
     cfg = cfg or load_config()
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "bag"
     domain = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
-    procs = _start_muscles(cfg, out, env)
-    bases = [f"{_NS}/{m.name}" for m in cfg.muscles]
+    procs = [_start_group(cfg, out, env)]
+    outputs = ("joint_torques", "moment", "state")          # roles of the group topics recorded
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         try:       # this thread (and the DDS threads the probe starts) below the nodes' 20
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
         except (OSError, AttributeError):
             pass
-        probe = Probe(domain, bases=bases, listen=("joint_torques", "contractile_force"), name="elbow_plant")
+        probe = GroupProbe(domain, _NS, listen=outputs, name="elbow_plant")
+        topic_of = {t.name.rsplit("/", 1)[-1]: f"{_NS}/{t.name}" for t in probe.contract.outputs() if t.relative}
         try:
             js_pub = probe.node.create_publisher(JointState, "/joint_states", 10)
             end = time.monotonic() + 90
@@ -121,16 +125,17 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
             msg = JointState()
             msg.name = [_JOINT]
             period_ns = int(round(1e9 / cfg.rate_hz))
-            print(f"waiting for the muscle nodes {', '.join(bases)} ...", file=log, flush=True)
-            while js_pub.get_subscription_count() < len(bases) or not all(
-                    probe.received[f"{b}/joint_torques"] for b in bases):
+            print(f"waiting for the muscle group {_NS}/{_GROUP_NODE} ...", file=log, flush=True)
+            while js_pub.get_subscription_count() < 1 or probe.pubs["activation"].get_subscription_count() < 1 \
+                    or not all(probe.received[r] for r in outputs):
                 if time.monotonic() > end:
-                    raise RuntimeError("the muscle nodes did not come up within 90 s")
+                    raise RuntimeError("the muscle group node did not come up within 90 s")
                 msg.position, msg.velocity = [state.q], [0.0]
                 js_pub.publish(msg)
                 time.sleep(0.01)
             sent_js: list[tuple[int, float, float]] = []
-            sent_a: list[tuple[int, str, float]] = []
+            sent_a: list[tuple[int, list[float]]] = []
+            torques = probe.received["joint_torques"]
             targets: list[tuple[int, float]] = []
             ctrl_every = max(1, int(round(cfg.rate_hz / cfg.controller_rate_hz)))
             n_ticks = int(round(cfg.duration_s * cfg.rate_hz))
@@ -149,10 +154,7 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                 for k in range(d.first_index, min(d.first_index + d.run, n_ticks)):
                     due = sched.deadline(k)
                     late_max = max(late_max, time.monotonic_ns() - due)
-                    tau = 0.0
-                    for b in bases:
-                        rows = probe.received[f"{b}/joint_torques"]
-                        tau += deserialize_message(rows[-1].data, JointState).effort[0]
+                    tau = deserialize_message(torques[-1].data, JointState).effort[0]   # Σ τ on the elbow
                     state = cfg.plant.step(state, tau, h)
                     stamp = due + period_ns + sys_off        # the plant state is for the end of the step
                     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
@@ -166,20 +168,19 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                         u = cfg.kp * (q_t - state.q) + cfg.ki * integral - cfg.kd * state.q_dot
                         now = time.time_ns()
                         targets.append((now, q_t))
-                        for m, b in zip(cfg.muscles, bases):
-                            a = cfg.cocontraction + (u if m.moment_arm > 0 else -u)
-                            a = min(1.0, max(0.0, a))
-                            probe.publish(f"{b}/activation", a)
-                            sent_a.append((now, b, a))
+                        acts = [min(1.0, max(0.0, cfg.cocontraction + (u if m.moment_arm > 0 else -u)))
+                                for m in cfg.muscles]
+                        probe.publish("activation", acts)
+                        sent_a.append((now, acts))
             time.sleep(0.3)
             probe.stop_receiving()
             w = BagWriter(bag)
             w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
             w.add_topic(f"{_NS}/target_angle", "std_msgs/msg/Float64")
-            for b in bases:
-                w.add_topic(f"{b}/activation", "std_msgs/msg/Float64")
-                w.add_topic(f"{b}/joint_torques", "sensor_msgs/msg/JointState")
-                w.add_topic(f"{b}/contractile_force", "geometry_msgs/msg/WrenchStamped")
+            act_topic = f"{_NS}/muscles/activation"
+            w.add_topic(act_topic, "std_msgs/msg/Float64MultiArray")
+            for r in outputs:
+                w.add_topic(topic_of[r], "sensor_msgs/msg/JointState")
             w.add_metadata("muscle_ros_closed_loop", {"config": json.dumps(yaml.safe_load(CONFIG_FILE.read_text())),
                                                       "plant_late_max_ms": f"{late_max / 1e6:.3f}"})
             rows: list[tuple[int, str, bytes]] = []    # the writer wants log times in order
@@ -189,11 +190,9 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                 m.name, m.position, m.velocity = [_JOINT], [q], [qd]
                 rows.append((stamp, "/joint_states", serialize_cdr(m)))
             rows += [(t, f"{_NS}/target_angle", serialize_cdr(Float64(data=q_t))) for t, q_t in targets]
-            rows += [(t, f"{b}/activation", serialize_cdr(Float64(data=a))) for t, b, a in sent_a]
-            for b in bases:
-                for topic in ("joint_torques", "contractile_force"):
-                    rows += [(r.recv_ns, f"{b}/{topic}", r.data) for r in probe.received[f"{b}/{topic}"]
-                             if r.recv_ns >= sys_off + t0]
+            rows += [(t, act_topic, serialize_cdr(Float64MultiArray(data=a))) for t, a in sent_a]
+            for r in outputs:
+                rows += [(x.recv_ns, topic_of[r], x.data) for x in probe.received[r] if x.recv_ns >= sys_off + t0]
             rows.sort(key=lambda row: row[0])
             for t, topic, data in rows:
                 w.write(topic, data, t, t)
@@ -247,27 +246,24 @@ def plot_closed_loop(bag: Path, png: Path) -> Path:
     ax[0].step(t, qt, where="post", label="target", ls="--")
     ax[0].set_ylabel("angle [rad]")
     ax[0].legend()
-    total = None
-    for name, colour in (("biceps", "C0"), ("triceps", "C3")):
-        b = f"{_NS}/{name}"
-        t, a = ts(f"{b}/activation", lambda d: d["data"])
+    names = [str(n) for n in (series[f"{_NS}/muscles/state"][0][1]["name"] if series.get(f"{_NS}/muscles/state") else [])]
+    for i, name in enumerate(names):
+        colour = f"C{(0, 3, 2, 4)[i % 4]}"
+        t, a = ts(f"{_NS}/muscles/activation", lambda d, i=i: d["data"][i])
         ax[1].step(t, a, where="post", color=colour, label=name)
-        t, f = ts(f"{b}/contractile_force", lambda d: -d["wrench"]["force"]["x"])
+        t, f = ts(f"{_NS}/muscles/state", lambda d, i=i: -d["effort"][i])
         ax[2].plot(t, f, color=colour, label=f"{name} tension F_t = −P_kurcz")
-        t, tau = ts(f"{b}/joint_torques", lambda d: d["effort"][0])
+        t, tau = ts(f"{_NS}/muscles/moment", lambda d, i=i: d["effort"][i])
         ax[3].plot(t, tau, color=colour, lw=0.8, label=f"{name} moment")
-        if t.size:
-            total = (t, tau) if total is None else (t, np.interp(t, total[0], total[1]) + tau)
-    if total is not None:
-        ax[3].plot(total[0], total[1], color="k", label="joint torque (sum)")
-    t, q = ts("/joint_states", lambda d: d["position"][0])
+    t, tau = ts(f"{_NS}/joint_torques", lambda d: d["effort"][0])
+    ax[3].plot(t, tau, color="k", label="joint torque (group sum)")
     ax[1].set_ylabel("activation")
     ax[2].set_ylabel("tension [N]")
     ax[3].set_ylabel("torque [N·m]")
     ax[3].set_xlabel("time [s]")
     for a_ in ax[1:]:
         a_.legend(fontsize=8)
-    fig.suptitle("closed loop: elbow plant + biceps/triceps muscle nodes over DDS")
+    fig.suptitle("closed loop: elbow plant + one biceps/triceps muscle group node over DDS")
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)
