@@ -2,7 +2,8 @@
 
 For controllers written against the single node: every muscle publishes
 contractile_force, origin_force, surface_points and applied_input exactly as a
-single node would, and takes Float64 inputs.  This is the one place the group
+single node would, and takes its Float64 inputs and insertion_displacement_stamped (the stamp
+is not used: applied at the next tick, as the group's other inputs).  This is the one place the group
 loops over muscles per tick (one publish per muscle and topic is unavoidable);
 the aggregated topics need none of it.  Inputs arrive in executor callbacks and
 are queued for the tick (the loop thread applies them), so they cost nothing
@@ -16,14 +17,15 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from .contract import INPUT_TOPICS, OUTPUT_TOPICS, Contract, message_class
+from .contract import OUTPUT_TOPICS, Contract, message_class
 from .core import APPLIED_NAMES, Channel
 from .group_core import GroupCore
+from .node_inputs import input_kind
 
 __all__ = ["PerMuscleTopics"]
 
@@ -38,11 +40,9 @@ class PerMuscleTopics:
         self._fo = memoryview(b.f_origin)
         self.subs = []
         items = []
-        # the Float64 inputs only (not the single node's stamped or joint-space inputs)
-        inputs = tuple(t for t in contract.inputs() if t.name in INPUT_TOPICS)
-        for t in inputs:
-            if message_class(t.type) is not Float64:
-                raise ValueError(f"msgs_spec: {t.name} must be std_msgs/msg/Float64")
+        # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
+        # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
+        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in contract.for_node().inputs())
         kinds = {name: message_class(contract.topic(name).type) for name in OUTPUT_TOPICS}
         if kinds["contractile_force"] is not WrenchStamped or kinds["surface_points"] is not JointState:
             raise ValueError("msgs_spec: single-muscle outputs changed type; update group_topics.py")
@@ -63,18 +63,20 @@ class PerMuscleTopics:
             copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
                       (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
             items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap)))))
-            for t in inputs:
-                channel = Channel(INPUT_TOPICS.index(t.name))
-                self.subs.append(node.create_subscription(Float64, f"{base}/{t.name}", self._callback(queue, channel, i),
+            for t, channel, stamped in inputs:
+                cls = PointStamped if stamped else Float64
+                self.subs.append(node.create_subscription(cls, f"{base}/{t.name}",
+                                                          self._callback(queue, channel, i, stamped),
                                                           t.qos.to_rclpy(), raw=True))
         self._items = tuple(items)
 
     @staticmethod
-    def _callback(queue: collections.deque[Any], channel: Channel, i: int) -> Any:
+    def _callback(queue: collections.deque[Any], channel: Channel, i: int, stamped: bool = False) -> Any:
         def cb(data: bytes) -> None:
             now = time.monotonic_ns()
             try:
-                value: float | None = deserialize_message(data, Float64).data
+                value: float | None = (deserialize_message(data, PointStamped).point.x if stamped
+                                       else deserialize_message(data, Float64).data)
             except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
                 value = None
             queue.append((channel, i, value, now))
