@@ -1,4 +1,4 @@
-"""``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``), SPEC §7.
+"""``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``, ``<dir>_1.mcap``, …).
 
 The caller's ``write`` only validates and puts a tuple on a queue (~1 µs); a writer
 thread owns the ``mcap`` Writer, closes a zstd/lz4 chunk every ``chunk_size`` bytes or
@@ -8,6 +8,15 @@ lost.  The thread yields the GIL every few messages so that a real-time caller i
 held up.  An I/O error (disk full, file size limit) stops the recording; it is reported
 by ``error``, by the next ``write`` and by ``close`` as a ``RecordingError`` — never by
 an exception in the caller's thread at an arbitrary time.
+
+Splitting (as rosbag2's SequentialWriter does): before a message is written, the current
+file is finished and ``<dir>_<n+1>.mcap`` started when the file holds ``max_file_size``
+bytes or more, or the message is more than ``max_file_duration_s`` after the file's first
+message.  Every file is a complete MCAP (header, all schemas, channels and metadata
+records, summary, indexes and the ``rosbag2`` metadata record); metadata.yaml, written at
+close, lists them all.  Splitting is what bounds memory over long recordings: the mcap
+library keeps one ChunkIndex per chunk until the file is finished.  The writer also packs
+those indexes into bytes as it goes (``mcapio.pack_chunk_indexes``), ~1/5 of their size.
 """
 
 from __future__ import annotations
@@ -19,39 +28,21 @@ import threading
 import time
 import weakref
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import IO, Any, Mapping, Sequence, cast
 
-from mcap.writer import CompressionType, IndexType, Writer
+from mcap.writer import IndexType, Writer
 
-from .bagmeta import TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata, write_metadata_yaml
+from .bagmeta import (FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata,
+                      write_metadata_yaml)
 from .errors import RecordingError, RecordingInputError
+from .mcapio import Compression, FdStream, pack_chunk_indexes
 from .qos import QosProfile, dump_qos_yaml, parse_qos
 from .schema import definition_text, normalize_type, type_hash
 
 __all__ = ["BagWriter", "Compression", "WriterStats", "mcap_file_name"]
 
 LIBRARY = "muscle_ros.recording (mcap python)"
-
-
-class Compression(Enum):
-    ZSTD = "zstd"
-    LZ4 = "lz4"
-    NONE = "none"
-
-    @classmethod
-    def parse(cls, value: "str | Compression") -> "Compression":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise RecordingInputError("compression", value, "one of zstd, lz4, none") from None
-
-    def mcap_type(self) -> CompressionType:
-        return {Compression.ZSTD: CompressionType.ZSTD, Compression.LZ4: CompressionType.LZ4,
-                Compression.NONE: CompressionType.NONE}[self]
 
 
 @dataclass(frozen=True)
@@ -61,33 +52,22 @@ class WriterStats:
     messages_dropped: int
     log_times_clamped: int
     timed_chunk_flushes: int
-    bytes_written: int
+    bytes_written: int          # of all files
+    files: int = 1              # files started (1 + splits)
 
 
-def mcap_file_name(bag_dir: Path) -> str:
-    return f"{bag_dir.name}_0.mcap"
+def mcap_file_name(bag_dir: Path, index: int = 0) -> str:
+    """rosbag2's name of the ``index``-th file of bag directory ``bag_dir``: ``<dir>_<index>.mcap``."""
+    return f"{bag_dir.name}_{index}.mcap"
 
 
-class _FdStream:
-    """Unbuffered file stream for the mcap Writer: every write goes to the kernel."""
-
-    def __init__(self, fd: int) -> None:
-        self.fd = fd
-        self.pos = 0
-
-    def write(self, data: bytes) -> int:
-        view = memoryview(data)
-        while view:
-            n = os.write(self.fd, view)
-            view = view[n:]
-            self.pos += n
-        return len(data)
-
-    def tell(self) -> int:
-        return self.pos
-
-    def flush(self) -> None:
-        pass
+@dataclass
+class _File:
+    """One file of the bag: its name and what it holds (for metadata.yaml ``files``)."""
+    name: str
+    start_ns: int = 0
+    end_ns: int = 0
+    count: int = 0
 
 
 @dataclass
@@ -117,30 +97,36 @@ _BATCH_S = 0.005    # the writer thread sleeps this long whenever its queue runs
 
 class BagWriter:
     def __init__(self, path: "str | os.PathLike[str]", compression: "str | Compression" = "zstd", *,
-                 chunk_size: int = 64 * 1024, chunk_interval_s: float = 0.25,
-                 max_pending: int = 200_000) -> None:
+                 chunk_size: int = 256 * 1024, chunk_interval_s: float = 0.25,
+                 max_pending: int = 200_000, max_file_duration_s: float = 0.0,
+                 max_file_size: int = 0) -> None:
+        """``chunk_size``: uncompressed bytes after which a chunk is closed (the time limit
+        ``chunk_interval_s`` usually comes first: a node's full stream is ~0.7 MB/s).
+        ``max_file_duration_s`` / ``max_file_size`` (bytes): split limits, 0 = no limit."""
         self.compression = Compression.parse(compression)
         if not isinstance(chunk_size, int) or chunk_size < 1024:
             raise RecordingInputError("chunk_size", chunk_size, "an integer >= 1024 bytes")
         if not chunk_interval_s > 0:
             raise RecordingInputError("chunk_interval_s", chunk_interval_s, "a number > 0 seconds")
+        if isinstance(max_file_duration_s, bool) or not isinstance(max_file_duration_s, (int, float)) \
+                or not 0 <= max_file_duration_s < float("inf"):
+            raise RecordingInputError("max_file_duration_s", max_file_duration_s,
+                                      "a number of seconds >= 0 (0 = no split by duration)")
+        if isinstance(max_file_size, bool) or not isinstance(max_file_size, int) or \
+                not (max_file_size == 0 or max_file_size >= 64 * 1024):
+            raise RecordingInputError("max_file_size", max_file_size,
+                                      "an integer number of bytes >= 65536, or 0 (no split by size)")
         self.path = Path(path)
-        self.mcap_path = self.path / mcap_file_name(self.path)
+        self._chunk_size = chunk_size
+        self._max_file_ns = int(max_file_duration_s * 1e9)
+        self._max_file_size = max_file_size
+        self._files: list[_File] = []
+        self._bytes_before = 0   # bytes of the files already finished
+        self._fd = -1
+        self._stream: FdStream
+        self._mcap: Writer
         self._open_dir()
-        try:
-            fd = os.open(self.mcap_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        except OSError as exc:
-            raise RecordingError(f"cannot create bag file {self.mcap_path}: {exc.strerror or exc}") from None
-        self._fd = fd
-        self._stream = _FdStream(fd)
-        self._mcap = Writer(self._stream, chunk_size=chunk_size, compression=self.compression.mcap_type(),
-                            index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
-                            use_summary_offsets=True, enable_crcs=True)
-        try:
-            self._mcap.start(profile="ros2", library=LIBRARY)
-        except OSError as exc:
-            os.close(fd)
-            raise RecordingError(f"cannot write bag file {self.mcap_path}: {exc.strerror or exc}") from None
+        self._open_file()  # file 0 in the caller: a start-up error raises here
         self._chunk_interval = float(chunk_interval_s)
         self._max_pending = max_pending
         self._topics: dict[str, _Topic] = {}
@@ -162,6 +148,40 @@ class BagWriter:
         self._thread = threading.Thread(target=self._run, name=f"bag-writer:{self.path.name}", daemon=True)
         self._thread.start()
         _OPEN.add(self)
+
+    # ---------------------------------------------------------------- files
+    @property
+    def mcap_path(self) -> Path:
+        """The file being written (the last one after close)."""
+        return self.path / self._files[-1].name
+
+    @property
+    def mcap_paths(self) -> list[Path]:
+        """Every file of the bag so far, in order."""
+        return [self.path / f.name for f in self._files]
+
+    def _open_file(self) -> None:
+        """Create ``<dir>_<n>.mcap`` and start an mcap Writer on it (raises RecordingError)."""
+        name = mcap_file_name(self.path, len(self._files))
+        path = self.path / name
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            raise RecordingError(f"cannot create bag file {path}: {exc.strerror or exc}") from None
+        stream = FdStream(fd)
+        # FdStream is duck-typed to what Writer uses of a file: write, tell, flush
+        mcap = Writer(cast("IO[bytes]", stream), chunk_size=self._chunk_size, compression=self.compression.mcap_type(),
+                      index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
+                      use_summary_offsets=True, enable_crcs=True)
+        try:
+            mcap.start(profile="ros2", library=LIBRARY)
+        except OSError as exc:
+            os.close(fd)
+            raise RecordingError(f"cannot write bag file {path}: {exc.strerror or exc}") from None
+        if self._files:
+            self._bytes_before += self._stream.pos
+        self._fd, self._stream, self._mcap = fd, stream, mcap
+        self._files.append(_File(name))
 
     # ---------------------------------------------------------------- caller side
     def _open_dir(self) -> None:
@@ -252,7 +272,7 @@ class BagWriter:
 
     def stats(self) -> WriterStats:
         return WriterStats(self._put, self._written, self._dropped_caller + self._dropped_writer,
-                           self._clamped, self._chunks, self._stream.pos)
+                           self._clamped, self._chunks, self._bytes_before + self._stream.pos, len(self._files))
 
     def _check_open(self) -> None:
         if self._error is not None:
@@ -290,10 +310,7 @@ class BagWriter:
             self._loop()
         except BaseException as exc:  # a bug must not leave close() waiting or the error unreported
             self._fail("writer thread failed", exc)
-            try:
-                os.close(self._fd)
-            except OSError:
-                pass
+            self._close_fd()
         finally:
             _OPEN.discard(self)
 
@@ -301,6 +318,8 @@ class BagWriter:
         channels: dict[int, int] = {}
         schemas: dict[str, int] = {}
         by_index: dict[int, _Topic] = {}
+        texts: dict[int, str] = {}                       # topic index -> schema text
+        metas: list[tuple[str, dict[str, str]]] = []     # metadata records, repeated in every file
         mcap = self._mcap
         q = self._queue
         last_log = 0
@@ -332,6 +351,16 @@ class BagWriter:
                         log = last_log
                         self._clamped += 1
                     last_log = log
+                    file = self._files[-1]
+                    if file.count and self._split_due(file, log):
+                        if not self._split(by_index, texts, metas):
+                            self._dropped_writer += 1
+                            continue
+                        mcap, channels, schemas = self._mcap, {}, {}
+                        for topic in sorted(by_index.values(), key=lambda t: t.index):
+                            self._register(mcap, topic, texts[topic.index], channels, schemas)
+                        file = self._files[-1]
+                        unflushed = 0
                     try:
                         mcap.add_message(channels[index], log, data, pub, by_index[index].count)
                     except OSError as exc:
@@ -342,6 +371,10 @@ class BagWriter:
                     if self._start_ns == 0:
                         self._start_ns = log
                     self._end_ns = log
+                    if file.count == 0:
+                        file.start_ns = log
+                    file.end_ns = log
+                    file.count += 1
                     unflushed += 1
                     processed += 1
                     if processed % _YIELD_EVERY == 0:
@@ -349,19 +382,11 @@ class BagWriter:
                 elif kind == _TOPIC:
                     _, topic, text = item
                     by_index[topic.index] = topic
+                    texts[topic.index] = text
                     if self._error is None:
-                        try:
-                            sid = schemas.get(topic.msgtype)
-                            if sid is None:
-                                sid = mcap.register_schema(topic.msgtype, "ros2msg", text.encode("utf-8"))
-                                schemas[topic.msgtype] = sid
-                            channels[topic.index] = mcap.register_channel(
-                                topic.name, "cdr", sid,
-                                {"offered_qos_profiles": dump_qos_yaml(topic.qos),
-                                 "topic_type_hash": type_hash(topic.msgtype)})
-                        except OSError as exc:
-                            self._fail("write failed", exc)
+                        self._register(mcap, topic, text, channels, schemas)
                 elif kind == _META:
+                    metas.append((item[1], item[2]))
                     if self._error is None:
                         try:
                             mcap.add_metadata(item[1], item[2])
@@ -375,34 +400,89 @@ class BagWriter:
                     mcap.flush()
                 except OSError as exc:
                     self._fail("write failed", exc)
+                pack_chunk_indexes(mcap)
                 unflushed = 0
                 last_flush = time.monotonic()
                 self._chunks += 1
             elif not unflushed:
                 last_flush = time.monotonic()
 
-    def _finish(self, by_index: dict[int, _Topic]) -> None:
+    def _register(self, mcap: Writer, topic: _Topic, text: str, channels: dict[int, int],
+                  schemas: dict[str, int]) -> None:
+        """Schema (once per type) and channel of ``topic`` in the current file."""
         try:
-            if self._error is None:
-                topics = [TopicSummary(t.name, t.msgtype, t.qos, t.count)
-                          for t in sorted(by_index.values(), key=lambda t: t.index)]
-                meta = bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
-                                         self._custom)
-                text = metadata_yaml(meta)
-                try:
-                    # bare BagMetadata, only this key: as rosbag2_storage_mcap's update_metadata writes it
-                    self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta)})
-                    self._mcap.finish()
-                    os.fsync(self._fd)
-                except OSError as exc:
-                    self._fail("finishing the file failed", exc)
-                else:
-                    try:
-                        write_metadata_yaml(self.path, text)
-                    except RecordingError as exc:
-                        self._error = exc
-        finally:
+            sid = schemas.get(topic.msgtype)
+            if sid is None:
+                sid = mcap.register_schema(topic.msgtype, "ros2msg", text.encode("utf-8"))
+                schemas[topic.msgtype] = sid
+            channels[topic.index] = mcap.register_channel(
+                topic.name, "cdr", sid,
+                {"offered_qos_profiles": dump_qos_yaml(topic.qos),
+                 "topic_type_hash": type_hash(topic.msgtype)})
+        except OSError as exc:
+            self._fail("write failed", exc)
+
+    def _split_due(self, file: _File, log_ns: int) -> bool:
+        """rosbag2's rule (SequentialWriter::should_split_bagfile), checked before each message."""
+        return bool((self._max_file_size and self._stream.pos >= self._max_file_size)
+                    or (self._max_file_ns and log_ns - file.start_ns > self._max_file_ns))
+
+    def _split(self, by_index: dict[int, _Topic], texts: dict[int, str],
+               metas: list[tuple[str, dict[str, str]]]) -> bool:
+        """Finish the current file and start the next one with every schema, channel and
+        metadata record (the caller registers the topics).  False if that failed."""
+        if not self._finish_file(by_index):
+            return False
+        try:
+            self._open_file()
+        except RecordingError as exc:
+            self._error = exc
+            return False
+        for name, data in metas:
             try:
-                os.close(self._fd)
+                self._mcap.add_metadata(name, data)
+            except OSError as exc:
+                self._fail("write failed", exc)
+                return False
+        return True
+
+    def _bag_metadata(self, by_index: dict[int, _Topic]) -> dict[str, Any]:
+        topics = [TopicSummary(t.name, t.msgtype, t.qos, t.count)
+                  for t in sorted(by_index.values(), key=lambda t: t.index)]
+        files = [FileSummary(f.name, f.start_ns, max(0, f.end_ns - f.start_ns), f.count) for f in self._files]
+        return bag_metadata_dict(self.mcap_path.name, topics, self._start_ns, self._end_ns,
+                                 self._custom, files=files)
+
+    def _finish_file(self, by_index: dict[int, _Topic]) -> bool:
+        """The rosbag2 record (the bag so far, as rosbag2 writes it), summary and footer of the
+        current file, fsync and close.  False (and ``error`` set) if that failed."""
+        try:
+            if self._error is not None:
+                return False
+            meta = self._bag_metadata(by_index)
+            try:
+                # bare BagMetadata, only this key: as rosbag2_storage_mcap's update_metadata writes it
+                self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta)})
+                self._mcap.finish()
+                os.fsync(self._fd)
+            except OSError as exc:
+                self._fail("finishing the file failed", exc)
+                return False
+            return True
+        finally:
+            self._close_fd()
+
+    def _close_fd(self) -> None:
+        fd, self._fd = self._fd, -1
+        if fd >= 0:
+            try:
+                os.close(fd)
             except OSError:
                 pass
+
+    def _finish(self, by_index: dict[int, _Topic]) -> None:
+        if self._finish_file(by_index):
+            try:
+                write_metadata_yaml(self.path, metadata_yaml(self._bag_metadata(by_index)))
+            except RecordingError as exc:
+                self._error = exc
