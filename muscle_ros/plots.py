@@ -8,12 +8,12 @@ from typing import Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .model.compare import FormComparison  # noqa: E402
-from .model.simulate import SimulationResult  # noqa: E402
-from .model.types import Drive  # noqa: E402
+from .model.compare import FormComparison
+from .model.simulate import SimulationResult
+from .model.types import Drive
 
 __all__ = ["plot_simulation", "plot_static_errors", "mark_phases"]
 
@@ -45,7 +45,7 @@ def plot_simulation(results: Sequence[SimulationResult], path: str | Path, title
     styles = ["-", "--", ":", "-."]
     n = first.x.shape[1]
     colors = plt.cm.viridis(np.linspace(0.0, 0.9, n))
-    for r, style in zip(results, styles):
+    for r, style in zip(results, styles, strict=True):
         tag = r.solver.value.upper()
         for j in range(n):
             axes[0].plot(r.t, r.x[:, j] * 1e3, style, color=colors[j], lw=1.3,

@@ -117,7 +117,7 @@ def test_simulate_many_equals_simulate() -> None:
     chains = [form("M1_I_A1"), form("M2_II_B3"), form("M3_I_C1"), form("M1_I_A1")]
     solvers = ["des", "ide", "ide", "ide"]
     many = simulate_many(chains, SHORT, solvers)
-    for chain, solver, r in zip(chains, solvers, many):
+    for chain, solver, r in zip(chains, solvers, many, strict=True):
         one = simulate(chain, SHORT, solver)
         for key in ("t", "x", "v", "element_force", "p_kurcz", "f_origin", "external_force", "activation",
                     "insertion_displacement", "phase"):

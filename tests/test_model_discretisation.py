@@ -16,7 +16,7 @@ def independent_matrices(chain):
     m = np.diag(chain.masses)
     k = np.zeros((n, n))
     lam = np.zeros((n, n))
-    for j, (kj, lj) in enumerate(zip(chain.stiffness, chain.damping)):
+    for j, (kj, lj) in enumerate(zip(chain.stiffness, chain.damping, strict=True)):
         ends = [j, j + 1] if j + 1 < n else [j]
         for a in ends:
             for b in ends:

@@ -44,8 +44,12 @@ def test_x0_near_the_reference_keeps_its_digits():
 
 def test_velocity_is_the_time_derivative_of_x0():
     arm = MomentArm.parse([0.03, -0.01, 0.002])
-    q = lambda t: 0.3 + 0.8 * math.sin(2 * t)
-    qd = lambda t: 1.6 * math.cos(2 * t)
+    def q(t: float) -> float:
+        return 0.3 + 0.8 * math.sin(2 * t)
+
+    def qd(t: float) -> float:
+        return 1.6 * math.cos(2 * t)
+
     for t in (0.1, 0.7, 1.9):
         h = 1e-6
         fd = (arm.x0(q(t + h), 0.1) - arm.x0(q(t - h), 0.1)) / (2 * h)
@@ -56,7 +60,10 @@ def test_opensim_sign_conventions():
     """r = -dL/dq and x_0 = -ΔL: a length L(q) = L0 - ∫ r gives x_0 = L(q_ref) - L(q); the
     tension's power equals the joint power τ·q̇."""
     arm = MomentArm.parse([0.025, 0.01])
-    length = lambda q: 0.33 - (0.025 * q + 0.01 * q * q / 2)
+
+    def length(q: float) -> float:
+        return 0.33 - (0.025 * q + 0.01 * q * q / 2)
+
     h = 1e-6
     for q in (-0.5, 0.4, 1.1):
         assert -(length(q + h) - length(q - h)) / (2 * h) == pytest.approx(arm.r(q), rel=1e-8)

@@ -21,7 +21,9 @@ def test_gravity_compensation_holds_any_angle():
 
 def test_undamped_swing_conserves_energy():
     p = ElbowPlant(damping=0.0)
-    energy = lambda s: 0.5 * p.inertia * s.q_dot ** 2 + p.mass * p.gravity * p.com_length * math.sin(s.q)
+    def energy(s: PlantState) -> float:
+        return 0.5 * p.inertia * s.q_dot ** 2 + p.mass * p.gravity * p.com_length * math.sin(s.q)
+
     s = PlantState(0.3, 0.0)
     e0 = energy(s)
     for _ in range(2000):

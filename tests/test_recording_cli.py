@@ -14,9 +14,9 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.recording import BagReader  # noqa: E402
-from muscle_ros.recording.qos import Reliability  # noqa: E402
-from test_recording_support import read_all_rosbags  # noqa: E402
+from muscle_ros.recording import BagReader
+from muscle_ros.recording.qos import Reliability
+from test_recording_support import read_all_rosbags
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

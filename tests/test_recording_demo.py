@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.recording import BagReader  # noqa: E402
-from test_recording_support import read_all_rosbags  # noqa: E402
+from muscle_ros.recording import BagReader
+from test_recording_support import read_all_rosbags
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+from muscle_ros.ros.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 

@@ -24,7 +24,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.model import form  # noqa: E402
+from muscle_ros.model import form
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

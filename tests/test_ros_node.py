@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.model import Drive, form, make_stepper  # noqa: E402
-from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+from muscle_ros.model import Drive, form, make_stepper
+from muscle_ros.ros.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 

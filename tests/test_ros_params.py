@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from itertools import pairwise
 import time
 
 import pytest
@@ -150,7 +151,7 @@ def test_remaps_params_file_and_cli_entry(tmp_path):
         pts = probe.messages("/lab/flexor/surface_points")
         assert list(pts[-1][1].name) == ["x0", "x1", "x2"]
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _t, m in probe.messages("/lab/flexor/applied_input")]
-        assert {b - a for a, b in zip(stamps, stamps[1:])} == {2_000_000}
+        assert {b - a for a, b in pairwise(stamps)} == {2_000_000}
     finally:
         probe.close()
         rc = node.stop()
@@ -186,7 +187,7 @@ def test_use_sim_time_ticks_follow_clock():
         stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                         for _t, m in probe.messages("/sim/applied_input"))
         assert stamps and all(t_start - 20_000_000 <= s <= t for s in stamps)
-        assert {b - a for a, b in zip(stamps, stamps[1:])} == {10_000_000}   # every 100 Hz tick, no gaps
+        assert {b - a for a, b in pairwise(stamps)} == {10_000_000}   # every 100 Hz tick, no gaps
         assert len(stamps) >= 45                                             # ~0.5 s of sim time at 100 Hz
     finally:
         probe.close()

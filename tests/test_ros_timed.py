@@ -45,7 +45,7 @@ def test_stamped_ramp_is_reconstructed_exactly(sender_hz):
     p = 10**9 / sender_hz
     stamps = T_BASE + (np.arange(int(1.2 * sender_hz)) * p).astype(np.int64)
     lat = rng.uniform(0.05, 0.95, stamps.size) * MS                   # below the delay's budget
-    samples = [(int(s + d), int(s), V * (s - T_BASE) / 1e9) for s, d in zip(stamps, lat)]
+    samples = [(int(s + d), int(s), V * (s - T_BASE) / 1e9) for s, d in zip(stamps, lat, strict=True)]
     ticks = _ticks(1.1)
     x = _run(ch, samples, ticks)
     ok = ticks - delay >= stamps[0] + p          # after the first sample has been in force
@@ -83,7 +83,9 @@ def test_late_samples_are_applied_at_once_and_counted():
 def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
     """A ramp whose samples come late or not at all (within the delay) stays exact."""
     ch = TimedChannel(Hold.FOH, 2 * MS)
-    ramp = lambda t: V * (t - T_BASE) / 1e9
+    def ramp(t: float) -> float:
+        return V * (t - T_BASE) / 1e9
+
     for k in range(3):
         ch.push(T_BASE + k * MS, ramp(T_BASE + k * MS))
     for k in range(3, 7):                      # ticks at 3..6 ms: 4..6 past the newest knot (2+2 ms)
@@ -203,7 +205,7 @@ def test_dejittered_unstamped_ramp_error_is_bounded():
         dj = Dejitter()
         ch = TimedChannel(Hold.FOH, delay)
         samples = [(int(a), dj.place(int(a), k + 1) if dejitter else int(a), float(v))
-                   for k, (a, v) in enumerate(zip(arrivals, values))]
+                   for k, (a, v) in enumerate(zip(arrivals, values, strict=True))]
         ticks = _ticks(1.4)
         return ticks, _run(ch, samples, ticks), ch
 
@@ -242,7 +244,7 @@ def test_dejitter_relocks_after_a_pause_and_skips_lost_samples():
     dj.place(t + 10_000, 2)
     placed = [dj.place(t + 2 * MS * k, 2 + k) for k in range(1, 40)]
     assert dj.relocks == 1
-    assert all(abs(p - (t + 2 * MS * k)) < 1_000 for k, p in zip(range(1, 40), placed) if k > 20)
+    assert all(abs(p - (t + 2 * MS * k)) < 1_000 for k, p in zip(range(1, 40), placed, strict=True) if k > 20)
 
 
 def test_bad_arguments():

@@ -54,7 +54,7 @@ def mode_roots(chain: Chain, clamp_insertion: bool = False) -> ModeRoots:
     w2 = eigh(k, m, eigvals_only=True)
     beta = chain.damping_factor
     disc = np.sqrt((beta * w2) ** 2 - 4.0 * w2 + 0j)
-    r1, r2 = (-beta * w2 - disc) / 2.0, (-beta * w2 + disc) / 2.0
+    r1 = (-beta * w2 - disc) / 2.0
     # the slow root from the product s_fast s_slow = ω² (no cancellation)
     fast = r1.real
     slow = w2 / fast

@@ -8,15 +8,15 @@ from typing import Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ..model.simulate import SimulationResult  # noqa: E402
-from ..plots import mark_phases  # noqa: E402
-from .eigen import RatioRow, Table4  # noqa: E402
-from .precision import FormErrors, Variant  # noqa: E402
-from .study import StudyData  # noqa: E402
-from .transition import Transition  # noqa: E402
+from ..model.simulate import SimulationResult
+from ..plots import mark_phases
+from .eigen import RatioRow, Table4
+from .precision import FormErrors, Variant
+from .study import StudyData
+from .transition import Transition
 
 __all__ = ["plot_table4", "plot_table3", "plot_static_errors", "plot_runs", "plot_transitions"]
 
@@ -94,7 +94,7 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
     fig, axes = plt.subplots(len(models), 1, figsize=(12, 2.6 * len(models)), sharex=True, squeeze=False)
     width = 0.27
     top = 1e12
-    for ax, model in zip(axes[:, 0], models):
+    for ax, model in zip(axes[:, 0], models, strict=True):
         outcome = study.outcomes.get(model)
         for k, variant in enumerate(Variant):
             vals, div = [], []
@@ -105,7 +105,7 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
                 div.append(bool(vr and vr.diverges))
             xs = np.arange(len(_MODS)) + (k - 1) * width
             bars = ax.bar(xs, vals, width, color=f"C{[2, 0, 3][k]}", label=variant.label)
-            for b, d in zip(bars, div):
+            for b, d in zip(bars, div, strict=True):
                 if d:
                     b.set_hatch("//")
                     ax.text(b.get_x() + width / 2, 1e8, "div", rotation=90, ha="center", va="center", fontsize=7,
@@ -138,7 +138,7 @@ def plot_runs(runs: Sequence[tuple[str, SimulationResult, SimulationResult]], pa
     """Panels of DES (solid) and IDE (dashed) runs: ``what`` = "x" (every point) or "force"."""
     rows = int(np.ceil(len(runs) / ncols))
     fig, axes = plt.subplots(rows, ncols, figsize=(7.2 * ncols if ncols > 1 else 13, 3.0 * rows), squeeze=False)
-    for ax, (title, des, ide) in zip(axes.ravel(), runs):
+    for ax, (title, des, ide) in zip(axes.ravel()[:len(runs)], runs, strict=True):
         if what == "x":
             n = des.x.shape[1]
             colors = plt.cm.viridis(np.linspace(0.0, 0.9, n))
@@ -165,7 +165,7 @@ def plot_runs(runs: Sequence[tuple[str, SimulationResult, SimulationResult]], pa
 def plot_transitions(transitions: Sequence[Transition], path: Path) -> Path:
     """P_kurcz in the 20 ms after the insertion stops (log time), against its value before."""
     fig, axes = plt.subplots(2, 3, figsize=(14, 7), squeeze=False)
-    for ax, tr in zip(axes.ravel(), transitions):
+    for ax, tr in zip(axes.ravel()[:len(transitions)], transitions, strict=True):
         t = tr.trace_t[1:]
         ax.semilogx(t * 1e3, tr.trace_p[1:], color="C3", lw=1.6, label="P_kurcz after the stop")
         ax.axhline(tr.values.before, color="0.3", ls="--", lw=1, label=f"before the stop {tr.values.before:.3f} N")

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
 
 from ..model.chain import form, form_names
 from ..model.scenario import Scenario
@@ -67,7 +66,7 @@ def _table4_md(t4: Table4) -> list[str]:
              "| float64 roots of the exact polynomial (Table 1 masses) |",
              "|---|---|---|---|---|---|---|"]
     for label, col, f64 in (("DES", t4.des, t4.des_float64_roots), ("IDE", t4.ide, t4.ide_float64_roots)):
-        for i, (s, o, g, r) in enumerate(zip(col.study, col.ours, col.ours_geometry, f64)):
+        for i, (s, o, g, r) in enumerate(zip(col.study, col.ours, col.ours_geometry, f64, strict=True)):
             lines.append(f"| {label} {i + 1} | {_c(s)} | {_c(o)} | {_e(col.rel_error[i])} | {_c(g)} | "
                          f"{_e(col.rel_error_geometry[i])} | {_c(r)} |")
     return lines
@@ -76,7 +75,7 @@ def _table4_md(t4: Table4) -> list[str]:
 def _modes_md(t4: Table4) -> list[str]:
     lines = ["| | ω² [1/s²] | s_fast [1/s] | s_slow = ω²/s_fast [1/s] |", "|---|---|---|---|"]
     for label, modes in (("DES mode", t4.des_modes), ("IDE (x_0 clamped) mode", t4.ide_modes)):
-        for i, (w2, f, s) in enumerate(zip(modes.omega2, modes.fast, modes.slow)):
+        for i, (w2, f, s) in enumerate(zip(modes.omega2, modes.fast, modes.slow, strict=True)):
             lines.append(f"| {label} {i + 1} | {w2:.6g} | {f:.3f} | {s:.6f} |")
     return lines
 
@@ -91,7 +90,7 @@ def _summary_errors(errors: Sequence[FormErrors]) -> dict[str, Any]:
         for v in Variant:
             vrs = [fe.variants[v] for fe in fes]
             conv = [vr.max_error_percent for vr in vrs if not vr.diverges]
-            row[v.value] = {"diverging": [fe.form for fe, vr in zip(fes, vrs) if vr.diverges],
+            row[v.value] = {"diverging": [fe.form for fe, vr in zip(fes, vrs, strict=True) if vr.diverges],
                             "max_error_percent_converging": max(conv) if conv else None,
                             "min_error_percent_converging": min(conv) if conv else None}
         out[model] = row
@@ -148,10 +147,10 @@ def reproduce(out_dir: str | Path, names: Sequence[str] | None = None, rate_hz: 
     cancel = {n: static_cancellation_percent(form(n)) for n in names}
     disp = _runs(("M1_I_A1", "M2_I_A1", "M3_I_A1"), "complex", rate_hz)
     figs.append(plots.plot_runs([(f"Fig. {k}: {n}, displacements, complex exertion (DES solid, IDE dashed)", d, i)
-                                 for k, (n, d, i) in zip((6, 7, 8), disp)], figdir / "fig06_08_displacements.png", "x"))
+                                 for k, (n, d, i) in zip((6, 7, 8), disp, strict=True)], figdir / "fig06_08_displacements.png", "x"))
     desi = _runs(("M1_I_A1", "M1_II_A1", "M3_I_C3", "M3_II_C3"), "complex", rate_hz)
     figs.append(plots.plot_runs([(f"Figs {a}–{a + 1}: {n}, DES (solid) and IDE (dashed)", d, i)
-                                 for a, (n, d, i) in zip((13, 15, 17, 19), desi)], figdir / "fig13_20_des_ide.png", "x"))
+                                 for a, (n, d, i) in zip((13, 15, 17, 19), desi, strict=True)], figdir / "fig13_20_des_ide.png", "x"))
     iso = _runs(_A1, "isokinetic_isometric", rate_hz)
     figs.append(plots.plot_runs([(f"Fig. {21 + k}: {n}, isokinetic–isometric", d, i)
                                  for k, (n, d, i) in enumerate(iso)], figdir / "fig21_26_isokinetic_isometric.png",
@@ -199,7 +198,7 @@ def _summary(t4: Table4, rows: Sequence[RatioRow], errors: Sequence[FormErrors],
                                       "after": list(tr.values.after), "end": tr.values.end,
                                       "change_end": tr.change(tr.values.end),
                                       "double_change_end": td.change(td.values.end)}
-                            for tr, td in zip(trs, trs_double)},
+                            for tr, td in zip(trs, trs_double, strict=True)},
         "study_isometric_start": {"enhancement": list(study.isometric_enhancement), "drop": list(study.isometric_drop)},
     }
 

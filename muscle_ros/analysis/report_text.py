@@ -233,14 +233,14 @@ def _transition_text(trs: Sequence[Transition], trs_double: Sequence[Transition]
     zero_up = [tr.form for tr in trs if tr.values.at_0plus is not None and tr.change(tr.values.at_0plus) == "enhancement"]
     dbl = [td.change(td.values.end) for td in trs_double]
     claimed = {n: "enhancement" for n in study.isometric_enhancement} | {n: "drop" for n in study.isometric_drop}
-    match = sum(claimed.get(tr.form) == c for tr, c in zip(trs, ends))
+    match = sum(claimed.get(tr.form) == c for tr, c in zip(trs, ends, strict=True))
     iso = [(tr.form, tr.values.end, isometric_force(form(tr.form), 1.0, -0.01)) for tr in trs]
     hist = max(abs(e - c) / abs(c) for _, e, c in iso)
     flipped = [tr.form for tr in trs if tr.values.at_0plus is not None and tr.values.at_0plus * tr.values.before < 0]
     rest_1ms = max(abs(tr.values.after[1] - tr.values.end) / abs(tr.values.before - tr.values.end) for tr in trs)
     rises = sum(tr.values.end > tr.values.before for tr in trs)
     jumps = {tr.form.split("_")[1]: form(tr.form).damping[0] * 0.01 for tr in trs}
-    wrong = [td.form for tr, td in zip(trs, trs_double) if abs(td.values.end - tr.values.end) > 0.01 * abs(tr.values.end)]
+    wrong = [td.form for tr, td in zip(trs, trs_double, strict=True) if abs(td.values.end - tr.values.end) > 0.01 * abs(tr.values.end)]
 
     def count(xs: Sequence[str]) -> str:
         return f"{xs.count('enhancement')} enhancement / {xs.count('drop')} drop"
@@ -253,7 +253,7 @@ def _transition_text(trs: Sequence[Transition], trs_double: Sequence[Transition]
         "at 1 MHz) and at the end of the 1 s hold, and call a growing |P_kurcz| an enhancement.",
         "",
         f"* DES (= our IDE to ~1e-12): at 0+ {count(zero)}, after 1 ms {count(at1)}, at the end {count(ends)}; "
-        f"{match} of {len(trs)} agree with the study (" + _list([tr.form for tr, c in zip(trs, ends) if claimed.get(tr.form) == c]) + "). In every form the damper's share of the ramp force "
+        f"{match} of {len(trs)} agree with the study (" + _list([tr.form for tr, c in zip(trs, ends, strict=True) if claimed.get(tr.form) == c]) + "). In every form the damper's share of the ramp force "
         "(L_0·0.01 m/s at the stop) disappears, so |P_kurcz| falls; it relaxes with the fast modes (after 1 ms at "
         f"most {rest_1ms:.0%} of the change is left). At 0+ P_kurcz even changes sign in {_list(flipped)}.",
         f"* At the instant 0+ |P_kurcz| grows only in {_list(zero_up)}: the damper jump L_0·0.01 m/s ("

@@ -163,7 +163,7 @@ class BatchStepper:
 
         if len(chains) != len(solvers):
             raise ConfigError("solvers", f"{len(solvers)} solvers for {len(chains)} chains", "one solver per chain")
-        return cls([make_stepper(c, s, rate_hz) for c, s in zip(chains, solvers)])
+        return cls([make_stepper(c, s, rate_hz) for c, s in zip(chains, solvers, strict=True)])
 
     # -- drives ----------------------------------------------------------------
     def _set_pattern(self, drive: NDArray[np.int8]) -> None:
@@ -174,7 +174,7 @@ class BatchStepper:
         if bad.size:
             raise ConfigError(f"drive[{int(bad[0])}]", f"code {int(drive[bad[0]])}", "0 (force), 1 (displacement)")
         disp = drive == 1
-        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups):
+        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups, strict=True):
             sel = disp[members][:, None, None]
             np.copyto(active, md, where=sel)
             np.copyto(active, mf, where=~sel)

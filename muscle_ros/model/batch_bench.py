@@ -92,7 +92,8 @@ def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, r
         calls = max(50, steps * 10 // max(m, 10))
         step = batch.step
 
-        def one_step(f: np.ndarray = f, a: np.ndarray = a, x: np.ndarray = x, d: np.ndarray = drive) -> None:
+        def one_step(f: np.ndarray = f, a: np.ndarray = a, x: np.ndarray = x, d: np.ndarray = drive,
+                     step: Callable[..., None] = step) -> None:
             step(f, a, x, d)
 
         row: dict[str, Any] = {"muscles": m, "shape_groups": len(batch._groups),

@@ -119,7 +119,7 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
             steps = int(round(ph.duration * rate_hz))
             t_eval = t_start + np.arange(1, steps + 1) / rate_hz
             bu = b @ u
-            sol = solve_ivp(lambda _t, y: a @ y + bu, (t_start, t_eval[-1]), z, method=method,
+            sol = solve_ivp(lambda _t, y, bu=bu: a @ y + bu, (t_start, t_eval[-1]), z, method=method,
                             t_eval=t_eval, rtol=rtol, atol=atol, jac=lambda _t, _y: a)
             nfev += int(sol.nfev)
             xs.extend(sol.y[:n].T)

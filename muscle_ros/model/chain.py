@@ -114,7 +114,7 @@ class Chain:
     def internal_force_weights(self) -> tuple[float, ...]:
         """P_j / a [N] for every element j = 0..n-1 (0 where not contractile)."""
         per = [0.0] * self.n
-        for j, w in zip(self.contractile, self.weights_exact):
+        for j, w in zip(self.contractile, self.weights_exact, strict=True):
             per[j] = float(w) * self.max_internal_force
         return tuple(per)
 

@@ -60,7 +60,7 @@ def compare_form(chain: Chain, scenario: Scenario, rate_hz: float = 1000.0) -> F
 
 def _comparison(chain: Chain, des: SimulationResult, ide: SimulationResult) -> FormComparison:
     phases = {}
-    for pd, pi in zip(des.phase_values(), ide.phase_values()):
+    for pd, pi in zip(des.phase_values(), ide.phase_values(), strict=True):
         phases[pd.phase] = {"quantity": pd.quantity, "des": pd.value, "ide": pi.value,
                             "error_percent": relative_error_percent(pd.value, pi.value)}
     return FormComparison(chain.name, phases, max_relative_difference(des, ide), des, ide)

@@ -222,9 +222,9 @@ def _derive(chain: Chain, precision: Precision) -> IdeCoefficients:
             raise ModelError("IDE: kernel is not strictly proper")
         if double:
             coef_f = np.asarray([float(c) for c in num.all_coeffs()], dtype=float)
-            return [complex(np.polyval(coef_f, r)) / d for r, d in zip(roots, ddet_at)]
+            return [complex(np.polyval(coef_f, r)) / d for r, d in zip(roots, ddet_at, strict=True)]
         coef = [_mpf(c) for c in num.all_coeffs()]
-        return [mp.polyval(coef, r) / d for r, d in zip(roots, ddet_at)]
+        return [mp.polyval(coef, r) / d for r, d in zip(roots, ddet_at, strict=True)]
 
     nx = z[0] ** 2 * gnum(1, 1)
     q_exact = sp.Rational(nx.LC(), det.LC())
@@ -234,8 +234,8 @@ def _derive(chain: Chain, precision: Precision) -> IdeCoefficients:
     e = [residues(z[0] * gnum(mm, 1)) for mm in range(1, n)]
     f = [[residues(gf(mm, j)) for j in chain.contractile] for mm in range(1, n)]
     if double:      # what a float64 derivation has: the cancelling sums themselves
-        k_net: Any = float(kk[0] - q_exact) - sum(complex(bi / r) for bi, r in zip(b, roots)).real
-        gain: list[Any] = [-sum(complex(ei / r) for ei, r in zip(row, roots)).real for row in e]
+        k_net: Any = float(kk[0] - q_exact) - sum(complex(bi / r) for bi, r in zip(b, roots, strict=True)).real
+        gain: list[Any] = [-sum(complex(ei / r) for ei, r in zip(row, roots, strict=True)).real for row in e]
     else:
         det0 = det.eval(0)
         k_net = kk[0] - nx.eval(0) / det0
@@ -248,8 +248,8 @@ def _derive(chain: Chain, precision: Precision) -> IdeCoefficients:
     s_arr = arr(roots)
     return IdeCoefficients(
         a2=float(m[0]), a1=float(beta * kk[0]), a0=float(kk[0] - q_exact), q=float(q_exact),
-        s=s_arr, b=arr(b), b_over_s=arr([bi / r for bi, r in zip(b, roots)]),
-        c=arr([list(col) for col in zip(*c)]) if c else np.zeros((len(roots), 0), dtype=np.complex128),
+        s=s_arr, b=arr(b), b_over_s=arr([bi / r for bi, r in zip(b, roots, strict=True)]),
+        c=arr([list(col) for col in zip(*c, strict=True)]) if c else np.zeros((len(roots), 0), dtype=np.complex128),
         e=arr(e), f=np.asarray([[list(map(complex, row)) for row in fm] for fm in f],
                                dtype=np.complex128).reshape(nin, len(chain.contractile), len(roots)),
         static_stiffness=float(k_net), static_gain=np.asarray([float(g) for g in gain]), precision=precision,

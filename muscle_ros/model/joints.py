@@ -107,6 +107,6 @@ def joint_torques(muscles: Sequence[JointMuscle], angles: Mapping[str, float],
                   p_kurcz: Iterable[float]) -> dict[str, float]:
     """Σ τ per joint over ``muscles`` (in order of first appearance) at ``angles`` [rad]."""
     out: dict[str, float] = {}
-    for m, pk in zip(muscles, p_kurcz):
+    for m, pk in zip(muscles, p_kurcz, strict=True):
         out[m.joint] = out.get(m.joint, 0.0) + m.moment_arm.torque(angles[m.joint], pk)
     return out

@@ -13,6 +13,7 @@ A scenario may list ``parts`` (other scenario names); each part starts from rest
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -77,7 +78,7 @@ class Phase:
             except (TypeError, ValueError):
                 raise ConfigError(f"{where}.profile.{key}", f"{pts!r}", "a list of [t, value] pairs") from None
             times = [t for t, _ in arr]
-            if not arr or any(b < a for a, b in zip(times, times[1:])) or not all(map(math.isfinite, times)):
+            if not arr or any(b < a for a, b in pairwise(times)) or not all(map(math.isfinite, times)):
                 raise ConfigError(f"{where}.profile.{key}", "times not increasing", "[t, value] pairs in time order")
             if key == "activation" and not all(0.0 <= v <= 1.0 for _, v in arr):
                 raise ConfigError(f"{where}.profile.activation", "value outside [0, 1]", "0 <= a <= 1")
@@ -131,7 +132,7 @@ class Scenario:
         name = str(d.get("name", "scenario"))
         phases: list[Phase] = []
         if "parts" in d:
-            for i, part in enumerate(d["parts"]):
+            for part in d["parts"]:
                 sub = Scenario.load(str(part)) if not isinstance(part, Mapping) else Scenario.from_dict(part)
                 for k, ph in enumerate(sub.phases):
                     phases.append(ph if k or not phases else _with_reset(ph))

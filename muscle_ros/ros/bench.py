@@ -242,7 +242,7 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
         grid = int(round((uniq[-1] - uniq[0]) / p_ns)) + 1 if uniq.size else 0
         d_recv = np.abs(np.diff(recv_s) - p_ns) / 1e6
         first_seen: dict[float, tuple[int, int]] = {}
-        for (r, _m), s, a in zip(rows, stamps, acts):
+        for (r, _m), s, a in zip(rows, stamps, acts, strict=True):
             if a not in first_seen:
                 first_seen[a] = (r, int(s))
         lat, lat_stamp = [], []

@@ -52,7 +52,7 @@ def joint_state_callback(node: Any, topic: str) -> Any:
             rec.write_raw(topic, data, t, t)
         try:
             msg = deserialize_message(data, JointState)
-        except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
+        except Exception:  # any undecodable bytes are a rejected input
             core.malformed(Channel.INSERTION_DISPLACEMENT)
             log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
             return

@@ -29,14 +29,14 @@ class PreSerialized:
     def __init__(self, msg: Any, fields: Sequence[str]) -> None:
         self.fields = tuple(fields)
         lengths = [len(getattr(msg, f)) for f in self.fields]
-        for k, (f, n) in enumerate(zip(self.fields, lengths)):
+        for k, (f, n) in enumerate(zip(self.fields, lengths, strict=True)):
             setattr(msg, f, (np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)).tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = _STAMP
         raw = serialize_message(msg)
         self.buffer = bytearray(raw)
         view = memoryview(self.buffer)
         self.views: dict[str, memoryview] = {}
-        for k, (f, n) in enumerate(zip(self.fields, lengths)):
+        for k, (f, n) in enumerate(zip(self.fields, lengths, strict=True)):
             pattern = (np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)).tobytes()
             at = raw.find(pattern) if n else -1
             if n and (at < 0 or raw.find(pattern, at + 1) >= 0):

@@ -94,7 +94,7 @@ class Probe:
     def _spin(self) -> None:
         try:
             self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races end the thread
+        except Exception:  # shutdown races end the thread
             pass
 
     def _receive(self) -> None:
@@ -115,7 +115,7 @@ class Probe:
                         if got is None:
                             break
                         store.append(Received(now(), got[0]))
-        except Exception:  # noqa: BLE001 - shutdown races end the thread
+        except Exception:  # shutdown races end the thread
             pass
 
     def _recorder(self, topic: str) -> Any:

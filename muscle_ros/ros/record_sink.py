@@ -80,7 +80,7 @@ class RecordSink:
     def _offered(self, topic: str) -> list[Any]:
         try:
             return list(offered_qos(self._node, self.topics[topic]))
-        except Exception:  # noqa: BLE001 - a graph query can fail during shutdown
+        except Exception:  # a graph query can fail during shutdown
             return []
 
     def _register(self, topic: str, qos: list[Any]) -> None:

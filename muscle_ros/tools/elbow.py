@@ -166,7 +166,7 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                         u = cfg.kp * (q_t - state.q) + cfg.ki * integral - cfg.kd * state.q_dot
                         now = time.time_ns()
                         targets.append((now, q_t))
-                        for m, b in zip(cfg.muscles, bases):
+                        for m, b in zip(cfg.muscles, bases, strict=True):
                             a = cfg.cocontraction + (u if m.moment_arm > 0 else -u)
                             a = min(1.0, max(0.0, a))
                             probe.publish(f"{b}/activation", a)

@@ -7,6 +7,7 @@ usage: python controller.py DOMAIN NAMESPACE P_ZEW HOLD_S
 from __future__ import annotations
 
 import json
+from itertools import pairwise
 import sys
 import time
 
@@ -35,7 +36,7 @@ def main() -> int:
         print(json.dumps({
             "connected_s": connected_s,
             "received_last_s": len(window),
-            "stamp_gaps_over_1ms": sum(1 for a, b in zip(window, window[1:]) if b - a > 1_000_000),
+            "stamp_gaps_over_1ms": sum(1 for a, b in pairwise(window) if b - a > 1_000_000),
             "p_kurcz": cf[-1][1].wrench.force.x,
             "x": list(sp[-1][1].position),
             "rate_hz_achieved": float(diags[-1]["rate_hz_achieved"]) if diags else None,
