@@ -72,7 +72,8 @@ def test_colcon_build_installs_the_ament_layout(tmp_path):
                              env={**env, "HOME": str(tmp_path)})
         assert run.returncode == 0, run.stdout + run.stderr
     assert "M3_II_C3" in subprocess.run(
-        [sys.executable, "-c", "import muscle_ros, muscle_ros.model as m; print(muscle_ros.CONFIG_DIR, m.form_names())"],
+        [sys.executable, "-c",
+         "import muscle_ros, muscle_ros.model as m; print(muscle_ros.CONFIG_DIR, m.form_names())"],
         capture_output=True, text=True, env=env, cwd=tmp_path).stdout
     assert (prefix / "lib" / "muscle_ros" / "muscle_node").is_file()     # `ros2 run muscle_ros muscle_node`
     assert (prefix / "lib" / "muscle_ros" / "muscle_group").is_file()    # `ros2 run muscle_ros muscle_group`

@@ -124,7 +124,8 @@ def test_running_node_graph_matches_msgs_spec():
             assert mine[0].qos_profile.durability.name.lower() == "volatile"   # (depth is not discoverable)
         assert srvs.get("/c/calf/reset") == ["std_srvs/srv/Trigger"]
         # nothing beyond the contract (and the standard ROS endpoints)
-        extra = set(pubs) - {t.resolved("/c", "calf") for t in load_contract().for_node().outputs()} - {"/rosout", "/parameter_events"}
+        contract = {t.resolved("/c", "calf") for t in load_contract().for_node().outputs()}
+        extra = set(pubs) - contract - {"/rosout", "/parameter_events"}
         assert not extra, extra
     finally:
         probe.close()

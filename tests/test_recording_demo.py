@@ -29,7 +29,8 @@ def test_demo_step_scenario(tmp_path):
     assert result["missing_steps"] == 0 and result["resets"] >= 1
     assert result["des_vs_recorded"]["p_kurcz"]["max_abs"] == 0.0   # the live DES node, reproduced exactly
     assert result["des_vs_ide"]["x"]["max_rel"] < 1e-6
-    # the step: a = 1 at x_0 = 0 -> the contractile force settles at -(internal force) for M2_I (one contractile element)
+    # the step: a = 1 at x_0 = 0 -> the contractile force settles at -(internal force) for M2_I
+    # (one contractile element)
     last = result["static_states"][-1]
     assert last["inputs"]["activation"] == 1.0 and last["inputs"]["drive"] == "displacement"
     assert last["des"]["p_kurcz"] < -1.0

@@ -94,7 +94,8 @@ def test_fuzzed_inputs_are_rejected_or_clamped_and_outputs_stay_finite():
         if int(d["insertion_displacement.received"]) == len(xd):
             assert int(d["insertion_displacement.rejected"]) == bad_x
         assert int(d["rejected_inputs"]) >= 0.9 * (bad_force + n_malformed + bad_act + bad_x)
-        assert max(int(x["wrong_type_publishers"]) for x in probe.diagnostics("/f/muscle")) >= 1, [x["wrong_type_publishers"] for x in probe.diagnostics("/f/muscle")]
+        wrong_type = [int(x["wrong_type_publishers"]) for x in probe.diagnostics("/f/muscle")]
+        assert max(wrong_type) >= 1, wrong_type
         assert int(d["model_faults"]) == 0
         levels = [int(x["_level"]) for x in probe.diagnostics("/f/muscle")]
         assert max(levels) >= 1                      # WARN while inputs were rejected

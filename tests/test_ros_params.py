@@ -150,7 +150,8 @@ def test_remaps_params_file_and_cli_entry(tmp_path):
         assert float(d["rate_hz_configured"]) == 500.0
         pts = probe.messages("/lab/flexor/surface_points")
         assert list(pts[-1][1].name) == ["x0", "x1", "x2"]
-        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _t, m in probe.messages("/lab/flexor/applied_input")]
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                  for _t, m in probe.messages("/lab/flexor/applied_input")]
         assert {b - a for a, b in pairwise(stamps)} == {2_000_000}
     finally:
         probe.close()

@@ -78,7 +78,8 @@ def plot_table3(rows: Sequence[RatioRow], path: Path) -> Path:
     ax.set_xticks(x, [r.form for r in rows], rotation=90, fontsize=7)
     ax.set_ylabel("max |Re λ| / min |Re λ|")
     ax.set_title(f"Table 3: stiffness ratio against the study's ranges (grey); DES in range "
-                 f"{sum(r.des_in_range for r in rows)}/{len(rows)}, IDE {sum(r.ide_in_range for r in rows)}/{len(rows)}")
+                 f"{sum(r.des_in_range for r in rows)}/{len(rows)}, "
+                 f"IDE {sum(r.ide_in_range for r in rows)}/{len(rows)}")
     ax.legend(fontsize=8, loc="lower left")
     ax.grid(True, axis="y", alpha=0.3)
     return _save(fig, path)

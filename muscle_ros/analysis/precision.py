@@ -91,7 +91,8 @@ def form_errors(name: str, scenario: Scenario, rate_hz: float = 1000.0,
     with np.errstate(over="ignore", invalid="ignore"):
         for variant in variants:
             ide = simulate(chain, scenario, Solver.IDE, rate_hz, stepper=ide_variant_stepper(chain, variant, rate_hz))
-            errs = {a.phase: relative_error_percent(a.value, b.value) for a, b in zip(dv, ide.phase_values(), strict=True)}
+            errs = {a.phase: relative_error_percent(a.value, b.value)
+                    for a, b in zip(dv, ide.phase_values(), strict=True)}
             coef = ide_coefficients(chain, variant.precision)
             out[variant] = VariantResult(variant, errs, _diverges(des, ide), _naive_stiffness(coef)
                                          if variant is not Variant.OURS else coef.static_stiffness)

@@ -147,10 +147,12 @@ def reproduce(out_dir: str | Path, names: Sequence[str] | None = None, rate_hz: 
     cancel = {n: static_cancellation_percent(form(n)) for n in names}
     disp = _runs(("M1_I_A1", "M2_I_A1", "M3_I_A1"), "complex", rate_hz)
     figs.append(plots.plot_runs([(f"Fig. {k}: {n}, displacements, complex exertion (DES solid, IDE dashed)", d, i)
-                                 for k, (n, d, i) in zip((6, 7, 8), disp, strict=True)], figdir / "fig06_08_displacements.png", "x"))
+                                 for k, (n, d, i) in zip((6, 7, 8), disp, strict=True)],
+                                figdir / "fig06_08_displacements.png", "x"))
     desi = _runs(("M1_I_A1", "M1_II_A1", "M3_I_C3", "M3_II_C3"), "complex", rate_hz)
     figs.append(plots.plot_runs([(f"Figs {a}–{a + 1}: {n}, DES (solid) and IDE (dashed)", d, i)
-                                 for a, (n, d, i) in zip((13, 15, 17, 19), desi, strict=True)], figdir / "fig13_20_des_ide.png", "x"))
+                                 for a, (n, d, i) in zip((13, 15, 17, 19), desi, strict=True)],
+                                figdir / "fig13_20_des_ide.png", "x"))
     iso = _runs(_A1, "isokinetic_isometric", rate_hz)
     figs.append(plots.plot_runs([(f"Fig. {21 + k}: {n}, isokinetic–isometric", d, i)
                                  for k, (n, d, i) in enumerate(iso)], figdir / "fig21_26_isokinetic_isometric.png",

@@ -48,7 +48,8 @@ def _table4_text(t4: Table4, study: StudyData) -> list[str]:
         f"(our assumption: the density for which that rounds to Table 1's {t4.table_1_tendon_mass:g} kg), i.e. "
         f"{t4.tendon_half_mass:.9f} kg.",
         "",
-        "**The fast eigenvalues.** With Table 1's masses the largest relative error of the fast entries (|λ| > 100 s⁻¹) "
+        "**The fast eigenvalues.** With Table 1's masses the largest relative error of the fast entries "
+        "(|λ| > 100 s⁻¹) "
         f"is {t4.des.rel_error[fast_d].max():.1e} (DES) and {t4.ide.rel_error[fast_i].max():.1e} (IDE); the two "
         "tendon-end modes, −4.29·10⁶ and −3.85·10⁶ s⁻¹, carry it. With the geometry's tendon masses the largest "
         f"error becomes {t4.des.rel_error_geometry[fast_d].max():.1e} (DES) and "
@@ -60,7 +61,8 @@ def _table4_text(t4: Table4, study: StudyData) -> list[str]:
         "**The slow entries cannot be exact.** With L = 0.1·K the damping is proportional, so the chain decouples "
         "into undamped modes K φ = ω² M φ and each mode obeys s² + 0.1ω² s + ω² = 0. Both roots are real when "
         f"ω² > {crit:g} s⁻², with s_fast ≈ −0.1ω² and s_slow = ω²/s_fast in (−20, −10) s⁻¹; a complex pair needs "
-        f"ω² < {crit:g} s⁻² and then lies on the circle |s + 10| = 10, so its imaginary part near Re s = −10 is ±10 s⁻¹, "
+        f"ω² < {crit:g} s⁻² and then lies on the circle |s + 10| = 10, so its imaginary part near Re s = −10 "
+        "is ±10 s⁻¹, "
         f"not ±0.01. For {t4.form} the smallest ω² is {min(t4.des_modes.omega2):.0f} s⁻² (DES) and "
         f"{min(t4.ide_modes.omega2):.0f} s⁻² (IDE, x_0 clamped), so every eigenvalue is real and every slow one "
         "lies below −10 s⁻¹ (table below). "
@@ -124,7 +126,8 @@ def _table3_text(rows: Sequence[RatioRow], study: StudyData) -> list[str]:
     lines += ["| form | Table 3 range | ratio over DES eigenvalues | in | ratio over IDE exponents | in |",
               "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r.form} | [{r.low:.0f}; {r.high:.0f}] | {r.des_ratio:.0f} | {'yes' if r.des_in_range else '**no**'}"
+        lines.append(f"| {r.form} | [{r.low:.0f}; {r.high:.0f}] | {r.des_ratio:.0f} "
+                     f"| {'yes' if r.des_in_range else '**no**'}"
                      f" | {r.ide_ratio:.0f} | {'yes' if r.ide_in_range else '**no**'} |")
     lines.append("")
     return lines
@@ -230,7 +233,8 @@ def _transition_text(trs: Sequence[Transition], trs_double: Sequence[Transition]
     ends = [tr.change(tr.values.end) for tr in trs]
     at1 = [tr.change(tr.values.after[1]) for tr in trs]
     zero = [tr.change(tr.values.at_0plus) for tr in trs if tr.values.at_0plus is not None]
-    zero_up = [tr.form for tr in trs if tr.values.at_0plus is not None and tr.change(tr.values.at_0plus) == "enhancement"]
+    zero_up = [tr.form for tr in trs
+               if tr.values.at_0plus is not None and tr.change(tr.values.at_0plus) == "enhancement"]
     dbl = [td.change(td.values.end) for td in trs_double]
     claimed = {n: "enhancement" for n in study.isometric_enhancement} | {n: "drop" for n in study.isometric_drop}
     match = sum(claimed.get(tr.form) == c for tr, c in zip(trs, ends, strict=True))
@@ -240,7 +244,8 @@ def _transition_text(trs: Sequence[Transition], trs_double: Sequence[Transition]
     rest_1ms = max(abs(tr.values.after[1] - tr.values.end) / abs(tr.values.before - tr.values.end) for tr in trs)
     rises = sum(tr.values.end > tr.values.before for tr in trs)
     jumps = {tr.form.split("_")[1]: form(tr.form).damping[0] * 0.01 for tr in trs}
-    wrong = [td.form for tr, td in zip(trs, trs_double, strict=True) if abs(td.values.end - tr.values.end) > 0.01 * abs(tr.values.end)]
+    wrong = [td.form for tr, td in zip(trs, trs_double, strict=True)
+             if abs(td.values.end - tr.values.end) > 0.01 * abs(tr.values.end)]
 
     def count(xs: Sequence[str]) -> str:
         return f"{xs.count('enhancement')} enhancement / {xs.count('drop')} drop"
@@ -253,7 +258,9 @@ def _transition_text(trs: Sequence[Transition], trs_double: Sequence[Transition]
         "at 1 MHz) and at the end of the 1 s hold, and call a growing |P_kurcz| an enhancement.",
         "",
         f"* DES (= our IDE to ~1e-12): at 0+ {count(zero)}, after 1 ms {count(at1)}, at the end {count(ends)}; "
-        f"{match} of {len(trs)} agree with the study (" + _list([tr.form for tr, c in zip(trs, ends, strict=True) if claimed.get(tr.form) == c]) + "). In every form the damper's share of the ramp force "
+        f"{match} of {len(trs)} agree with the study ("
+        + _list([tr.form for tr, c in zip(trs, ends, strict=True) if claimed.get(tr.form) == c])
+        + "). In every form the damper's share of the ramp force "
         "(L_0·0.01 m/s at the stop) disappears, so |P_kurcz| falls; it relaxes with the fast modes (after 1 ms at "
         f"most {rest_1ms:.0%} of the change is left). At 0+ P_kurcz even changes sign in {_list(flipped)}.",
         f"* At the instant 0+ |P_kurcz| grows only in {_list(zero_up)}: the damper jump L_0·0.01 m/s ("
@@ -290,7 +297,8 @@ def render(*, t4: Table4, rows: Sequence[RatioRow], errors: Sequence[FormErrors]
         "# Reproduction of Wojnicz & Wittbrodt (2012), table by table",
         "",
         "Generated by `muscle-ros reproduce` — do not edit by hand; rerun it. The study's numbers compared "
-        "against are transcribed in [config/study/wojnicz_wittbrodt_2012.yaml](../config/study/wojnicz_wittbrodt_2012.yaml) "
+        "against are transcribed in "
+        "[config/study/wojnicz_wittbrodt_2012.yaml](../config/study/wojnicz_wittbrodt_2012.yaml) "
         f"(with their table and figure numbers). Runs at {rate_hz:g} Hz with the exact stepper; scenarios from "
         f"config/scenarios/ (the study gives no timings; SPEC §5){subset}.",
         "",

@@ -43,7 +43,8 @@ def cmd_reproduce(ns: argparse.Namespace) -> int:
 
 def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     p = sub.add_parser("reproduce", help="the study's tables and figures against our model (Markdown + PNGs)")
-    p.add_argument("--out", default="docs", help="output directory: reproduction.md and reproduction/*.png (default docs)")
+    p.add_argument("--out", default="docs",
+                   help="output directory: reproduction.md and reproduction/*.png (default docs)")
     p.add_argument("--forms", help="comma-separated subset of forms for Table 3 and Figs 9-12 (default all 54)")
     p.add_argument("--rate", type=float, default=1000.0, help="step rate [Hz] (default 1000)")
     p.set_defaults(func=cmd_reproduce)

@@ -79,7 +79,8 @@ class Stepper:
 
     def __init__(self, chain: Chain, solver: Solver, rate_hz: float,
                  models: Mapping[Drive, ContinuousModel], description: Mapping[str, Any]) -> None:
-        if isinstance(rate_hz, bool) or not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
+        if isinstance(rate_hz, bool) or not (
+                isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError("rate_hz", f"{rate_hz!r}", "a finite rate > 0 Hz")
         self.chain = chain
         self.solver = solver

@@ -190,4 +190,5 @@ def simulate_many(chains: Sequence[Chain], scenario: Scenario, solvers: Sequence
     first = _result(chains[0].name, parsed[0], rate_hz, smp, res[0])
     shared = {k: getattr(first, k) for k in ("t", "external_force", "activation", "insertion_displacement",
                                              "drive", "phase")}
-    return [first] + [_result(c.name, s, rate_hz, smp, r, shared) for c, s, r in zip(chains[1:], parsed[1:], res[1:], strict=True)]
+    return [first] + [_result(c.name, s, rate_hz, smp, r, shared)
+                      for c, s, r in zip(chains[1:], parsed[1:], res[1:], strict=True)]

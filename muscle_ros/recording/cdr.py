@@ -167,7 +167,8 @@ def _compile(msgtype: str) -> Callable[[bytes], bytes]:
         src = (
             "def fix(data):\n"
             "    if data[:4] != H:\n"
-            "        raise CdrError(f'{T}: expected a little-endian CDR header 00 01 00 00, got {bytes(data[:4]).hex()}')\n"
+            "        raise CdrError(f'{T}: expected a little-endian CDR header 00 01 00 00, '\n"
+            "                       f'got {bytes(data[:4]).hex()}')\n"
             f"    if len(data) < {size}:\n"
             f"        raise CdrError(f'{{T}}: CDR buffer of {{len(data)}} bytes is truncated (needs {size})')\n"
             f"    return bytes(data[:{size}])\n"
@@ -176,7 +177,8 @@ def _compile(msgtype: str) -> Callable[[bytes], bytes]:
         src = (
             "def fix(data):\n"
             "    if data[:4] != H:\n"
-            "        raise CdrError(f'{T}: expected a little-endian CDR header 00 01 00 00, got {bytes(data[:4]).hex()}')\n"
+            "        raise CdrError(f'{T}: expected a little-endian CDR header 00 01 00 00, '\n"
+            "                       f'got {bytes(data[:4]).hex()}')\n"
             "    buf = bytearray(data)\n"
             "    p = 0\n"
             "    try:\n"

@@ -261,7 +261,8 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
             node=fqn, loop=cfg.loop.value, gc_mode=cfg.gc_mode.value, seconds=(t_end - t_start) / 1e9,
             grid_ticks=grid, received_ticks=int(uniq.size),
             published_percent=100.0 * uniq.size / grid if grid else 0.0,
-            client_period_error_p99_ms=_pct(d_recv, 99), client_period_error_max_ms=float(d_recv.max()) if d_recv.size else float("nan"),
+            client_period_error_p99_ms=_pct(d_recv, 99),
+            client_period_error_max_ms=float(d_recv.max()) if d_recv.size else float("nan"),
             node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
             node_period_error_p99_ms_median_second=float(np.median(jit)) if jit.size else float("nan"),
             node_period_error_p99_ms_run=float(diags[-1]["period_jitter_p99_ms_run"]) if diags else float("nan"),
@@ -314,9 +315,11 @@ def format_figures(figs: Sequence[NodeFigures]) -> str:
     lines = []
     for f in figs:
         lines.append(
-            f"{f.node} [{f.loop}, gc {f.gc_mode}, node rt {f.node_rt_priority}, client rt {f.client_rt_priority}] {f.seconds:.1f} s: published {f.published_percent:.2f}% "
+            f"{f.node} [{f.loop}, gc {f.gc_mode}, node rt {f.node_rt_priority}, client rt {f.client_rt_priority}] "
+            f"{f.seconds:.1f} s: published {f.published_percent:.2f}% "
             f"({f.received_ticks}/{f.grid_ticks}); period error p99 client {f.client_period_error_p99_ms:.3f} ms "
-            f"(max {f.client_period_error_max_ms:.2f}), node whole-run p99 {f.node_period_error_p99_ms_run:.3f} ms, worst-second p99 {f.node_period_error_p99_ms_worst_second:.3f} ms "
+            f"(max {f.client_period_error_max_ms:.2f}), node whole-run p99 {f.node_period_error_p99_ms_run:.3f} ms, "
+            f"worst-second p99 {f.node_period_error_p99_ms_worst_second:.3f} ms "
             f"(median second {f.node_period_error_p99_ms_median_second:.3f}); step p99 worst "
             f"{f.node_step_time_p99_us_worst_second:.0f} us; overruns {f.node_overruns}, skipped {f.node_skipped}; "
             f"latency p50 {f.latency_p50_periods:.2f} / p99 {f.latency_p99_periods:.2f} / max "

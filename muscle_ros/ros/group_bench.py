@@ -152,7 +152,8 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
         if gc_was:
             gc.enable()
         rows = [(r, msg) for r, msg in probe.messages("applied_input") if t_start <= r <= t_end]
-        stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows], dtype=np.int64)
+        stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows],
+                          dtype=np.int64)
         uniq = np.unique(stamps)
         p_ns = 1e9 * period
         grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0

@@ -176,7 +176,8 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = _number(name, value, non_negative=True, allowed="a finite force >= 0 N")
         elif name in ("record", "frame_id"):
             if not isinstance(value, str):
-                raise ParameterError(name, value, "a string" + (" (MCAP bag path, empty = off)" if name == "record" else ""))
+                raise ParameterError(name, value,
+                                     "a string" + (" (MCAP bag path, empty = off)" if name == "record" else ""))
             kw[name] = value
         elif name == "record_max_duration_s":
             kw[name] = _number(name, value, non_negative=True,

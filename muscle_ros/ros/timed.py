@@ -31,7 +31,8 @@ import bisect
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["EXTRAPOLATION_DELAYS", "MAX_EXTRAPOLATED_SEGMENT_NS", "ChannelTiming", "Dejitter", "DejitterState", "Hold", "TimedChannel"]
+__all__ = ["EXTRAPOLATION_DELAYS", "MAX_EXTRAPOLATED_SEGMENT_NS", "ChannelTiming", "Dejitter", "DejitterState", "Hold",
+           "TimedChannel"]
 
 
 # FOH past the newest sample: a stream (samples at most this far apart) is extrapolated along
@@ -65,8 +66,8 @@ class TimedChannel:
     Samples are knots at their apply times (time + delay).  Under FOH the value at a tick is
     the straight line through the knot in force and the next one; when the next one has not
     arrived (the buffer ran dry) the last segment is extrapolated (if it is at most 100 ms long)
-    for its length plus 4 delays, then held; sparser commands are held at once.  A late sample keeps its (past) time: it becomes the
-    knot in force, so the path from the next tick on runs through it (a ramp stays exact).
+    for its length plus 4 delays, then held; sparser commands are held at once.  A late sample keeps its
+    (past) time: it becomes the knot in force, so the path from the next tick on runs through it (a ramp stays exact).
     """
 
     __slots__ = (

@@ -5,9 +5,9 @@ subscribe to ``/joint_states`` and publish ``joint_torques`` and ``contractile_f
 process is the plant node and the controller: at 1 kHz (absolute deadlines) it integrates
 I·q̈ = τ − m·g·l·cos(q) − b·q̇ (muscle_ros.model.plant) with the sum of the latest joint
 torques received, publishes the angle (header.stamp = the plant tick's time); at 100 Hz a PID
-controller with co-contraction sets both activations (biceps a0 + u, triceps a0 − u, clipped).  Everything it publishes and receives
-goes to one rosbag2 MCAP bag; ``plot_closed_loop`` draws angle and target, activations,
-muscle tensions and joint torque.
+controller with co-contraction sets both activations (biceps a0 + u, triceps a0 − u, clipped).
+Everything it publishes and receives goes to one rosbag2 MCAP bag; ``plot_closed_loop`` draws
+angle and target, activations, muscle tensions and joint torque.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ def load_config(path: str | os.PathLike[str] = CONFIG_FILE) -> ClosedLoopConfig:
     return ClosedLoopConfig(
         plant=ElbowPlant.from_dict(d.get("plant", {})), initial_angle=float(d.get("initial_angle", 0.0)),
         rate_hz=float(d.get("rate_hz", 1000.0)), controller_rate_hz=float(d.get("controller_rate_hz", 100.0)),
-        muscles=muscles, cocontraction=float(c["cocontraction"]), kp=float(c["kp"]), kd=float(c["kd"]), ki=float(c.get("ki", 0.0)),
+        muscles=muscles, cocontraction=float(c["cocontraction"]),
+        kp=float(c["kp"]), kd=float(c["kd"]), ki=float(c.get("ki", 0.0)),
         targets=tuple((float(t), float(v)) for t, v in c["targets"]), duration_s=float(d.get("duration_s", 6.0)))
 
 
