@@ -100,8 +100,8 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
         for k, variant in enumerate(Variant):
             vals, div = [], []
             for mod in _MODS:
-                fe = by_model[model].get(mod)
-                vr = fe.variants.get(variant) if fe else None
+                of_mod = by_model[model].get(mod)
+                vr = of_mod.variants.get(variant) if of_mod else None
                 vals.append(np.nan if vr is None else (top if vr.diverges else max(vr.max_error_percent, _FLOOR)))
                 div.append(bool(vr and vr.diverges))
             xs = np.arange(len(_MODS)) + (k - 1) * width

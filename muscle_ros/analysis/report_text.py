@@ -155,7 +155,8 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         f"* **50-digit, as written** — the same coefficients rounded to float64, the equation stepped as the study "
         f"writes it (A_0 x_0 + Σ B_i ∫e^{{s_i(t−τ)}}x_0 dτ formed in float64): worst {worst['naive']:.1e} %. The "
         f"cancellation alone — the static stiffness A_0 − Σ B_i/s_i formed in float64 from those coefficients — is "
-        f"off by at most {max(cancel.values()):.1e} % ({max(cancel, key=cancel.get)}); the rest of the as-written "
+        f"off by at most {max(cancel.values()):.1e} % ({max(cancel, key=cancel.__getitem__)}); the rest of the "
+        "as-written "
         "run's error comes from stepping the badly scaled unreduced system.",
         "* **float64 roots/residues, as written** — the study's route: det Z's exact coefficients rounded to "
         "float64, roots from numpy (companion matrix), residues by float64 Horner evaluation, static sums in float64:",

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.chain import form
+from ..model.chain import Chain, form
 from ..model.des import des_models
 from ..model.lti import Stepper
 from ..model.scenario import Scenario
@@ -85,7 +85,7 @@ def isometric_start(name: str, solver: str = "des", rate_hz: float = 1000.0) -> 
                       np.concatenate([[0.0], t]), np.concatenate([[at_0plus if at_0plus is not None else before], p]))
 
 
-def _fresh(chain, solver: str, rate_hz: float) -> Stepper:  # type: ignore[no-untyped-def]
+def _fresh(chain: Chain, solver: str, rate_hz: float) -> Stepper:
     if solver == "des":
         from ..model import make_stepper
 

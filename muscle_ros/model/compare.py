@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any, Iterable, TypedDict
 
 import numpy as np
 
@@ -12,7 +12,16 @@ from .scenario import Scenario
 from .simulate import SimulationResult, simulate, simulate_many
 from .types import Solver
 
-__all__ = ["FormComparison", "compare_form", "compare_forms", "relative_error_percent"]
+__all__ = ["FormComparison", "PhaseComparison", "compare_form", "compare_forms", "relative_error_percent"]
+
+
+class PhaseComparison(TypedDict):
+    """The static state of one phase under each solver (a JSON object in ``to_json``)."""
+
+    quantity: str
+    des: float
+    ide: float
+    error_percent: float
 
 
 def relative_error_percent(des: float, ide: float) -> float:
@@ -38,7 +47,7 @@ def max_relative_difference(a: SimulationResult, b: SimulationResult) -> float:
 @dataclass(frozen=True)
 class FormComparison:
     form: str
-    phases: dict[str, dict[str, float]]     # phase -> des, ide, error_percent
+    phases: dict[str, PhaseComparison]     # phase -> quantity, des, ide, error_percent
     max_rel_dynamic_error: float
     des: SimulationResult
     ide: SimulationResult
@@ -59,10 +68,10 @@ def compare_form(chain: Chain, scenario: Scenario, rate_hz: float = 1000.0) -> F
 
 
 def _comparison(chain: Chain, des: SimulationResult, ide: SimulationResult) -> FormComparison:
-    phases = {}
+    phases: dict[str, PhaseComparison] = {}
     for pd, pi in zip(des.phase_values(), ide.phase_values(), strict=True):
-        phases[pd.phase] = {"quantity": pd.quantity, "des": pd.value, "ide": pi.value,
-                            "error_percent": relative_error_percent(pd.value, pi.value)}
+        phases[pd.phase] = PhaseComparison(quantity=pd.quantity, des=pd.value, ide=pi.value,
+                                           error_percent=relative_error_percent(pd.value, pi.value))
     return FormComparison(chain.name, phases, max_relative_difference(des, ide), des, ide)
 
 

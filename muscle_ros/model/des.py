@@ -99,7 +99,7 @@ def des_models(chain: Chain) -> dict[Drive, ContinuousModel]:
 def des_eigenvalues(chain: Chain) -> NDArray[np.complex128]:
     """Eigenvalues of the free chain (force drive), most negative real part first."""
     a, _ = _state_matrices(chain)
-    ev = np.linalg.eigvals(a)
+    ev = np.linalg.eigvals(a).astype(np.complex128, copy=False)    # real dtype when every root is real
     return ev[np.lexsort((ev.imag, ev.real))]
 
 

@@ -49,7 +49,7 @@ class ElbowPlant:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ConfigError(f"plant.{unknown[0]}", "unknown key", ", ".join(sorted(known)))
-        kw = {k: (int(v) if k == "substeps" else float(v)) for k, v in d.items()}
+        kw: dict[str, Any] = {k: (int(v) if k == "substeps" else float(v)) for k, v in d.items()}   # int | float
         return cls(**kw)
 
     def gravity_torque(self, q: float) -> float:

@@ -195,7 +195,7 @@ class Scenario:
         x_end = 0.0
         for i, ph in enumerate(self.phases):
             steps = max(1, int(round(ph.duration * rate_hz)))
-            t0 = np.arange(steps) * h           # step starts, phase time
+            t0 = np.arange(steps, dtype=np.float64) * h           # step starts, phase time
             t1 = t0 + h                         # step ends
             f = ph.value("external_force", t0) if "external_force" in ph.profile else np.full(steps, ph.external_force)
             a = ph.value("activation", t0) if "activation" in ph.profile else np.full(steps, ph.activation)
@@ -218,7 +218,7 @@ class Scenario:
             drives += [ph.drive] * steps
         total = len(drives)
         return ScenarioSamples(
-            rate_hz=float(rate_hz), t=np.arange(total) * h, drive=tuple(drives),
+            rate_hz=float(rate_hz), t=np.arange(total, dtype=np.float64) * h, drive=tuple(drives),
             external_force=np.concatenate(cols["f"]), activation=np.concatenate(cols["a"]),
             insertion_displacement=np.concatenate(cols["x"]), reset=np.concatenate(cols["r"]),
             phase=np.concatenate(cols["p"]).astype(np.int64),

@@ -87,8 +87,9 @@ class SimulationResult:
         path = Path(path)
         cols = self.columns()
         if path.suffix == ".npz":
-            np.savez_compressed(path, **cols, phase_names=np.array(self.phase_names),
-                                chain=np.array(self.chain), solver=np.array(self.solver.value))
+            arrays: dict[str, Any] = {**cols, "phase_names": np.array(self.phase_names),   # not allow_pickle
+                                      "chain": np.array(self.chain), "solver": np.array(self.solver.value)}
+            np.savez_compressed(path, **arrays)
         elif path.suffix == ".csv":
             data = np.column_stack(list(cols.values()))
             np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence, Self
 
 import yaml
 
@@ -35,7 +35,7 @@ class _QosEnum(Enum):
     """String enum with the rmw integer codes (bag version 8 stored integers)."""
 
     @classmethod
-    def parse(cls, value: object, field: str) -> "_QosEnum":
+    def parse(cls, value: object, field: str) -> Self:
         if isinstance(value, cls):
             return value
         if isinstance(value, bool):
@@ -173,13 +173,13 @@ class QosProfile:
         if not isinstance(avoid, bool):
             raise RecordingInputError("qos avoid_ros_namespace_conventions", avoid, "true or false")
         return cls(
-            history=History.parse(item.get("history", "keep_last"), "qos history"),  # type: ignore[arg-type]
+            history=History.parse(item.get("history", "keep_last"), "qos history"),
             depth=item.get("depth", 10),
-            reliability=Reliability.parse(item.get("reliability", "reliable"), "qos reliability"),  # type: ignore[arg-type]
-            durability=Durability.parse(item.get("durability", "volatile"), "qos durability"),  # type: ignore[arg-type]
+            reliability=Reliability.parse(item.get("reliability", "reliable"), "qos reliability"),
+            durability=Durability.parse(item.get("durability", "volatile"), "qos durability"),
             deadline=duration("deadline"),
             lifespan=duration("lifespan"),
-            liveliness=Liveliness.parse(item.get("liveliness", "automatic"), "qos liveliness"),  # type: ignore[arg-type]
+            liveliness=Liveliness.parse(item.get("liveliness", "automatic"), "qos liveliness"),
             liveliness_lease_duration=duration("liveliness_lease_duration"),
             avoid_ros_namespace_conventions=avoid,
         )

@@ -47,8 +47,8 @@ class ScanResult:
         return self.file_size - self.data_end
 
 
-def _read(cls: type, body: bytes) -> object:
-    return cls.read(ReadDataStream(BytesIO(body)))  # type: ignore[attr-defined]
+def _stream(body: bytes) -> ReadDataStream:
+    return ReadDataStream(BytesIO(body))
 
 
 def scan_mcap(path: Path, result: ScanResult) -> Iterator[Message]:
@@ -77,23 +77,23 @@ def scan_mcap(path: Path, result: ScanResult) -> Iterator[Message]:
                 body = bytes(buf[pos + 9:end])
                 pos = end
                 if opcode == Opcode.HEADER:
-                    header = _read(Header, body)
-                    result.profile = header.profile  # type: ignore[attr-defined]
-                    result.library = header.library  # type: ignore[attr-defined]
+                    header: Header = Header.read(_stream(body))
+                    result.profile = header.profile
+                    result.library = header.library
                 elif opcode == Opcode.SCHEMA:
-                    s = _read(Schema, body)
-                    result.schemas[s.id] = s  # type: ignore[attr-defined]
+                    s: Schema = Schema.read(_stream(body))
+                    result.schemas[s.id] = s
                 elif opcode == Opcode.CHANNEL:
-                    c = _read(Channel, body)
-                    result.channels[c.id] = c  # type: ignore[attr-defined]
+                    c: Channel = Channel.read(_stream(body))
+                    result.channels[c.id] = c
                 elif opcode == Opcode.MESSAGE:
                     result.messages += 1
-                    yield Message.read(ReadDataStream(BytesIO(body)), length)
+                    yield Message.read(_stream(body), length)
                 elif opcode == Opcode.METADATA:
-                    result.metadata.append(_read(Metadata, body))  # type: ignore[arg-type]
+                    result.metadata.append(Metadata.read(_stream(body)))
                 elif opcode == Opcode.CHUNK:
                     try:
-                        records = breakup_chunk(_read(Chunk, body), validate_crc=True)  # type: ignore[arg-type]
+                        records = breakup_chunk(Chunk.read(_stream(body)), validate_crc=True)
                     except Exception:  # corrupt chunk: decompression or CRC failure
                         result.bad_chunks += 1
                         result.data_end = pos

@@ -223,7 +223,7 @@ class BagWriter:
             return
         self._check_open()
         text = definition_text(msgtype)  # SchemaError now, in the caller, if unknown
-        profiles = parse_qos(qos)  # type: ignore[arg-type]
+        profiles = parse_qos(qos)
         topic = _Topic(name, msgtype, profiles, len(self._topics))
         self._topics[name] = topic
         self._queue.put((_TOPIC, topic, text))

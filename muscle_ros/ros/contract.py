@@ -206,7 +206,7 @@ def message_class(type_name: str) -> type:
     """The Python class of ``pkg/msg/Type`` or ``pkg/srv/Type``."""
     pkg, kind, name = type_name.split("/")
     module = importlib.import_module(f"{pkg}.{kind}")
-    return getattr(module, name)  # type: ignore[no-any-return]
+    return getattr(module, name)
 
 
 INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")

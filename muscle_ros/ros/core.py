@@ -11,12 +11,14 @@ shared slot is a single Python float/int assignment (atomic under the GIL), so
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
 from ..model import Chain, Drive, Stepper, make_stepper
+from .buffers import float_view
 from .params import NodeParams
 from .timed import ChannelTiming, TimedChannel
 
@@ -91,8 +93,8 @@ class MuscleCore:
         self._drive_pending: Drive | None = None
         # applied inputs of the last step: P_zew, a, x_0 command, drive code, step index
         self.applied = np.zeros(len(APPLIED_NAMES))
-        self._applied_view = memoryview(self.applied)
-        self._out_view = memoryview(self.stepper.out)       # overwritten in place by every step
+        self._applied_view = float_view(self.applied)
+        self._out_view = float_view(self.stepper.out)       # overwritten in place by every step
 
     # -- inputs (the thread that runs the ticks) ------------------------------------
     def offer(self, channel: Channel, value: float, now_ns: int, time_ns: int | None = None) -> Verdict:
@@ -214,6 +216,7 @@ class MuscleCore:
             self.drive = pending
         st = self.stepper
         joint = self.joint
+        held: Sequence[float]
         if tick_ns is None:
             held = self.held
             if joint is not None:

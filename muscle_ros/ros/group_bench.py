@@ -141,7 +141,7 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
         while time.monotonic() < end:
             k += 1
             values[0] = k * 1e-7
-            sent.append((values[0], probe.publish("activation", values)))
+            sent.append((values[0], probe.publish("activation", values.tolist())))
             next_t += 1.0 / cfg.input_rate_hz
             time.sleep(max(0.0, next_t - time.monotonic()))
         cpu1, wall1 = process_cpu_seconds(pid), time.monotonic()

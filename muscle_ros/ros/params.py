@@ -117,7 +117,7 @@ class NodeParams:
 
     def hold_of(self, channel: str) -> Hold:
         """The hold mode of input ``channel`` (external_force, activation, insertion_displacement)."""
-        return getattr(self, f"hold_{channel}")  # type: ignore[no-any-return]
+        return getattr(self, f"hold_{channel}")
 
     def as_ros(self) -> dict[str, Any]:
         """Plain values (str/float/int) as ROS parameters carry them."""
@@ -136,7 +136,7 @@ def _enum(cls: type[Enum], name: str, value: Any) -> Any:
     try:
         return cls(str(value).lower())
     except ValueError:
-        raise ParameterError(name, value, ", ".join(str(m.value) for m in cls)) from None  # type: ignore[attr-defined]
+        raise ParameterError(name, value, ", ".join(str(m.value) for m in cls)) from None
 
 
 def _number(name: str, value: Any, *, positive: bool = False, non_negative: bool = False,

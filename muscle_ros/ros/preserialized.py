@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from .buffers import float_view
+
 __all__ = ["PreSerialized"]
 
 _STAMP = (0x5A5A5A5A, 0x3C3C3C3C)
@@ -35,14 +37,14 @@ class PreSerialized:
         raw = serialize_message(msg)
         self.buffer = bytearray(raw)
         view = memoryview(self.buffer)
-        self.views: dict[str, memoryview] = {}
+        self.views: dict[str, memoryview[float]] = {}
         for k, (f, n) in enumerate(zip(self.fields, lengths, strict=True)):
             pattern = (np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)).tobytes()
             at = raw.find(pattern) if n else -1
             if n and (at < 0 or raw.find(pattern, at + 1) >= 0):
                 raise ValueError(f"cannot locate field {f!r} in the serialized {type(msg).__name__}")
             self.views[f] = view[at:at + 8 * n].cast("d") if n else memoryview(b"").cast("d")
-            self.views[f][:] = memoryview(np.zeros(n))
+            self.views[f][:] = float_view(np.zeros(n))
             setattr(msg, f, [0.0] * n)
         self._stamp_at = raw.find(struct.pack("<iI", *_STAMP))
         if self._stamp_at < 0 or raw[:2] != b"\x00\x01":          # CDR little endian encapsulation

@@ -33,13 +33,13 @@ def _duration(d: Any) -> QosDuration:
 def qos_from_rclpy(q: Any) -> QosProfile:
     """Our QosProfile from an rclpy QoSProfile (as the graph reports a publisher's)."""
     return QosProfile(
-        history=History.parse(int(q.history), "history"),  # type: ignore[arg-type]
+        history=History.parse(int(q.history), "history"),
         depth=int(q.depth),
-        reliability=Reliability.parse(int(q.reliability), "reliability"),  # type: ignore[arg-type]
-        durability=Durability.parse(int(q.durability), "durability"),  # type: ignore[arg-type]
+        reliability=Reliability.parse(int(q.reliability), "reliability"),
+        durability=Durability.parse(int(q.durability), "durability"),
         deadline=_duration(q.deadline),
         lifespan=_duration(q.lifespan),
-        liveliness=Liveliness.parse(int(q.liveliness), "liveliness"),  # type: ignore[arg-type]
+        liveliness=Liveliness.parse(int(q.liveliness), "liveliness"),
         liveliness_lease_duration=_duration(q.liveliness_lease_duration),
         avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
     )

@@ -152,8 +152,8 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                     late_max = max(late_max, time.monotonic_ns() - due)
                     tau = 0.0
                     for b in bases:
-                        rows = probe.received[f"{b}/joint_torques"]
-                        tau += deserialize_message(rows[-1].data, JointState).effort[0]
+                        got = probe.received[f"{b}/joint_torques"]
+                        tau += deserialize_message(got[-1].data, JointState).effort[0]
                     state = cfg.plant.step(state, tau, h)
                     stamp = due + period_ns + sys_off        # the plant state is for the end of the step
                     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
@@ -196,8 +196,8 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                     rows += [(r.recv_ns, f"{b}/{topic}", r.data) for r in probe.received[f"{b}/{topic}"]
                              if r.recv_ns >= sys_off + t0]
             rows.sort(key=lambda row: row[0])
-            for t, topic, data in rows:
-                w.write(topic, data, t, t)
+            for t_ns, topic, data in rows:
+                w.write(topic, data, t_ns, t_ns)
             w.close()
             print(f"plant ticks {len(sent_js)} of {n_ticks} ({sched.skipped} skipped: the plant paused), "
                   f"plant late max {late_max / 1e6:.2f} ms; bag {bag}", file=log, flush=True)
