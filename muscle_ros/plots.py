@@ -45,7 +45,7 @@ def plot_simulation(results: Sequence[SimulationResult], path: str | Path, title
     styles = ["-", "--", ":", "-."]
     n = first.x.shape[1]
     colors = plt.cm.viridis(np.linspace(0.0, 0.9, n))
-    for r, style in zip(results, styles, strict=True):
+    for r, style in zip(results, styles, strict=False):      # up to four results, one style each
         tag = r.solver.value.upper()
         for j in range(n):
             axes[0].plot(r.t, r.x[:, j] * 1e3, style, color=colors[j], lw=1.3,

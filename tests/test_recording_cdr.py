@@ -1,4 +1,4 @@
-"""serialize_cdr against rosbags' own serializer (SPEC §8: rclpy's serialize_message is wrong)."""
+"""serialize_cdr against rosbags' own serializer (rclpy's serialize_message pads and leaves bytes uninitialised)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""compare_bag on a recording laid out as the muscle node writes it (SPEC §6/§7)."""
+"""compare_bag on a recording laid out as the muscle node writes it (docs/contract.md)."""
 
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ def test_compare_reproduces_recording_and_compares_solvers(tmp_path):
     # Same solver, same inputs: the re-simulation is the recording, bit for bit.
     assert r["des_vs_recorded"]["p_kurcz"]["max_abs"] == 0.0
     assert r["des_vs_recorded"]["x"]["max_abs"] == 0.0
-    # DES vs IDE agree closely (SPEC §4) and the static states are listed per input stretch.
+    # DES vs IDE agree closely (README.md "The model") and the static states are listed per input stretch.
     assert r["des_vs_ide"]["x"]["max_rel"] < 1e-6
     assert r["ide_vs_recorded"]["f_origin"]["max_rel"] < 1e-6
     assert len(r["static_states"]) >= 3

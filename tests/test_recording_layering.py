@@ -1,4 +1,4 @@
-"""muscle_ros.recording never imports rclpy (SPEC layers); rclpy only lazily inside functions."""
+"""muscle_ros.recording never imports rclpy (layers: model → recording → ros → cli); rclpy only lazily."""
 
 from __future__ import annotations
 

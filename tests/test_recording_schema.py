@@ -38,7 +38,7 @@ def _load(topic_type: str) -> tuple[str, list[str]]:
     m = PACKAGE_TYPENAME_REGEX.fullmatch(topic_type)
     assert m, topic_type
     package, name = m.group(1), m.group(2)
-    # ament_index share dir: in these wheels sys.prefix/share (SPEC §8)
+    # ament_index share dir: in these wheels sys.prefix/share
     text = (Path(sys.prefix) / "share" / package / "msg" / f"{name}.msg").read_bytes().decode("utf-8")
     deps = set()
     for t in MSG_FIELD_TYPE_REGEX.findall(text):

@@ -301,7 +301,7 @@ def render(*, t4: Table4, rows: Sequence[RatioRow], errors: Sequence[FormErrors]
         "against are transcribed in "
         "[config/study/wojnicz_wittbrodt_2012.yaml](../config/study/wojnicz_wittbrodt_2012.yaml) "
         f"(with their table and figure numbers). Runs at {rate_hz:g} Hz with the exact stepper; scenarios from "
-        f"config/scenarios/ (the study gives no timings; SPEC §5){subset}.",
+        f"config/scenarios/ (the study gives no timings){subset}.",
         "",
         "Summary:",
         "",

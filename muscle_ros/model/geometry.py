@@ -1,6 +1,6 @@
 """Geometry of a muscle form and the deformation of a state: lengths, strains, tendon stress.
 
-The study gives three lengths (SPEC §3, config/forms.yaml ``metadata``): belly length
+The study gives three lengths (README.md "The model", config/forms.yaml ``metadata``): belly length
 L_b = 0.211986 m, musculotendon length L_mt = 0.328 m, tendon diameter d = 4 mm.
 It does not say how they split over the elements, so this module makes the split
 explicit and simple: the tendon length L_t = L_mt - L_b is shared equally by the
@@ -12,7 +12,7 @@ upper belly part" in stiffness; its rest length stays L_t/2).
 Tendons are the passive (non-contractile) end elements; their stress is the tensile
 force over the cross-section π d²/4.  Signs follow the model: displacements x_j > 0
 towards the origin, so element j lengthens by x_{j+1} - x_j (x_n = 0), and an element
-force (SPEC §6 ``effort``) < 0 is tension.
+force (docs/contract.md, ``effort``) < 0 is tension.
 
 Also the isometric insertion force of a chain: F_max is the SUM OF THE INTERNAL FORCES
 P_j, not the force at the insertion.  With x_0 held, the statics of the series chain

@@ -1,4 +1,4 @@
-"""MCAP / rosbag2 recording (SPEC §7).  Pure Python: never imports rclpy at import time."""
+"""MCAP / rosbag2 recording (rosbag2 bag version 9 layout).  Pure Python: never imports rclpy at import time."""
 
 from .cdr import fix_cdr, prepare_cdr, serialize_cdr
 from .errors import BagFormatError, CdrError, RecordingError, RecordingInputError, SchemaError

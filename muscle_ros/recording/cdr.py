@@ -1,4 +1,4 @@
-"""Exact CDR bytes for rclpy messages (the SPEC §8 serialisation bug) and a CDR walker.
+"""Exact CDR bytes for rclpy messages (rclpy's serialize_message pads them) and a CDR walker.
 
 What is wrong with ``rclpy.serialization.serialize_message`` in this build
 (rmw_fastrtps_cpp ``rmw_serialize``): the returned length is the *estimated* size from
@@ -41,7 +41,6 @@ class _Gen:
         self.tmp = 0
         self.known = 8
         self.res = 0
-        self.static_pads: list[tuple[int, int]] = []
 
     def emit(self, indent: int, text: str) -> None:
         self.lines.append("    " * indent + text)
@@ -120,13 +119,11 @@ class _Gen:
                 return
             n = self.read_count(indent)
             self.emit(indent, f"if {n}:")
-            saved = (self.known, self.res)
             self.align(indent + 1, size)
             self.emit(indent + 1, f"p += {n} * {size}")
             # The count left p = 0 (mod 4); elements of size s keep p = 0 (mod min(s, 4))
             # whether or not any were present (size-1 elements lose all knowledge).
             self.known, self.res = (min(size, 4), 0) if size > 1 else (1, 0)
-            del saved
             return
         if f.fixed_len is not None:
             count = str(f.fixed_len)

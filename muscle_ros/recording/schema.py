@@ -6,7 +6,7 @@ local_message_definition_source.cpp, Jazzy): the type's .msg file verbatim, then
 dependency once (depth first; the dependencies of each file as a sorted set of the type
 names *as written in the field*, a bare ``Type`` prefixed with the file's package), each
 preceded by a line of 80 ``=`` and a line ``MSG: <name as written>`` — ``MSG:
-std_msgs/Header`` for ``std_msgs/Header header`` (SPEC §7).  Foxglove's parser
+std_msgs/Header`` for ``std_msgs/Header header``.  Foxglove's parser
 (@foxglove/rosmsg) matches that name exactly and drops a topic whose schema says
 ``MSG: std_msgs/msg/Header``.
 

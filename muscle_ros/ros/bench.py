@@ -34,7 +34,6 @@ from .realtime import set_fifo
 __all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
 
 _FORMS = ("M1_I_A1", "M2_II_B2", "M3_I_C3", "M1_II_A1")
-_SOLVERS = ("des", "des", "des", "des")
 
 
 @dataclass(frozen=True)

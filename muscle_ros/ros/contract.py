@@ -1,7 +1,7 @@
 """The topic contract of msgs_spec/topics.yaml as typed, frozen data.
 
 The node builds its publishers, subscriptions and service from this; the
-tests compare it with SPEC §6 and with a running node's graph.
+tests compare it with docs/contract.md and with a running node's graph.
 """
 
 from __future__ import annotations

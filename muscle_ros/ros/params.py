@@ -44,7 +44,7 @@ class GcMode(str, Enum):
 
 
 class TopicScope(str, Enum):
-    """RELATIVE: topics resolve in the node's namespace (SPEC §6); PRIVATE: under
+    """RELATIVE: topics resolve in the node's namespace (docs/contract.md); PRIVATE: under
     the node name (~/topic), so muscles can share a namespace."""
 
     RELATIVE = "relative"

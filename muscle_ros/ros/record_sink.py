@@ -10,7 +10,7 @@ arrive a moment before the graph lists its publisher, so the first message waits
 empty and a warning says so).  An input that never had a publisher is registered at close
 with an empty list.
 
-Start-up errors (unwritable path, recording layer missing) raise
+A start-up error (unwritable path) raises
 RecordingUnavailable so the node exits non-zero with a clear message.  An
 error mid-run (disk full) is remembered, logged once by the node, reported in
 diagnostics; further writes are dropped and publishing goes on.
@@ -37,12 +37,8 @@ class RecordSink:
     def __init__(self, path: str, contract: Contract, resolved: Mapping[str, str],
                  metadata: Mapping[str, Any], compression: str = "zstd", *, node: Any,
                  max_duration_s: float = 0.0, max_size_mb: float = 0.0) -> None:
-        try:
-            from ..recording import BagWriter, RecordingError, prepare_cdr, serialize_cdr
-        except ImportError as exc:
-            raise RecordingUnavailable(
-                f"parameter 'record': recording not available in this build ({exc}); "
-                "leave record empty") from None
+        from ..recording import BagWriter, RecordingError, prepare_cdr, serialize_cdr   # only when recording
+
         self._error_type: type[BaseException] = RecordingError
         self._serialize = serialize_cdr
         self._node = node
