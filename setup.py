@@ -10,6 +10,7 @@ muscle-ros node`` looks.  ``pip install -e .`` keeps using pyproject.toml.
 from __future__ import annotations
 
 from glob import glob
+from typing import Any
 
 from setuptools import setup
 from setuptools.dist import Distribution
@@ -25,7 +26,7 @@ class _Distribution(Distribution):
     cannot parse.
     """
 
-    def parse_config_files(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+    def parse_config_files(self, *args: Any, **kwargs: Any) -> None:
         super().parse_config_files(*args, **kwargs)
         if getattr(self, "python_requires", None) is not None:
             self.python_requires = str(self.python_requires)
