@@ -53,7 +53,7 @@ def run_and_kill(bag: Path, seconds: float) -> int:
     deadline = time.monotonic() + 60
     t_first = None
     try:
-        for line in proc.stdout:  # type: ignore[union-attr]
+        for line in proc.stdout:
             last = int(line)
             if t_first is None:
                 t_first = time.monotonic()

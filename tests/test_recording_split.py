@@ -119,7 +119,7 @@ def test_packed_chunk_indexes_write_identical_files():
                 pack_chunk_indexes(w)
         if pack:
             pack_chunk_indexes(w)
-            held = w._Writer__chunk_indices  # type: ignore[attr-defined]
+            held = w._Writer__chunk_indices
             assert len(held) == 1 and isinstance(held[0], PackedChunkIndexes)
         w.finish()
         outs.append(buf.getvalue())
@@ -157,7 +157,7 @@ def test_recover_after_sigkill_of_a_splitting_writer(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag), str(here)], stdout=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
-        for line in proc.stdout:  # type: ignore[union-attr]
+        for line in proc.stdout:
             if int(line) >= 4 or time.monotonic() > deadline:  # three files finished, the fourth open
                 break
         os.kill(proc.pid, signal.SIGKILL)
