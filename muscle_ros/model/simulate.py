@@ -87,8 +87,9 @@ class SimulationResult:
         path = Path(path)
         cols = self.columns()
         if path.suffix == ".npz":
-            np.savez_compressed(path, **cols, phase_names=np.array(self.phase_names),
-                                chain=np.array(self.chain), solver=np.array(self.solver.value))
+            arrays: dict[str, Any] = {**cols, "phase_names": np.array(self.phase_names),   # not allow_pickle
+                                      "chain": np.array(self.chain), "solver": np.array(self.solver.value)}
+            np.savez_compressed(path, **arrays)
         elif path.suffix == ".csv":
             data = np.column_stack(list(cols.values()))
             np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
@@ -190,4 +191,5 @@ def simulate_many(chains: Sequence[Chain], scenario: Scenario, solvers: Sequence
     first = _result(chains[0].name, parsed[0], rate_hz, smp, res[0])
     shared = {k: getattr(first, k) for k in ("t", "external_force", "activation", "insertion_displacement",
                                              "drive", "phase")}
-    return [first] + [_result(c.name, s, rate_hz, smp, r, shared) for c, s, r in zip(chains[1:], parsed[1:], res[1:])]
+    return [first] + [_result(c.name, s, rate_hz, smp, r, shared)
+                      for c, s, r in zip(chains[1:], parsed[1:], res[1:], strict=True)]

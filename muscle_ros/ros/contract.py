@@ -1,7 +1,7 @@
 """The topic contract of msgs_spec/topics.yaml as typed, frozen data.
 
 The node builds its publishers, subscriptions and service from this; the
-tests compare it with SPEC §6 and with a running node's graph.
+tests compare it with docs/contract.md and with a running node's graph.
 """
 
 from __future__ import annotations
@@ -206,7 +206,7 @@ def message_class(type_name: str) -> type:
     """The Python class of ``pkg/msg/Type`` or ``pkg/srv/Type``."""
     pkg, kind, name = type_name.split("/")
     module = importlib.import_module(f"{pkg}.{kind}")
-    return getattr(module, name)  # type: ignore[no-any-return]
+    return getattr(module, name)
 
 
 INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")

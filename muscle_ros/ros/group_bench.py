@@ -141,7 +141,7 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
         while time.monotonic() < end:
             k += 1
             values[0] = k * 1e-7
-            sent.append((values[0], probe.publish("activation", values)))
+            sent.append((values[0], probe.publish("activation", values.tolist())))
             next_t += 1.0 / cfg.input_rate_hz
             time.sleep(max(0.0, next_t - time.monotonic()))
         cpu1, wall1 = process_cpu_seconds(pid), time.monotonic()
@@ -152,7 +152,8 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
         if gc_was:
             gc.enable()
         rows = [(r, msg) for r, msg in probe.messages("applied_input") if t_start <= r <= t_end]
-        stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows], dtype=np.int64)
+        stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows],
+                          dtype=np.int64)
         uniq = np.unique(stamps)
         p_ns = 1e9 * period
         grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0

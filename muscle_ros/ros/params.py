@@ -44,7 +44,7 @@ class GcMode(str, Enum):
 
 
 class TopicScope(str, Enum):
-    """RELATIVE: topics resolve in the node's namespace (SPEC §6); PRIVATE: under
+    """RELATIVE: topics resolve in the node's namespace (docs/contract.md); PRIVATE: under
     the node name (~/topic), so muscles can share a namespace."""
 
     RELATIVE = "relative"
@@ -117,7 +117,7 @@ class NodeParams:
 
     def hold_of(self, channel: str) -> Hold:
         """The hold mode of input ``channel`` (external_force, activation, insertion_displacement)."""
-        return getattr(self, f"hold_{channel}")  # type: ignore[no-any-return]
+        return getattr(self, f"hold_{channel}")
 
     def as_ros(self) -> dict[str, Any]:
         """Plain values (str/float/int) as ROS parameters carry them."""
@@ -136,7 +136,7 @@ def _enum(cls: type[Enum], name: str, value: Any) -> Any:
     try:
         return cls(str(value).lower())
     except ValueError:
-        raise ParameterError(name, value, ", ".join(str(m.value) for m in cls)) from None  # type: ignore[attr-defined]
+        raise ParameterError(name, value, ", ".join(str(m.value) for m in cls)) from None
 
 
 def _number(name: str, value: Any, *, positive: bool = False, non_negative: bool = False,
@@ -176,7 +176,8 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = _number(name, value, non_negative=True, allowed="a finite force >= 0 N")
         elif name in ("record", "frame_id"):
             if not isinstance(value, str):
-                raise ParameterError(name, value, "a string" + (" (MCAP bag path, empty = off)" if name == "record" else ""))
+                raise ParameterError(name, value,
+                                     "a string" + (" (MCAP bag path, empty = off)" if name == "record" else ""))
             kw[name] = value
         elif name == "record_max_duration_s":
             kw[name] = _number(name, value, non_negative=True,
