@@ -7,6 +7,9 @@ machine, against ~25 us for publishing the same message as serialized bytes (rcl
 serializes each output once (rclpy's own serializer, so the bytes are exactly what
 rclpy would send), finds where the stamp and each float64 array live by writing
 sentinel values, and from then on only copies the new numbers into that buffer.
+The template is the exact CDR (``serialize_cdr``): this build's ``serialize_message``
+appends 8 bytes of uninitialised memory, which subscribers would receive and bag readers
+(rosbags: "CDR message size mismatch") reject.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from rclpy.serialization import serialize_message
+
+from ..recording import serialize_cdr
 
 from .buffers import float_view
 
@@ -34,7 +38,7 @@ class PreSerialized:
         for k, (f, n) in enumerate(zip(self.fields, lengths, strict=True)):
             setattr(msg, f, (np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)).tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = _STAMP
-        raw = serialize_message(msg)
+        raw = serialize_cdr(msg)
         self.buffer = bytearray(raw)
         view = memoryview(self.buffer)
         self.views: dict[str, memoryview[float]] = {}
