@@ -54,6 +54,7 @@ def test_preserialized_messages_equal_rclpy_serialization(m):
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
 
+    from muscle_ros.recording import fix_cdr, serialize_cdr
     from muscle_ros.ros.preserialized import PreSerialized
 
     msg = JointState()
@@ -72,8 +73,13 @@ def test_preserialized_messages_equal_rclpy_serialization(m):
             setattr(msg, f, v.tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_123, 999_999_999
         ref = serialize_message(msg)
-        assert len(ps.data()) == len(ref)          # same layout (padding bytes are unspecified in CDR)
+        assert ps.data() == serialize_cdr(msg)      # the exact CDR bytes (no trailing garbage)
+        assert ps.data() == fix_cdr(ref, "sensor_msgs/msg/JointState")
         assert got == deserialize_message(ref, JointState)
+        # rosbags (strict about the CDR length) decodes what the group publishes and records
+        from rosbags.typesys import Stores, get_typestore
+        decoded = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(ps.data(), "sensor_msgs/msg/JointState")
+        assert decoded.effort.tolist() == vals["effort"].tolist()
         assert list(got.name) == list(msg.name) and list(got.effort) == vals["effort"].tolist()
 
 
@@ -134,7 +140,7 @@ def test_statics_of_mixed_muscles_and_exact_resimulation(group):
             assert last.effort[i] == pytest.approx(pk, rel=1e-3)
             assert last.position[i] == x_cmd[i]
     # every published tick again, offline, from applied_input with the single-muscle Stepper
-    steppers = [make_stepper(ch, s, 1000.0) for ch, s in zip(chains, SOLVERS)]
+    steppers = [make_stepper(ch, s, 1000.0) for ch, s in zip(chains, SOLVERS, strict=False)]
     points = {_stamp(m): m for _t, m in probe.messages("surface_points")}
     compared = 0
     for stamp, a in contiguous:
@@ -215,7 +221,8 @@ def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group
                 obj = getattr(obj, part)
     extra = set(pubs) - {t.resolved("/g", "muscles") for t in contract.outputs()} - {"/rosout", "/parameter_events"}
     assert not extra, extra                                  # per_muscle_topics is off by default
-    assert dict(g.get_service_names_and_types_by_node("muscles", "/g")).get("/g/muscles/reset") == ["std_srvs/srv/Trigger"]
+    services = dict(g.get_service_names_and_types_by_node("muscles", "/g"))
+    assert services.get("/g/muscles/reset") == ["std_srvs/srv/Trigger"]
     # run-time: <muscle>.drive (state carries over); everything else read-only
     res = probe.probe.set_parameters({"a.drive": "displacement"}, "/g/muscles")
     assert res.results[0].successful, res.results[0].reason
@@ -263,7 +270,8 @@ def test_one_process_launch_of_the_arm_config():
     probe = Probe(domain, bases=tuple(f"/arm/{n}" for n in names), listen=("applied_input",), name="onep_probe")
     try:
         probe.wait_connected(timeout=120.0)
-        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True, check=False).stdout.split()
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True,
+                              check=False).stdout.split()
         assert len(kids) == 1                                        # one process for all four muscles
         end = time.monotonic() + 10
         seen = None
@@ -362,3 +370,21 @@ def test_saturated_recording_group_stops_cleanly_with_a_complete_bag(tmp_path, s
     assert info["message_count"] == sum(counts.values())
     raw = b"".join(p.read_bytes() for p in bag.glob("*.mcap"))      # MCAP metadata records are not compressed
     assert b"M3_II_C3" in raw and b"applied_input_layout" in raw and b'"solver": "des"' in raw
+
+
+def test_preserialized_origin_force_layout_is_exact_cdr():
+    """An effort-only JointState (muscles/origin_force): this build's serialize_message appends
+    8 bytes of uninitialised memory to it, which rosbags rejects; the group publishes exact CDR."""
+    from rosbags.typesys import Stores, get_typestore
+    from sensor_msgs.msg import JointState
+
+    from muscle_ros.ros.preserialized import PreSerialized
+
+    msg = JointState()
+    msg.header.frame_id = "muscles"
+    msg.name = [f"m{i}" for i in range(4)]
+    msg.effort = [0.0] * 4
+    ps = PreSerialized(msg, ("effort",))
+    ps.views["effort"][:] = memoryview(np.array([-1.0, -2.0, -3.0, -4.0]))
+    decoded = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(ps.data(), "sensor_msgs/msg/JointState")
+    assert decoded.effort.tolist() == [-1.0, -2.0, -3.0, -4.0] and list(decoded.name) == msg.name
