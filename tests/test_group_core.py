@@ -110,14 +110,15 @@ def test_one_muscle_group_equals_the_single_node_core(seed):
         assert group.applied[0].tolist() == single.applied.tolist()
     assert group.received[:, 0].tolist() == single.received
     assert group.rejected()[:, 0].tolist() == [a + b + c for a, b, c in
-                                               zip(single.rejected_nonfinite, single.rejected_range, single.rejected_malformed)]
+                                               zip(single.rejected_nonfinite, single.rejected_range,
+                                                   single.rejected_malformed, strict=False)]
     assert group.clamped[:, 0].tolist() == single.clamped and group.resets == single.resets == 1
 
 
 def test_mixed_group_equals_independent_steppers_with_per_muscle_drive_and_reset():
     c = _core(MIXED)
     g = c.params
-    steppers = [make_stepper(ch, s.params.solver, 1000.0) for ch, s in zip(c.chains, g.muscles)]
+    steppers = [make_stepper(ch, s.params.solver, 1000.0) for ch, s in zip(c.chains, g.muscles, strict=False)]
     drives = [s.params.drive for s in g.muscles]
     rng = np.random.default_rng(3)
     for k in range(300):

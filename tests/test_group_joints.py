@@ -16,7 +16,8 @@ from muscle_ros.ros.group_params import build_chains, parse_group
 from muscle_ros.ros.params import parse_params
 
 RAW = {"muscles": ["flex", "ext", "free", "wrist"], "input_delay": 0.0,
-       "flex.drive": "displacement", "flex.joint": "elbow", "flex.moment_arm": [0.03, 0.01, -0.002], "flex.joint_ref": 0.2,
+       "flex.drive": "displacement", "flex.joint": "elbow", "flex.moment_arm": [0.03, 0.01, -0.002],
+       "flex.joint_ref": 0.2,
        "ext.drive": "displacement", "ext.joint": "elbow", "ext.moment_arm": -0.035, "ext.joint_ref": -0.3,
        "wrist.drive": "displacement", "wrist.joint": "wrist", "wrist.moment_arm": [0.01, 0.004]}
 SCALAR = {"flex": JointMuscle("elbow", MomentArm((0.03, 0.01, -0.002)), 0.2),
@@ -59,7 +60,8 @@ def test_bad_joint_states_are_rejected_per_joint_and_counted_per_muscle():
     x_good = core.applied[:, 2].copy()
     assert core.offer_joint_state(["wrist"], [0.2], 2, None) is Verdict.REJECTED_MISSING    # elbow missing
     assert core.offer_joint_state(["elbow", "wrist"], [math.nan, 0.2], 3, None) is Verdict.REJECTED_NONFINITE
-    assert core.offer_joint_state(["elbow", "wrist"], [0.5], 4, None) is Verdict.REJECTED_MISSING  # no position for wrist
+    # no position for wrist
+    assert core.offer_joint_state(["elbow", "wrist"], [0.5], 4, None) is Verdict.REJECTED_MISSING
     assert core.offer_joint_state(["elbow", "wrist"], [60.0, 0.2], 5, None) is Verdict.REJECTED_RANGE  # |x_0| > 1 m
     assert "elbow" in core.last_problem
     core.step()

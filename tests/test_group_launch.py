@@ -18,7 +18,7 @@ ARM = ROOT / "config" / "arm_muscles.yaml"
 
 def _params_of(args: tuple[str, ...]) -> dict:
     out = {}
-    for flag, kv in zip(args[::2], args[1::2]):
+    for flag, kv in zip(args[::2], args[1::2], strict=False):
         assert flag == "-p"
         k, v = kv.split(":=", 1)
         out[k] = yaml.safe_load(v)

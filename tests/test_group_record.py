@@ -31,7 +31,7 @@ DRIVES = ["force", "force", "displacement", "displacement"]
 def _args(ns: str, record: Path) -> list[str]:
     args = ["-r", f"__ns:={ns}", "-r", "__node:=muscles", "-p", "muscles:=[a,b,c,d]",
             "-p", "force_limit:=100.0", "-p", "displacement_limit:=0.1", "-p", f"record:={record}"]
-    for nm, f, s, d in zip(MUSCLES, FORMS, SOLVERS, DRIVES):
+    for nm, f, s, d in zip(MUSCLES, FORMS, SOLVERS, DRIVES, strict=False):
         args += ["-p", f"{nm}.form:={f}", "-p", f"{nm}.solver:={s}", "-p", f"{nm}.drive:={d}"]
     return args
 
@@ -69,7 +69,7 @@ def recorded(tmp_path_factory) -> Path:
     probe = GroupProbe(DOMAIN, "/g", listen=("state",))
     try:
         probe.wait_connected(timeout=240.0)     # start-up may derive IDE coefficients (a fresh cache)
-        for act, force, x in zip(ACTS, FORCES, XCMD):
+        for act, force, x in zip(ACTS, FORCES, XCMD, strict=False):
             end = time.monotonic() + 0.2
             while time.monotonic() < end:
                 probe.publish("external_force", force)
@@ -164,7 +164,7 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
     runs_src = [len(list(g)) for _k, g in itertools.groupby(map(tuple, src[:, :, 1])) if any(_k)]
     runs_again = [len(list(g)) for _k, g in itertools.groupby(map(tuple, again[:, :, 1])) if any(_k)]
     assert len(runs_src) == len(runs_again)
-    assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1])), (runs_src, runs_again)
+    assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again)
     from muscle_ros.recording.compare import compare_bag
 
     s = compare_bag(out)         # the replay-driven group is exact too

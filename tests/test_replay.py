@@ -85,7 +85,7 @@ def check_timing(got, rate):
     t = [g[0] for g in got]
     rel = [(x - t[0]) * 1e3 for x in t]
     expected = [(o - OFFSETS_MS[0]) / rate for o in OFFSETS_MS]
-    errors = [abs(a - b) for a, b in zip(rel, expected)]
+    errors = [abs(a - b) for a, b in zip(rel, expected, strict=False)]
     assert max(errors) < 25.0, (rel, expected)  # ms; loaded 2-core machine
     return errors
 

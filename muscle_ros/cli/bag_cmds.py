@@ -172,7 +172,8 @@ def register(sub: Any) -> None:
     p.add_argument("--rate", type=float, default=1000.0, help="node and controller rate [Hz]")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     p.add_argument("--closed-loop", action="store_true",
-                   help="instead: an elbow plant and a biceps/triceps pair in a closed loop (config/elbow_closed_loop.yaml)")
+                   help="instead: an elbow plant and a biceps/triceps pair in a closed loop "
+                        "(config/elbow_closed_loop.yaml)")
     p.add_argument("--duration", type=float, default=None, help="closed loop: seconds (default from the config)")
     p.set_defaults(func=_cmd_demo)
 
@@ -220,7 +221,7 @@ def _drive_node(node: Any, samples: Any, rate_hz: float, stop: _StopFlag) -> int
     t0 = time.monotonic()
 
     def publish(values: tuple[float, float, float]) -> None:
-        for m, v, pub in zip(msgs, values, pubs):
+        for m, v, pub in zip(msgs, values, pubs, strict=False):
             m.data = v
             pub.publish(m)
 

@@ -139,14 +139,14 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
                    else simulate_many(chains, scenario, [solver] * len(chains), ns.rate))
         seconds = time.perf_counter() - t0
         if ns.out:
-            for spec, result in zip(specs, results):
+            for spec, result in zip(specs, results, strict=False):
                 result.save(_per_form(ns.out, spec, several))
     except (ConfigError, ModelError) as exc:
         return _fail(exc)
     if several:
         print(f"{len(results)} forms, {solver.value.upper()}, scenario {scenario.name}, {ns.rate:g} Hz, one batch: "
               f"{len(results[0].t) - 1} steps in {seconds:.3f} s")
-    for spec, chain, result in zip(specs, chains, results):
+    for spec, chain, result in zip(specs, chains, results, strict=False):
         if not several:
             print(f"{chain.name}, {result.solver.value.upper()}, scenario {scenario.name}, {ns.rate:g} Hz: "
                   f"{len(result.t) - 1} steps in {seconds:.3f} s")
@@ -210,7 +210,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     else:
         phases = list(comparisons[0].phases)
         print(f"DES vs IDE, scenario {scenario.name}, {ns.rate:g} Hz, {len(names)} forms in {seconds:.1f} s")
-        print(f"static error (DES-IDE)/DES [%] at each phase end; dynamic = max|IDE-DES|/max|DES| over the run")
+        print("static error (DES-IDE)/DES [%] at each phase end; dynamic = max|IDE-DES|/max|DES| over the run")
         print(f"{'form':<10}" + "".join(f"{p:>13}" for p in phases) + f"{'dynamic':>11}")
         for c in comparisons:
             print(f"{c.form:<10}" + "".join(f"{c.phases[p]['error_percent']:>13.2e}" for p in phases)
@@ -227,18 +227,15 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 
 
 def _compare_bag(path: str, ns: argparse.Namespace) -> int:
+    from ..recording.compare import compare_bag, plot_bag_comparison
+
     try:
-        from ..recording.compare import compare_bag, plot_bag_comparison
-    except ImportError as exc:
-        return _fail(RuntimeError(f"comparing recordings needs muscle_ros.recording.compare ({exc})"))
-    try:
-        result = compare_bag(path)
+        summary = compare_bag(path)
     except (ConfigError, ModelError, OSError, ValueError) as exc:
         return _fail(exc)
-    summary = result if isinstance(result, dict) else getattr(result, "to_json")()
     print(json.dumps(summary, indent=2, default=str) if ns.json else _text(summary))
     if ns.plot:
-        plot_bag_comparison(result, ns.plot)
+        plot_bag_comparison(summary, ns.plot)
         print(f"plot written to {ns.plot}", file=sys.stderr if ns.json else sys.stdout)
     return 0
 
@@ -305,7 +302,8 @@ def cmd_bench(ns: argparse.Namespace) -> int:
             line += f"; product only, {name} {p['best']:.3f}"
         print(line)
     oc = result["offline_compare"]
-    print(f"\ncompare all ({oc['forms']} forms x DES/IDE = {oc['muscles']} muscles, {oc['samples']} samples, one batch):"
+    print(f"\ncompare all ({oc['forms']} forms x DES/IDE = {oc['muscles']} muscles, "
+          f"{oc['samples']} samples, one batch):"
           f" {oc['seconds']:.3f} s (set-up {oc['setup_seconds']:.3f} s, stepping {oc['simulate_seconds']:.3f} s)")
     return 0
 

@@ -54,7 +54,8 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
         cfg = BenchConfig(duration_s=ns.duration, rate_hz=ns.rate, loop=loops[0], gc_mode=GcMode(ns.gc),
                           realtime_priority=prio(ns.rt_priority), client_rt_priority=prio(ns.client_rt_priority),
                           cpu_dma_latency_us=prio(ns.cpu_dma_latency), input_rate_hz=ns.input_rate,
-                          domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
+                          domain_id=ns.domain if ns.domain is not None
+                          else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
         gfigs = run_group_bench(cfg, ns.group)
         print(format_group_table(gfigs), flush=True)
         if ns.json:
@@ -68,7 +69,8 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
                           client_rt_priority=prio(ns.client_rt_priority), cpu_dma_latency_us=prio(ns.cpu_dma_latency),
                           input_rate_hz=ns.input_rate, solver=ns.solver, listen=ns.listen,
                           client_per_node=ns.client_per_node,
-                          domain_id=ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
+                          domain_id=ns.domain if ns.domain is not None
+                          else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
         figs = measure(cfg, [(ns.attach, ns.attach)]) if ns.attach else run_bench(cfg)
         print(format_figures(figs), flush=True)
         out.extend(figs)

@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import CompareError, RecordingError
 from .reader import BagReader
-from .resim import MIN_SEGMENT_S, clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
+from .resim import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
 
 __all__ = ["compare_bag", "plot_bag_comparison", "load_comparison", "Comparison"]
 

@@ -100,7 +100,6 @@ def _load(path: Path, batched: bool) -> GroupComparison:
     applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), m, 5)
     N = len(stamps)
     offsets = np.concatenate([[0], np.cumsum([c.n for c in chains])])
-    nan = np.full(m, np.nan)
     nan_p = np.full(int(offsets[-1]), np.nan)
 
     def columns(topic: str | None, fields: tuple[str, ...], layout_names: list[str], width: int) -> list[np.ndarray]:
@@ -113,7 +112,7 @@ def _load(path: Path, batched: bool) -> GroupComparison:
             d = vals.get(int(s))
             if d is None:
                 continue
-            for o, f in zip(out, fields):
+            for o, f in zip(out, fields, strict=False):
                 arr = np.asarray(d[f], float)
                 if len(arr) >= width:
                     o[k] = arr[order]
@@ -121,13 +120,13 @@ def _load(path: Path, batched: bool) -> GroupComparison:
 
     x0, v0, pk = columns(topics["state"], ("position", "velocity", "effort"), names, m)
     (fo,) = columns(topics["origin_force"], ("effort",), names, m)
-    point_names = [f"{nm}/x{j}" for nm, c in zip(names, chains) for j in range(c.n)]
+    point_names = [f"{nm}/x{j}" for nm, c in zip(names, chains, strict=False) for j in range(c.n)]
     px, pv, pf = columns(topics["surface_points"], ("position", "velocity", "effort"), point_names, len(nan_p))
     t = (stamps - stamps[0]) / 1e9
     resims: list[Resimulation] = (resimulate_group(chains, rate_hz, applied) if batched else
                                   [resimulate(c, rate_hz, applied[:, i, :]) for i, c in enumerate(chains)])
     recorded, sims, per_muscle = [], [], []
-    for i, (mu, chain) in enumerate(zip(muscles, chains)):
+    for i, (mu, chain) in enumerate(zip(muscles, chains, strict=False)):
         lo, hi = int(offsets[i]), int(offsets[i + 1])
         rec = {"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
                "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]}
@@ -189,7 +188,7 @@ def plot_group_comparison(result: "dict[str, Any] | GroupComparison", png_path: 
     colors = plt.cm.tab10(np.linspace(0, 1, 10))
     stride = max(1, len(t) // 60)
     floor = 1e-18
-    for i, (nm, mu) in enumerate(zip(cmp.names, s["per_muscle"])):
+    for i, (nm, mu) in enumerate(zip(cmp.names, s["per_muscle"], strict=False)):
         c = colors[i % 10]
         own = cmp.sim[i][mu["solver"]]
         rec = cmp.recorded[i]

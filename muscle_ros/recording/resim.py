@@ -26,8 +26,8 @@ from .cdr_decode import decode_cdr
 from .errors import CompareError
 from .reader import BagReader
 
-__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "resimulate_group", "static_segments", "metrics", "clean",
-           "json_field", "stamp_values", "find_topic"]
+__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "resimulate_group", "static_segments", "metrics",
+           "clean", "json_field", "stamp_values", "find_topic"]
 
 MIN_SEGMENT_S = 0.2
 SOLVERS = ("des", "ide")

@@ -311,7 +311,7 @@ def _output_span(b: BatchStepper) -> tuple[NDArray[np.float64], ...]:
     if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == np.float64 and \
             all(a.base is base and a.strides == (8,) for a in arrays):
         starts = [(a.ctypes.data - base.ctypes.data) // 8 for a in arrays]
-        lo, hi = min(starts), max(st + a.size for st, a in zip(starts, arrays))
+        lo, hi = min(starts), max(st + a.size for st, a in zip(starts, arrays, strict=False))
         if hi - lo == sum(a.size for a in arrays):            # contiguous, nothing else in between
             return (base[lo:hi],)
     return arrays

@@ -11,6 +11,7 @@ from typing import Any
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
+from .buffers import float_view
 from .core import Channel, Verdict
 from .group_joints import GroupJoints
 from .preserialized import PreSerialized
@@ -30,11 +31,11 @@ def joint_outputs(jn: GroupJoints, frame_id: str, pubs: dict[str, Any]) -> tuple
     moment.name = list(jn.muscles)
     moment.position, moment.effort = [0.0] * jn.k, [0.0] * jn.k
     ser = (PreSerialized(torques, ("position", "effort")), PreSerialized(moment, ("position", "effort")))
-    mv = memoryview
+    mv = float_view
     copies = ((ser[0].views["position"], mv(jn.q_joint)), (ser[0].views["effort"], mv(jn.torque)),
               (ser[1].views["position"], mv(jn.r)), (ser[1].views["effort"], mv(jn.tau)))
     roles = tuple(n.rsplit("/", 1)[-1] for n in JOINT_OUTPUT_NAMES)
-    return ser, copies, tuple((pubs[r], ps) for r, ps in zip(roles, ser))
+    return ser, copies, tuple((pubs[r], ps) for r, ps in zip(roles, ser, strict=False))
 
 
 def joint_states_callback(node: Any, topic: str) -> Any:

@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ..model import ConfigError
+from .buffers import float_view
 from .contract import (
     INPUT_TOPICS,
     Contract,
@@ -37,7 +38,7 @@ from .contract import (
     role,
 )
 from .core import APPLIED_NAMES, Channel, Verdict
-from .errors import ParameterError, RecordingUnavailable
+from .errors import ParameterError
 from .group_core import GroupCore
 from .group_diag import group_statuses
 from .group_joint_topics import JOINT_OUTPUT_NAMES, joint_outputs, joint_states_callback
@@ -154,7 +155,7 @@ class MuscleGroupNode(TickingNode, Node):
             raise ParameterError("msgs_spec", joint_names, ", ".join(APPLIED_NAMES))
         self._state.name = names
         self._origin.name = names
-        self._points.name = [f"{nm}/x{j}" for nm, n in zip(names, b.n) for j in range(int(n))]
+        self._points.name = [f"{nm}/x{j}" for nm, n in zip(names, b.n, strict=False) for j in range(int(n))]
         self._applied.name = [f"{nm}/{f}" for nm in names for f in APPLIED_NAMES]
         self._state.position, self._state.velocity, self._state.effort = [0.0] * m, [0.0] * m, [0.0] * m
         self._origin.effort = [0.0] * m
@@ -165,14 +166,14 @@ class MuscleGroupNode(TickingNode, Node):
         ser = (PreSerialized(self._state, pv), PreSerialized(self._origin, ("effort",)),
                PreSerialized(self._points, pv), PreSerialized(self._applied, ("position",)))
         self._ser = ser
-        mv = memoryview
+        mv = float_view
         self._copies = ((ser[0].views["position"], mv(b.x0)), (ser[0].views["velocity"], mv(b.v0)),
                         (ser[0].views["effort"], mv(b.p_kurcz)), (ser[1].views["effort"], mv(b.f_origin)),
                         (ser[2].views["position"], mv(b.surface_x)), (ser[2].views["velocity"], mv(b.surface_v)),
                         (ser[2].views["effort"], mv(b.surface_f)),
                         (ser[3].views["position"], mv(self.core.applied.reshape(-1))))
         self._publish = tuple((self.pubs[r], ps) for r, ps in
-                              zip(("state", "origin_force", "surface_points", "applied_input"), ser))
+                              zip(("state", "origin_force", "surface_points", "applied_input"), ser, strict=False))
         self._out_names = tuple(next(t.name for t in self.contract.outputs() if role(t) == r)
                                 for r in ("state", "origin_force", "surface_points", "applied_input"))
         if self.core.joints is not None:            # joint space: joint_torques and muscles/moment
@@ -267,7 +268,7 @@ class MuscleGroupNode(TickingNode, Node):
             dst[:] = src
         rec = self.recorder
         t = time.time_ns() if rec is not None else 0
-        for (pub, ps), name in zip(self._publish, self._out_names):
+        for (pub, ps), name in zip(self._publish, self._out_names, strict=False):
             data = ps.data()
             pub.publish(data)
             if rec is not None:
@@ -335,7 +336,7 @@ class MuscleGroupNode(TickingNode, Node):
 
     def _wrong_type_publishers(self) -> int:
         n = 0
-        for sub, typ in zip(self.subs, self._sub_types):
+        for sub, typ in zip(self.subs, self._sub_types, strict=False):
             try:
                 infos = self.get_publishers_info_by_topic(sub.topic_name)
             except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
@@ -348,7 +349,7 @@ class MuscleGroupNode(TickingNode, Node):
         g = self.gparams
         muscles = [{"name": s.name, "chain": c.to_dict(), "solver": s.params.solver.value,
                     "drive": s.params.drive.value, "parameters": s.params.as_ros()}
-                   for s, c in zip(g.muscles, self.chains)]
+                   for s, c in zip(g.muscles, self.chains, strict=False)]
         return {"node": self.get_fully_qualified_name(), "kind": "group",
                 "parameters": json.dumps(g.as_ros()), "muscles": json.dumps(muscles),
                 "applied_input_layout": json.dumps({"rows": list(g.names), "columns": list(APPLIED_NAMES)}),

@@ -22,6 +22,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from .buffers import float_view
 from .contract import OUTPUT_TOPICS, Contract, message_class
 from .core import APPLIED_NAMES, Channel
 from .group_core import GroupCore
@@ -36,8 +37,8 @@ class PerMuscleTopics:
     def __init__(self, node: Any, contract: Contract, core: GroupCore, names: Sequence[str], private: bool,
                  queue: collections.deque[Any]) -> None:
         b = core.batch
-        self._pk = memoryview(b.p_kurcz)
-        self._fo = memoryview(b.f_origin)
+        self._pk = float_view(b.p_kurcz)
+        self._fo = float_view(b.f_origin)
         self.subs = []
         items = []
         # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
@@ -46,7 +47,7 @@ class PerMuscleTopics:
         kinds = {name: message_class(contract.topic(name).type) for name in OUTPUT_TOPICS}
         if kinds["contractile_force"] is not WrenchStamped or kinds["surface_points"] is not JointState:
             raise ValueError("msgs_spec: single-muscle outputs changed type; update group_topics.py")
-        sx, sv, sf = memoryview(b.surface_x), memoryview(b.surface_v), memoryview(b.surface_f)
+        sx, sv, sf = float_view(b.surface_x), float_view(b.surface_v), float_view(b.surface_f)
         for i, name in enumerate(names):
             base = f"~/{name}" if private else name
             pubs = [node.create_publisher(kinds[o], f"{base}/{o}", contract.topic(o).qos.to_rclpy())
@@ -62,7 +63,7 @@ class PerMuscleTopics:
             ap.position = [0.0] * len(APPLIED_NAMES)
             copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
                       (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
-            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap)))))
+            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap), strict=False))))
             for t, channel, stamped in inputs:
                 cls = PointStamped if stamped else Float64
                 self.subs.append(node.create_subscription(cls, f"{base}/{t.name}",

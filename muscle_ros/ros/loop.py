@@ -282,7 +282,7 @@ def executor_for(kind: LoopKind) -> Executor:
     if kind is LoopKind.EVENTS:
         from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor()  # type: ignore[no-any-return]
+        return EventsExecutor()
     return SingleThreadedExecutor()
 
 

@@ -86,7 +86,7 @@ class ManagedMixin(LifecycleNodeMixin, _NodeBase):
         attrs = set(vars(self))
         code = self._transition("configure", self.configure)
         after = _entities(self)
-        pubs, subs, srvs, timers = (tuple(e for e in a if e not in b) for a, b in zip(after, before))
+        pubs, subs, srvs, timers = (tuple(e for e in a if e not in b) for a, b in zip(after, before, strict=False))
         self._built = _Built(pubs, subs, srvs, timers, tuple(k for k in vars(self) if k not in attrs))
         if code is not TransitionCallbackReturn.SUCCESS:
             self._release()                             # whatever a failed configure left behind

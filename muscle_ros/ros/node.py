@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from .buffers import float_view
 from .contract import Contract, load_contract, message_class
 from .node_inputs import JOINT_STATES, input_kind, joint_state_callback
 from .timed import Dejitter
@@ -121,8 +122,8 @@ class MuscleNode(TickingNode, Node):
         self._applied.name = applied_names
         self._p_pubs = tuple(self.pubs[n] for n in ("contractile_force", "origin_force",
                                                    "surface_points", "applied_input"))
-        self._msgs = (self._wrench_k, self._wrench_o, self._points, self._applied)
-        self._publish = tuple(zip(self._p_pubs, self._msgs))
+        self._msgs: tuple[Any, ...] = (self._wrench_k, self._wrench_o, self._points, self._applied)
+        self._publish = tuple(zip(self._p_pubs, self._msgs, strict=False))
         self._rec_names: tuple[str, ...] = ("contractile_force", "origin_force", "surface_points", "applied_input")
         self._joint_msg: JointState | None = None
         if self.core.joint is not None:              # joint space: the muscle's moment on its joint
@@ -145,13 +146,13 @@ class MuscleNode(TickingNode, Node):
         st = self.core.stepper
         self._points.position = self._points.velocity = self._points.effort = [0.0] * n
         self._applied.position = [0.0] * len(APPLIED_NAMES)
-        out = memoryview(st.out)
+        out = float_view(st.out)
         self._out = out
         self._i_pk, self._i_fo = 3 * n, 3 * n + 1
         self._copies = ((memoryview(self._points.position), out[0:n]),
                         (memoryview(self._points.velocity), out[n:2 * n]),
                         (memoryview(self._points.effort), out[2 * n:3 * n]),
-                        (memoryview(self._applied.position), memoryview(self.core.applied)))
+                        (memoryview(self._applied.position), float_view(self.core.applied)))
 
         # -- recording ----------------------------------------------------------------
         self.recorder: RecordSink | None = None
@@ -255,7 +256,7 @@ class MuscleNode(TickingNode, Node):
         rec = self.recorder
         if rec is not None:
             t = time.time_ns()
-            for name, msg in zip(self._rec_names, self._msgs):
+            for name, msg in zip(self._rec_names, self._msgs, strict=False):
                 rec.write_msg(name, msg, t, stamp_ns)
 
     # -- services and parameters --------------------------------------------------------
@@ -374,7 +375,7 @@ class MuscleNode(TickingNode, Node):
 
     def _wrong_type_publishers(self) -> int:
         n = 0
-        for sub, typ in zip(self.subs, self._sub_types):
+        for sub, typ in zip(self.subs, self._sub_types, strict=False):
             try:
                 infos = self.get_publishers_info_by_topic(sub.topic_name)
             except Exception:  # noqa: BLE001 - graph queries can fail during shutdown

@@ -128,7 +128,8 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
         pubs[t] = node.create_publisher(cls, names[t], _publisher_qos(info.qos))
     clock_pub = None
     if options.clock_hz:
-        clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        clock_pub = node.create_publisher(Clock, "/clock",
+                                          QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
 
     # Discovery: start when every publisher has a subscriber, or after wait_s.
     deadline = time.monotonic() + options.wait_s

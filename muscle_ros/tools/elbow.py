@@ -77,7 +77,8 @@ def load_config(path: str | os.PathLike[str] = CONFIG_FILE) -> ClosedLoopConfig:
     return ClosedLoopConfig(
         plant=ElbowPlant.from_dict(d.get("plant", {})), initial_angle=float(d.get("initial_angle", 0.0)),
         rate_hz=float(d.get("rate_hz", 1000.0)), controller_rate_hz=float(d.get("controller_rate_hz", 100.0)),
-        muscles=muscles, cocontraction=float(c["cocontraction"]), kp=float(c["kp"]), kd=float(c["kd"]), ki=float(c.get("ki", 0.0)),
+        muscles=muscles, cocontraction=float(c["cocontraction"]), kp=float(c["kp"]), kd=float(c["kd"]),
+        ki=float(c.get("ki", 0.0)),
         targets=tuple((float(t), float(v)) for t, v in c["targets"]), duration_s=float(d.get("duration_s", 6.0)))
 
 
@@ -87,7 +88,8 @@ def _start_group(cfg: ClosedLoopConfig, out: Path, env: Mapping[str, str]) -> su
             "-r", f"__node:={_GROUP_NODE}", "-p", f"muscles:=[{','.join(m.name for m in cfg.muscles)}]",
             "-p", f"rate_hz:={cfg.rate_hz}", "-p", "stale_timeout_s:=0.5"]
     for m in cfg.muscles:
-        argv += ["-p", f"{m.name}.form:={m.form}", "-p", f"{m.name}.drive:=displacement", "-p", f"{m.name}.joint:={_JOINT}",
+        argv += ["-p", f"{m.name}.form:={m.form}", "-p", f"{m.name}.drive:=displacement",
+                 "-p", f"{m.name}.joint:={_JOINT}",
                  "-p", f"{m.name}.moment_arm:={m.moment_arm}", "-p", f"{m.name}.joint_ref:={m.joint_ref}"]
     log = open(out / f"{_GROUP_NODE}.log", "w")  # noqa: SIM115 - the child keeps it open
     return subprocess.Popen(argv, env=dict(env), stdout=log, stderr=subprocess.STDOUT)
@@ -246,7 +248,8 @@ def plot_closed_loop(bag: Path, png: Path) -> Path:
     ax[0].step(t, qt, where="post", label="target", ls="--")
     ax[0].set_ylabel("angle [rad]")
     ax[0].legend()
-    names = [str(n) for n in (series[f"{_NS}/muscles/state"][0][1]["name"] if series.get(f"{_NS}/muscles/state") else [])]
+    state = series.get(f"{_NS}/muscles/state")
+    names = [str(n) for n in (state[0][1]["name"] if state else [])]
     for i, name in enumerate(names):
         colour = f"C{(0, 3, 2, 4)[i % 4]}"
         t, a = ts(f"{_NS}/muscles/activation", lambda d, i=i: d["data"][i])
