@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from .timing import WindowStats
 
-__all__ = ["Health", "HealthInputs", "assess", "build_status"]
+__all__ = ["Health", "HealthInputs", "assess", "build_status", "loop_figures"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,24 @@ def assess(h: HealthInputs) -> Health:
     if warns:
         return Health(DiagnosticStatus.WARN, "; ".join(warns))
     return Health(DiagnosticStatus.OK, "running")
+
+
+def loop_figures(rate_hz: float, w: WindowStats, loop: Any) -> dict[str, object]:
+    """The loop's diagnostics keys (rate, period error, step time, ticks), for every node kind."""
+    return {
+        "rate_hz_configured": rate_hz,
+        "rate_hz_achieved": w.rate_hz,
+        "period_jitter_p99_ms": w.period_error_p99_ms,
+        "period_jitter_max_ms": w.period_error_max_ms,
+        "period_jitter_p99_ms_run": loop.stats.total_period_error_ms(99.0),
+        "lateness_p99_ms": w.lateness_p99_ms,
+        "step_time_p99_us": w.step_time_p99_us,
+        "step_time_max_us": w.step_time_max_us,
+        "ticks": loop.stats.count,
+        "ticks_window": w.ticks,
+        "overruns": loop.stats.overruns,
+        "skipped_ticks": loop.scheduler.skipped,
+    }
 
 
 def build_status(name: str, hardware_id: str, health: Health, values: dict[str, object]) -> DiagnosticStatus:

@@ -15,7 +15,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from .core import Channel
-from .diagnostics import HealthInputs, assess, build_status
+from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .node_inputs import JOINT_STATES
 from .overload import LoopWindow, log_overload_line
 
@@ -61,18 +61,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     values: dict[str, object] = {
         "muscles": g.m,
         "points": int(b.offsets[-1]),
-        "rate_hz_configured": g.node.rate_hz,
-        "rate_hz_achieved": w.rate_hz,
-        "period_jitter_p99_ms": w.period_error_p99_ms,
-        "period_jitter_max_ms": w.period_error_max_ms,
-        "period_jitter_p99_ms_run": loop.stats.total_period_error_ms(99.0),
-        "lateness_p99_ms": w.lateness_p99_ms,
-        "step_time_p99_us": w.step_time_p99_us,
-        "step_time_max_us": w.step_time_max_us,
-        "ticks": loop.stats.count,
-        "ticks_window": w.ticks,
-        "overruns": loop.stats.overruns,
-        "skipped_ticks": loop.scheduler.skipped,
+        **loop_figures(g.node.rate_hz, w, loop),
         "rejected_inputs": int(rejected.sum()),
         "clamped_inputs": core.total_clamped(),
         "stale_inputs": int(stale.sum()),

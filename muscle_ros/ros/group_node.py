@@ -328,21 +328,7 @@ class MuscleGroupNode(TickingNode, Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = group_statuses(self, rec_err, self._wrong_type_publishers())
-        self.pubs["diagnostics"].publish(arr)
-        rec = self.recorder
-        if rec is not None:
-            t = time.time_ns()
-            rec.write_msg("/diagnostics", arr, t, t)
-
-    def _wrong_type_publishers(self) -> int:
-        n = 0
-        for sub, typ in zip(self.subs, self._sub_types, strict=False):
-            try:
-                infos = self.get_publishers_info_by_topic(sub.topic_name)
-            except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
-                return 0
-            n += sum(1 for i in infos if i.topic_type != typ)
-        return n
+        self._publish_diagnostics_array(self.pubs["diagnostics"], arr)
 
     def _metadata(self) -> dict[str, Any]:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""

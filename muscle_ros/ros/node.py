@@ -31,7 +31,7 @@ from .contract import Contract, load_contract, message_class
 from .node_inputs import JOINT_STATES, input_kind, joint_state_callback
 from .timed import Dejitter
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
-from .diagnostics import HealthInputs, assess, build_status
+from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .errors import ParameterError
 from .loop import TickLoop, make_loop, runs_in_thread
 from .overload import LoopWindow, OverloadReporter, log_overload_line, startup_rate_check
@@ -316,18 +316,7 @@ class MuscleNode(TickingNode, Node):
         health = assess(HealthInputs(self.params.rate_hz, w, delta["overruns"], delta["skipped"],
                                      delta["rejected"], stale, wrong, rec_err, delta["faults"]))
         values: dict[str, object] = {
-            "rate_hz_configured": self.params.rate_hz,
-            "rate_hz_achieved": w.rate_hz,
-            "period_jitter_p99_ms": w.period_error_p99_ms,
-            "period_jitter_max_ms": w.period_error_max_ms,
-            "period_jitter_p99_ms_run": loop.stats.total_period_error_ms(99.0),
-            "lateness_p99_ms": w.lateness_p99_ms,
-            "step_time_p99_us": w.step_time_p99_us,
-            "step_time_max_us": w.step_time_max_us,
-            "ticks": loop.stats.count,
-            "ticks_window": w.ticks,
-            "overruns": loop.stats.overruns,
-            "skipped_ticks": loop.scheduler.skipped,
+            **loop_figures(self.params.rate_hz, w, loop),
             "rejected_inputs": core.total_rejected(),
             "clamped_inputs": core.total_clamped(),
             "stale_inputs": len(stale),
@@ -367,21 +356,7 @@ class MuscleNode(TickingNode, Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
-        self.pubs["/diagnostics"].publish(arr)
-        rec = self.recorder
-        if rec is not None:
-            t = time.time_ns()
-            rec.write_msg("/diagnostics", arr, t, t)
-
-    def _wrong_type_publishers(self) -> int:
-        n = 0
-        for sub, typ in zip(self.subs, self._sub_types, strict=False):
-            try:
-                infos = self.get_publishers_info_by_topic(sub.topic_name)
-            except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
-                return 0
-            n += sum(1 for i in infos if i.topic_type != typ)
-        return n
+        self._publish_diagnostics_array(self.pubs["/diagnostics"], arr)
 
     def _metadata(self) -> dict[str, Any]:
         desc = dict(self.core.stepper.description)

@@ -10,6 +10,7 @@ managed node (``managed``) calls ``start()`` / ``pause()`` on activate / deactiv
 from __future__ import annotations
 
 import gc
+import time
 from typing import TYPE_CHECKING, Any
 
 from rclpy.executors import Executor
@@ -37,8 +38,31 @@ class TickingNode:
         recorder: RecordSink | None
         _overload: OverloadReporter
 
+        subs: list[Any]
+        _sub_types: list[str]
+
         def get_logger(self) -> Any: ...
         def get_parameter(self, name: str) -> Any: ...
+
+    def _wrong_type_publishers(self) -> int:
+        """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``)."""
+        node: Any = self                  # the host rclpy Node
+        n = 0
+        for sub, typ in zip(self.subs, self._sub_types, strict=True):
+            try:
+                infos = node.get_publishers_info_by_topic(sub.topic_name)
+            except Exception:  # graph queries can fail during shutdown
+                return 0
+            n += sum(1 for i in infos if i.topic_type != typ)
+        return n
+
+    def _publish_diagnostics_array(self, pub: Any, arr: Any) -> None:
+        """Publish one DiagnosticArray and record it (the bag's /diagnostics)."""
+        pub.publish(arr)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_msg("/diagnostics", arr, t, t)
 
     def make_executor(self) -> Executor:
         """The executor this node spins in (chosen by the loop; before configure: by ``loop``)."""
