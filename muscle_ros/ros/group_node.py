@@ -20,7 +20,6 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -50,9 +49,8 @@ from .group_params import (
     parse_group,
 )
 from .group_topics import PerMuscleTopics
-from .loop import TickLoop, make_loop, runs_in_thread
+from .loop import runs_in_thread
 from .node_inputs import JOINT_STATES
-from .overload import OverloadReporter, startup_rate_check
 from .params import NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
@@ -196,17 +194,8 @@ class MuscleGroupNode(TickingNode, Node):
             self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self)
 
         # -- loop and diagnostics -------------------------------------------------------------
-        self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
-        self.loop.on_fail = self.on_loop_fail
         self._diag_last: dict[str, Any] = {}
-        self._overload = OverloadReporter(p.rate_hz)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics, clock=steady)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.configured = True
-        warning = startup_rate_check(p.rate_hz, self._tick_cost_ns())
-        if warning:
-            self.get_logger().warning(warning)
+        self._setup_loop(p)
         self.get_logger().info(
             f"muscle group {self.get_fully_qualified_name()}: {m} muscles ({', '.join(names[:8])}"
             f"{' ...' if m > 8 else ''}), {total} points, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"

@@ -19,7 +19,6 @@ from typing import Any, Callable, ClassVar, Sequence
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -33,8 +32,8 @@ from .timed import Dejitter
 from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .errors import ParameterError
-from .loop import TickLoop, make_loop, runs_in_thread
-from .overload import LoopWindow, OverloadReporter, log_overload_line, startup_rate_check
+from .loop import runs_in_thread
+from .overload import LoopWindow, log_overload_line
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
@@ -163,18 +162,8 @@ class MuscleNode(TickingNode, Node):
                                        max_duration_s=p.record_max_duration_s, max_size_mb=p.record_max_size_mb)
 
         # -- loop and diagnostics ------------------------------------------------------
-        self.loop: TickLoop = make_loop(self, p, self.sim_time, self._tick)
-        self.loop.on_fail = self.on_loop_fail
         self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0, "ticks": 0}
-        self._overload = OverloadReporter(p.rate_hz)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.diag_timer = self.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics,
-                                            clock=steady)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.configured = True
-        warning = startup_rate_check(p.rate_hz, self._tick_cost_ns())
-        if warning:
-            self.get_logger().warning(warning)
+        self._setup_loop(p)
         self.get_logger().info(
             f"muscle {self.get_fully_qualified_name()}: form {self.chain.name} (n={self.chain.n}), "
             f"solver {p.solver.value}, drive {p.drive.value}, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"

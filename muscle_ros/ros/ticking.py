@@ -13,10 +13,11 @@ import gc
 import time
 from typing import TYPE_CHECKING, Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
 
-from .loop import executor_for
-from .overload import OverloadReporter
+from .loop import executor_for, make_loop
+from .overload import OverloadReporter, startup_rate_check
 from .params import GcMode, LoopKind
 
 if TYPE_CHECKING:
@@ -43,6 +44,21 @@ class TickingNode:
 
         def get_logger(self) -> Any: ...
         def get_parameter(self, name: str) -> Any: ...
+
+    def _setup_loop(self, p: NodeParams) -> None:
+        """End of configure: the tick loop, the overload reporter, the diagnostics timer, the
+        run-time parameter callback; then the start-up rate check."""
+        node: Any = self                  # the host rclpy Node
+        self.loop = make_loop(node, p, node.sim_time, node._tick)
+        self.loop.on_fail = node.on_loop_fail
+        self._overload = OverloadReporter(p.rate_hz)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diag_timer = node.create_timer(1.0 / p.diagnostics_rate_hz, node._publish_diagnostics, clock=steady)
+        node.add_on_set_parameters_callback(node._on_set_parameters)
+        self.configured = True
+        warning = startup_rate_check(p.rate_hz, node._tick_cost_ns())
+        if warning:
+            self.get_logger().warning(warning)
 
     def _wrong_type_publishers(self) -> int:
         """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``)."""
