@@ -97,7 +97,7 @@ def test_malformed_contract_is_refused(bad, match):
 @pytest.mark.ros
 def test_running_node_graph_matches_msgs_spec():
     pytest.importorskip("rclpy")
-    from muscle_ros.ros.probe import NodeProcess, Probe
+    from muscle_ros.tools.probe import NodeProcess, Probe
 
     domain = os.getpid() % 200 + 20 + 7
     node = NodeProcess(domain, ["-r", "__ns:=/c", "-r", "__node:=calf"])

@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from muscle_ros.model import form
-from muscle_ros.ros.probe import NodeProcess
+from muscle_ros.tools.probe import NodeProcess
 
 pytestmark = [pytest.mark.ros]
 
@@ -46,7 +46,7 @@ def _stamp(m) -> int:
 def test_antagonist_moments_joint_torque_and_rejected_joint_states():
     from sensor_msgs.msg import JointState
 
-    from muscle_ros.ros.group_probe import GroupProbe
+    from muscle_ros.tools.group_probe import GroupProbe
 
     node = NodeProcess(DOMAIN, ARGS, module=GROUP)
     probe = GroupProbe(DOMAIN, "/gj", listen=("state", "joint_torques", "moment"), name="gjoint_probe")

@@ -18,7 +18,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, form_names, make_stepper
-from muscle_ros.ros.probe import NodeProcess, Probe
+from muscle_ros.tools.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 
@@ -85,7 +85,7 @@ def test_preserialized_messages_equal_rclpy_serialization(m):
 
 @pytest.fixture(scope="module")
 def group():
-    from muscle_ros.ros.group_probe import GroupProbe
+    from muscle_ros.tools.group_probe import GroupProbe
 
     node = NodeProcess(DOMAIN, ARGS, module=GROUP)
     probe = GroupProbe(DOMAIN, "/g", listen=("state", "applied_input", "surface_points", "origin_force"))
@@ -302,7 +302,7 @@ def test_one_process_launch_of_the_arm_config():
 @pytest.mark.slow
 def test_a_hundred_muscle_group_keeps_ticking():
     """Loose functional check only (timing targets belong to ``muscle-ros bench-node --group``)."""
-    from muscle_ros.ros.group_probe import GroupProbe
+    from muscle_ros.tools.group_probe import GroupProbe
 
     m = 100
     forms = form_names()

@@ -16,7 +16,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.ros.probe import NodeProcess  # noqa: E402
+from muscle_ros.tools.probe import NodeProcess  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -62,7 +62,7 @@ def _distinct(rows: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> Path:
-    from muscle_ros.ros.group_probe import GroupProbe
+    from muscle_ros.tools.group_probe import GroupProbe
 
     bag = tmp_path_factory.mktemp("group_rec") / "run"
     node = NodeProcess(DOMAIN, _args("/g", bag), module=GROUP)
@@ -85,7 +85,7 @@ def recorded(tmp_path_factory) -> Path:
 
 
 def test_compare_group_bag_every_muscle_exact(recorded):
-    from muscle_ros.recording.compare import compare_bag
+    from muscle_ros.resim.bag import compare_bag
 
     s = compare_bag(recorded)
     assert s["kind"] == "group" and s["muscles"] == 4 and s["steps"] > 1000
@@ -101,7 +101,7 @@ def test_compare_group_bag_every_muscle_exact(recorded):
             assert mu["des_vs_ide"][q]["max_rel"] <= 1e-6, (mu["name"], q, mu["des_vs_ide"][q])
         assert mu["static_states"], mu["name"]          # the 0.2 s stretches of constant inputs
     # the batched re-simulation (one BatchStepper per solver) is bitwise the per-muscle Steppers'
-    from muscle_ros.recording.group_compare import load_group_comparison
+    from muscle_ros.resim.group import load_group_comparison
 
     batched, single = load_group_comparison(recorded), load_group_comparison(recorded, batched=False)
     for i in range(4):
@@ -165,7 +165,7 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
     runs_again = [len(list(g)) for _k, g in itertools.groupby(map(tuple, again[:, :, 1])) if any(_k)]
     assert len(runs_src) == len(runs_again)
     assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again)
-    from muscle_ros.recording.compare import compare_bag
+    from muscle_ros.resim.bag import compare_bag
 
     s = compare_bag(out)         # the replay-driven group is exact too
     assert s["node"] == "/h/muscles" and s["max_rel_recorded_vs_resim"] <= 1e-12

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import form
-from muscle_ros.recording.resim import resimulate, resimulate_group
+from muscle_ros.resim.core import resimulate, resimulate_group
 
 FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3"]
 RATE = 1000.0
@@ -85,8 +85,8 @@ def _group_bag(path, layout_rows, with_applied=True):
 
 def test_group_bag_errors_name_the_problem(tmp_path, capsys):
     from muscle_ros.cli import main
-    from muscle_ros.recording.compare import compare_bag
-    from muscle_ros.recording.errors import CompareError
+    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim.errors import CompareError
 
     ok = compare_bag(_group_bag(tmp_path / "ok", ["a"]))
     assert ok["kind"] == "group" and ok["steps"] == 3 and ok["per_muscle"][0]["recorded_outputs"]["p_kurcz"] == 0

@@ -106,7 +106,7 @@ def _children(pid: int) -> list[int]:
 
 @pytest.mark.ros
 def test_launch_runs_one_process_per_muscle_and_stops_all_on_sigint(tmp_path):
-    from muscle_ros.ros.probe import Probe
+    from muscle_ros.tools.probe import Probe
 
     domain = os.getpid() % 200 + 20 + 4
     proc, log = _launch(tmp_path, domain)

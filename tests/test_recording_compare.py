@@ -9,8 +9,8 @@ import pytest
 
 from muscle_ros.model import Drive, form, make_stepper
 from muscle_ros.recording import BagWriter
-from muscle_ros.recording.compare import compare_bag, load_comparison, plot_bag_comparison
-from muscle_ros.recording.errors import CompareError
+from muscle_ros.resim.bag import compare_bag, load_comparison, plot_bag_comparison
+from muscle_ros.resim.errors import CompareError
 from test_recording_support import TS, float64_cdr
 
 T0 = 1_700_000_000_000_000_000

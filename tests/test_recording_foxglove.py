@@ -79,7 +79,7 @@ def test_checker_rejects_the_old_schema_spelling(checker, tmp_path):
 def test_live_bag_opens_in_three_independent_readers(checker, tmp_path):
     from mcap_ros2.reader import read_ros2_messages
 
-    from muscle_ros.ros.probe import NodeProcess, Probe
+    from muscle_ros.tools.probe import NodeProcess, Probe
     from test_recording_support import read_all_rosbags
 
     bag = tmp_path / "live"

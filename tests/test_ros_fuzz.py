@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.ros.probe import NodeProcess, Probe
+from muscle_ros.tools.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 

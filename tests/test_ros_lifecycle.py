@@ -18,7 +18,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from muscle_ros.model import form  # noqa: E402
-from muscle_ros.ros.probe import NodeProcess, Probe  # noqa: E402
+from muscle_ros.tools.probe import NodeProcess, Probe  # noqa: E402
 
 pytestmark = [pytest.mark.ros]
 
@@ -266,7 +266,7 @@ def test_group_node_transitions(tmp_path):
     """The group node, managed: a bad per-muscle parameter fails configure (node up), fixed while
     unconfigured; configure (inactive: quiet), activate (statics), deactivate (quiet), activate
     (continues), shutdown (bag closed and readable, every tick once); SIGINT exits 0."""
-    from muscle_ros.ros.group_probe import GroupProbe
+    from muscle_ros.tools.group_probe import GroupProbe
 
     bag = tmp_path / "group"
     log = tmp_path / "group.log"

@@ -110,7 +110,7 @@ rclpy = pytest.importorskip("rclpy")
 
 @pytest.mark.ros
 def test_bad_parameters_stop_start_up_with_exit_2():
-    from muscle_ros.ros.probe import NodeProcess
+    from muscle_ros.tools.probe import NodeProcess
 
     cases = {("-p", "form:=M9_I_A1"): "'form'", ("-p", "rate_hz:=0.0"): "'rate_hz'",
              ("-p", "solver:=rk4"): "des, ide", ("-p", "drive:=x"): "force, displacement",
@@ -132,7 +132,7 @@ def _wait(node, timeout: float = 30.0) -> int:
 
 @pytest.mark.ros
 def test_remaps_params_file_and_cli_entry(tmp_path):
-    from muscle_ros.ros.probe import NodeProcess, Probe
+    from muscle_ros.tools.probe import NodeProcess, Probe
 
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters:\n    rate_hz: 500\n    topic_scope: private\n"
@@ -164,7 +164,7 @@ def test_use_sim_time_ticks_follow_clock():
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    from muscle_ros.ros.probe import NodeProcess, Probe
+    from muscle_ros.tools.probe import NodeProcess, Probe
 
     node = NodeProcess(DOMAIN + 2, ["-p", "use_sim_time:=true", "-p", "rate_hz:=100", "-r", "__ns:=/sim"])
     probe = Probe(DOMAIN + 2, bases=("/sim",), name="sim_probe")

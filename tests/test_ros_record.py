@@ -16,7 +16,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.ros.probe import NodeProcess, Probe
+from muscle_ros.tools.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 
@@ -189,7 +189,7 @@ def test_node_splits_its_recording_and_split_bag_compares(tmp_path):
     """record_max_duration_s: the node's bag is split into <dir>_0.mcap, _1, …; every file is
     read (ours, rosbags) and compare re-simulates across the files."""
     from muscle_ros.recording import BagReader
-    from muscle_ros.recording.compare import compare_bag
+    from muscle_ros.resim.bag import compare_bag
 
     from test_recording_support import read_all_rosbags
 

@@ -15,7 +15,7 @@ import yaml
 pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
-from muscle_ros.ros.probe import NodeProcess
+from muscle_ros.tools.probe import NodeProcess
 
 pytestmark = [pytest.mark.ros]
 

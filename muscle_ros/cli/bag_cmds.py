@@ -301,7 +301,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         return _cmd_closed_loop(ns)
 
     from ..model import Scenario
-    from ..recording.compare import compare_bag, plot_bag_comparison
+    from ..resim.bag import compare_bag, plot_bag_comparison
 
     out = Path(ns.out or f"muscle_ros_demo_{time.strftime('%Y%m%d_%H%M%S')}")
     bag = out / "bag"

@@ -227,7 +227,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 
 
 def _compare_bag(path: str, ns: argparse.Namespace) -> int:
-    from ..recording.compare import compare_bag, plot_bag_comparison
+    from ..resim.bag import compare_bag, plot_bag_comparison
 
     try:
         summary = compare_bag(path)
@@ -267,7 +267,7 @@ def _group_text(summary: dict[str, Any]) -> str:
 
 
 def cmd_bench(ns: argparse.Namespace) -> int:
-    from ..model.benchmark import run_benchmark
+    from ..tools.model_bench import run_benchmark
 
     result = run_benchmark(quick=ns.quick)
     if ns.json:

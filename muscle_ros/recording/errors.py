@@ -8,7 +8,6 @@ __all__ = [
     "SchemaError",
     "CdrError",
     "BagFormatError",
-    "CompareError",
 ]
 
 
@@ -36,7 +35,3 @@ class CdrError(RecordingError):
 
 class BagFormatError(RecordingError):
     """A file is not a readable rosbag2/MCAP bag."""
-
-
-class CompareError(RecordingError, ValueError):
-    """A bag cannot be re-simulated (not a muscle recording, missing topics or metadata)."""

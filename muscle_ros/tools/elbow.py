@@ -103,7 +103,7 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
     from std_msgs.msg import Float64, Float64MultiArray
 
     from ..recording import BagWriter, serialize_cdr
-    from ..ros.group_probe import GroupProbe
+    from ..tools.group_probe import GroupProbe
 
     cfg = cfg or load_config()
     out.mkdir(parents=True, exist_ok=True)

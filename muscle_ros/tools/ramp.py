@@ -112,7 +112,7 @@ def run_ramp(cfg: RampConfig, out_dir: Path | None = None, log: Any = sys.stderr
 
 
 def _stream(cfg: RampConfig) -> tuple[int, float]:
-    from ..ros.probe import Probe
+    from ..tools.probe import Probe
 
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     _lift(cfg.client_rt_priority)
@@ -178,7 +178,7 @@ def _diag_counts(bag: Path) -> tuple[int, int]:
 
 def analyse_bag(bag: Path, cfg: RampConfig, sent: int = 0, sender_late_ms: float = float("nan")) -> RampResult:
     from ..model import Drive, make_stepper
-    from ..recording.compare import load_comparison
+    from ..resim.bag import load_comparison
 
     c = load_comparison(bag)
     steps = c.applied[:, 4]

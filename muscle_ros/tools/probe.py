@@ -19,8 +19,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from .contract import load_contract, message_class
-from .polled import PolledGroup
+from ..ros.contract import load_contract, message_class
+from ..ros.polled import PolledGroup
 
 __all__ = ["Probe", "Received", "NodeProcess"]
 

@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CompareError, RecordingError
-from .reader import BagReader
-from .resim import (Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values,
+from ..recording.errors import RecordingError
+from .errors import CompareError
+from ..recording.reader import BagReader
+from .core import (Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values,
                     static_segments)
 
 __all__ = ["GroupComparison", "QUANTITIES", "compare_group_bag", "is_group_bag", "load_group_comparison",

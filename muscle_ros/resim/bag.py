@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CompareError, RecordingError
-from .reader import BagReader
-from .resim import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
+from ..recording.errors import RecordingError
+from .errors import CompareError
+from ..recording.reader import BagReader
+from .core import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
 
 __all__ = ["compare_bag", "plot_bag_comparison", "load_comparison", "Comparison"]
 
@@ -66,7 +67,7 @@ def _load(path: Path) -> Comparison:
         raise CompareError(f"{path}: no 'muscle_ros' metadata record; not a muscle node recording "
                            f"(metadata records: {sorted(reader.metadata)})")
     if meta.get("kind") == "group":
-        raise CompareError(f"{path}: a muscle group recording; use muscle_ros.recording.group_compare")
+        raise CompareError(f"{path}: a muscle group recording; use muscle_ros.resim.group")
     chain = chain_from_dict(json_field(meta, "chain", path))
     params = json_field(meta, "parameters", path)
     rate_hz = float(params.get("rate_hz", 1000.0))
@@ -130,7 +131,7 @@ def _load(path: Path) -> Comparison:
 
 def compare_bag(path: "str | os.PathLike[str]") -> dict[str, Any]:
     """JSON-able summary of the DES/IDE re-simulation of a muscle (or muscle group) recording."""
-    from .group_compare import compare_group_bag, is_group_bag
+    from .group import compare_group_bag, is_group_bag
 
     if is_group_bag(path):
         return compare_group_bag(path)
@@ -145,7 +146,7 @@ def plot_bag_comparison(result: "dict[str, Any] | Comparison", png_path: "str | 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .group_compare import GroupComparison, plot_group_comparison
+    from .group import GroupComparison, plot_group_comparison
 
     if isinstance(result, GroupComparison) or (isinstance(result, dict) and result.get("kind") == "group"):
         return plot_group_comparison(result, png_path)

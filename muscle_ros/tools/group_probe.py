@@ -15,8 +15,8 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from .contract import load_group_contract, message_class, role
-from .polled import PolledGroup
+from ..ros.contract import load_group_contract, message_class, role
+from ..ros.polled import PolledGroup
 from .probe import Probe, Received
 
 __all__ = ["GroupProbe"]

@@ -22,9 +22,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .cdr_decode import decode_cdr
+from ..recording.cdr_decode import decode_cdr
 from .errors import CompareError
-from .reader import BagReader
+from ..recording.reader import BagReader
 
 __all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "resimulate_group", "static_segments", "metrics",
            "clean", "json_field", "stamp_values", "find_topic"]

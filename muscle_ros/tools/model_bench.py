@@ -11,12 +11,12 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .chain import form
-from .des import des_models
-from .scenario import Scenario
-from .simulate import simulate
-from .types import Drive, Solver
-from . import make_stepper
+from ..model.chain import form
+from ..model.des import des_models
+from ..model.scenario import Scenario
+from ..model.simulate import simulate
+from ..model.types import Drive, Solver
+from ..model import make_stepper
 
 __all__ = ["step_costs", "ivp_comparison", "run_benchmark"]
 

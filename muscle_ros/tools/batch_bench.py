@@ -21,10 +21,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .batch import BatchStepper
-from .chain import form, form_names
-from .scenario import Scenario
-from .types import Solver
+from ..model.batch import BatchStepper
+from ..model.chain import form, form_names
+from ..model.scenario import Scenario
+from ..model.types import Solver
 
 __all__ = ["batch_costs", "offline_compare", "batched_group", "batched_seconds_per_form"]
 
@@ -106,9 +106,9 @@ def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, r
 
 def offline_compare(runs: int = 3) -> dict[str, Any]:
     """``compare all`` (54 forms x DES/IDE, complex exertion, cached IDE coefficients)."""
-    from .compare import compare_forms
-    from .ide_coefficients import ide_coefficients
-    from .simulate import simulate_many
+    from ..model.compare import compare_forms
+    from ..model.ide_coefficients import ide_coefficients
+    from ..model.simulate import simulate_many
 
     names = form_names()
     sc = Scenario.load("complex")
@@ -134,7 +134,7 @@ def offline_compare(runs: int = 3) -> dict[str, Any]:
 def batched_seconds_per_form(scenario: str = "eccentric_concentric", rate_hz: float = 1000.0,
                              runs: int = 3) -> dict[str, float]:
     """DES of all 54 forms through one batch on ``scenario``: seconds per form (stepping, and with set-up)."""
-    from .simulate import simulate_many
+    from ..model.simulate import simulate_many
 
     sc = Scenario.load(scenario)
     chains = [form(n) for n in form_names()]

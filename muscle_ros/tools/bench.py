@@ -28,8 +28,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
-from .realtime import set_fifo
+from ..ros.params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
+from ..ros.realtime import set_fifo
 
 __all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
 
