@@ -15,13 +15,15 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from muscle_ros.ros.launcher import EXECUTABLE, EXECUTABLE_ARGS, plan_launch
+from muscle_ros.ros.launcher import plan_launch
 
 
 def _nodes(context, *args, **kwargs):
     plan = plan_launch(LaunchConfiguration("params_file").perform(context))
-    return [Node(package="muscle_ros", executable=EXECUTABLE, arguments=list(EXECUTABLE_ARGS),
-                 name=n.name, namespace=n.namespace, parameters=[str(n.params_file)],
+    # the console script of the module `muscle-ros launch` runs (NodeLaunch.executable); launch_ros
+    # adds --ros-args -r __node:=<name> -r __ns:=<namespace> --params-file <file>, as NodeLaunch.argv
+    return [Node(package="muscle_ros", executable=n.executable, name=n.name, namespace=n.namespace,
+                 parameters=[str(n.params_file)],
                  output="screen", emulate_tty=True)
             for n in plan.nodes]
 

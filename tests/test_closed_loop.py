@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
 
 import numpy as np
@@ -13,13 +12,13 @@ pytest.importorskip("rclpy")
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_closed_loop_demo_records_and_plots(tmp_path):
+def test_closed_loop_demo_records_and_plots(domain_id, tmp_path):
     from muscle_ros.recording import BagReader
     from muscle_ros.recording.cdr_decode import decode_cdr
     from muscle_ros.tools.elbow import load_config, plot_closed_loop, run_closed_loop
 
     cfg = replace(load_config(), duration_s=2.0, targets=((0.0, 0.0), (0.5, 0.05)))
-    bag = run_closed_loop(tmp_path, cfg, domain_id=os.getpid() % 200 + 20 + 13)
+    bag = run_closed_loop(tmp_path, cfg, domain_id=domain_id)
     r = BagReader(bag)
     counts = {t: info.message_count for t, info in r.topics.items()}
     # (a loaded machine makes the plant pause: skipped plant ticks are not published)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 import time
 from pathlib import Path
@@ -95,39 +94,33 @@ def test_malformed_contract_is_refused(bad, match):
 
 
 @pytest.mark.ros
-def test_running_node_graph_matches_msgs_spec():
+def test_running_node_graph_matches_msgs_spec(ros, domain_id):
     pytest.importorskip("rclpy")
-    from muscle_ros.tools.probe import NodeProcess, Probe
-
-    domain = os.getpid() % 200 + 20 + 7
-    node = NodeProcess(domain, ["-r", "__ns:=/c", "-r", "__node:=calf"])
-    probe = Probe(domain, bases=("/c",), name="contract_probe")
-    try:
-        probe.wait_connected(timeout=20.0)
-        g = probe.node
-        end = time.monotonic() + 10
-        while ("calf", "/c") not in g.get_node_names_and_namespaces():
-            assert time.monotonic() < end, g.get_node_names_and_namespaces()
-            time.sleep(0.05)
-        pubs = dict(g.get_publisher_names_and_types_by_node("calf", "/c"))
-        subs = dict(g.get_subscriber_names_and_types_by_node("calf", "/c"))
-        srvs = dict(g.get_service_names_and_types_by_node("calf", "/c"))
-        for t in load_contract().for_node().topics:
-            full = t.resolved("/c", "calf")
-            table = subs if t.direction is Direction.IN else pubs
-            assert table.get(full) == [t.type], (full, table)
-            infos = (g.get_subscriptions_info_by_topic(full) if t.direction is Direction.IN
-                     else g.get_publishers_info_by_topic(full))
-            mine = [i for i in infos if i.node_name == "calf"]
-            assert mine, full
-            assert mine[0].qos_profile.reliability.name.lower() == t.qos.reliability.value
-            assert mine[0].qos_profile.durability.name.lower() == "volatile"   # (depth is not discoverable)
-        assert srvs.get("/c/calf/reset") == ["std_srvs/srv/Trigger"]
-        # nothing beyond the contract (and the standard ROS endpoints)
-        contract = {t.resolved("/c", "calf") for t in load_contract().for_node().outputs()}
-        extra = set(pubs) - contract - {"/rosout", "/parameter_events"}
-        assert not extra, extra
-    finally:
-        probe.close()
-        rc = node.stop()
+    node = ros.node(domain_id, ["-r", "__ns:=/c", "-r", "__node:=calf"])
+    probe = ros.probe(domain_id, bases=("/c",), name="contract_probe")
+    probe.wait_connected(timeout=20.0)
+    g = probe.node
+    end = time.monotonic() + 10
+    while ("calf", "/c") not in g.get_node_names_and_namespaces():
+        assert time.monotonic() < end, g.get_node_names_and_namespaces()
+        time.sleep(0.05)
+    pubs = dict(g.get_publisher_names_and_types_by_node("calf", "/c"))
+    subs = dict(g.get_subscriber_names_and_types_by_node("calf", "/c"))
+    srvs = dict(g.get_service_names_and_types_by_node("calf", "/c"))
+    for t in load_contract().for_node().topics:
+        full = t.resolved("/c", "calf")
+        table = subs if t.direction is Direction.IN else pubs
+        assert table.get(full) == [t.type], (full, table)
+        infos = (g.get_subscriptions_info_by_topic(full) if t.direction is Direction.IN
+                 else g.get_publishers_info_by_topic(full))
+        mine = [i for i in infos if i.node_name == "calf"]
+        assert mine, full
+        assert mine[0].qos_profile.reliability.name.lower() == t.qos.reliability.value
+        assert mine[0].qos_profile.durability.name.lower() == "volatile"   # (depth is not discoverable)
+    assert srvs.get("/c/calf/reset") == ["std_srvs/srv/Trigger"]
+    # nothing beyond the contract (and the standard ROS endpoints)
+    contract = {t.resolved("/c", "calf") for t in load_contract().for_node().outputs()}
+    extra = set(pubs) - contract - {"/rosout", "/parameter_events"}
+    assert not extra, extra
+    (rc,) = ros.close()
     assert rc == 0, node.output

@@ -5,10 +5,8 @@ bad configuration, the one-process launch of config/arm_muscles.yaml, a 100-musc
 from __future__ import annotations
 
 import math
-import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,12 +16,10 @@ import pytest
 pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, form_names, make_stepper
-from muscle_ros.tools.probe import NodeProcess, Probe
 
 pytestmark = [pytest.mark.ros]
 
 ROOT = Path(__file__).resolve().parents[1]
-DOMAIN = os.getpid() % 200 + 20 + 11
 GROUP = "muscle_ros.ros.group_node"
 
 # a: force/DES, b: force/IDE, c: displacement/DES, d: displacement/IDE (IDE on forms other tests derive)
@@ -84,18 +80,13 @@ def test_preserialized_messages_equal_rclpy_serialization(m):
 
 
 @pytest.fixture(scope="module")
-def group():
-    from muscle_ros.tools.group_probe import GroupProbe
-
-    node = NodeProcess(DOMAIN, ARGS, module=GROUP)
-    probe = GroupProbe(DOMAIN, "/g", listen=("state", "applied_input", "surface_points", "origin_force"))
-    try:
-        probe.wait_connected(timeout=240.0)     # start-up derives IDE coefficients (a fresh cache)
-        yield node, probe
-    finally:
-        probe.close()
-        rc = node.stop()
-        assert rc == 0, node.output
+def group(module_ros, module_domain_id):
+    node = module_ros.node(module_domain_id, ARGS, module=GROUP)
+    probe = module_ros.group_probe(module_domain_id, "/g",
+                                   listen=("state", "applied_input", "surface_points", "origin_force"))
+    probe.wait_connected(timeout=240.0)     # start-up derives IDE coefficients (a fresh cache)
+    yield node, probe
+    assert module_ros.close() == [0], node.output
 
 
 def _hold(probe, values: dict[str, list[float]], seconds: float) -> None:
@@ -247,63 +238,50 @@ def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group
     (["-p", "muscles:=[a,b]", "-p", "c.form:=M1_I_A1"], "c.form"),
     (["-p", "muscles:=[a]", "-p", "a.form:=M9_X_Z9"], "a.form"),
 ])
-def test_bad_configuration_exits_2_naming_the_muscle_key(args, needle):
-    node = NodeProcess(DOMAIN + 1, args, module=GROUP)
-    try:
-        node.proc.wait(timeout=120)
-    finally:
-        rc = node.stop()
+def test_bad_configuration_exits_2_naming_the_muscle_key(ros, domain_id, args, needle):
+    node = ros.node(domain_id, args, module=GROUP)
+    node.proc.wait(timeout=120)
+    (rc,) = ros.close()
     assert rc == 2, node.output
     assert f"parameter '{needle}'" in node.output and "allowed:" in node.output, node.output
     assert "Traceback" not in node.output
 
 
-def test_one_process_launch_of_the_arm_config():
-    domain = DOMAIN + 2
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
-    import tempfile
-
-    out = tempfile.NamedTemporaryFile("w+", suffix=".log")  # noqa: SIM115 - closed at the end
-    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "launch", str(ROOT / "config" / "arm_muscles.yaml"),
-                             "--one-process"], env=env, stdout=out, stderr=subprocess.STDOUT)
+def test_one_process_launch_of_the_arm_config(ros, domain_id):
+    launch = ros.node(domain_id, module="muscle_ros",
+                      extra_args=["launch", str(ROOT / "config" / "arm_muscles.yaml"), "--one-process"])
+    proc = launch.proc
     names = ("biceps", "triceps", "brachialis", "deltoid")
-    probe = Probe(domain, bases=tuple(f"/arm/{n}" for n in names), listen=("applied_input",), name="onep_probe")
-    try:
-        probe.wait_connected(timeout=120.0)
-        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True,
-                              check=False).stdout.split()
-        assert len(kids) == 1                                        # one process for all four muscles
-        end = time.monotonic() + 10
-        seen = None
-        while time.monotonic() < end and seen is None:
-            probe.publish("/arm/brachialis/activation", 0.25)
-            time.sleep(0.05)
-            for _t, m in probe.messages("/arm/brachialis/applied_input")[-50:]:
-                if m.position[1] == 0.25:
-                    seen = m
-        assert seen is not None and seen.position[3] == 1.0            # brachialis: displacement drive
-        end = time.monotonic() + 20
-        while not all(probe.diagnostics(f"/arm/{n}") for n in names) and time.monotonic() < end:
-            time.sleep(0.2)                      # 1 Hz, and late on a loaded machine
-        assert {d["form"] for d in probe.diagnostics("/arm/biceps")} == {"M1_I_A1"}
-        assert {d["solver"] for d in probe.diagnostics("/arm/brachialis")} == {"ide"}
-        assert {d["form"] for d in probe.diagnostics("/arm/triceps")} == {"M3_I_B2"}
-    finally:
-        probe.close()
-        proc.send_signal(signal.SIGINT)
-        rc = proc.wait(timeout=30)
-    out.seek(0)
-    text = out.read()
-    out.close()
+    probe = ros.probe(domain_id, bases=tuple(f"/arm/{n}" for n in names), listen=("applied_input",),
+                      name="onep_probe")
+    probe.wait_connected(timeout=120.0)
+    kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True,
+                          check=False).stdout.split()
+    assert len(kids) == 1                                        # one process for all four muscles
+    end = time.monotonic() + 10
+    seen = None
+    while time.monotonic() < end and seen is None:
+        probe.publish("/arm/brachialis/activation", 0.25)
+        time.sleep(0.05)
+        for _t, m in probe.messages("/arm/brachialis/applied_input")[-50:]:
+            if m.position[1] == 0.25:
+                seen = m
+    assert seen is not None and seen.position[3] == 1.0            # brachialis: displacement drive
+    end = time.monotonic() + 20
+    while not all(probe.diagnostics(f"/arm/{n}") for n in names) and time.monotonic() < end:
+        time.sleep(0.2)                      # 1 Hz, and late on a loaded machine
+    assert {d["form"] for d in probe.diagnostics("/arm/biceps")} == {"M1_I_A1"}
+    assert {d["solver"] for d in probe.diagnostics("/arm/brachialis")} == {"ide"}
+    assert {d["form"] for d in probe.diagnostics("/arm/triceps")} == {"M3_I_B2"}
+    (rc,) = ros.close(timeout=30.0)
+    text = launch.output
     assert rc == 0, text
     assert "[/arm/muscles] " in text and "started 1 node(s): /arm/muscles" in text
 
 
 @pytest.mark.slow
-def test_a_hundred_muscle_group_keeps_ticking():
+def test_a_hundred_muscle_group_keeps_ticking(ros, domain_id):
     """Loose functional check only (timing targets belong to ``muscle-ros bench-node --group``)."""
-    from muscle_ros.tools.group_probe import GroupProbe
-
     m = 100
     forms = form_names()
     args = ["-r", "__ns:=/h", "-r", "__node:=muscles", "-p", f"muscles:=[{','.join(f'm{i}' for i in range(m))}]"]
@@ -313,31 +291,28 @@ def test_a_hundred_muscle_group_keeps_ticking():
             args += ["-p", f"m{i}.drive:=displacement"]
         if i % 10 == 5:
             args += ["-p", f"m{i}.solver:=ide", "-p", f"m{i}.form:={'M1_I_A1' if i % 20 == 5 else 'M1_II_A1'}"]
-    node = NodeProcess(DOMAIN + 3, args, module=GROUP)
-    probe = GroupProbe(DOMAIN + 3, "/h", listen=("state",), name="hundred_probe")
-    try:
-        probe.wait_connected(timeout=180.0)
-        t0 = time.monotonic()
-        probe.received["state"].clear()
-        while time.monotonic() - t0 < 3.0:
-            probe.publish("activation", np.full(m, 0.5))
-            time.sleep(0.01)
-        probe.stop_receiving()
-        msgs = probe.messages("state")
-        stamps = np.array(sorted({_stamp(x) for _t, x in msgs}))
-        grid = (stamps[-1] - stamps[0]) // 1_000_000 + 1
-        assert len(msgs[-1][1].name) == m
-        assert len(stamps) >= 0.5 * grid and grid >= 1500, (len(stamps), grid)
-        assert np.all(np.diff(stamps) % 1_000_000 == 0)
-        assert node.alive()
-    finally:
-        probe.close()
-        rc = node.stop()
+    node = ros.node(domain_id, args, module=GROUP)
+    probe = ros.group_probe(domain_id, "/h", listen=("state",), name="hundred_probe")
+    probe.wait_connected(timeout=180.0)
+    t0 = time.monotonic()
+    probe.received["state"].clear()
+    while time.monotonic() - t0 < 3.0:
+        probe.publish("activation", np.full(m, 0.5))
+        time.sleep(0.01)
+    probe.stop_receiving()
+    msgs = probe.messages("state")
+    stamps = np.array(sorted({_stamp(x) for _t, x in msgs}))
+    grid = (stamps[-1] - stamps[0]) // 1_000_000 + 1
+    assert len(msgs[-1][1].name) == m
+    assert len(stamps) >= 0.5 * grid and grid >= 1500, (len(stamps), grid)
+    assert np.all(np.diff(stamps) % 1_000_000 == 0)
+    assert node.alive()
+    (rc,) = ros.close()
     assert rc == 0, node.output
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_saturated_recording_group_stops_cleanly_with_a_complete_bag(tmp_path, sig):
+def test_saturated_recording_group_stops_cleanly_with_a_complete_bag(ros, domain_id, tmp_path, sig):
     """As the single node (test_ros_shutdown): an unreachable rate, recording; an ordered stop,
     the overload said on the terminal, and a bag whose every topic re-reads with rosbags."""
     pytest.importorskip("rosbags")
@@ -345,17 +320,15 @@ def test_saturated_recording_group_stops_cleanly_with_a_complete_bag(tmp_path, s
 
     bag = tmp_path / f"group_{sig.name}"
     log = tmp_path / "group.log"
-    node = NodeProcess(DOMAIN + 4, ["-p", "muscles:=[a,b,c]", "-p", "c.form:=M3_II_C3", "-p", "rate_hz:=200000.0",
-                                    "-p", "diagnostics_rate_hz:=20.0", "-p", f"record:={bag}"],
-                       module=GROUP, log_path=str(log))
-    try:
-        end = time.monotonic() + 120
-        while "loop overloaded" not in log.read_text():
-            assert time.monotonic() < end and node.alive(), log.read_text()
-            time.sleep(0.05)
-        time.sleep(0.3)
-    finally:
-        rc = node.stop(sig, timeout=15.0)
+    node = ros.node(domain_id, ["-p", "muscles:=[a,b,c]", "-p", "c.form:=M3_II_C3", "-p", "rate_hz:=200000.0",
+                                "-p", "diagnostics_rate_hz:=20.0", "-p", f"record:={bag}"],
+                    module=GROUP, log_path=str(log))
+    end = time.monotonic() + 120
+    while "loop overloaded" not in log.read_text():
+        assert time.monotonic() < end and node.alive(), log.read_text()
+        time.sleep(0.05)
+    time.sleep(0.3)
+    rc = node.stop(sig, timeout=15.0)
     assert rc == 0, node.output
     assert "Traceback" not in node.output and "is unreachable here" in node.output
     with Reader(bag) as reader:

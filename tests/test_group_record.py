@@ -16,11 +16,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from muscle_ros.tools.probe import NodeProcess  # noqa: E402
-
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-DOMAIN = os.getpid() % 200 + 20 + 41
 GROUP = "muscle_ros.ros.group_node"
 MUSCLES = ["a", "b", "c", "d"]
 FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3", "M1_II_A1"]
@@ -61,26 +58,20 @@ def _distinct(rows: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory) -> Path:
-    from muscle_ros.tools.group_probe import GroupProbe
-
+def recorded(tmp_path_factory, module_ros, module_domain_id) -> Path:
     bag = tmp_path_factory.mktemp("group_rec") / "run"
-    node = NodeProcess(DOMAIN, _args("/g", bag), module=GROUP)
-    probe = GroupProbe(DOMAIN, "/g", listen=("state",))
-    try:
-        probe.wait_connected(timeout=240.0)     # start-up may derive IDE coefficients (a fresh cache)
-        for act, force, x in zip(ACTS, FORCES, XCMD, strict=False):
-            end = time.monotonic() + 0.2
-            while time.monotonic() < end:
-                probe.publish("external_force", force)
-                probe.publish("activation", act)
-                probe.publish("insertion_displacement", x)
-                time.sleep(0.02)
-        time.sleep(0.2)
-    finally:
-        probe.close()
-        rc = node.stop()
-    assert rc == 0, node.output
+    node = module_ros.node(module_domain_id, _args("/g", bag), module=GROUP)
+    probe = module_ros.group_probe(module_domain_id, "/g", listen=("state",))
+    probe.wait_connected(timeout=240.0)     # start-up may derive IDE coefficients (a fresh cache)
+    for act, force, x in zip(ACTS, FORCES, XCMD, strict=False):
+        end = time.monotonic() + 0.2
+        while time.monotonic() < end:
+            probe.publish("external_force", force)
+            probe.publish("activation", act)
+            probe.publish("insertion_displacement", x)
+            time.sleep(0.02)
+    time.sleep(0.2)
+    assert module_ros.close() == [0], node.output
     return bag
 
 
@@ -137,22 +128,20 @@ def test_compare_cli_json_text_and_plot(recorded, tmp_path):
     assert all(float(r[6]) <= 1e-12 for r in rows)
 
 
-def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
+def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_path):
     """The group bag's array inputs, replayed into another namespace, drive a fresh group."""
     out = tmp_path / "again"
-    node = NodeProcess(DOMAIN, _args("/h", out), module=GROUP)
-    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN)}
-    try:
-        proc = subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(recorded), "--wait", "120",
-                               "--namespace", "/h"], capture_output=True, text=True, timeout=240, env=env)
-        assert proc.returncode == 0, proc.stderr
-        stats = json.loads(proc.stdout.strip().splitlines()[-1])
-        assert set(stats["published"]) == {f"/g/muscles/{t}" for t in ("external_force", "activation",
-                                                                        "insertion_displacement")}
-        assert min(stats["published"].values()) >= 0.9 * 8 * 10
-        time.sleep(0.3)
-    finally:
-        rc = node.stop()
+    node = ros.node(domain_id, _args("/h", out), module=GROUP)
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+    proc = subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(recorded), "--wait", "120",
+                           "--namespace", "/h"], capture_output=True, text=True, timeout=240, env=env)
+    assert proc.returncode == 0, proc.stderr
+    stats = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(stats["published"]) == {f"/g/muscles/{t}" for t in ("external_force", "activation",
+                                                                    "insertion_displacement")}
+    assert min(stats["published"].values()) >= 0.9 * 8 * 10
+    time.sleep(0.3)
+    (rc,) = ros.close()
     assert rc == 0, node.output
     src = _applied(recorded).reshape(-1, 4, 5)
     again = _applied(out).reshape(-1, 4, 5)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -32,11 +31,6 @@ def test_arm_config_plan():
     assert argv[:3] == ["python", "-m", "muscle_ros.node"]
     assert argv[3:] == ["--ros-args", "-r", "__node:=biceps", "-r", "__ns:=/arm", "--params-file", str(ARM)]
     assert by["biceps"].topic_base == "/arm/biceps"
-
-
-def test_launch_file_uses_the_same_plan():
-    text = (ROOT / "launch" / "muscles.launch.py").read_text()
-    assert "plan_launch(" in text and "EXECUTABLE" in text
 
 
 def _write(tmp_path: Path, text: str) -> Path:
@@ -90,13 +84,12 @@ _TWO = """/**:
 """
 
 
-def _launch(tmp_path: Path, domain: int) -> tuple[subprocess.Popen, Path]:
-    cfg = _write(tmp_path, _TWO)
+def _launch(ros, tmp_path: Path, domain: int) -> tuple[subprocess.Popen, Path]:
+    """``muscle-ros launch`` of two muscles, through the conftest harness (always stopped)."""
     log = tmp_path / "launch.log"
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "launch", str(cfg)], env=env,
-                            stdout=log.open("w"), stderr=subprocess.STDOUT)
-    return proc, log
+    launcher = ros.node(domain, module="muscle_ros", extra_args=["launch", str(_write(tmp_path, _TWO))],
+                        log_path=str(log))
+    return launcher.proc, log
 
 
 def _children(pid: int) -> list[int]:
@@ -105,23 +98,18 @@ def _children(pid: int) -> list[int]:
 
 
 @pytest.mark.ros
-def test_launch_runs_one_process_per_muscle_and_stops_all_on_sigint(tmp_path):
-    from muscle_ros.tools.probe import Probe
-
-    domain = os.getpid() % 200 + 20 + 4
-    proc, log = _launch(tmp_path, domain)
-    probe = Probe(domain, bases=("/l/alpha", "/l/beta"), listen=("applied_input",), name="launch_probe")
-    try:
-        probe.wait_connected(timeout=30.0)
-        kids = _children(proc.pid)
-        assert len(kids) == 2
-        time.sleep(1.2)
-        assert {d["form"] for d in probe.diagnostics("/l/alpha")} == {"M2_I_A1"}
-        assert {d["solver"] for d in probe.diagnostics("/l/beta")} == {"ide"}
-    finally:
-        probe.close()
-        proc.send_signal(signal.SIGINT)
-        rc = proc.wait(timeout=20)
+def test_launch_runs_one_process_per_muscle_and_stops_all_on_sigint(ros, domain_id, tmp_path):
+    proc, log = _launch(ros, tmp_path, domain_id)
+    probe = ros.probe(domain_id, bases=("/l/alpha", "/l/beta"), listen=("applied_input",), name="launch_probe")
+    probe.wait_connected(timeout=30.0)
+    kids = _children(proc.pid)
+    assert len(kids) == 2
+    end = time.monotonic() + 20
+    while not (probe.diagnostics("/l/alpha") and probe.diagnostics("/l/beta")) and time.monotonic() < end:
+        time.sleep(0.2)                      # 1 Hz, and late on a loaded machine
+    assert {d["form"] for d in probe.diagnostics("/l/alpha")} == {"M2_I_A1"}
+    assert {d["solver"] for d in probe.diagnostics("/l/beta")} == {"ide"}
+    (rc,) = ros.close(timeout=20.0)
     text = log.read_text()
     assert rc == 0, text
     assert "[/l/alpha] " in text and "[/l/beta] " in text      # prefixed logs
@@ -131,25 +119,19 @@ def test_launch_runs_one_process_per_muscle_and_stops_all_on_sigint(tmp_path):
 
 
 @pytest.mark.ros
-def test_launch_exits_non_zero_naming_the_node_that_died(tmp_path):
-    domain = os.getpid() % 200 + 20 + 5
-    proc, log = _launch(tmp_path, domain)
-    try:
-        end = time.monotonic() + 30
-        while "started 2 node(s)" not in log.read_text() or "loop thread" not in log.read_text():
-            assert time.monotonic() < end, log.read_text()
-            time.sleep(0.1)
-        time.sleep(1.0)
-        kids = _children(proc.pid)
-        assert len(kids) == 2
-        # kill the beta node (find it by its command line among the launcher's children)
-        beta = next(k for k in kids if "__node:=beta" in Path(f"/proc/{k}/cmdline").read_text().replace("\0", " "))
-        os.kill(beta, signal.SIGKILL)
-        rc = proc.wait(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+def test_launch_exits_non_zero_naming_the_node_that_died(ros, domain_id, tmp_path):
+    proc, log = _launch(ros, tmp_path, domain_id)
+    end = time.monotonic() + 30
+    while "started 2 node(s)" not in log.read_text() or "loop thread" not in log.read_text():
+        assert time.monotonic() < end, log.read_text()
+        time.sleep(0.1)
+    time.sleep(1.0)
+    kids = _children(proc.pid)
+    assert len(kids) == 2
+    # kill the beta node (find it by its command line among the launcher's children)
+    beta = next(k for k in kids if "__node:=beta" in Path(f"/proc/{k}/cmdline").read_text().replace("\0", " "))
+    os.kill(beta, signal.SIGKILL)
+    rc = proc.wait(timeout=20)
     text = log.read_text()
     assert rc == 1, text
     assert "node /l/beta died (exit code -9)" in text

@@ -44,8 +44,8 @@ PUBLISHER = textwrap.dedent("""
 """)
 
 
-def test_record_cli_sigint(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 200 + 20))
+def test_record_cli_sigint(domain_id, tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     bag = tmp_path / "recorded"
     pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, "6"], stdout=subprocess.PIPE, text=True, env=env)
     rec = subprocess.Popen([sys.executable, "-m", "muscle_ros", "record", "-o", str(bag),
@@ -108,8 +108,8 @@ LATE_PUBLISHER = textwrap.dedent("""
 """)
 
 
-def test_record_follows_a_late_best_effort_publisher(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 200 + 20))
+def test_record_follows_a_late_best_effort_publisher(domain_id, tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     bag = tmp_path / "late"
     reliable = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "reliable", "0", "12"], env=env)
     rec = subprocess.Popen([sys.executable, "-m", "muscle_ros", "record", "-o", str(bag), "/rec_test/late"],

@@ -17,8 +17,8 @@ from test_recording_support import read_all_rosbags
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_demo_step_scenario(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 200 + 20))
+def test_demo_step_scenario(domain_id, tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     out = tmp_path / "demo"
     proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
                            "--scenario", "step"], capture_output=True, text=True, timeout=120, env=env)

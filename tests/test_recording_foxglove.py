@@ -13,9 +13,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -28,9 +26,6 @@ pytestmark = pytest.mark.skipif(
     shutil.which("node") is None or shutil.which("npm") is None,
     reason="node and npm are not installed: the Foxglove-stack bag check (tests/js/check_bag.mjs) "
            "needs Node.js >= 18 with npm (apt install nodejs npm)")
-
-DOMAIN = os.getpid() % 200 + 20 + 11
-
 
 @pytest.fixture(scope="module")
 def checker(tmp_path_factory) -> Path:
@@ -76,26 +71,14 @@ def test_checker_rejects_the_old_schema_spelling(checker, tmp_path):
     assert "Expected 1 top level type definition for 'std_msgs/Header' but found 0" in out["topics"]["/old"]["error"]
 
 
-def test_live_bag_opens_in_three_independent_readers(checker, tmp_path):
+def test_live_bag_opens_in_three_independent_readers(checker, ros, tmp_path):
     from mcap_ros2.reader import read_ros2_messages
 
-    from muscle_ros.tools.probe import NodeProcess, Probe
-    from test_recording_support import read_all_rosbags
+    from test_recording_support import read_all_rosbags, record_live_node
 
     bag = tmp_path / "live"
-    node = NodeProcess(DOMAIN, ["-r", "__ns:=/fox", "-p", f"record:={bag}", "-p", "form:=M2_II_B2"])
-    probe = Probe(DOMAIN, bases=("/fox",), listen=("applied_input",), name="fox_probe")
-    try:
-        probe.wait_connected(timeout=90.0)
-        for k in range(40):
-            probe.publish("/fox/external_force", 1.0 + 0.1 * k)
-            probe.publish("/fox/activation", 0.3)
-            time.sleep(0.01)
-        time.sleep(1.2)
-    finally:
-        probe.close()
-        rc = node.stop(signal.SIGINT)
-    assert rc == 0, node.output
+    record_live_node(ros, bag, "/fox", [(("external_force", 1.0 + 0.1 * k), ("activation", 0.3)) for k in range(40)],
+                     params=("-p", "form:=M2_II_B2"), name="fox_probe", timeout=90.0)
 
     code, out = check(checker, bag)
     assert code == 0 and out["ok"], out["problems"]

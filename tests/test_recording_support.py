@@ -1,4 +1,5 @@
-"""Shared helpers for the recording tests (no rclpy; no tests in this module)."""
+"""Shared helpers for the recording tests (no tests in this module; rclpy only through the
+conftest harness that `record_live_node` is given)."""
 
 from __future__ import annotations
 
@@ -84,3 +85,24 @@ def rosbag2_mcap_metadata(mcap_path: Path) -> dict:
     if version >= 8:
         out["ros_distro"] = str(node["ros_distro"])
     return out
+
+
+def record_live_node(ros, bag: Path, ns: str, steps, params: tuple[str, ...] = (), settle_s: float = 1.2,
+                     name: str = "rec_probe", timeout: float = 20.0):
+    """A muscle node in namespace ``ns`` recording to ``bag``, driven by a probe: each of ``steps``
+    (a sequence of (input topic, value)) published, 10 ms apart; ``settle_s`` more, then the
+    probe closed and the node stopped (SIGINT, exit 0).  ``ros`` is the conftest harness; the
+    stopped NodeProcess is returned."""
+    import time
+
+    domain = ros.domain()
+    node = ros.node(domain, ["-r", f"__ns:={ns}", "-p", f"record:={bag}", *params])
+    probe = ros.probe(domain, bases=(ns,), listen=("applied_input",), name=name)
+    probe.wait_connected(timeout=timeout)
+    for values in steps:
+        for topic, value in values:
+            probe.publish(f"{ns}/{topic}", value)
+        time.sleep(0.01)
+    time.sleep(settle_s)
+    assert ros.close() == [0], node.output
+    return node

@@ -23,7 +23,6 @@ from test_recording_support import float64_cdr, joint_state_cdr  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-DOMAIN = str(os.getpid() % 200 + 20)
 T0 = 1_700_000_000_000_000_000
 # Irregular gaps (ms) between the recorded activation messages.
 GAPS_MS = [0, 50, 150, 20, 200, 80, 100, 30, 170, 100]
@@ -31,9 +30,8 @@ OFFSETS_MS = [sum(GAPS_MS[: i + 1]) for i in range(len(GAPS_MS))]
 
 
 @pytest.fixture(scope="module")
-def ros():
-    os.environ["ROS_DOMAIN_ID"] = DOMAIN
-    rclpy.init()
+def listener(module_domain_id):
+    rclpy.init(domain_id=module_domain_id)
     node = rclpy.create_node("replay_test_listener")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -67,8 +65,8 @@ def bag(tmp_path_factory) -> Path:
     return path
 
 
-def run_replay(bag: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
+def run_replay(domain: int, bag: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     # --wait 10: start as soon as this process's subscriptions are matched (slow discovery under load)
     return subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--wait", "10", *args],
                           capture_output=True, text=True, timeout=60, env=env)
@@ -90,18 +88,18 @@ def check_timing(got, rate):
     return errors
 
 
-def test_replay_original_timing_and_rate(ros, bag):
-    sub, got = listen(ros, "/m1/activation", Float64)
-    sub_out, got_out = listen(ros, "/m1/surface_points", JointState)  # an output: must not be replayed
+def test_replay_original_timing_and_rate(listener, module_domain_id, bag):
+    sub, got = listen(listener, "/m1/activation", Float64)
+    sub_out, got_out = listen(listener, "/m1/surface_points", JointState)  # an output: must not be replayed
     try:
-        proc = run_replay(bag)
+        proc = run_replay(module_domain_id, bag)
         assert proc.returncode == 0, proc.stderr
         time.sleep(0.2)
         err1 = check_timing(got, 1.0)
         assert got_out == []
         assert '"/m1/activation": 10' in proc.stdout
         got.clear()
-        proc = run_replay(bag, "--rate", "2")
+        proc = run_replay(module_domain_id, bag, "--rate", "2")
         assert proc.returncode == 0, proc.stderr
         time.sleep(0.2)
         err2 = check_timing(got, 2.0)
@@ -110,15 +108,15 @@ def test_replay_original_timing_and_rate(ros, bag):
         assert span2 == pytest.approx(total1 / 2, abs=25)
         print(f"max timing error: rate 1 {max(err1):.2f} ms, rate 2 {max(err2):.2f} ms")
     finally:
-        ros.destroy_subscription(sub)
-        ros.destroy_subscription(sub_out)
+        listener.destroy_subscription(sub)
+        listener.destroy_subscription(sub_out)
 
 
-def test_replay_clock_and_topics(ros, bag):
-    sub, got = listen(ros, "/clock", Clock, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
-    sub2, got_sp = listen(ros, "/m1/surface_points", JointState)
+def test_replay_clock_and_topics(listener, module_domain_id, bag):
+    sub, got = listen(listener, "/clock", Clock, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    sub2, got_sp = listen(listener, "/m1/surface_points", JointState)
     try:
-        proc = run_replay(bag, "--clock", "50", "--topics", "/m1/surface_points")
+        proc = run_replay(module_domain_id, bag, "--clock", "50", "--topics", "/m1/surface_points")
         assert proc.returncode == 0, proc.stderr
         time.sleep(0.2)
         assert len(got_sp) == len(GAPS_MS) and got_sp[3][1].name[0] == "x0"
@@ -130,17 +128,17 @@ def test_replay_clock_and_topics(ros, bag):
         wall = got[-1][0] - got[0][0]
         assert (stamps[-1] - stamps[0]) / 1e9 == pytest.approx(wall, abs=0.03)
     finally:
-        ros.destroy_subscription(sub)
-        ros.destroy_subscription(sub2)
+        listener.destroy_subscription(sub)
+        listener.destroy_subscription(sub2)
 
 
-def test_replay_loop_until_sigint(ros, bag):
+def test_replay_loop_until_sigint(listener, module_domain_id, bag):
     import json
     import signal
 
-    sub, got = listen(ros, "/m1/activation", Float64)
+    sub, got = listen(listener, "/m1/activation", Float64)
     try:
-        env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(module_domain_id))
         proc = subprocess.Popen([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--loop", "--rate", "4",
                                  "--wait", "10"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -156,17 +154,17 @@ def test_replay_loop_until_sigint(ros, bag):
         values = values[values.index(0.0):]  # a late message of an earlier replay may come first
         assert values[:20] == [float(i % 10) for i in range(20)]
     finally:
-        ros.destroy_subscription(sub)
+        listener.destroy_subscription(sub)
 
 
-def test_replay_bad_arguments(bag):
-    proc = run_replay(bag, "--rate", "0")
+def test_replay_bad_arguments(module_domain_id, bag):
+    proc = run_replay(module_domain_id, bag, "--rate", "0")
     assert proc.returncode == 2 and "rate=0.0 is invalid" in proc.stderr
-    proc = run_replay(bag, "--topics", "/nope")
+    proc = run_replay(module_domain_id, bag, "--topics", "/nope")
     assert proc.returncode == 2 and "/nope" in proc.stderr
 
 
-def test_replay_drives_a_live_muscle_node(tmp_path):
+def test_replay_drives_a_live_muscle_node(ros, domain_id, tmp_path):
     """A muscle recording's inputs, replayed, drive a fresh node (which records what it applied)."""
     import signal
 
@@ -181,19 +179,14 @@ def test_replay_drives_a_live_muscle_node(tmp_path):
         w.write("/rm/external_force", float64_cdr(5.0), t, t)
         w.write("/rm/activation", float64_cdr(a), t + 1000, t)
     w.close()
-    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN)
     out = tmp_path / "node_run"
-    node = subprocess.Popen([sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", "__ns:=/rm",
-                             "-r", "__node:=muscle", "-p", "form:=M2_I_A1", "-p", f"record:={out}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-    try:
-        proc = run_replay(src)
-        assert proc.returncode == 0, proc.stderr
-        time.sleep(0.3)
-    finally:
-        node.send_signal(signal.SIGINT)
-        log, _ = node.communicate(timeout=30)
-    assert node.returncode in (0, -signal.SIGINT), log
+    node = ros.node(domain_id, ["-r", "__ns:=/rm", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
+                                "-p", f"record:={out}"])
+    proc = run_replay(domain_id, src)
+    assert proc.returncode == 0, proc.stderr
+    time.sleep(0.3)
+    (rc,) = ros.close(timeout=30.0)
+    assert rc in (0, -signal.SIGINT), node.output
     from muscle_ros.recording import BagReader
     from muscle_ros.recording.cdr_decode import decode_cdr
 

@@ -31,7 +31,6 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 PID = os.getpid()
-DOMAIN = PID % 200 + 20 + 13
 NS_NODE, NS_CTRL = f"mr{PID}n", f"mr{PID}c"
 VETH_NODE, VETH_CTRL = f"mrv{PID % 100000}n", f"mrv{PID % 100000}c"
 SUBNET = f"10.99.{PID % 250}"
@@ -76,9 +75,9 @@ def two_hosts():
         subprocess.run(["ip", "link", "del", VETH_NODE], capture_output=True)
 
 
-def _env() -> dict[str, str]:
+def _env(domain: int) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")}
-    env.update({"ROS_DOMAIN_ID": str(DOMAIN), "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
+    env.update({"ROS_DOMAIN_ID": str(domain), "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
                 "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "PYTHONUNBUFFERED": "1",
                 "PYTHONPATH": os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])})
     return env
@@ -89,16 +88,16 @@ def _rx_bytes(ns: str, dev: str) -> int:
     return int(json.loads(r.stdout)[0]["stats64"]["rx"]["bytes"])
 
 
-def test_node_and_controller_on_two_hosts(two_hosts, tmp_path):
+def test_node_and_controller_on_two_hosts(two_hosts, domain_id, tmp_path):
     log = open(tmp_path / "node.log", "w+")
     node = subprocess.Popen(["ip", "netns", "exec", NS_NODE, sys.executable, "-m", "muscle_ros.node",
                              "--ros-args", "-r", "__ns:=/h", "-p", "form:=M1_I_A1"],
-                            env=_env(), stdout=log, stderr=subprocess.STDOUT, text=True)
+                            env=_env(domain_id), stdout=log, stderr=subprocess.STDOUT, text=True)
     try:
         rx0 = _rx_bytes(NS_CTRL, VETH_CTRL)
         ctrl = subprocess.run(["ip", "netns", "exec", NS_CTRL, sys.executable, str(HERE / "hosts" / "controller.py"),
-                               str(DOMAIN), "/h", str(P_ZEW), "3.0"],
-                              env=_env(), capture_output=True, text=True, timeout=240)
+                               str(domain_id), "/h", str(P_ZEW), "3.0"],
+                              env=_env(domain_id), capture_output=True, text=True, timeout=240)
         rx = _rx_bytes(NS_CTRL, VETH_CTRL) - rx0
     finally:
         node.send_signal(signal.SIGINT)

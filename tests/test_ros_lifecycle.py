@@ -5,7 +5,6 @@ a bad parameter; clean exits on SIGINT/SIGTERM in every state."""
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 from pathlib import Path
@@ -22,22 +21,18 @@ from muscle_ros.tools.probe import NodeProcess, Probe  # noqa: E402
 
 pytestmark = [pytest.mark.ros]
 
-BASE = os.getpid() % 200 + 20
-DOMAIN, DOMAIN_BAD, DOMAIN_GROUP = BASE + 5, BASE + 7, BASE + 12
-DOMAIN_SIG = {signal.SIGINT: BASE + 9, signal.SIGTERM: BASE + 10}
 FQN = "/lc/arm"
 OUT = "/lc/contractile_force"
 
 
-def _managed(domain: int, ros_args: list[str], log: Path) -> NodeProcess:
-    return NodeProcess(domain, ["-r", "__ns:=/lc", "-r", "__node:=arm", *ros_args],
-                       extra_args=["--managed"], log_path=str(log))
+def _managed(ros, domain: int, ros_args: list[str], log: Path) -> NodeProcess:
+    return ros.node(domain, ["-r", "__ns:=/lc", "-r", "__node:=arm", *ros_args],
+                    extra_args=["--managed"], log_path=str(log))
 
 
-def _close_and_stop(probe: Probe | object, node: NodeProcess, sig: signal.Signals) -> None:
+def _close_and_stop(ros, node: NodeProcess, sig: signal.Signals) -> None:
     """Close the client, stop the node with ``sig``: exit 0 and no traceback, whatever its state."""
-    probe.close()  # type: ignore[attr-defined]
-    rc = node.stop(sig, timeout=15.0)
+    (rc,) = ros.close(sig=sig, timeout=15.0)
     assert rc == 0, node.output
     assert "Traceback" not in node.output, node.output
 
@@ -129,132 +124,126 @@ def test_managed_flag_only_before_ros_args():
     assert managed_flag(["node"]) == (False, ["node"])
 
 
-def test_transitions_statics_state_kept_and_bags(tmp_path):
+def test_transitions_statics_state_kept_and_bags(ros, domain_id, tmp_path):
     chain = form("M1_I_A1")
     x0_static = -10.0 * sum(1.0 / k for k in chain.stiffness)
     bag1, bag2 = tmp_path / "first", tmp_path / "second"
     log = tmp_path / "node.log"
-    node = _managed(DOMAIN, ["-p", f"record:={bag1}", "-p", "diagnostics_rate_hz:=5.0"], log)
-    probe = Probe(DOMAIN, bases=("/lc",), name="lifecycle_probe")
-    try:
-        assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
-        assert not bag1.exists()                                  # nothing opened before configure
+    node = _managed(ros, domain_id, ["-p", f"record:={bag1}", "-p", "diagnostics_rate_hz:=5.0"], log)
+    probe = ros.probe(domain_id, bases=("/lc",), name="lifecycle_probe")
+    assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
+    assert not bag1.exists()                                  # nothing opened before configure
 
-        # configure: model built, topics created, bag opened; inactive publishes nothing
-        assert probe.change_state("configure", FQN)
-        assert probe.lifecycle_state(FQN) == "inactive"
-        assert bag1.exists()
-        _wait_subscribed(probe)
-        _hold(probe, {"external_force": 10.0, "activation": 0.0}, 0.3)
-        assert _quiet(probe, 1.0) == 0
-        assert probe.count(OUT) == 0 and probe.count("/diagnostics") == 0
+    # configure: model built, topics created, bag opened; inactive publishes nothing
+    assert probe.change_state("configure", FQN)
+    assert probe.lifecycle_state(FQN) == "inactive"
+    assert bag1.exists()
+    _wait_subscribed(probe)
+    _hold(probe, {"external_force": 10.0, "activation": 0.0}, 0.3)
+    assert _quiet(probe, 1.0) == 0
+    assert probe.count(OUT) == 0 and probe.count("/diagnostics") == 0
 
-        # activate: outputs flow; force drive P_zew = 10 N, a = 0 -> P_kurcz = -10 N, x0 static
-        assert probe.change_state("activate", FQN)
-        assert probe.lifecycle_state(FQN) == "active"
-        _hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.5)
-        _wait_count(probe, "/diagnostics", 1)
-        pk = _last(probe, OUT).wrench.force.x
-        x0 = _last(probe, "/lc/surface_points").position[0]
-        assert abs(pk - (-10.0)) <= 1e-3 * 10.0, pk
-        assert abs(x0 - x0_static) <= 1e-3 * abs(x0_static), (x0, x0_static)
-        step_before = _last(probe, "/lc/applied_input").position[4]
+    # activate: outputs flow; force drive P_zew = 10 N, a = 0 -> P_kurcz = -10 N, x0 static
+    assert probe.change_state("activate", FQN)
+    assert probe.lifecycle_state(FQN) == "active"
+    _hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.5)
+    _wait_count(probe, "/diagnostics", 1)
+    pk = _last(probe, OUT).wrench.force.x
+    x0 = _last(probe, "/lc/surface_points").position[0]
+    assert abs(pk - (-10.0)) <= 1e-3 * 10.0, pk
+    assert abs(x0 - x0_static) <= 1e-3 * abs(x0_static), (x0, x0_static)
+    step_before = _last(probe, "/lc/applied_input").position[4]
 
-        # deactivate: ticking stops (nothing more published), state kept
-        assert probe.change_state("deactivate", FQN)
-        assert probe.lifecycle_state(FQN) == "inactive"
-        time.sleep(0.3)                                           # what was in flight has arrived
-        assert _quiet(probe, 1.0) == 0
-        n_pts = probe.count("/lc/surface_points")
-        last_step = _last(probe, "/lc/applied_input").position[4]
-        assert last_step >= step_before
+    # deactivate: ticking stops (nothing more published), state kept
+    assert probe.change_state("deactivate", FQN)
+    assert probe.lifecycle_state(FQN) == "inactive"
+    time.sleep(0.3)                                           # what was in flight has arrived
+    assert _quiet(probe, 1.0) == 0
+    n_pts = probe.count("/lc/surface_points")
+    last_step = _last(probe, "/lc/applied_input").position[4]
+    assert last_step >= step_before
 
-        # reactivate: continues from the static state (not from rest)
-        assert probe.change_state("activate", FQN)
-        _wait_count(probe, "/lc/surface_points", n_pts + 50)
-        for m in _msgs(probe, "/lc/surface_points", n_pts, n_pts + 5):
-            assert abs(m.position[0] - x0_static) <= 1e-3 * abs(x0_static), m.position[0]
-        first_new = _msgs(probe, "/lc/applied_input", probe.count("/lc/applied_input") - 1)[0]
-        assert first_new.position[4] > last_step
+    # reactivate: continues from the static state (not from rest)
+    assert probe.change_state("activate", FQN)
+    _wait_count(probe, "/lc/surface_points", n_pts + 50)
+    for m in _msgs(probe, "/lc/surface_points", n_pts, n_pts + 5):
+        assert abs(m.position[0] - x0_static) <= 1e-3 * abs(x0_static), m.position[0]
+    first_new = _msgs(probe, "/lc/applied_input", probe.count("/lc/applied_input") - 1)[0]
+    assert first_new.position[4] > last_step
 
-        # cleanup: the bag is closed and readable, the node unconfigured (and publishes nothing)
-        assert probe.change_state("deactivate", FQN)
-        assert probe.change_state("cleanup", FQN)
-        assert probe.lifecycle_state(FQN) == "unconfigured"
-        time.sleep(0.3)
-        published = probe.count(OUT)
-        counts = _bag_counts(bag1)
-        assert counts["/lc/contractile_force"] >= published > 0, (counts, published)
-        assert counts["/lc/external_force"] > 0 and counts["/diagnostics"] >= 1
-        # every tick in the bag, one model step each, across the pause (state kept, not reset);
-        # the stamps stay on the 1 ms grid and jump by the pause (> 1 s) once; a tick the loop
-        # could not catch up (a skipped tick, counted in diagnostics) is a gap of whole periods
-        steps, stamps = _bag_steps(bag1)
-        assert steps[0] == 1 and np.all(np.diff(steps) == 1), np.unique(np.diff(steps))
-        gaps = np.diff(stamps)
-        assert np.all(gaps % 1_000_000 == 0) and np.all(gaps > 0), np.unique(gaps % 1_000_000)
-        assert np.sum(gaps > 1_000_000_000) == 1
-        assert np.sum((gaps != 1_000_000) & (gaps < 1_000_000_000)) <= 0.01 * len(gaps), np.unique(gaps)
-        assert _quiet(probe, 0.5) == 0
+    # cleanup: the bag is closed and readable, the node unconfigured (and publishes nothing)
+    assert probe.change_state("deactivate", FQN)
+    assert probe.change_state("cleanup", FQN)
+    assert probe.lifecycle_state(FQN) == "unconfigured"
+    time.sleep(0.3)
+    published = probe.count(OUT)
+    counts = _bag_counts(bag1)
+    assert counts["/lc/contractile_force"] >= published > 0, (counts, published)
+    assert counts["/lc/external_force"] > 0 and counts["/diagnostics"] >= 1
+    # every tick in the bag, one model step each, across the pause (state kept, not reset);
+    # the stamps stay on the 1 ms grid and jump by the pause (> 1 s) once; a tick the loop
+    # could not catch up (a skipped tick, counted in diagnostics) is a gap of whole periods
+    steps, stamps = _bag_steps(bag1)
+    assert steps[0] == 1 and np.all(np.diff(steps) == 1), np.unique(np.diff(steps))
+    gaps = np.diff(stamps)
+    assert np.all(gaps % 1_000_000 == 0) and np.all(gaps > 0), np.unique(gaps % 1_000_000)
+    assert np.sum(gaps > 1_000_000_000) == 1
+    assert np.sum((gaps != 1_000_000) & (gaps < 1_000_000_000)) <= 0.01 * len(gaps), np.unique(gaps)
+    assert _quiet(probe, 0.5) == 0
 
-        # configure again (a new bag: parameters are settable while unconfigured), from rest
-        res = probe.set_parameters({"record": str(bag2)}, FQN)
-        assert res.results[0].successful, res.results[0].reason
-        assert probe.change_state("configure", FQN)
-        assert probe.change_state("activate", FQN)
-        _wait_count(probe, OUT, published + 20)
+    # configure again (a new bag: parameters are settable while unconfigured), from rest
+    res = probe.set_parameters({"record": str(bag2)}, FQN)
+    assert res.results[0].successful, res.results[0].reason
+    assert probe.change_state("configure", FQN)
+    assert probe.change_state("activate", FQN)
+    _wait_count(probe, OUT, published + 20)
 
-        # shutdown from active: finalized, the bag closed, nothing published, the process still up
-        assert probe.change_state("shutdown", FQN)
-        assert probe.lifecycle_state(FQN) == "finalized"
-        time.sleep(0.3)
-        assert _quiet(probe, 0.5) == 0
-        assert _bag_counts(bag2)["/lc/contractile_force"] >= 20
-        steps, _stamps = _bag_steps(bag2)
-        assert steps[0] == 1 and np.all(np.diff(steps) == 1)       # a new model: from rest, step 1
-        assert node.alive()
-    finally:
-        _close_and_stop(probe, node, signal.SIGINT)
+    # shutdown from active: finalized, the bag closed, nothing published, the process still up
+    assert probe.change_state("shutdown", FQN)
+    assert probe.lifecycle_state(FQN) == "finalized"
+    time.sleep(0.3)
+    assert _quiet(probe, 0.5) == 0
+    assert _bag_counts(bag2)["/lc/contractile_force"] >= 20
+    steps, _stamps = _bag_steps(bag2)
+    assert steps[0] == 1 and np.all(np.diff(steps) == 1)       # a new model: from rest, step 1
+    assert node.alive()
+    _close_and_stop(ros, node, signal.SIGINT)
     assert node.output.count("recording ended with an error") == 0
 
 
-def test_bad_parameter_fails_configure_and_the_node_stays_up(tmp_path):
+def test_bad_parameter_fails_configure_and_the_node_stays_up(ros, domain_id, tmp_path):
     log = tmp_path / "node.log"
-    node = _managed(DOMAIN_BAD, ["-p", "form:=M9_X"], log)
-    probe = Probe(DOMAIN_BAD, bases=("/lc",), listen=(), diagnostics=False, name="lifecycle_bad")
-    try:
-        assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
-        assert not probe.change_state("configure", FQN)
-        assert probe.lifecycle_state(FQN) == "unconfigured"
-        assert node.alive()
-        deadline = time.monotonic() + 5.0
-        while "configure failed: parameter 'form'" not in log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert "configure failed: parameter 'form': invalid value 'M9_X'" in log.read_text()
-        # fix it while unconfigured, configure again
-        assert probe.set_parameters({"form": "M1_I_A1"}, FQN).results[0].successful
-        assert probe.change_state("configure", FQN)
-        assert probe.lifecycle_state(FQN) == "inactive"
-    finally:
-        _close_and_stop(probe, node, signal.SIGTERM)
+    node = _managed(ros, domain_id, ["-p", "form:=M9_X"], log)
+    probe = ros.probe(domain_id, bases=("/lc",), listen=(), diagnostics=False, name="lifecycle_bad")
+    assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
+    assert not probe.change_state("configure", FQN)
+    assert probe.lifecycle_state(FQN) == "unconfigured"
+    assert node.alive()
+    deadline = time.monotonic() + 5.0
+    while "configure failed: parameter 'form'" not in log.read_text() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert "configure failed: parameter 'form': invalid value 'M9_X'" in log.read_text()
+    # fix it while unconfigured, configure again
+    assert probe.set_parameters({"form": "M1_I_A1"}, FQN).results[0].successful
+    assert probe.change_state("configure", FQN)
+    assert probe.lifecycle_state(FQN) == "inactive"
+    _close_and_stop(ros, node, signal.SIGTERM)
 
 
 @pytest.mark.parametrize(("state", "sig"), [("unconfigured", signal.SIGTERM), ("active", signal.SIGINT),
                                             pytest.param("inactive", signal.SIGINT, marks=pytest.mark.slow),
                                             pytest.param("active", signal.SIGTERM, marks=pytest.mark.slow)])
-def test_signal_in_any_state_stops_cleanly(tmp_path, state, sig):
+def test_signal_in_any_state_stops_cleanly(ros, domain_id, tmp_path, state, sig):
     bag = tmp_path / "bag"
-    node = _managed(DOMAIN_SIG[sig], ["-p", f"record:={bag}"], tmp_path / "node.log")
-    probe = Probe(DOMAIN_SIG[sig], bases=("/lc",), listen=(), diagnostics=False, name="lifecycle_sig")
-    try:
-        assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
-        for transition in {"unconfigured": (), "inactive": ("configure",),
-                           "active": ("configure", "activate")}[state]:
-            assert probe.change_state(transition, FQN)
-        assert probe.lifecycle_state(FQN) == state
-        time.sleep(0.5)
-    finally:
-        _close_and_stop(probe, node, sig)
+    node = _managed(ros, domain_id, ["-p", f"record:={bag}"], tmp_path / "node.log")
+    probe = ros.probe(domain_id, bases=("/lc",), listen=(), diagnostics=False, name="lifecycle_sig")
+    assert probe.lifecycle_state(FQN, timeout=30.0) == "unconfigured"
+    for transition in {"unconfigured": (), "inactive": ("configure",),
+                       "active": ("configure", "activate")}[state]:
+        assert probe.change_state(transition, FQN)
+    assert probe.lifecycle_state(FQN) == state
+    time.sleep(0.5)
+    _close_and_stop(ros, node, sig)
     if state == "unconfigured":
         assert not bag.exists()
     else:
@@ -262,20 +251,18 @@ def test_signal_in_any_state_stops_cleanly(tmp_path, state, sig):
         assert (counts.get("/lc/contractile_force", 0) > 0) == (state == "active")
 
 
-def test_group_node_transitions(tmp_path):
+def test_group_node_transitions(ros, domain_id, tmp_path):
     """The group node, managed: a bad per-muscle parameter fails configure (node up), fixed while
     unconfigured; configure (inactive: quiet), activate (statics), deactivate (quiet), activate
     (continues), shutdown (bag closed and readable, every tick once); SIGINT exits 0."""
-    from muscle_ros.tools.group_probe import GroupProbe
-
     bag = tmp_path / "group"
     log = tmp_path / "group.log"
     fqn = "/g/muscles"
     args = ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b]", "-p", "a.form:=M9_X",
             "-p", "b.form:=M2_I_B1", "-p", f"record:={bag}", "-p", "diagnostics_rate_hz:=5.0"]
-    node = NodeProcess(DOMAIN_GROUP, args, module="muscle_ros.ros.group_node", extra_args=["--managed"],
-                       log_path=str(log))
-    probe = GroupProbe(DOMAIN_GROUP, "/g", listen=("state", "applied_input"), name="group_lifecycle")
+    node = ros.node(domain_id, args, module="muscle_ros.ros.group_node", extra_args=["--managed"],
+                    log_path=str(log))
+    probe = ros.group_probe(domain_id, "/g", listen=("state", "applied_input"), name="group_lifecycle")
     lc = probe.probe
     p_zew, act = [10.0, 10.0], [0.0, 0.0]
 
@@ -296,54 +283,52 @@ def test_group_node_transitions(tmp_path):
 
         return deserialize_message(probe.received[r][-1].data, probe.types[r])
 
-    try:
-        assert lc.lifecycle_state(fqn, timeout=60.0) == "unconfigured"
-        assert not lc.change_state("configure", fqn)
-        assert lc.lifecycle_state(fqn) == "unconfigured" and node.alive()
-        assert "configure failed: parameter 'a.form'" in log.read_text() or \
-            "configure failed: parameter 'form'" in log.read_text(), log.read_text()
-        assert lc.set_parameters({"a.form": "M1_I_A1"}, fqn).results[0].successful
-        assert lc.change_state("configure", fqn) and lc.lifecycle_state(fqn) == "inactive"
-        assert bag.exists()
-        end = time.monotonic() + 20.0
-        while not all(p.get_subscription_count() > 0 for p in probe.pubs.values()) and time.monotonic() < end:
-            time.sleep(0.05)
-        hold(0.3)
-        assert quiet(1.0) == 0
+    assert lc.lifecycle_state(fqn, timeout=60.0) == "unconfigured"
+    assert not lc.change_state("configure", fqn)
+    assert lc.lifecycle_state(fqn) == "unconfigured" and node.alive()
+    assert "configure failed: parameter 'a.form'" in log.read_text() or \
+        "configure failed: parameter 'form'" in log.read_text(), log.read_text()
+    assert lc.set_parameters({"a.form": "M1_I_A1"}, fqn).results[0].successful
+    assert lc.change_state("configure", fqn) and lc.lifecycle_state(fqn) == "inactive"
+    assert bag.exists()
+    end = time.monotonic() + 20.0
+    while not all(p.get_subscription_count() > 0 for p in probe.pubs.values()) and time.monotonic() < end:
+        time.sleep(0.05)
+    hold(0.3)
+    assert quiet(1.0) == 0
 
-        assert lc.change_state("activate", fqn)
-        hold(2.5)
-        state = last("state")
-        assert list(state.name) == ["a", "b"]
-        for i, f in enumerate(("M1_I_A1", "M2_I_B1")):
-            assert state.effort[i] == pytest.approx(-10.0, rel=1e-3)
-            x0 = -10.0 * sum(1.0 / k for k in form(f).stiffness)
-            assert state.position[i] == pytest.approx(x0, rel=1e-3)
-        x0_static = list(state.position)
+    assert lc.change_state("activate", fqn)
+    hold(2.5)
+    state = last("state")
+    assert list(state.name) == ["a", "b"]
+    for i, f in enumerate(("M1_I_A1", "M2_I_B1")):
+        assert state.effort[i] == pytest.approx(-10.0, rel=1e-3)
+        x0 = -10.0 * sum(1.0 / k for k in form(f).stiffness)
+        assert state.position[i] == pytest.approx(x0, rel=1e-3)
+    x0_static = list(state.position)
 
-        assert lc.change_state("deactivate", fqn) and lc.lifecycle_state(fqn) == "inactive"
-        time.sleep(0.3)
-        assert quiet(1.0) == 0
-        n_state = len(probe.received["state"])
+    assert lc.change_state("deactivate", fqn) and lc.lifecycle_state(fqn) == "inactive"
+    time.sleep(0.3)
+    assert quiet(1.0) == 0
+    n_state = len(probe.received["state"])
 
-        assert lc.change_state("activate", fqn)
-        end = time.monotonic() + 20.0
-        while len(probe.received["state"]) < n_state + 50 and time.monotonic() < end:
-            time.sleep(0.02)
-        from rclpy.serialization import deserialize_message
+    assert lc.change_state("activate", fqn)
+    end = time.monotonic() + 20.0
+    while len(probe.received["state"]) < n_state + 50 and time.monotonic() < end:
+        time.sleep(0.02)
+    from rclpy.serialization import deserialize_message
 
-        resumed = deserialize_message(probe.received["state"][n_state].data, probe.types["state"])
-        assert list(resumed.position) == pytest.approx(x0_static, rel=1e-3)        # not from rest
+    resumed = deserialize_message(probe.received["state"][n_state].data, probe.types["state"])
+    assert list(resumed.position) == pytest.approx(x0_static, rel=1e-3)        # not from rest
 
-        assert lc.change_state("shutdown", fqn) and lc.lifecycle_state(fqn) == "finalized"
-        time.sleep(0.3)
-        assert quiet(0.5) == 0
-        steps, stamps = _bag_steps(bag, muscles=2)
-        assert np.all(steps[0] == 1) and np.all(np.diff(steps, axis=0) == 1)
-        assert np.sum(np.diff(stamps) > 1_000_000_000) == 1                     # the one pause
-        assert len(steps) >= len(probe.received["applied_input"]) > 0
-        assert node.alive()
-    finally:
-        _close_and_stop(probe, node, signal.SIGINT)
+    assert lc.change_state("shutdown", fqn) and lc.lifecycle_state(fqn) == "finalized"
+    time.sleep(0.3)
+    assert quiet(0.5) == 0
+    steps, stamps = _bag_steps(bag, muscles=2)
+    assert np.all(steps[0] == 1) and np.all(np.diff(steps, axis=0) == 1)
+    assert np.sum(np.diff(stamps) > 1_000_000_000) == 1                     # the one pause
+    assert len(steps) >= len(probe.received["applied_input"]) > 0
+    assert node.alive()
+    _close_and_stop(ros, node, signal.SIGINT)
     # (rosbags 0.10 refuses to decode the group's applied_input / origin_force JointStates, which
     # rclpy serialises to the same bytes: "CDR message size mismatch"; reported, not this test's subject)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 
@@ -12,28 +11,21 @@ import pytest
 pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.tools.probe import NodeProcess, Probe
+from muscle_ros.tools.probe import Probe
 
 pytestmark = [pytest.mark.ros]
-
-DOMAIN = os.getpid() % 200 + 20
-
 
 def _stamp(m) -> int:
     return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
 @pytest.fixture()
-def node_and_probe():
-    node = NodeProcess(DOMAIN, ["-r", "__ns:=/t", "-r", "__node:=arm"])
-    probe = Probe(DOMAIN, bases=("/t",), name="test_probe")
-    try:
-        probe.wait_connected(timeout=20.0)
-        yield node, probe
-    finally:
-        probe.close()
-        rc = node.stop()
-        assert rc == 0, node.output
+def node_and_probe(ros, domain_id):
+    node = ros.node(domain_id, ["-r", "__ns:=/t", "-r", "__node:=arm"])
+    probe = ros.probe(domain_id, bases=("/t",), name="test_probe")
+    probe.wait_connected(timeout=20.0)
+    yield node, probe
+    assert ros.close() == [0], node.output
 
 
 def _wait_applied(probe: Probe, pred, timeout: float = 5.0):
@@ -140,12 +132,10 @@ def test_statics_drive_switch_reset_and_offline_equality(node_and_probe):
     assert int(last["resets"]) >= 1 and float(last["rate_hz_achieved"]) > 900.0
 
 
-def test_sigterm_ends_cleanly():
-    node = NodeProcess(DOMAIN + 1, ["-p", "rate_hz:=500"])
-    try:
-        time.sleep(2.5)
-        assert node.alive(), node.output
-    finally:
-        rc = node.stop(signal.SIGTERM)
+def test_sigterm_ends_cleanly(ros, domain_id):
+    node = ros.node(domain_id, ["-p", "rate_hz:=500"])
+    time.sleep(2.5)
+    assert node.alive(), node.output
+    rc = node.stop(signal.SIGTERM)
     assert rc == 0, node.output
     assert "Traceback" not in node.output

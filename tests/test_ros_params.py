@@ -12,8 +12,6 @@ from muscle_ros.model import Drive, Solver
 from muscle_ros.ros.errors import ParameterError
 from muscle_ros.ros.params import DEFAULTS, LoopKind, TopicScope, build_chain, parse_params
 
-DOMAIN = os.getpid() % 200 + 20 + 3
-
 
 def test_defaults_match_the_issue():
     assert DEFAULTS.form == "M1_I_A1" and DEFAULTS.solver is Solver.DES
@@ -109,13 +107,11 @@ rclpy = pytest.importorskip("rclpy")
 
 
 @pytest.mark.ros
-def test_bad_parameters_stop_start_up_with_exit_2():
-    from muscle_ros.tools.probe import NodeProcess
-
+def test_bad_parameters_stop_start_up_with_exit_2(ros, domain_id):
     cases = {("-p", "form:=M9_I_A1"): "'form'", ("-p", "rate_hz:=0.0"): "'rate_hz'",
              ("-p", "solver:=rk4"): "des, ide", ("-p", "drive:=x"): "force, displacement",
              ("-p", "record:=/proc/no/such/bag"): "'record'"}
-    procs = {args: NodeProcess(DOMAIN, list(args)) for args in cases}   # in parallel: ~1 s each
+    procs = {args: ros.node(domain_id, list(args)) for args in cases}   # in parallel: ~1 s each
     for args, needle in cases.items():
         rc = _wait(procs[args])
         assert rc == 2, (args, procs[args].output)
@@ -131,66 +127,57 @@ def _wait(node, timeout: float = 30.0) -> int:
 
 
 @pytest.mark.ros
-def test_remaps_params_file_and_cli_entry(tmp_path):
-    from muscle_ros.tools.probe import NodeProcess, Probe
-
+def test_remaps_params_file_and_cli_entry(ros, domain_id, tmp_path):
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters:\n    rate_hz: 500\n    topic_scope: private\n"
                       "/lab/flexor:\n  ros__parameters:\n    form: M2_I_A1\n    solver: ide\n")
     # through the CLI sub-command, with -r remaps and --params-file as for any ROS 2 node
-    node = NodeProcess(DOMAIN + 1, ["-r", "__node:=flexor", "-r", "__ns:=/lab", "--params-file", str(params),
-                                    "-p", "drive:=displacement"],
-                       module="muscle_ros", extra_args=["node"])
-    probe = Probe(DOMAIN + 1, bases=("/lab/flexor",), name="param_probe")
-    try:
-        probe.wait_connected(timeout=20.0)
-        time.sleep(1.2)
-        d = probe.diagnostics("/lab/flexor")[-1]
-        assert d["form"] == "M2_I_A1" and d["solver"] == "ide" and d["drive"] == "displacement"
-        assert float(d["rate_hz_configured"]) == 500.0
-        pts = probe.messages("/lab/flexor/surface_points")
-        assert list(pts[-1][1].name) == ["x0", "x1", "x2"]
-        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                  for _t, m in probe.messages("/lab/flexor/applied_input")]
-        assert {b - a for a, b in pairwise(stamps)} == {2_000_000}
-    finally:
-        probe.close()
-        rc = node.stop()
+    node = ros.node(domain_id, ["-r", "__node:=flexor", "-r", "__ns:=/lab", "--params-file", str(params),
+                                "-p", "drive:=displacement"],
+                   module="muscle_ros", extra_args=["node"])
+    probe = ros.probe(domain_id, bases=("/lab/flexor",), name="param_probe")
+    probe.wait_connected(timeout=20.0)
+    time.sleep(1.2)
+    d = probe.diagnostics("/lab/flexor")[-1]
+    assert d["form"] == "M2_I_A1" and d["solver"] == "ide" and d["drive"] == "displacement"
+    assert float(d["rate_hz_configured"]) == 500.0
+    pts = probe.messages("/lab/flexor/surface_points")
+    assert list(pts[-1][1].name) == ["x0", "x1", "x2"]
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+              for _t, m in probe.messages("/lab/flexor/applied_input")]
+    assert {b - a for a, b in pairwise(stamps)} == {2_000_000}
+    (rc,) = ros.close()
     assert rc == 0, node.output
 
 
 @pytest.mark.ros
-def test_use_sim_time_ticks_follow_clock():
+def test_use_sim_time_ticks_follow_clock(ros, domain_id):
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    from muscle_ros.tools.probe import NodeProcess, Probe
 
-    node = NodeProcess(DOMAIN + 2, ["-p", "use_sim_time:=true", "-p", "rate_hz:=100", "-r", "__ns:=/sim"])
-    probe = Probe(DOMAIN + 2, bases=("/sim",), name="sim_probe")
+    node = ros.node(domain_id, ["-p", "use_sim_time:=true", "-p", "rate_hz:=100", "-r", "__ns:=/sim"])
+    probe = ros.probe(domain_id, bases=("/sim",), name="sim_probe")
     clock_pub = probe.node.create_publisher(Clock, "/clock", 10)
-    try:
-        t = 1000 * 10**9
-        end = time.monotonic() + 20
-        while probe.count("/sim/applied_input") == 0 and time.monotonic() < end:
-            t += 10_000_000
-            clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
-            time.sleep(0.01)
-        assert probe.count("/sim/applied_input") > 0, "no ticks under /clock"
-        # sim time advances 0.5 s in 5 ms steps while wall time goes at ~1/2 speed
-        probe.clear()
-        t_start = t
-        for _ in range(100):
-            t += 5_000_000
-            clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
-            time.sleep(0.01)
-        time.sleep(0.3)
-        stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                        for _t, m in probe.messages("/sim/applied_input"))
-        assert stamps and all(t_start - 20_000_000 <= s <= t for s in stamps)
-        assert {b - a for a, b in pairwise(stamps)} == {10_000_000}   # every 100 Hz tick, no gaps
-        assert len(stamps) >= 45                                             # ~0.5 s of sim time at 100 Hz
-    finally:
-        probe.close()
-        rc = node.stop()
+    t = 1000 * 10**9
+    end = time.monotonic() + 20
+    while probe.count("/sim/applied_input") == 0 and time.monotonic() < end:
+        t += 10_000_000
+        clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
+        time.sleep(0.01)
+    assert probe.count("/sim/applied_input") > 0, "no ticks under /clock"
+    # sim time advances 0.5 s in 5 ms steps while wall time goes at ~1/2 speed
+    probe.clear()
+    t_start = t
+    for _ in range(100):
+        t += 5_000_000
+        clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
+        time.sleep(0.01)
+    time.sleep(0.3)
+    stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                    for _t, m in probe.messages("/sim/applied_input"))
+    assert stamps and all(t_start - 20_000_000 <= s <= t for s in stamps)
+    assert {b - a for a, b in pairwise(stamps)} == {10_000_000}   # every 100 Hz tick, no gaps
+    assert len(stamps) >= 45                                             # ~0.5 s of sim time at 100 Hz
+    (rc,) = ros.close()
     assert rc == 0, node.output

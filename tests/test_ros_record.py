@@ -16,31 +16,19 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.tools.probe import NodeProcess, Probe
+from test_recording_support import read_all_rosbags, record_live_node
 
 pytestmark = [pytest.mark.ros]
 
-DOMAIN = os.getpid() % 200 + 20 + 6
 
-
-def test_recorded_bag_opens_with_anyreader_and_matches_offline(tmp_path):
+def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / "run"
-    node = NodeProcess(DOMAIN, ["-r", "__ns:=/rec", "-p", f"record:={bag}", "-p", "form:=M2_I_A1"])
-    probe = Probe(DOMAIN, bases=("/rec",), listen=("applied_input",), name="rec_probe")
-    try:
-        probe.wait_connected(timeout=20.0)
-        for k in range(60):
-            probe.publish("/rec/external_force", 5.0 + 0.1 * k)
-            probe.publish("/rec/activation", 0.5)
-            probe.publish("/rec/activation", float("nan"))     # rejected, still recorded as received
-            time.sleep(0.01)
-        time.sleep(1.2)
-    finally:
-        probe.close()
-        rc = node.stop(signal.SIGINT)
-    assert rc == 0, node.output
+    # activation NaN: rejected, still recorded as received
+    record_live_node(ros, bag, "/rec", [(("external_force", 5.0 + 0.1 * k), ("activation", 0.5),
+                                         ("activation", float("nan"))) for k in range(60)],
+                     params=("-p", "form:=M2_I_A1"))
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts["/rec/external_force"] >= 55 and counts["/rec/activation"] >= 110
@@ -67,12 +55,12 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(tmp_path):
         assert np.array_equal(points[s], st.x)
 
 
-def test_unwritable_record_path_stops_start_up(tmp_path):
+def test_unwritable_record_path_stops_start_up(ros, domain_id, tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()
     (ro / "bag").mkdir()
     (ro / "bag" / "something").write_text("x")          # existing, non-empty: never overwritten
-    node = NodeProcess(DOMAIN + 1, ["-p", f"record:={ro / 'bag'}"])
+    node = ros.node(domain_id, ["-p", f"record:={ro / 'bag'}"])
     end = time.monotonic() + 30
     while node.alive() and time.monotonic() < end:
         time.sleep(0.05)
@@ -86,29 +74,26 @@ def _small_files() -> None:
     resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
 
 
-def test_io_error_mid_run_is_reported_and_publishing_goes_on(tmp_path):
+def test_io_error_mid_run_is_reported_and_publishing_goes_on(ros, domain_id, tmp_path):
     bag = tmp_path / "full"
-    node = NodeProcess(DOMAIN + 2, ["-r", "__ns:=/full", "-p", f"record:={bag}"], preexec_fn=_small_files)
-    probe = Probe(DOMAIN + 2, bases=("/full",), listen=("applied_input",), name="full_probe")
-    try:
-        probe.wait_connected(timeout=20.0)
-        end = time.monotonic() + 25
-        while time.monotonic() < end:
-            d = probe.diagnostics("/full/muscle")
-            if d and d[-1]["recording_error"]:
-                break
-            probe.publish("/full/activation", 0.5)
-            time.sleep(0.05)
-        d = probe.diagnostics("/full/muscle")[-1]
-        assert d["recording_error"], "the file size limit never hit the recording"
-        assert d["_level"] == "2" and "recording failed" in d["_message"]
-        n0 = probe.count("/full/applied_input")
-        time.sleep(1.0)
-        assert probe.count("/full/applied_input") - n0 > 800      # still publishing at ~1 kHz
-        assert node.alive()
-    finally:
-        probe.close()
-        rc = node.stop()
+    node = ros.node(domain_id, ["-r", "__ns:=/full", "-p", f"record:={bag}"], preexec_fn=_small_files)
+    probe = ros.probe(domain_id, bases=("/full",), listen=("applied_input",), name="full_probe")
+    probe.wait_connected(timeout=20.0)
+    end = time.monotonic() + 25
+    while time.monotonic() < end:
+        d = probe.diagnostics("/full/muscle")
+        if d and d[-1]["recording_error"]:
+            break
+        probe.publish("/full/activation", 0.5)
+        time.sleep(0.05)
+    d = probe.diagnostics("/full/muscle")[-1]
+    assert d["recording_error"], "the file size limit never hit the recording"
+    assert d["_level"] == "2" and "recording failed" in d["_message"]
+    n0 = probe.count("/full/applied_input")
+    time.sleep(1.0)
+    assert probe.count("/full/applied_input") - n0 > 800      # still publishing at ~1 kHz
+    assert node.alive()
+    (rc,) = ros.close()
     assert rc == 0, node.output
     assert "recording" in node.output and "failed" in node.output
     assert Path(bag).is_dir()
@@ -138,7 +123,7 @@ rclpy.shutdown()
 """
 
 
-def test_offered_qos_are_the_real_publishers(tmp_path):
+def test_offered_qos_are_the_real_publishers(ros, domain_id, tmp_path):
     """Inputs: the QoS a controller in another process really offers (from the graph, as
     rosbag2's recorder stores it); outputs: the node's own publishers'; no publisher: []."""
     import subprocess
@@ -150,16 +135,15 @@ def test_offered_qos_are_the_real_publishers(tmp_path):
     from test_recording_support import rosbag2_mcap_metadata
 
     bag = tmp_path / "qos"
-    dom = DOMAIN + 3
-    env = {**os.environ, "ROS_DOMAIN_ID": str(dom)}
-    node = NodeProcess(dom, ["-r", "__ns:=/qos", "-p", f"record:={bag}"])
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+    node = ros.node(domain_id, ["-r", "__ns:=/qos", "-p", f"record:={bag}"])
     pub = subprocess.Popen([sys.executable, "-c", QOS_PUBLISHER, "3"], env=env)
     try:
         assert pub.wait(timeout=90) == 0
     finally:
         if pub.poll() is None:
             pub.kill()
-        rc = node.stop(signal.SIGINT)
+    rc = node.stop(signal.SIGINT)
     assert rc == 0, node.output
     inf = {"sec": 9223372036, "nsec": 854775807}
     controller = {"history": "unknown", "depth": 0, "reliability": "best_effort", "durability": "transient_local",
@@ -185,28 +169,16 @@ def test_offered_qos_are_the_real_publishers(tmp_path):
     assert channels == expected and record == expected
 
 
-def test_node_splits_its_recording_and_split_bag_compares(tmp_path):
+def test_node_splits_its_recording_and_split_bag_compares(ros, tmp_path):
     """record_max_duration_s: the node's bag is split into <dir>_0.mcap, _1, …; every file is
     read (ours, rosbags) and compare re-simulates across the files."""
     from muscle_ros.recording import BagReader
     from muscle_ros.resim.bag import compare_bag
 
-    from test_recording_support import read_all_rosbags
-
     bag = tmp_path / "split"
-    node = NodeProcess(DOMAIN + 1, ["-r", "__ns:=/spl", "-p", f"record:={bag}", "-p", "form:=M2_I_A1",
-                                    "-p", "record_max_duration_s:=0.5"])
-    probe = Probe(DOMAIN + 1, bases=("/spl",), listen=("applied_input",), name="split_probe")
-    try:
-        probe.wait_connected(timeout=20.0)
-        for k in range(200):
-            probe.publish("/spl/activation", 0.5 if k < 100 else 1.0)
-            time.sleep(0.01)
-        time.sleep(0.5)
-    finally:
-        probe.close()
-        rc = node.stop(signal.SIGINT)
-    assert rc == 0, node.output
+    record_live_node(ros, bag, "/spl", [(("activation", 0.5 if k < 100 else 1.0),) for k in range(200)],
+                     params=("-p", "form:=M2_I_A1", "-p", "record_max_duration_s:=0.5"), settle_s=0.5,
+                     name="split_probe")
     r = BagReader(bag)
     assert r.complete and len(r.mcap_paths) >= 3, r.mcap_paths
     assert [p.name for p in r.mcap_paths] == [f"split_{k}.mcap" for k in range(len(r.mcap_paths))]

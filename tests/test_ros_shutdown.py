@@ -4,7 +4,6 @@ stderr that the rate is unreachable and that the loop is overloaded."""
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 from pathlib import Path
@@ -19,7 +18,6 @@ from muscle_ros.tools.probe import NodeProcess
 
 pytestmark = [pytest.mark.ros]
 
-DOMAIN = os.getpid() % 200 + 20 + 8
 SATURATED = ["-p", "rate_hz:=200000.0", "-p", "diagnostics_rate_hz:=20.0"]
 
 
@@ -47,22 +45,20 @@ def _assert_bag_complete(bag: Path) -> None:
     assert counted["/contractile_force"] > 100 and counted["/diagnostics"] >= 1
 
 
-def _run_and_stop(tmp_path: Path, sig: signal.Signals, k: int) -> tuple[int, str, Path]:
+def _run_and_stop(ros, domain: int, tmp_path: Path, sig: signal.Signals, k: int) -> tuple[int, str, Path]:
     bag = tmp_path / f"sat_{sig.name}_{k}"
     log = tmp_path / f"node_{sig.name}_{k}.log"
-    node = NodeProcess(DOMAIN + k % 2, [*SATURATED, "-p", f"record:={bag}"], log_path=str(log))
-    try:
-        _wait_for(node, log, "loop overloaded", timeout=20.0)
-        time.sleep(0.3 + 0.2 * k)                 # stop at a different phase each run
-    finally:
-        rc = node.stop(sig, timeout=15.0)
+    node = ros.node(domain, [*SATURATED, "-p", f"record:={bag}"], log_path=str(log))
+    _wait_for(node, log, "loop overloaded", timeout=20.0)
+    time.sleep(0.3 + 0.2 * k)                 # stop at a different phase each run
+    rc = node.stop(sig, timeout=15.0)
     return rc, node.output, bag
 
 
 @pytest.mark.parametrize("k", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_saturated_recording_node_stops_cleanly(tmp_path, sig, k):
-    rc, out, bag = _run_and_stop(tmp_path, sig, k)
+def test_saturated_recording_node_stops_cleanly(ros, domain_id, tmp_path, sig, k):
+    rc, out, bag = _run_and_stop(ros, domain_id, tmp_path, sig, k)
     assert rc == 0, out
     assert "Traceback" not in out and "RCLError" not in out, out
     assert "is unreachable here" in out               # the start-up warning

@@ -28,14 +28,15 @@ import yaml
 from .errors import LaunchError, ParameterError
 from .params import DEFAULTS, parse_params
 
-__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLE", "EXECUTABLE_ARGS",
+__all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLES",
            "GROUP_MODULE", "GROUP_NODE_NAME"]
 
 NODE_MODULE = "muscle_ros.node"
 GROUP_MODULE = "muscle_ros.ros.group_node"   # --one-process: every section as one muscle of one group node
 GROUP_NODE_NAME = "muscles"
-EXECUTABLE = "muscle-ros"           # lib/muscle_ros/muscle-ros in a colcon install ...
-EXECUTABLE_ARGS = ("node",)         # ... run as `muscle-ros node --ros-args ...`
+# The console script (pyproject [project.scripts]; lib/muscle_ros/ in a colcon install) of each
+# node module: its `main`, which `python -m <module>` runs (run_plan) and `ros2 launch` starts.
+EXECUTABLES = {NODE_MODULE: "muscle_node", GROUP_MODULE: "muscle_group"}
 _WILDCARDS = ("/**", "**")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -59,6 +60,11 @@ class NodeLaunch:
         """Prefix of the node's relative topics ("" for namespace / with relative scope)."""
         private = str(self.parameters.get("topic_scope", DEFAULTS.topic_scope.value)).lower() == "private"
         return self.fqn if private else self.namespace.rstrip("/")
+
+    @property
+    def executable(self) -> str:
+        """The console script that runs the same ``main`` as ``python -m <module>`` (see EXECUTABLES)."""
+        return EXECUTABLES[self.module]
 
     def argv(self, python: str = sys.executable) -> list[str]:
         return [python, "-m", self.module, *self.node_ros_args()]
