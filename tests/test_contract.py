@@ -49,16 +49,11 @@ def test_contract_doc_parameters_are_node_parameters():
 
 
 def test_msgs_spec_fields_exist_on_the_message_types():
-    from muscle_ros.ros.contract import message_class
-
     pytest.importorskip("rclpy")
+    from ros_support import assert_fields_exist
+
     for t in load_contract().topics:
-        msg = message_class(t.type)()
-        for path in t.fields:
-            obj = msg
-            for part in path.split("."):
-                assert hasattr(obj, part), f"{t.name}: {t.type} has no field {path}"
-                obj = getattr(obj, part)
+        assert_fields_exist(t)
         for f in t.fields.values():
             assert f.get("meaning"), f"{t.name}: every field has a meaning"
 

@@ -16,6 +16,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, form_names, make_stepper
+from ros_support import assert_fields_exist, hold
 
 pytestmark = [pytest.mark.ros]
 
@@ -89,21 +90,13 @@ def group(module_ros, module_domain_id):
     assert module_ros.close() == [0], node.output
 
 
-def _hold(probe, values: dict[str, list[float]], seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        for k, v in values.items():
-            probe.publish(k, v)
-        time.sleep(0.02)
-
-
 def test_statics_of_mixed_muscles_and_exact_resimulation(group):
     _node, probe = group
     assert probe.probe.call_reset("/g/muscles").success
     p_zew = [7.5, -3.0, 0.0, 0.0]
     act = [0.6, 0.2, 0.8, 1.0]
     x_cmd = [0.0, 0.0, -0.004, 0.0]
-    _hold(probe, {"external_force": p_zew, "activation": act, "insertion_displacement": x_cmd}, 3.0)
+    hold(probe, {"external_force": p_zew, "activation": act, "insertion_displacement": x_cmd}, 3.0)
     state = {_stamp(m): m for _t, m in probe.messages("state")}
     applied = sorted(((_stamp(m), np.array(m.position).reshape(4, 5)) for _t, m in probe.messages("applied_input")),
                      key=lambda r: r[0])
@@ -190,7 +183,7 @@ def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
 
 
 def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group):
-    from muscle_ros.ros.contract import Direction, load_group_contract, message_class
+    from muscle_ros.ros.contract import Direction, load_group_contract
 
     _node, probe = group
     g = probe.node
@@ -204,12 +197,7 @@ def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group
     for t in contract.topics:
         table = subs if t.direction is Direction.IN else pubs
         assert table.get(t.resolved("/g", "muscles")) == [t.type], (t.name, table)
-        msg = message_class(t.type)()
-        for path in t.fields:
-            obj = msg
-            for part in path.split("."):
-                assert hasattr(obj, part), f"{t.name}: {t.type} has no field {path}"
-                obj = getattr(obj, part)
+        assert_fields_exist(t)
     extra = set(pubs) - {t.resolved("/g", "muscles") for t in contract.outputs()} - {"/rosout", "/parameter_events"}
     assert not extra, extra                                  # per_muscle_topics is off by default
     services = dict(g.get_service_names_and_types_by_node("muscles", "/g"))

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from muscle_ros.model import (BatchStepper, ConfigError, Drive, Scenario, chain_from_dict, form, form_names,
                               make_stepper, simulate, simulate_many)
 from muscle_ros.model.compare import compare_form, compare_forms
+from model_support import short_scenario
 
 DRIVES = (Drive.FORCE, Drive.DISPLACEMENT)
 
@@ -104,13 +105,7 @@ def test_state_access_and_errors() -> None:
         BatchStepper([])
 
 
-SHORT = Scenario.from_dict({"name": "short", "phases": [
-    {"name": "push", "drive": "force", "duration": 0.05, "external_force": 5.0, "activation": 0.0},
-    {"name": "pull", "drive": "force", "duration": 0.05, "external_force": 5.0, "activation": 1.0},
-    {"name": "ramp", "drive": "displacement", "duration": 0.05, "reset": True, "displacement": 0.0,
-     "velocity": -0.02, "activation": 0.5},
-    {"name": "hold", "drive": "displacement", "duration": 0.05, "activation": 1.0},
-]})
+SHORT = short_scenario(0.05, 0.05)
 
 
 def test_simulate_many_equals_simulate() -> None:

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from muscle_ros.model import Scenario, chain_from_dict, form, form_names, make_stepper
 from muscle_ros.model.compare import compare_form, max_relative_difference
 from muscle_ros.model.simulate import simulate
+from model_support import short_scenario
 
 COMPLEX = Scenario.load("complex")
 
@@ -23,13 +24,7 @@ def test_form_agrees_on_complex_exertion(name: str) -> None:
     assert c.phases["eccentric"]["quantity"] == "x0" and c.phases["step"]["quantity"] == "p_kurcz"
 
 
-SHORT = Scenario.from_dict({"name": "short", "phases": [
-    {"name": "push", "drive": "force", "duration": 0.15, "external_force": 5.0, "activation": 0.0},
-    {"name": "pull", "drive": "force", "duration": 0.15, "external_force": 5.0, "activation": 1.0},
-    {"name": "ramp", "drive": "displacement", "duration": 0.15, "reset": True, "displacement": 0.0,
-     "velocity": -0.02, "activation": 0.5},
-    {"name": "hold", "drive": "displacement", "duration": 0.1, "activation": 1.0},
-]})
+SHORT = short_scenario(0.15, 0.1)
 
 
 @st.composite

@@ -17,6 +17,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from muscle_ros.model import form  # noqa: E402
+from ros_support import hold
 from muscle_ros.tools.probe import NodeProcess, Probe  # noqa: E402
 
 pytestmark = [pytest.mark.ros]
@@ -35,14 +36,6 @@ def _close_and_stop(ros, node: NodeProcess, sig: signal.Signals) -> None:
     (rc,) = ros.close(sig=sig, timeout=15.0)
     assert rc == 0, node.output
     assert "Traceback" not in node.output, node.output
-
-
-def _hold(probe: Probe, values: dict[str, float], seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        for k, v in values.items():
-            probe.publish(f"/lc/{k}", v)
-        time.sleep(0.02)
 
 
 def _wait_count(probe: Probe, topic: str, n: int, timeout: float = 20.0) -> None:
@@ -139,14 +132,14 @@ def test_transitions_statics_state_kept_and_bags(ros, domain_id, tmp_path):
     assert probe.lifecycle_state(FQN) == "inactive"
     assert bag1.exists()
     _wait_subscribed(probe)
-    _hold(probe, {"external_force": 10.0, "activation": 0.0}, 0.3)
+    hold(probe, {"external_force": 10.0, "activation": 0.0}, 0.3, "/lc/")
     assert _quiet(probe, 1.0) == 0
     assert probe.count(OUT) == 0 and probe.count("/diagnostics") == 0
 
     # activate: outputs flow; force drive P_zew = 10 N, a = 0 -> P_kurcz = -10 N, x0 static
     assert probe.change_state("activate", FQN)
     assert probe.lifecycle_state(FQN) == "active"
-    _hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.5)
+    hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.5, "/lc/")
     _wait_count(probe, "/diagnostics", 1)
     pk = _last(probe, OUT).wrench.force.x
     x0 = _last(probe, "/lc/surface_points").position[0]
@@ -266,13 +259,6 @@ def test_group_node_transitions(ros, domain_id, tmp_path):
     lc = probe.probe
     p_zew, act = [10.0, 10.0], [0.0, 0.0]
 
-    def hold(seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            probe.publish("external_force", p_zew)
-            probe.publish("activation", act)
-            time.sleep(0.02)
-
     def quiet(seconds: float) -> int:
         before = {r: len(v) for r, v in probe.received.items()} | {"d": lc.count("/diagnostics")}
         time.sleep(seconds)
@@ -294,11 +280,11 @@ def test_group_node_transitions(ros, domain_id, tmp_path):
     end = time.monotonic() + 20.0
     while not all(p.get_subscription_count() > 0 for p in probe.pubs.values()) and time.monotonic() < end:
         time.sleep(0.05)
-    hold(0.3)
+    hold(probe, {"external_force": p_zew, "activation": act}, 0.3)
     assert quiet(1.0) == 0
 
     assert lc.change_state("activate", fqn)
-    hold(2.5)
+    hold(probe, {"external_force": p_zew, "activation": act}, 2.5)
     state = last("state")
     assert list(state.name) == ["a", "b"]
     for i, f in enumerate(("M1_I_A1", "M2_I_B1")):

@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, make_stepper
+from ros_support import hold
 from muscle_ros.tools.probe import Probe
 
 pytestmark = [pytest.mark.ros]
@@ -38,14 +39,6 @@ def _wait_applied(probe: Probe, pred, timeout: float = 5.0):
     raise AssertionError("no applied_input matched within the timeout")
 
 
-def _hold(probe: Probe, values: dict[str, float], seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        for k, v in values.items():
-            probe.publish(f"/t/{k}", v)
-        time.sleep(0.02)
-
-
 def test_statics_drive_switch_reset_and_offline_equality(node_and_probe):
     node, probe = node_and_probe
     chain = form("M1_I_A1")
@@ -58,18 +51,18 @@ def test_statics_drive_switch_reset_and_offline_equality(node_and_probe):
     assert probe.call_reset("/t/arm").success
     _wait_applied(probe, lambda pos: pos[4] == 1.0)
     # force drive: P_zew = 10 N, a = 0 for 2.3 s
-    _hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.3)
+    hold(probe, {"external_force": 10.0, "activation": 0.0}, 2.3, "/t/")
     # displacement drive at run time; the state carries over
     res = probe.set_parameters({"drive": "displacement"}, "/t/arm")
     assert res.results[0].successful, res.results[0].reason
-    _hold(probe, {"insertion_displacement": 0.0, "activation": 1.0}, 2.3)
+    hold(probe, {"insertion_displacement": 0.0, "activation": 1.0}, 2.3, "/t/")
     bad = probe.set_parameters({"drive": "sideways"}, "/t/arm")
     assert not bad.results[0].successful and "force, displacement" in bad.results[0].reason
     ro = probe.set_parameters({"form": "M2_I_A1"}, "/t/arm")
     assert not ro.results[0].successful and "read-only" in ro.results[0].reason
     # reset: back to rest, step index restarts
     assert probe.call_reset("/t/arm").success
-    _hold(probe, {"activation": 0.0}, 0.3)
+    hold(probe, {"activation": 0.0}, 0.3, "/t/")
     time.sleep(0.1)
 
     applied = sorted(probe.messages("/t/applied_input"), key=lambda r: _stamp(r[1]))
