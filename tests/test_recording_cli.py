@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -44,22 +45,34 @@ PUBLISHER = textwrap.dedent("""
 """)
 
 
+def _wait_for(log: Path, texts: tuple[str, ...], timeout: float = 90.0) -> None:
+    """Until every one of ``texts`` is in the file ``log`` (start-up and discovery take seconds
+    on a loaded machine: a fixed sleep is not enough)."""
+    end = time.monotonic() + timeout
+    while not all(t in log.read_text() for t in texts):
+        assert time.monotonic() < end, f"{texts} not all in:\n{log.read_text()}"
+        time.sleep(0.05)
+
+
 def test_record_cli_sigint(domain_id, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     bag = tmp_path / "recorded"
-    pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, "6"], stdout=subprocess.PIPE, text=True, env=env)
+    log = tmp_path / "record.err"
+    pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, "120"], stdout=subprocess.PIPE, text=True, env=env)
     rec = subprocess.Popen([sys.executable, "-m", "muscle_ros", "record", "-o", str(bag),
                             "/rec_test/activation", "/rec_test/surface_points", "/rec_test/absent"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                           stdout=subprocess.PIPE, stderr=log.open("w"), text=True, env=env)
     try:
-        time.sleep(3.5)
+        _wait_for(log, ("recording /rec_test/activation", "recording /rec_test/surface_points"))
+        time.sleep(3.0)                         # ~200 Hz from the publisher
         rec.send_signal(signal.SIGINT)
-        out, err = rec.communicate(timeout=20)
+        out, _ = rec.communicate(timeout=20)
     finally:
+        pub.kill()
         pub.wait(20)
         if rec.poll() is None:
             rec.kill()
-    assert rec.returncode == 0, err
+    assert rec.returncode == 0, log.read_text()
     assert "never appeared" in out and "/rec_test/absent" in out
 
     r = BagReader(bag)
@@ -111,22 +124,25 @@ LATE_PUBLISHER = textwrap.dedent("""
 def test_record_follows_a_late_best_effort_publisher(domain_id, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     bag = tmp_path / "late"
-    reliable = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "reliable", "0", "12"], env=env)
+    log = tmp_path / "record.err"
+    reliable = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "reliable", "0", "120"], env=env)
     rec = subprocess.Popen([sys.executable, "-m", "muscle_ros", "record", "-o", str(bag), "/rec_test/late"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                           stdout=subprocess.PIPE, stderr=log.open("w"), text=True, env=env)
+    late = None
     try:
-        time.sleep(2.0)
-        # participant discovery of the late process took 2.3 s under load: give it time
-        late = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "best_effort", "100000", "5"], env=env)
-        late.wait(30)
+        _wait_for(log, ("recording /rec_test/late",))           # subscribed to the reliable one
+        late = subprocess.Popen([sys.executable, "-c", LATE_PUBLISHER, "best_effort", "100000", "120"], env=env)
+        _wait_for(log, ("now subscribed best effort",))         # (discovery of a late process: seconds)
+        time.sleep(2.0)                                         # ~100 Hz from the late publisher
         rec.send_signal(signal.SIGINT)
-        out, err = rec.communicate(timeout=20)
+        rec.communicate(timeout=20)
     finally:
-        reliable.kill()
-        reliable.wait(10)
+        for p in (reliable, late):
+            if p is not None:
+                p.kill()
+                p.wait(10)
         if rec.poll() is None:
             rec.kill()
-    assert rec.returncode == 0, err
-    assert "now subscribed best effort" in err
+    assert rec.returncode == 0, log.read_text()
     values = [m.data for _, _, m in read_all_rosbags(bag)]
     assert any(v < 100000 for v in values) and sum(v >= 100000 for v in values) > 50

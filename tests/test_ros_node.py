@@ -127,7 +127,10 @@ def test_statics_drive_switch_reset_and_offline_equality(node_and_probe):
 
 def test_sigterm_ends_cleanly(ros, domain_id):
     node = ros.node(domain_id, ["-p", "rate_hz:=500"])
-    time.sleep(2.5)
+    # up and ticking (its signal handlers are in place from the start of run_node, but Python's
+    # imports alone may take seconds on a loaded machine: a fixed sleep is not enough)
+    ros.probe(domain_id, listen=("applied_input",), diagnostics=False, name="sigterm_probe").wait_connected(60.0)
+    time.sleep(0.5)
     assert node.alive(), node.output
     rc = node.stop(signal.SIGTERM)
     assert rc == 0, node.output
