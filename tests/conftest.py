@@ -16,6 +16,22 @@ import pytest
 # whatever a developer's ~/.cache holds.  Set before muscle_ros is imported.
 os.environ.setdefault("MUSCLE_ROS_CACHE", tempfile.mkdtemp(prefix="muscle_ros_cache_"))
 
+@pytest.fixture(scope="session")
+def ide_cache_all_forms() -> None:
+    """The IDE coefficients of every form in this session's cache, derived on every core at once
+    (processes, before the tests that need them all; each form is otherwise derived once, serially,
+    by whichever test asks first)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from model_support import derive_into_cache
+    from muscle_ros.model import form, form_names
+
+    names = sorted(form_names(), key=lambda n: -form(n).n)          # the longest first
+    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert sorted(pool.map(derive_into_cache, names)) == sorted(names)
+
+
 # ROS_DOMAIN_IDs handed to tests.  ROS 2 allows 0..232 (Fast DDS: UDP port 7400 + 250 * id + ...
 # must stay below 65536); on Linux only 0..101 keep every port below the ephemeral range
 # (32768+), see the ROS 2 "The ROS_DOMAIN_ID" concept page.  0 is the default and the low

@@ -15,3 +15,13 @@ def short_scenario(phase_s: float, hold_s: float) -> Scenario:
          "velocity": -0.02, "activation": 0.5},
         {"name": "hold", "drive": "displacement", "duration": hold_s, "activation": 1.0},
     ]})
+
+
+def derive_into_cache(name: str) -> str:
+    """Derive (or read) the IDE coefficients of form ``name`` into the cache (a worker of the
+    conftest's ``ide_cache_all_forms``)."""
+    from muscle_ros.model import form
+    from muscle_ros.model.ide_coefficients import ide_coefficients
+
+    ide_coefficients(form(name))
+    return name

@@ -220,17 +220,28 @@ def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group
     assert probe.probe.set_parameters({"a.drive": "force"}, "/g/muscles").results[0].successful
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["-p", "muscles:=[a,b]", "-p", "b.solver:=rk4"], "b.solver"),
-    (["-p", "muscles:=[a,b]", "-p", "a.colour:=red"], "a.colour"),
-    (["-p", "muscles:=[a,b]", "-p", "c.form:=M1_I_A1"], "c.form"),
-    (["-p", "muscles:=[a]", "-p", "a.form:=M9_X_Z9"], "a.form"),
-])
-def test_bad_configuration_exits_2_naming_the_muscle_key(ros, domain_id, args, needle):
-    node = ros.node(domain_id, args, module=GROUP)
-    node.proc.wait(timeout=120)
-    (rc,) = ros.close()
-    assert rc == 2, node.output
+BAD_CONFIGURATIONS = {
+    "b.solver": ["-p", "muscles:=[a,b]", "-p", "b.solver:=rk4"],
+    "a.colour": ["-p", "muscles:=[a,b]", "-p", "a.colour:=red"],
+    "c.form": ["-p", "muscles:=[a,b]", "-p", "c.form:=M1_I_A1"],
+    "a.form": ["-p", "muscles:=[a]", "-p", "a.form:=M9_X_Z9"],
+}
+
+
+@pytest.fixture(scope="module")
+def badly_configured(module_ros, module_domain_id):
+    """Every bad configuration's group node, started together (each only parses and exits)."""
+    nodes = {key: module_ros.node(module_domain_id, args, module=GROUP) for key, args in BAD_CONFIGURATIONS.items()}
+    for node in nodes.values():
+        node.proc.wait(timeout=120)
+    return {key: node.stop() for key, node in nodes.items()}, nodes
+
+
+@pytest.mark.parametrize("needle", list(BAD_CONFIGURATIONS))
+def test_bad_configuration_exits_2_naming_the_muscle_key(badly_configured, needle):
+    codes, nodes = badly_configured
+    node = nodes[needle]
+    assert codes[needle] == 2, node.output
     assert f"parameter '{needle}'" in node.output and "allowed:" in node.output, node.output
     assert "Traceback" not in node.output
 

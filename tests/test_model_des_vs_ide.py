@@ -13,6 +13,7 @@ from model_support import short_scenario
 COMPLEX = Scenario.load("complex")
 
 
+@pytest.mark.usefixtures("ide_cache_all_forms")
 @pytest.mark.parametrize("name", form_names())
 def test_form_agrees_on_complex_exertion(name: str) -> None:
     c = compare_form(form(name), COMPLEX)

@@ -158,10 +158,13 @@ def test_replay_loop_until_sigint(listener, module_domain_id, bag):
 
 
 def test_replay_bad_arguments(module_domain_id, bag):
-    proc = run_replay(module_domain_id, bag, "--rate", "0")
-    assert proc.returncode == 2 and "rate=0.0 is invalid" in proc.stderr
-    proc = run_replay(module_domain_id, bag, "--topics", "/nope")
-    assert proc.returncode == 2 and "/nope" in proc.stderr
+    env = dict(os.environ, ROS_DOMAIN_ID=str(module_domain_id))
+    procs = [subprocess.Popen([sys.executable, "-m", "muscle_ros", "replay", str(bag), *args],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for args in (["--rate", "0"], ["--topics", "/nope"])]      # both at once: each only parses
+    (_o, err_rate), (_p, err_topics) = [p.communicate(timeout=60) for p in procs]
+    assert procs[0].returncode == 2 and "rate=0.0 is invalid" in err_rate
+    assert procs[1].returncode == 2 and "/nope" in err_topics
 
 
 def test_replay_drives_a_live_muscle_node(ros, domain_id, tmp_path):
