@@ -22,6 +22,7 @@ def test_study_file_is_the_transcription() -> None:
     assert STUDY.isometric_drop == ("M3_I_A1",) and len(STUDY.isometric_enhancement) == 5
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("ide_cache_all_forms")      # every form's IDE exponents
 def test_table_3_ide_ratios_all_in_range() -> None:
     rows = table_3(STUDY)

@@ -62,6 +62,7 @@ def test_compare_json(capsys, tmp_path) -> None:
     assert png.stat().st_size > 20000
 
 
+@pytest.mark.slow
 def test_bench_quick_json(capsys) -> None:
     assert main(["bench", "--quick", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)

@@ -31,6 +31,7 @@ def _stamp(m) -> int:
     return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
+@pytest.mark.slow
 def test_antagonist_moments_joint_torque_and_rejected_joint_states(ros, domain_id):
     node = ros.node(domain_id, ARGS, module=GROUP)
     probe = ros.group_probe(domain_id, "/gj", listen=("state", "joint_torques", "moment"), name="gjoint_probe")

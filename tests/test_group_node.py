@@ -90,6 +90,7 @@ def group(module_ros, module_domain_id):
     assert module_ros.close() == [0], node.output
 
 
+@pytest.mark.slow
 def test_statics_of_mixed_muscles_and_exact_resimulation(group):
     _node, probe = group
     assert probe.probe.call_reset("/g/muscles").success
@@ -151,6 +152,7 @@ def _spans(chains):
         lo += ch.n
 
 
+@pytest.mark.slow
 def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
     node, probe = group
     probe.publish("activation", [0.1, 0.2, 0.3])                        # wrong length: all muscles
@@ -182,6 +184,7 @@ def test_bad_inputs_are_counted_per_muscle_and_the_node_keeps_running(group):
     assert node.alive() and len(probe.received["state"]) > n0 + 100
 
 
+@pytest.mark.slow
 def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group):
     from muscle_ros.ros.contract import Direction, load_group_contract
 
@@ -246,6 +249,7 @@ def test_bad_configuration_exits_2_naming_the_muscle_key(badly_configured, needl
     assert "Traceback" not in node.output
 
 
+@pytest.mark.slow
 def test_one_process_launch_of_the_arm_config(ros, domain_id):
     launch = ros.node(domain_id, module="muscle_ros",
                       extra_args=["launch", str(ROOT / "config" / "arm_muscles.yaml"), "--one-process"])

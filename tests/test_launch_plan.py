@@ -97,6 +97,7 @@ def _children(pid: int) -> list[int]:
     return [int(x) for x in out.split()]
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_launch_runs_one_process_per_muscle_and_stops_all_on_sigint(ros, domain_id, tmp_path):
     proc, log = _launch(ros, tmp_path, domain_id)
@@ -118,6 +119,7 @@ def test_launch_runs_one_process_per_muscle_and_stops_all_on_sigint(ros, domain_
         assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_launch_exits_non_zero_naming_the_node_that_died(ros, domain_id, tmp_path):
     proc, log = _launch(ros, tmp_path, domain_id)

@@ -77,6 +77,7 @@ def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at
     return n_steps
 
 
+@pytest.mark.slow
 def test_compare_reproduces_recording_and_compares_solvers(tmp_path):
     bag = tmp_path / "run"
     n = make_node_like_bag(bag)

@@ -71,6 +71,7 @@ def test_checker_rejects_the_old_schema_spelling(checker, tmp_path):
     assert "Expected 1 top level type definition for 'std_msgs/Header' but found 0" in out["topics"]["/old"]["error"]
 
 
+@pytest.mark.slow
 def test_live_bag_opens_in_three_independent_readers(checker, ros, tmp_path):
     from mcap_ros2.reader import read_ros2_messages
 

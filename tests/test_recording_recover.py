@@ -148,6 +148,7 @@ def small_chunk_bag(tmp_path_factory):
 from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.floats(0.02, 1.0))
 def test_recover_any_cut_gives_exactly_the_complete_chunks(tmp_path_factory, small_chunk_bag, frac):

@@ -86,6 +86,7 @@ def test_split_by_duration_round_trip(tmp_path):
     assert recover(bag).was_complete      # nothing to do on a complete split bag
 
 
+@pytest.mark.slow
 def test_split_by_size(tmp_path):
     bag = tmp_path / "big"
     w = write_split_bag(bag, 6000, max_file_size=64 * 1024, chunk_size=16 * 1024, compression="none")

@@ -16,6 +16,7 @@ pytestmark = [pytest.mark.ros]
 R, Q_REF, Q = 0.035, 0.2, 0.5          # constant moment arm [m], reference and held angle [rad]
 
 
+@pytest.mark.slow
 def test_joint_torque_statics_and_rejected_joint_states(ros, domain_id):
     from std_msgs.msg import Float64
 

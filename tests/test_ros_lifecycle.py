@@ -117,6 +117,7 @@ def test_managed_flag_only_before_ros_args():
     assert managed_flag(["node"]) == (False, ["node"])
 
 
+@pytest.mark.slow
 def test_transitions_statics_state_kept_and_bags(ros, domain_id, tmp_path):
     chain = form("M1_I_A1")
     x0_static = -10.0 * sum(1.0 / k for k in chain.stiffness)
@@ -245,6 +246,7 @@ def test_signal_in_any_state_stops_cleanly(ros, domain_id, tmp_path, state, sig)
         assert (counts.get("/lc/contractile_force", 0) > 0) == (state == "active")
 
 
+@pytest.mark.slow
 def test_group_node_transitions(ros, domain_id, tmp_path):
     """The group node, managed: a bad per-muscle parameter fails configure (node up), fixed while
     unconfigured; configure (inactive: quiet), activate (statics), deactivate (quiet), activate

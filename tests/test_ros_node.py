@@ -39,6 +39,7 @@ def _wait_applied(probe: Probe, pred, timeout: float = 5.0):
     raise AssertionError("no applied_input matched within the timeout")
 
 
+@pytest.mark.slow
 def test_statics_drive_switch_reset_and_offline_equality(node_and_probe):
     node, probe = node_and_probe
     chain = form("M1_I_A1")

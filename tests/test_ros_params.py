@@ -106,6 +106,7 @@ def test_form_accepts_names_and_chain_yaml(tmp_path):
 rclpy = pytest.importorskip("rclpy")
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_bad_parameters_stop_start_up_with_exit_2(ros, domain_id):
     cases = {("-p", "form:=M9_I_A1"): "'form'", ("-p", "rate_hz:=0.0"): "'rate_hz'",
@@ -150,6 +151,7 @@ def test_remaps_params_file_and_cli_entry(ros, domain_id, tmp_path):
     assert rc == 0, node.output
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_use_sim_time_ticks_follow_clock(ros, domain_id):
     from builtin_interfaces.msg import Time

@@ -21,6 +21,7 @@ from test_recording_support import read_all_rosbags, record_live_node
 pytestmark = [pytest.mark.ros]
 
 
+@pytest.mark.slow
 def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
     from rosbags.highlevel import AnyReader
 
@@ -74,6 +75,7 @@ def _small_files() -> None:
     resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
 
 
+@pytest.mark.slow
 def test_io_error_mid_run_is_reported_and_publishing_goes_on(ros, domain_id, tmp_path):
     bag = tmp_path / "full"
     node = ros.node(domain_id, ["-r", "__ns:=/full", "-p", f"record:={bag}"], preexec_fn=_small_files)
@@ -123,6 +125,7 @@ rclpy.shutdown()
 """
 
 
+@pytest.mark.slow
 def test_offered_qos_are_the_real_publishers(ros, domain_id, tmp_path):
     """Inputs: the QoS a controller in another process really offers (from the graph, as
     rosbag2's recorder stores it); outputs: the node's own publishers'; no publisher: []."""
@@ -169,6 +172,7 @@ def test_offered_qos_are_the_real_publishers(ros, domain_id, tmp_path):
     assert channels == expected and record == expected
 
 
+@pytest.mark.slow
 def test_node_splits_its_recording_and_split_bag_compares(ros, tmp_path):
     """record_max_duration_s: the node's bag is split into <dir>_0.mcap, _1, …; every file is
     read (ours, rosbags) and compare re-simulates across the files."""
