@@ -1,12 +1,10 @@
-"""``python -m muscle_ros.node [--ros-args ...]``: run one muscle node."""
+"""``python -m muscle_ros.node [--managed] [--ros-args ...]``: run one muscle node."""
 
 from __future__ import annotations
 
 import sys
 
-from muscle_ros.ros.node import main
-
-__all__ = ["main"]
+from muscle_ros.entry import node
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(node())

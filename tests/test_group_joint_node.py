@@ -19,7 +19,7 @@ from muscle_ros.tools.probe import NodeProcess
 pytestmark = [pytest.mark.ros]
 
 DOMAIN = os.getpid() % 200 + 20 + 17
-GROUP = "muscle_ros.ros.group_node"
+GROUP = "muscle_ros.group"
 R, Q = 0.035, 0.5                                      # moment arm [m], held elbow angle [rad]
 # flex: r = +R, joint_ref 0.2 (x_0 > 0); ext: r = -R, joint_ref -0.3 (x_0 < 0, stretched); push: force drive
 JOINT_MUSCLES = {"flex": ("M1_I_A1", R, 0.2), "ext": ("M1_II_A1", -R, -0.3)}

@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.ros]
 
 ROOT = Path(__file__).resolve().parents[1]
 DOMAIN = os.getpid() % 200 + 20 + 11
-GROUP = "muscle_ros.ros.group_node"
+GROUP = "muscle_ros.group"
 
 # a: force/DES, b: force/IDE, c: displacement/DES, d: displacement/IDE (IDE on forms other tests derive)
 MUSCLES = ["a", "b", "c", "d"]

@@ -21,7 +21,7 @@ from muscle_ros.tools.probe import NodeProcess  # noqa: E402
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DOMAIN = os.getpid() % 200 + 20 + 41
-GROUP = "muscle_ros.ros.group_node"
+GROUP = "muscle_ros.group"
 MUSCLES = ["a", "b", "c", "d"]
 FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3", "M1_II_A1"]
 SOLVERS = ["des", "ide", "des", "ide"]

@@ -273,7 +273,7 @@ def test_group_node_transitions(tmp_path):
     fqn = "/g/muscles"
     args = ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b]", "-p", "a.form:=M9_X",
             "-p", "b.form:=M2_I_B1", "-p", f"record:={bag}", "-p", "diagnostics_rate_hz:=5.0"]
-    node = NodeProcess(DOMAIN_GROUP, args, module="muscle_ros.ros.group_node", extra_args=["--managed"],
+    node = NodeProcess(DOMAIN_GROUP, args, module="muscle_ros.group", extra_args=["--managed"],
                        log_path=str(log))
     probe = GroupProbe(DOMAIN_GROUP, "/g", listen=("state", "applied_input"), name="group_lifecycle")
     lc = probe.probe

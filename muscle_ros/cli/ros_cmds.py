@@ -12,13 +12,13 @@ __all__ = ["register"]
 
 
 def _cmd_node(ns: argparse.Namespace) -> int:
-    from ..ros.node import main
+    from ..entry import node as main      # the signal handlers before the heavy imports
 
     return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
 
 
 def _cmd_group(ns: argparse.Namespace) -> int:
-    from ..ros.group_node import main
+    from ..entry import group as main
 
     return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
 

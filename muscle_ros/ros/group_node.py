@@ -55,6 +55,7 @@ from .params import NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
 from .record_sink import RecordSink
+from ..shutdown import StopRequest
 from .runner import run_node
 from .ticking import TickingNode
 
@@ -354,10 +355,10 @@ def _managed(on_loop_fail: Callable[[], None]) -> MuscleGroupNode:
     return ManagedMuscleGroupNode(on_loop_fail=on_loop_fail)
 
 
-def main(args: Sequence[str] | None = None) -> int:
+def main(args: Sequence[str] | None = None, stop: StopRequest | None = None) -> int:
     """Run a group node (``--managed``: as a lifecycle node) until SIGINT/SIGTERM; the exit code
     (as ``node.main``; 2: bad parameters)."""
-    return run_node(lambda fail: MuscleGroupNode(on_loop_fail=fail), _managed, args, "group")
+    return run_node(lambda fail: MuscleGroupNode(on_loop_fail=fail), _managed, args, "group", stop)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ __all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE",
            "GROUP_MODULE", "GROUP_NODE_NAME"]
 
 NODE_MODULE = "muscle_ros.node"
-GROUP_MODULE = "muscle_ros.ros.group_node"   # --one-process: every section as one muscle of one group node
+GROUP_MODULE = "muscle_ros.group"   # --one-process: every section as one muscle of one group node
 GROUP_NODE_NAME = "muscles"
 EXECUTABLE = "muscle-ros"           # lib/muscle_ros/muscle-ros in a colcon install ...
 EXECUTABLE_ARGS = ("node",)         # ... run as `muscle-ros node --ros-args ...`

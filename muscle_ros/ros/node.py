@@ -37,6 +37,7 @@ from .overload import LoopWindow, log_overload_line
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
+from ..shutdown import StopRequest
 from .runner import run_node
 from .ticking import TickingNode
 
@@ -376,9 +377,9 @@ def _managed(on_loop_fail: Callable[[], None]) -> MuscleNode:
     return ManagedMuscleNode(on_loop_fail=on_loop_fail)
 
 
-def main(args: Sequence[str] | None = None) -> int:
+def main(args: Sequence[str] | None = None, stop: StopRequest | None = None) -> int:
     """Run a muscle node (``--managed``: as a lifecycle node) until SIGINT/SIGTERM; the exit code."""
-    return run_node(lambda fail: MuscleNode(on_loop_fail=fail), _managed, args, "node")
+    return run_node(lambda fail: MuscleNode(on_loop_fail=fail), _managed, args, "node", stop)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import ParameterError, RecordingUnavailable
-from .shutdown import SPIN_TIMEOUT_S, StopRequest
+from ..shutdown import SPIN_TIMEOUT_S, StopRequest
 
 __all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "managed_flag", "run_node"]
 
@@ -27,12 +27,18 @@ MANAGED_FLAG = "--managed"
 NodeFactory = Callable[[Callable[[], None]], Any]      # on_loop_fail -> a node with start/stop
 
 
-def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | None, label: str) -> int:
+def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | None, label: str,
+             stop: StopRequest | None = None) -> int:
     """Run one node until stopped; ``--managed`` (before ``--ros-args``) selects ``managed``.
+    ``stop``: the handlers the entry point installed before its imports (muscle_ros.entry);
+    a signal already seen there ends the run before the node is built.
     Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters at start)."""
     argv = list(sys.argv if args is None else [label, *args])
     is_managed, argv = managed_flag(argv)
-    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
+    stop = stop or StopRequest()    # first: a signal during start-up also means an ordered stop
+    if stop():
+        stop.restore()
+        return 0
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: Any = None
     code = 0

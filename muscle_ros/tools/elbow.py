@@ -84,7 +84,7 @@ def load_config(path: str | os.PathLike[str] = CONFIG_FILE) -> ClosedLoopConfig:
 
 def _start_group(cfg: ClosedLoopConfig, out: Path, env: Mapping[str, str]) -> subprocess.Popen[bytes]:
     """One group node with every muscle of the config as a joint-space muscle on the elbow."""
-    argv = [sys.executable, "-m", "muscle_ros.ros.group_node", "--ros-args", "-r", f"__ns:={_NS}",
+    argv = [sys.executable, "-m", "muscle_ros.group", "--ros-args", "-r", f"__ns:={_NS}",
             "-r", f"__node:={_GROUP_NODE}", "-p", f"muscles:=[{','.join(m.name for m in cfg.muscles)}]",
             "-p", f"rate_hz:={cfg.rate_hz}", "-p", "stale_timeout_s:=0.5"]
     for m in cfg.muscles:

@@ -1,6 +1,6 @@
 """``muscle-ros bench-node --group N[,N...]``: one group node of N muscles over real DDS.
 
-For each N it starts ``muscle_ros.ros.group_node`` with N muscles (forms cycling
+For each N it starts ``muscle_ros.group`` with N muscles (forms cycling
 over the 54, every 4th on IDE, every 3rd in displacement drive), streams array
 activations whose first entry is unique per message, listens to
 ``muscles/applied_input`` and reports:
@@ -103,7 +103,7 @@ def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stder
     prio = lift_client(cfg, log)
     for m in sizes:
         logf = open(tmp / f"group{m}.log", "w")
-        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.ros.group_node", "--ros-args", *group_args(cfg, m)],
+        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.group", "--ros-args", *group_args(cfg, m)],
                                 env=env, stdout=logf, stderr=subprocess.STDOUT)
         try:
             out.append(_measure(cfg, m, proc.pid, prio))

@@ -1,0 +1,64 @@
+"""A signal at any moment of a node's start-up - while Python is still importing rclpy and the
+model, while the node is built, or once it ticks - is an ordered stop: exit 0, no traceback."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+pytestmark = [pytest.mark.ros]
+
+DOMAIN = os.getpid() % 150 + 63           # <= 212: Fast DDS refuses domain ids over 232
+
+
+def _signal_after(module: str, delay_s: float, sig: signal.Signals) -> tuple[int, str]:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN), "PYTHONUNBUFFERED": "1"}
+    with tempfile.TemporaryFile("w+") as log:
+        proc = subprocess.Popen([sys.executable, "-m", module, "--ros-args", "-r", "__ns:=/sig"],
+                                env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
+        time.sleep(delay_s)
+        proc.send_signal(sig)
+        try:
+            rc = proc.wait(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        log.seek(0)
+        return rc, log.read()
+
+
+@pytest.mark.parametrize(("module", "delay_s", "sig"), [
+    ("muscle_ros.node", 0.3, signal.SIGINT),        # inside the imports (rclpy alone takes > 0.5 s)
+    ("muscle_ros.node", 0.3, signal.SIGTERM),
+    ("muscle_ros.group", 0.3, signal.SIGINT),
+    ("muscle_ros.node", 0.8, signal.SIGINT),        # the imports, or building the node
+    ("muscle_ros.node", 4.0, signal.SIGTERM),       # ticking (or still starting on a loaded machine)
+])
+def test_a_signal_during_start_up_is_an_ordered_stop(module, delay_s, sig):
+    rc, out = _signal_after(module, delay_s, sig)
+    if rc == 0:
+        assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    else:
+        # a machine so loaded that the interpreter had not reached our first line yet (its own
+        # start-up and site imports take ~0.1 s, more under load): Python's default handling
+        # (killed by the signal; for SIGINT, a KeyboardInterrupt out of site/importlib), never
+        # from inside muscle_ros
+        assert rc == -sig, (rc, out)
+        assert "muscle_ros" not in out, out
+
+
+def test_entry_points_run_the_nodes():
+    """The console scripts (``ros2 run muscle_ros muscle_node``) start through muscle_ros.entry."""
+    from importlib.metadata import entry_points
+
+    eps = {ep.name: ep.value for ep in entry_points(group="console_scripts") if ep.name.startswith("muscle_")}
+    assert eps == {"muscle_node": "muscle_ros.entry:node", "muscle_group": "muscle_ros.entry:group"}
