@@ -9,6 +9,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import pytest
 
@@ -53,7 +54,9 @@ def test_a_signal_during_start_up_is_an_ordered_stop(module, delay_s, sig):
         # (killed by the signal; for SIGINT, a KeyboardInterrupt out of site/importlib), never
         # from inside muscle_ros
         assert rc == -sig, (rc, out)
-        assert "muscle_ros" not in out, out
+        import muscle_ros
+
+        assert str(Path(muscle_ros.__file__).parent) not in out, out
 
 
 def test_entry_points_run_the_nodes():
