@@ -187,14 +187,17 @@ def test_transitions_statics_state_kept_and_bags(tmp_path):
         assert counts["/lc/contractile_force"] >= published > 0, (counts, published)
         assert counts["/lc/external_force"] > 0 and counts["/diagnostics"] >= 1
         # every tick in the bag, one model step each, across the pause (state kept, not reset);
-        # the stamps stay on the 1 ms grid and jump by the pause (> 1 s) once; a tick the loop
-        # could not catch up (a skipped tick, counted in diagnostics) is a gap of whole periods
+        # the stamps jump by the pause (> 1 s) once (activate re-anchors the grid there); else
+        # they stay on the 1 ms grid, where a tick the loop could not catch up under load (a
+        # skipped tick, counted in diagnostics) is a gap of whole periods
         steps, stamps = _bag_steps(bag1)
         assert steps[0] == 1 and np.all(np.diff(steps) == 1), np.unique(np.diff(steps))
         gaps = np.diff(stamps)
-        assert np.all(gaps % 1_000_000 == 0) and np.all(gaps > 0), np.unique(gaps % 1_000_000)
-        assert np.sum(gaps > 1_000_000_000) == 1
-        assert np.sum((gaps != 1_000_000) & (gaps < 1_000_000_000)) <= 0.01 * len(gaps), np.unique(gaps)
+        pause = gaps > 1_000_000_000
+        assert np.sum(pause) == 1
+        on_grid = gaps[~pause]
+        assert np.all(on_grid % 1_000_000 == 0) and np.all(on_grid > 0), np.unique(on_grid % 1_000_000)
+        assert np.sum(on_grid != 1_000_000) <= 0.01 * len(on_grid), np.unique(on_grid)
         assert _quiet(probe, 0.5) == 0
 
         # configure again (a new bag: parameters are settable while unconfigured), from rest

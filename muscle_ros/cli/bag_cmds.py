@@ -14,6 +14,7 @@ from typing import Any
 __all__ = ["register"]
 
 
+
 def _domain_note() -> str:
     return f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
 
@@ -45,6 +46,17 @@ def _init_ros(ns: argparse.Namespace, node_name: str) -> tuple[Any, Any, Any]:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     return rclpy, node, executor
+
+
+def _close_ros(node: Any) -> None:
+    """Destroy the node, shut rclpy down and finalise its context (ros.runner.release_context)."""
+    import rclpy
+
+    from ..ros.runner import release_context
+
+    node.destroy_node()
+    rclpy.try_shutdown()
+    release_context()
 
 
 def _cmd_record(ns: argparse.Namespace) -> int:
@@ -79,8 +91,7 @@ def _cmd_record(ns: argparse.Namespace) -> int:
         except RecordingError as exc:
             print(f"muscle-ros record: {exc}", file=sys.stderr)
             code = 1
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _close_ros(node)
     for t, n in st.received.items():
         print(f"  {t} [{st.topics[t]}]: {n} messages")
     for t in st.waiting_for:
@@ -107,8 +118,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _close_ros(node)
     out = {"published": stats.published, "loops": stats.loops, "clock_messages": stats.clock_messages,
            "max_lateness_ms": round(stats.max_lateness_s * 1e3, 3), "wall_duration_s": round(stats.wall_duration_s, 3)}
     print(json.dumps(out), flush=True)
@@ -339,8 +349,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         finally:
             spin_stop.set()
             spinner.join(2)
-            node.destroy_node()
-            rclpy.try_shutdown()
+            _close_ros(node)
             proc.send_signal(signal.SIGINT)
             try:
                 proc.wait(30)

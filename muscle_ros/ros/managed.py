@@ -80,6 +80,12 @@ class ManagedMixin(LifecycleNodeMixin, _NodeBase):
         LifecycleNodeMixin.__init__(self)                     # state machine + the lifecycle services
         self._built: _Built | None = None
 
+    def destroy_node(self) -> None:
+        """The node, then rclpy's lifecycle state machine (its C++ object holds the node's
+        handle; rclpy's LifecycleNode leaves it to the garbage collector)."""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
     # -- transitions ----------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         before = _entities(self)

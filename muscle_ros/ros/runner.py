@@ -41,6 +41,7 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
         return 0
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: Any = None
+    executor: Any = None
     code = 0
     try:
         try:
@@ -65,9 +66,28 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
         if node is not None:
             node.stop()
             node.destroy_node()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         rclpy.try_shutdown()
+        release_context()
         stop.restore()
     return code
+
+
+def release_context(context: Any = None) -> None:
+    """Finalise the rclpy context (default: the global one) before the interpreter exits.
+
+    ``shutdown`` alone leaves the rmw context - its DDS participant and Fast DDS's graph
+    listener thread - alive until the last handle is collected, which for a node's reference
+    cycles is during interpreter finalisation or never; Fast DDS's static factory then deletes
+    the participant at exit while that thread still runs, and the process aborts ("malloc_
+    consolidate(): unaligned fastbin chunk detected", SIGABRT after a clean stop; core dumps
+    show ~DomainParticipantFactory in exit handlers).  Collect the cycles, then destroy the
+    context handle so rcl_context_fini runs now."""
+    import gc
+
+    gc.collect()
+    (context or rclpy.get_default_context()).destroy()
 
 
 def managed_flag(argv: list[str]) -> tuple[bool, list[str]]:

@@ -21,6 +21,7 @@ from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
+from ..ros.runner import release_context
 
 __all__ = ["Probe", "Received", "NodeProcess"]
 
@@ -267,6 +268,7 @@ class Probe:
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=2.0)
+        release_context(self.context)     # its DDS participant now, not at interpreter exit
 
 
 class NodeProcess:
