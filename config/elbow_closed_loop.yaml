@@ -5,6 +5,9 @@ plant: {inertia: 0.005, mass: 0.15, com_length: 0.1, damping: 0.02, gravity: 9.8
 initial_angle: 0.0
 rate_hz: 1000.0                  # plant and muscle nodes
 controller_rate_hz: 100.0
+# the plant waits when the muscles' joint torque is older than this (a loaded machine):
+# a delay of ~20-30 ms makes this loop unstable (offline: the plant with the torque delayed)
+torque_max_age_ms: 10.0
 muscles:
   # joint_ref: both muscles are stretched at q = 0 (x_0 = r*(q - joint_ref) < 0), so both pull
   biceps:  {form: M1_I_A1, moment_arm: 0.04,  joint_ref: 0.5}

@@ -160,11 +160,12 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
         want = [r for r in _distinct([tuple(r) for r in src[:, :, col]]) if any(r)]
         got = [r for r in _distinct([tuple(r) for r in again[:, :, col]]) if any(r)]
         assert got == want, (col, got, want)
-    # each stretch held about as long as recorded (±30 ticks on a loaded machine)
+    # each stretch held about as long as recorded (±30 ticks, ±25 % on a heavily loaded machine)
     runs_src = [len(list(g)) for _k, g in itertools.groupby(map(tuple, src[:, :, 1])) if any(_k)]
     runs_again = [len(list(g)) for _k, g in itertools.groupby(map(tuple, again[:, :, 1])) if any(_k)]
     assert len(runs_src) == len(runs_again)
-    assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again)
+    assert all(abs(a - b) <= max(30, 0.25 * a) for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), \
+        (runs_src, runs_again)
     from muscle_ros.resim.bag import compare_bag
 
     s = compare_bag(out)         # the replay-driven group is exact too

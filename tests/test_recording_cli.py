@@ -47,15 +47,19 @@ PUBLISHER = textwrap.dedent("""
 def test_record_cli_sigint(tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 200 + 20))
     bag = tmp_path / "recorded"
-    pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, "6"], stdout=subprocess.PIPE, text=True, env=env)
+    pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, "120"], stdout=subprocess.PIPE, text=True, env=env)
     rec = subprocess.Popen([sys.executable, "-m", "muscle_ros", "record", "-o", str(bag),
                             "/rec_test/activation", "/rec_test/surface_points", "/rec_test/absent"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        time.sleep(3.5)
+        assert rec.stdout is not None
+        first = rec.stdout.readline()          # printed once the bag is open (start-up is slow under load)
+        assert first.startswith("recording 3 topic(s)"), first
+        time.sleep(3.0)
         rec.send_signal(signal.SIGINT)
-        out, err = rec.communicate(timeout=20)
+        out, err = rec.communicate(timeout=60)
     finally:
+        pub.kill()
         pub.wait(20)
         if rec.poll() is None:
             rec.kill()

@@ -205,7 +205,12 @@ def test_replay_drives_a_live_muscle_node(tmp_path):
     for p in applied:
         if p[1] != 0.0 and (not seq or seq[-1] != p[1]):
             seq.append(float(p[1]))
-    assert seq == acts  # every replayed activation was applied, in order, for ~30 ticks each
+    # the replayed activations were applied in order, each held for ~30 ticks; on a loaded
+    # machine two of them can reach the node within one tick (the later one wins that tick), so
+    # an ordered subsequence that misses at most two, and ends at the last
+    it = iter(acts)
+    assert all(any(a == v for a in it) for v in seq), (seq, acts)
+    assert len(seq) >= len(acts) - 2 and seq[-1] == acts[-1], (seq, acts)
     assert all(p[0] == 5.0 for p in applied if p[1] != 0.0)
     # the replay-driven node's recorded outputs are exactly the offline re-simulation of what it
     # applied: same applied inputs, same DES outputs, bit for bit

@@ -60,6 +60,7 @@ class ClosedLoopConfig:
     ki: float
     targets: tuple[tuple[float, float], ...]
     duration_s: float
+    torque_max_age_ms: float = 10.0
 
     def target(self, t: float) -> float:
         q = self.targets[0][1]
@@ -79,7 +80,8 @@ def load_config(path: str | os.PathLike[str] = CONFIG_FILE) -> ClosedLoopConfig:
         rate_hz=float(d.get("rate_hz", 1000.0)), controller_rate_hz=float(d.get("controller_rate_hz", 100.0)),
         muscles=muscles, cocontraction=float(c["cocontraction"]), kp=float(c["kp"]), kd=float(c["kd"]),
         ki=float(c.get("ki", 0.0)),
-        targets=tuple((float(t), float(v)) for t, v in c["targets"]), duration_s=float(d.get("duration_s", 6.0)))
+        targets=tuple((float(t), float(v)) for t, v in c["targets"]), duration_s=float(d.get("duration_s", 6.0)),
+        torque_max_age_ms=float(d.get("torque_max_age_ms", 10.0)))
 
 
 def _start_group(cfg: ClosedLoopConfig, out: Path, env: Mapping[str, str]) -> subprocess.Popen[bytes]:
@@ -148,6 +150,7 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
             h = 1.0 / cfg.rate_hz
             print(f"closed loop for {cfg.duration_s:g} s at {cfg.rate_hz:g} Hz ...", file=log, flush=True)
             sched = Scheduler(cfg.rate_hz, t0, max_catch_up=10)
+            max_age_ns, stale_pauses = int(cfg.torque_max_age_ms * 1e6), 0
             while sched.next_index < n_ticks:
                 wait = sched.next_deadline() - time.monotonic_ns()
                 if wait > 0:
@@ -155,8 +158,19 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                 d = sched.due(time.monotonic_ns())
                 for k in range(d.first_index, min(d.first_index + d.run, n_ticks)):
                     due = sched.deadline(k)
+                    torque = deserialize_message(torques[-1].data, JointState)
+                    if _stamp_ns(torque) < due + sys_off - max_age_ns:
+                        # The muscles' torque is older than the plant's time by more than the loop
+                        # tolerates (a delay of ~20-30 ms in this loop makes it unstable): a loaded
+                        # machine starved the group node or this receiver.  A simulated plant waits
+                        # (as a lockstep simulator would) instead of integrating a stale torque.
+                        _wait_fresh(torques, due + sys_off - max_age_ns)
+                        stale_pauses += 1
+                        sched.next_index = k
+                        sched.resume_at(time.monotonic_ns())
+                        break
                     late_max = max(late_max, time.monotonic_ns() - due)
-                    tau = deserialize_message(torques[-1].data, JointState).effort[0]   # Σ τ on the elbow
+                    tau = torque.effort[0]                                           # Σ τ on the elbow
                     state = cfg.plant.step(state, tau, h)
                     stamp = due + period_ns + sys_off        # the plant state is for the end of the step
                     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
@@ -184,7 +198,8 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
             for r in outputs:
                 w.add_topic(topic_of[r], "sensor_msgs/msg/JointState")
             w.add_metadata("muscle_ros_closed_loop", {"config": json.dumps(yaml.safe_load(CONFIG_FILE.read_text())),
-                                                      "plant_late_max_ms": f"{late_max / 1e6:.3f}"})
+                                                      "plant_late_max_ms": f"{late_max / 1e6:.3f}",
+                                                      "stale_torque_pauses": str(stale_pauses)})
             rows: list[tuple[int, str, bytes]] = []    # the writer wants log times in order
             for stamp, q, qd in sent_js:
                 m = JointState()
@@ -200,7 +215,8 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                 w.write(topic, data, t, t)
             w.close()
             print(f"plant ticks {len(sent_js)} of {n_ticks} ({sched.skipped} skipped: the plant paused), "
-                  f"plant late max {late_max / 1e6:.2f} ms; bag {bag}", file=log, flush=True)
+                  f"plant late max {late_max / 1e6:.2f} ms, {stale_pauses} pauses for a stale torque; bag {bag}",
+                  file=log, flush=True)
         finally:
             probe.close()
     finally:
@@ -217,6 +233,22 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
                 p.kill()
                 p.wait()
     return bag
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _wait_fresh(received: Any, newer_than_ns: int, timeout_s: float = 10.0) -> None:
+    """Until the latest received joint torque is stamped after ``newer_than_ns`` (ROS time)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    end = time.monotonic() + timeout_s
+    while _stamp_ns(deserialize_message(received[-1].data, JointState)) < newer_than_ns:
+        if time.monotonic() > end:
+            raise RuntimeError(f"no joint torque newer than the plant's time within {timeout_s:g} s")
+        time.sleep(0.0005)
 
 
 def plot_closed_loop(bag: Path, png: Path) -> Path:
