@@ -65,3 +65,18 @@ def test_entry_points_run_the_nodes():
 
     eps = {ep.name: ep.value for ep in entry_points(group="console_scripts") if ep.name.startswith("muscle_")}
     assert eps == {"muscle_node": "muscle_ros.entry:node", "muscle_group": "muscle_ros.entry:group"}
+
+
+@pytest.mark.parametrize("value", ["233", "-1", "abc"])
+def test_an_unusable_domain_id_is_a_clear_error(value):
+    """Fast DDS ends the process with exit code 1 on a domain id over 232 (the test suite itself
+    once died silently that way): the node refuses it first, naming the variable and the range."""
+    env = {**os.environ, "ROS_DOMAIN_ID": value}
+    proc = subprocess.run([sys.executable, "-m", "muscle_ros.node"], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert f"ROS_DOMAIN_ID='{value}' is invalid: expected an integer 0..232" in proc.stderr
+    from muscle_ros.tools.probe import Probe
+
+    with pytest.raises(ValueError, match="expected an integer 0..232"):
+        Probe(int(value) if value.lstrip("-").isdigit() else 999)

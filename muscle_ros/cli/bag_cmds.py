@@ -41,6 +41,11 @@ def _init_ros(ns: argparse.Namespace, node_name: str) -> tuple[Any, Any, Any]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from ..ros.runner import domain_id_error
+
+    if domain_id_error():           # Fast DDS would end the process with exit code 1 and a log line
+        print(f"muscle-ros: {domain_id_error()}", file=sys.stderr)
+        raise SystemExit(2)
     rclpy.init(args=["muscle-ros", *getattr(ns, "ros_args", [])], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(node_name)
     executor = SingleThreadedExecutor()

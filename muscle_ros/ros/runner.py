@@ -19,7 +19,8 @@ from rclpy.signals import SignalHandlerOptions
 from .errors import ParameterError, RecordingUnavailable
 from ..shutdown import SPIN_TIMEOUT_S, StopRequest
 
-__all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "managed_flag", "run_node"]
+__all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "MAX_DOMAIN_ID", "domain_id_error", "managed_flag", "release_context",
+           "run_node"]
 
 EXIT_BAD_PARAM = 2
 MANAGED_FLAG = "--managed"
@@ -39,6 +40,11 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
     if stop():
         stop.restore()
         return 0
+    bad_domain = domain_id_error()
+    if bad_domain:
+        stop.restore()
+        print(f"muscle_ros {label}: {bad_domain}", file=sys.stderr)
+        return EXIT_BAD_PARAM
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: Any = None
     executor: Any = None
@@ -72,6 +78,28 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
         release_context()
         stop.restore()
     return code
+
+
+#: the largest ROS_DOMAIN_ID whose DDS ports exist (the RTPS well-known port formula of Fast DDS,
+#: ROS 2's default RMW: 7400 + 250 * domain + offsets must stay below 65536)
+MAX_DOMAIN_ID = 232
+
+
+def domain_id_error(env: Any = None) -> str:
+    """Why ROS_DOMAIN_ID is unusable ('' if it is fine).  Fast DDS refuses a domain id over 232
+    and then ends the whole process with exit code 1 and a log line, so check it first."""
+    import os
+
+    value = (os.environ if env is None else env).get("ROS_DOMAIN_ID", "")
+    if value.strip() == "":
+        return ""
+    try:
+        domain = int(value)
+    except ValueError:
+        domain = -1
+    if 0 <= domain <= MAX_DOMAIN_ID:
+        return ""
+    return f"ROS_DOMAIN_ID={value!r} is invalid: expected an integer 0..{MAX_DOMAIN_ID}"
 
 
 def release_context(context: Any = None) -> None:

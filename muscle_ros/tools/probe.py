@@ -21,7 +21,7 @@ from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
-from ..ros.runner import release_context
+from ..ros.runner import domain_id_error, release_context
 
 __all__ = ["Probe", "Received", "NodeProcess"]
 
@@ -45,6 +45,7 @@ class Probe:
                  listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
                  diagnostics: bool = True, name: str = "muscle_probe",
                  listen_bases: Iterable[str] | None = None, fast_receive: bool = True) -> None:
+        _check_domain(domain_id)
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
@@ -271,6 +272,13 @@ class Probe:
         release_context(self.context)     # its DDS participant now, not at interpreter exit
 
 
+def _check_domain(domain_id: int) -> None:
+    """Fast DDS ends the whole process (exit code 1) on a domain id over 232: raise instead."""
+    error = domain_id_error({"ROS_DOMAIN_ID": str(domain_id)})
+    if error:
+        raise ValueError(error)
+
+
 class NodeProcess:
     """A muscle node subprocess (``python -m muscle_ros.node``) for tests: stop() always ends it."""
 
@@ -281,6 +289,7 @@ class NodeProcess:
         import subprocess
         import sys
 
+        _check_domain(domain_id)
         self.env = {**os.environ, **(env or {}), "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1"}
         argv = [sys.executable, "-m", module, *extra_args]
         ros = list(ros_args)
