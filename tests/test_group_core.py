@@ -185,3 +185,55 @@ def test_the_tick_allocates_no_per_muscle_python_objects():
         return sum(s.count_diff for s in after.compare_to(before, "filename") if "group_core" in str(s.traceback))
 
     assert blocks(200) <= blocks(2) + 2
+
+
+def test_timed_array_commands_follow_each_muscles_own_jitter_buffer():
+    """With an input_delay every array command is one sample of every muscle at its time: the
+    applied inputs are those of one single-node TimedChannel per muscle fed the same samples
+    (activation zero-order hold, insertion displacement first-order hold, bit for bit); a
+    rejected entry repeats that muscle's last accepted value at the sample's time."""
+    from muscle_ros.ros.timed import Hold, TimedChannel
+
+    ms = 1_000_000
+    c = _core({**MIXED, "input_delay": 0.002})
+    assert c.timed is not None and c.timed[X.value].delay_ns == 2 * ms
+    per = {ch: [TimedChannel(h, 2 * ms, 0.0) for _ in range(4)] for ch, h in ((A, Hold.ZOH), (X, Hold.FOH))}
+    rng = np.random.default_rng(3)
+    last = {A: np.zeros(4), X: np.zeros(4)}
+    t_cmd = 0
+    for k in range(1, 200):
+        tick = k * ms
+        if k % 7 == 0 and k < 180:                       # a command every 7 ms, at its time
+            t_cmd = tick - int(rng.integers(0, ms))
+            for ch, scale in ((A, 1.0), (X, 0.05)):
+                v = rng.uniform(0.0, scale, 4)
+                if k == 70:
+                    v[1] = math.nan                       # muscle b keeps its last accepted value
+                c.offer(ch, v, tick, t_cmd)
+                v = np.where(np.isfinite(v), v, last[ch])
+                last[ch] = v
+                for i in range(4):
+                    per[ch][i].push(t_cmd, float(v[i]))
+        c.step(tick)
+        want_a = [per[A][i].at(tick) for i in range(4)]
+        want_x = [per[X][i].at(tick) for i in range(4)]
+        assert c.applied[:, 1].tolist() == want_a, k
+        disp = c.drive == 1                               # x_0 commands reach the displacement-driven muscles
+        assert c.applied[disp, 2].tolist() == [w for w, d in zip(want_x, disp, strict=True) if d], k
+    assert c.timing(A) is not None and c.timing(A).samples == 25
+    # a command whose apply time has passed (but newer than the one in force) is late: applied
+    # from the next tick on, counted; one older than the command in force is obsolete
+    c.offer(A, [0.9, 0.9, 0.9, 0.9], 300 * ms, 190 * ms)
+    c.step(300 * ms)
+    assert c.applied[:, 1].tolist() == [0.9] * 4 and c.timing(A).late == 1
+    c.offer(A, [0.1, 0.1, 0.1, 0.1], 301 * ms, 100 * ms)
+    c.step(301 * ms)
+    assert c.applied[:, 1].tolist() == [0.9] * 4 and c.timing(A).late == 2
+
+
+def test_no_input_delay_is_immediate():
+    c = _core({**MIXED, "input_delay": 0.0})
+    assert c.timed is None and c.timing(A) is None
+    c.offer(A, [0.1, 0.2, 0.3, 0.4], 1, 10**12)          # a time far ahead: ignored
+    c.step(5)
+    assert c.applied[:, 1].tolist() == [0.1, 0.2, 0.3, 0.4]

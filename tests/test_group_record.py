@@ -60,6 +60,11 @@ def _distinct(rows: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
     return out
 
 
+def _plateaus(rows: list[tuple[float, ...]], min_ticks: int = 10) -> list[tuple[float, ...]]:
+    """The values held for at least ``min_ticks`` consecutive ticks, in order."""
+    return [k for k, g in itertools.groupby(rows) if len(list(g)) >= min_ticks]
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> Path:
     from muscle_ros.tools.group_probe import GroupProbe
@@ -156,9 +161,11 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
     assert rc == 0, node.output
     src = _applied(recorded).reshape(-1, 4, 5)
     again = _applied(out).reshape(-1, 4, 5)
-    for col in (0, 1, 2):       # external_force, activation, insertion_displacement: the same sequence of values
-        want = [r for r in _distinct([tuple(r) for r in src[:, :, col]]) if any(r)]
-        got = [r for r in _distinct([tuple(r) for r in again[:, :, col]]) if any(r)]
+    # external_force, activation, insertion_displacement: the same sequence of held values (the
+    # displacement is interpolated between commands - first-order hold - so compare the plateaus)
+    for col in (0, 1, 2):
+        want = [r for r in _plateaus([tuple(r) for r in src[:, :, col]]) if any(r)]
+        got = [r for r in _plateaus([tuple(r) for r in again[:, :, col]]) if any(r)]
         assert got == want, (col, got, want)
     # each stretch held about as long as recorded (±30 ticks, ±25 % on a heavily loaded machine)
     runs_src = [len(list(g)) for _k, g in itertools.groupby(map(tuple, src[:, :, 1])) if any(_k)]

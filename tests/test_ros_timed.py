@@ -41,7 +41,7 @@ def _ticks(seconds: float, rate_hz: float = 1000.0, phase_ns: int = 370_123) -> 
 def test_stamped_ramp_is_reconstructed_exactly(sender_hz):
     rng = np.random.default_rng(1)
     delay = int(1.5 * 10**9 / sender_hz) + MS          # one sender period + 1 ms of latency
-    ch = TimedChannel(Hold.FOH, delay)
+    ch = TimedChannel(Hold.FOH, delay, 0.0)
     p = 10**9 / sender_hz
     stamps = T_BASE + (np.arange(int(1.2 * sender_hz)) * p).astype(np.int64)
     lat = rng.uniform(0.05, 0.95, stamps.size) * MS                   # below the delay's budget
@@ -57,7 +57,7 @@ def test_stamped_ramp_is_reconstructed_exactly(sender_hz):
 
 
 def test_zoh_applies_each_sample_at_its_time_plus_delay():
-    ch = TimedChannel(Hold.ZOH, 2 * MS)
+    ch = TimedChannel(Hold.ZOH, 2 * MS, 0.0)
     ticks = T_BASE + np.arange(10) * MS
     # sample for T_BASE + 3.5 ms arrives early; applied from the first tick >= 5.5 ms
     samples = [(T_BASE, T_BASE + 3 * MS + MS // 2, 1.0), (T_BASE + MS, T_BASE + 6 * MS, 2.0)]
@@ -67,7 +67,7 @@ def test_zoh_applies_each_sample_at_its_time_plus_delay():
 
 
 def test_late_samples_are_applied_at_once_and_counted():
-    ch = TimedChannel(Hold.ZOH, 2 * MS)
+    ch = TimedChannel(Hold.ZOH, 2 * MS, 0.0)
     ch.push(T_BASE, 1.0)
     assert ch.at(T_BASE + 2 * MS) == 1.0
     assert ch.at(T_BASE + 3 * MS) == 1.0
@@ -82,7 +82,7 @@ def test_late_samples_are_applied_at_once_and_counted():
 
 def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
     """A ramp whose samples come late or not at all (within the delay) stays exact."""
-    ch = TimedChannel(Hold.FOH, 2 * MS)
+    ch = TimedChannel(Hold.FOH, 2 * MS, 0.0)
     def ramp(t: float) -> float:
         return V * (t - T_BASE) / 1e9
 
@@ -100,7 +100,7 @@ def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
     assert ch.at(T_BASE + 17 * MS) == pytest.approx(ramp(T_BASE + 12 * MS), rel=1e-12)
     assert ch.at(T_BASE + 30 * MS) == ch.at(T_BASE + 31 * MS)
     # a sparse step command: FOH from a knot far in the past is a step delayed by <= delay
-    ch2 = TimedChannel(Hold.FOH, 2 * MS)
+    ch2 = TimedChannel(Hold.FOH, 2 * MS, 0.0)
     ch2.push(T_BASE, 0.0)
     ch2.at(T_BASE + 3 * MS)
     ch2.push(T_BASE + 5_000 * MS, 0.01)
@@ -110,7 +110,7 @@ def test_foh_runs_through_late_samples_and_extrapolates_when_dry():
 
 
 def test_out_of_order_and_repeated_stamps():
-    ch = TimedChannel(Hold.FOH, MS)
+    ch = TimedChannel(Hold.FOH, MS, 0.0)
     ch.push(T_BASE + 4 * MS, 4.0)
     ch.push(T_BASE + 2 * MS, 2.0)
     ch.push(T_BASE + 4 * MS, 40.0)                  # same time: the newer value wins
@@ -121,7 +121,7 @@ def test_out_of_order_and_repeated_stamps():
 
 
 def test_buffer_overflow_drops_the_oldest():
-    ch = TimedChannel(Hold.ZOH, MS, capacity=4)
+    ch = TimedChannel(Hold.ZOH, MS, 0.0, capacity=4)
     for k in range(6):
         ch.push(T_BASE + k * MS, float(k))
     assert ch.overflows == 2 and ch.pending() == 4
@@ -203,7 +203,7 @@ def test_dejittered_unstamped_ramp_error_is_bounded():
 
     def applied(dejitter: bool) -> tuple[np.ndarray, np.ndarray, TimedChannel]:
         dj = Dejitter()
-        ch = TimedChannel(Hold.FOH, delay)
+        ch = TimedChannel(Hold.FOH, delay, 0.0)
         samples = [(int(a), dj.place(int(a), k + 1) if dejitter else int(a), float(v))
                    for k, (a, v) in enumerate(zip(arrivals, values, strict=True))]
         ticks = _ticks(1.4)
@@ -249,7 +249,7 @@ def test_dejitter_relocks_after_a_pause_and_skips_lost_samples():
 
 def test_bad_arguments():
     with pytest.raises(ValueError):
-        TimedChannel(Hold.FOH, -1)
+        TimedChannel(Hold.FOH, -1, 0.0)
     with pytest.raises(ValueError):
         Dejitter(window=1)
     from muscle_ros.ros.errors import ParameterError

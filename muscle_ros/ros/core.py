@@ -80,10 +80,10 @@ class MuscleCore:
         self.clamped = [0, 0, 0]
         # one jitter buffer per Channel: samples applied at their time + input_delay
         delay_ns = int(round(params.input_delay_s() * 1e9))
-        self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns) for c in Channel]
+        self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns, 0.0) for c in Channel]
         # joint space: the angle is timed like x_0 and mapped at the tick, x_0 = x_0(q)
         self.joint = params.joint_muscle()
-        self.angle = TimedChannel(params.hold_insertion_displacement, delay_ns)
+        self.angle = TimedChannel(params.hold_insertion_displacement, delay_ns, 0.0)
         self.missing_joint = 0
         self.q = 0.0                                 # the joint angle of the last step
         self.torque = 0.0                            # r(q)·F_t of the last step [N·m]

@@ -24,6 +24,7 @@ from ..model import Chain, Drive
 from .core import APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
+from .timed import ChannelTiming, TimedChannel
 
 if TYPE_CHECKING:
     from ..model.batch import BatchStepper
@@ -76,6 +77,12 @@ class GroupCore:
         self.joints: GroupJoints | None = None
         if any(p.joint for p in mp):
             self.joints = GroupJoints(params, self.displacement_limit)
+        # timed array commands (input_delay > 0): one jitter buffer per Channel whose samples are
+        # whole arrays (every muscle's value of one message shares its time); a rejected entry
+        # repeats that muscle's last accepted value at the sample's time
+        delay_ns = int(round(params.node.input_delay_s() * 1e9))
+        self.timed: tuple[TimedChannel[NDArray[np.float64]], ...] | None = tuple(
+            TimedChannel(params.node.hold_of(c.topic), delay_ns, np.zeros(m)) for c in Channel) if delay_ns else None
         self.resets = 0
         self.last_problem = ""                                         # text of the last rejected input
         self._reset_pending: NDArray[np.bool_] | None = None
@@ -92,11 +99,13 @@ class GroupCore:
         self._check = _output_span(batch)
 
     # -- inputs (the thread that runs the ticks) ---------------------------------------------
-    def offer(self, channel: Channel, values: Any, now_ns: int) -> Verdict:
+    def offer(self, channel: Channel, values: Any, now_ns: int, time_ns: int | None = None) -> Verdict:
         """Validate one array command (length m); accepted entries replace the held ones.
 
         A wrong length rejects the whole message (counted for every muscle); a NaN/Inf or
-        out-of-range entry rejects that entry only; activation is clamped to [0, 1].
+        out-of-range entry rejects that entry only; activation is clamped to [0, 1].  With an
+        input_delay the command is applied from ``time_ns + input_delay`` on (the tick clock;
+        None: from the next tick), interpolated as the channel's hold says.
         """
         c = channel.value
         self.messages[c] += 1
@@ -138,6 +147,12 @@ class GroupCore:
                     self._problem(channel, v, out_of_range, "beyond the limit")
         np.copyto(self.held[c], val, where=ok)
         self.last_rx_ns[c][ok] = now_ns
+        if self.timed is not None:
+            sample = self.held[c].copy()
+            if time_ns is None:
+                self.timed[c].push_now(sample)
+            else:
+                self.timed[c].push(time_ns, sample)
         return verdict
 
     def offer_one(self, channel: Channel, i: int, value: float, now_ns: int) -> Verdict:
@@ -160,6 +175,12 @@ class GroupCore:
                 return Verdict.REJECTED_RANGE
         self.held[c, i] = float(value)
         self.last_rx_ns[c, i] = now_ns
+        if self.timed is not None:
+            # a per-muscle topic has no time: in force from the next tick, the others keep
+            # their value at the last tick (an interpolated path continues on the same line)
+            sample = np.array(self.timed[c].value, dtype=np.float64)
+            sample[i] = float(value)
+            self.timed[c].push_now(sample)
         return verdict
 
     def malformed(self, channel: Channel, i: int | None = None) -> Verdict:
@@ -228,6 +249,10 @@ class GroupCore:
         return (relevant & (self.last_rx_ns > 0) & (limit > 0)[None, :]
                 & (now_ns - self.last_rx_ns > limit[None, :]))
 
+    def timing(self, channel: Channel) -> ChannelTiming | None:
+        """The jitter buffer counters of an array input (None without an input_delay)."""
+        return None if self.timed is None else self.timed[channel.value].counters()
+
     def drive_of(self, i: int) -> Drive:
         return Drive.FORCE if self.drive[i] == 0 else Drive.DISPLACEMENT
 
@@ -266,14 +291,19 @@ class GroupCore:
             np.equal(self.drive, 0, out=self._is_force)
             np.logical_not(self._is_force, out=self._is_disp)
             np.copyto(self._cols[3], self.drive)
-        held, cols = self.held, self._cols
+        cols = self._cols
         ext, act, xcmd = cols[0], cols[1], cols[2]
+        timed = self.timed
+        if timed is not None and tick_ns is not None:
+            f_in, a_in, x_in = (t.at(tick_ns) for t in timed)     # the commanded paths at the tick
+        else:
+            f_in, a_in, x_in = self.held
         # force drive uses P_zew (x_0 command 0); displacement drive the x_0 command (P_zew 0)
         ext.fill(0.0)
-        np.copyto(ext, held[0], where=self._is_force)
-        np.copyto(act, held[1])
+        np.copyto(ext, f_in, where=self._is_force)
+        np.copyto(act, a_in)
         xcmd.fill(0.0)
-        np.copyto(xcmd, held[2], where=self._is_disp)
+        np.copyto(xcmd, x_in, where=self._is_disp)
         jn = self.joints
         if jn is not None:
             xcmd[jn.index] = jn.update(tick_ns)

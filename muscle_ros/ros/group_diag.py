@@ -79,6 +79,10 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     for c in Channel:
         values[f"{c.topic}.messages"] = int(core.messages[c.value])
         values[f"{c.topic}.wrong_length"] = int(core.messages_wrong_length[c.value])
+        timing = core.timing(c)
+        if timing is not None:
+            values[f"{c.topic}.late"] = timing.late
+            values[f"{c.topic}.underruns"] = timing.underruns
     if jn is not None:
         values["joints"] = ",".join(jn.joints)
         values["joint_states.missing_joint"] = int(core.missing_joint.sum())

@@ -39,11 +39,12 @@ def joint_outputs(jn: GroupJoints, frame_id: str, pubs: dict[str, Any]) -> tuple
 
 
 def joint_states_callback(node: Any, topic: str) -> Any:
-    """/joint_states -> ``GroupCore.offer_joint_state`` (the header stamp is the angles' time; zero = now)."""
+    """/joint_states -> ``GroupCore.offer_joint_state`` (the header stamp is the angles' time; an unset
+    stamp: the receive time, as in the single node)."""
     core = node.core
     log = node.get_logger()
 
-    def callback(data: bytes) -> None:
+    def callback(data: bytes, recv_ns: int, _seq: int | None) -> None:
         now = time.monotonic_ns()
         rec = node.recorder
         if rec is not None:
@@ -58,7 +59,7 @@ def joint_states_callback(node: Any, topic: str) -> Any:
             return
         st = msg.header.stamp
         stamp = st.sec * 1_000_000_000 + st.nanosec
-        verdict = core.offer_joint_state(msg.name, msg.position, now, stamp or None)
+        verdict = core.offer_joint_state(msg.name, msg.position, now, stamp or recv_ns)   # unset stamp: receive time
         if verdict is not Verdict.ACCEPTED:
             log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)
 

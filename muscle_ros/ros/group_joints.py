@@ -77,7 +77,7 @@ class GroupJoints:
         self._sum[self.joint_of, np.arange(k)] = 1.0
         node = params.node
         delay_ns = round(node.input_delay_s() * 1e9)
-        self.timed = tuple(TimedChannel(node.hold_insertion_displacement, delay_ns) for _ in joints)
+        self.timed = tuple(TimedChannel(node.hold_insertion_displacement, delay_ns, 0.0) for _ in joints)
         # per tick values (written in place)
         self.q_joint = np.zeros(nj)           # angle per joint the last tick used [rad]
         self.torque = np.zeros(nj)            # Σ τ per joint [N·m]

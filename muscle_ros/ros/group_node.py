@@ -57,11 +57,11 @@ from .preserialized import PreSerialized
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
 from .runner import run_node
+from .timed import Dejitter
 from .ticking import TickingNode
 
 __all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
-_MAX_TAKE = 64
 GROUP_RUNTIME_SETTABLE = frozenset({"drive", "force_limit", "displacement_limit"})   # as <muscle>.<key>
 
 
@@ -131,8 +131,8 @@ class MuscleGroupNode(TickingNode, Node):
                 if cls is not Float64MultiArray:
                     raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64MultiArray for the group inputs")
                 cb = self._input_callback(channel, t.name)
-            sub = self.create_subscription(cls, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
-                                           callback_group=group)
+            sub = self.create_subscription(cls, t.ros_name(private), self._executor_callback(cb), t.qos.to_rclpy(),
+                                           raw=True, callback_group=group)
             self.subs.append(sub)
             self._sub_types.append(t.type)
             self._takers.append((sub.handle.take_message, cls, cb))
@@ -208,7 +208,11 @@ class MuscleGroupNode(TickingNode, Node):
         core = self.core
         log = self.get_logger()
 
-        def callback(data: bytes) -> None:
+        # an array command has no stamp: its time is its receive time, placed on the sender's
+        # estimated grid (as the single node's unstamped inputs)
+        dejitter = Dejitter() if self.params.dejitter else None
+
+        def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
             rec = self.recorder
             if rec is not None:
@@ -220,19 +224,12 @@ class MuscleGroupNode(TickingNode, Node):
                 core.malformed(channel)
                 log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
                 return
-            verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now)
+            t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
+            verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now, t_ns)
             if verdict is not Verdict.ACCEPTED:
                 log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)
 
         return callback
-
-    def _take_inputs(self) -> None:
-        for take, cls, cb in self._takers:
-            for _ in range(_MAX_TAKE):
-                got = take(cls, True)
-                if got is None:
-                    break
-                cb(got[0])
 
     def _drain_queue(self) -> None:
         q, core = self._queue, self.core

@@ -43,7 +43,6 @@ from .ticking import TickingNode
 
 __all__ = ["MuscleNode", "main"]
 
-_MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
 
 class MuscleNode(TickingNode, Node):
@@ -171,12 +170,6 @@ class MuscleNode(TickingNode, Node):
             + (f", recording to {p.record}" if p.record else ""))
 
     # -- inputs -----------------------------------------------------------------------
-    def _executor_callback(self, cb: Any) -> Any:
-        """The subscription callback when the executor runs it (no message info): receive
-        time = the node clock's now (follows /clock with use_sim_time)."""
-        clock = self.get_clock()
-        return lambda data: cb(data, clock.now().nanoseconds, None)
-
     def _input_callback(self, channel: Channel, topic: str, stamped: bool) -> Any:
         core = self.core
         log = self.get_logger()
@@ -212,16 +205,6 @@ class MuscleNode(TickingNode, Node):
                             throttle_duration_sec=1.0)
 
         return callback
-
-    def _take_inputs(self) -> None:
-        """Loop thread: hand every input message that has arrived to its callback."""
-        for take, cls, cb in self._takers:
-            for _ in range(_MAX_TAKE):
-                got = take(cls, True)
-                if got is None:
-                    break
-                info = got[1]
-                cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
     # -- the tick -------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:

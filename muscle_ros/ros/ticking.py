@@ -25,7 +25,9 @@ if TYPE_CHECKING:
     from .params import NodeParams
     from .record_sink import RecordSink
 
-__all__ = ["TickingNode"]
+__all__ = ["MAX_TAKE", "TickingNode"]
+
+MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
 
 
 class TickingNode:
@@ -41,8 +43,10 @@ class TickingNode:
 
         subs: list[Any]
         _sub_types: list[str]
+        _takers: list[tuple[Any, Any, Any]]
 
         def get_logger(self) -> Any: ...
+        def get_clock(self) -> Any: ...
         def get_parameter(self, name: str) -> Any: ...
 
     def _setup_loop(self, p: NodeParams) -> None:
@@ -59,6 +63,23 @@ class TickingNode:
         warning = startup_rate_check(p.rate_hz, node._tick_cost_ns())
         if warning:
             self.get_logger().warning(warning)
+
+    def _executor_callback(self, cb: Any) -> Any:
+        """The subscription callback when the executor runs it (no message info): receive
+        time = the node clock's now (follows /clock with use_sim_time)."""
+        clock = self.get_clock()
+        return lambda data: cb(data, clock.now().nanoseconds, None)
+
+    def _take_inputs(self) -> None:
+        """Loop thread: hand every input message that has arrived to its callback
+        ``cb(data, receive time ns, publication sequence number)`` (``_takers``)."""
+        for take, cls, cb in self._takers:
+            for _ in range(MAX_TAKE):
+                got = take(cls, True)
+                if got is None:
+                    break
+                info = got[1]
+                cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
     def _wrong_type_publishers(self) -> int:
         """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``)."""

@@ -30,6 +30,10 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 from enum import Enum
+from typing import Generic, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["EXTRAPOLATION_DELAYS", "MAX_EXTRAPOLATED_SEGMENT_NS", "ChannelTiming", "Dejitter", "DejitterState", "Hold",
            "TimedChannel"]
@@ -60,7 +64,12 @@ class ChannelTiming:
     overflows: int      # samples dropped because the buffer was full (oldest first)
 
 
-class TimedChannel:
+#: a channel's value: one input's float, or a group's array of one input for every muscle
+#: (the samples of an array command share its time)
+V = TypeVar("V", float, NDArray[np.float64])
+
+
+class TimedChannel(Generic[V]):
     """The jitter buffer of one input.  Times are integer ns of one clock; ticks increase.
 
     Samples are knots at their apply times (time + delay).  Under FOH the value at a tick is
@@ -91,29 +100,32 @@ class TimedChannel:
         "value",
     )
 
-    def __init__(self, hold: Hold, delay_ns: int, initial: float = 0.0, capacity: int = 4096) -> None:
+    def __init__(self, hold: Hold, delay_ns: int, initial: V, capacity: int = 4096) -> None:
+        """``initial``: the value before any sample (0.0; for an array channel, an array that
+        the channel keeps; pushed arrays must not be modified afterwards)."""
         if delay_ns < 0:
             raise ValueError("delay_ns must be >= 0")
         self.hold = hold
         self.delay_ns = int(delay_ns)
         self.capacity = capacity
         self._t: list[int] = []          # apply times of the pending samples (> the last tick), sorted
-        self._v: list[float] = []
-        self._lt, self._lv = 0, float(initial)   # the knot in force (apply time, value)
-        self._pt, self._pv = 0, float(initial)   # the knot before it (the slope under FOH)
+        self._v: list[V] = []
+        self._lt, self._pt = 0, 0
+        self._lv: V = initial            # the knot in force (apply time _lt, value)
+        self._pv: V = initial            # the knot before it (the slope under FOH)
         self._has_left = self._has_prev = False
         self._prev_tick: int | None = None
         self._dry = 0                    # FOH ticks past the newest sample since the last push
         self.samples = self.late = self.underruns = self.overflows = 0
-        self.value = float(initial)      # the value at the last tick (immediate mode: the latest sample)
+        self.value: V = initial          # the value at the last tick (immediate mode: the latest sample)
 
-    def _advance(self, t: int, v: float) -> None:
+    def _advance(self, t: int, v: V) -> None:
         if self._has_left:
             self._pt, self._pv, self._has_prev = self._lt, self._lv, True
         self._lt, self._lv, self._has_left = t, v, True
 
     # -- samples (the tick thread, before the tick) ------------------------------------
-    def push(self, time_ns: int, value: float) -> bool:
+    def push(self, time_ns: int, value: V) -> bool:
         """Buffer a sample of time ``time_ns``; returns False when it was late."""
         self.samples += 1
         self.underruns += self._dry      # the stream went on: those ticks ran the buffer dry
@@ -146,7 +158,7 @@ class TimedChannel:
             self._advance(ts.pop(0), self._v.pop(0))
         return True
 
-    def push_now(self, value: float) -> None:
+    def push_now(self, value: V) -> None:
         """A sample without a time: in force from the last tick on (used by the next tick)."""
         self.samples += 1
         self.underruns += self._dry
@@ -157,7 +169,7 @@ class TimedChannel:
             self._has_prev = False       # no slope through a sample without a time
 
     # -- the tick ------------------------------------------------------------------------
-    def at(self, tick_ns: int) -> float:
+    def at(self, tick_ns: int) -> V:
         """The channel's value at ``tick_ns`` (called once per tick, ticks increasing)."""
         if self.delay_ns == 0:
             return self.value
