@@ -21,7 +21,7 @@ from ros_support import assert_fields_exist, hold
 pytestmark = [pytest.mark.ros]
 
 ROOT = Path(__file__).resolve().parents[1]
-GROUP = "muscle_ros.ros.group_node"
+GROUP = "muscle_ros.group"
 
 # a: force/DES, b: force/IDE, c: displacement/DES, d: displacement/IDE (IDE on forms other tests derive)
 MUSCLES = ["a", "b", "c", "d"]

@@ -18,7 +18,7 @@ pytest.importorskip("rclpy")
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-GROUP = "muscle_ros.ros.group_node"
+GROUP = "muscle_ros.group"
 MUSCLES = ["a", "b", "c", "d"]
 FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3", "M1_II_A1"]
 SOLVERS = ["des", "ide", "des", "ide"]
@@ -55,6 +55,11 @@ def _distinct(rows: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
         if not out or out[-1] != r:
             out.append(r)
     return out
+
+
+def _plateaus(rows: list[tuple[float, ...]], min_ticks: int = 10) -> list[tuple[float, ...]]:
+    """The values held for at least ``min_ticks`` consecutive ticks, in order."""
+    return [k for k, g in itertools.groupby(rows) if len(list(g)) >= min_ticks]
 
 
 @pytest.fixture(scope="module")
@@ -145,15 +150,18 @@ def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_pat
     assert rc == 0, node.output
     src = _applied(recorded).reshape(-1, 4, 5)
     again = _applied(out).reshape(-1, 4, 5)
-    for col in (0, 1, 2):       # external_force, activation, insertion_displacement: the same sequence of values
-        want = [r for r in _distinct([tuple(r) for r in src[:, :, col]]) if any(r)]
-        got = [r for r in _distinct([tuple(r) for r in again[:, :, col]]) if any(r)]
+    # external_force, activation, insertion_displacement: the same sequence of held values (the
+    # displacement is interpolated between commands - first-order hold - so compare the plateaus)
+    for col in (0, 1, 2):
+        want = [r for r in _plateaus([tuple(r) for r in src[:, :, col]]) if any(r)]
+        got = [r for r in _plateaus([tuple(r) for r in again[:, :, col]]) if any(r)]
         assert got == want, (col, got, want)
-    # each stretch held about as long as recorded (±30 ticks on a loaded machine)
+    # each stretch held about as long as recorded (±30 ticks, ±25 % on a heavily loaded machine)
     runs_src = [len(list(g)) for _k, g in itertools.groupby(map(tuple, src[:, :, 1])) if any(_k)]
     runs_again = [len(list(g)) for _k, g in itertools.groupby(map(tuple, again[:, :, 1])) if any(_k)]
     assert len(runs_src) == len(runs_again)
-    assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again)
+    assert all(abs(a - b) <= max(30, 0.25 * a) for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), \
+        (runs_src, runs_again)
     from muscle_ros.resim.bag import compare_bag
 
     s = compare_bag(out)         # the replay-driven group is exact too

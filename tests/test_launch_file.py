@@ -134,6 +134,21 @@ def _entry(target: str) -> Any:
     return getattr(importlib.import_module(module), func)
 
 
+def _main_of(module: str) -> Any:
+    """The function ``python -m <module>`` runs: ``f`` of its ``if __name__ == "__main__": sys.exit(f())``."""
+    import ast
+
+    mod = importlib.import_module(module)
+    tree = ast.parse(Path(mod.__file__ or "").read_text())
+    for stmt in tree.body:
+        if isinstance(stmt, ast.If) and "__main__" in ast.unparse(stmt.test):
+            (call,) = [n for n in ast.walk(stmt) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
+                       and n.func.id != "exit"]
+            assert isinstance(call.func, ast.Name)
+            return getattr(mod, call.func.id)
+    raise AssertionError(f"{module} has no __main__ block")
+
+
 def test_launch_file_starts_what_run_plan_starts(launch_file):
     arg, nodes = _run(launch_file)
     assert Path(arg.default_value) == ROOT / "config" / "arm_muscles.yaml"
@@ -147,7 +162,7 @@ def test_launch_file_starts_what_run_plan_starts(launch_file):
         # the same program: the launched console script runs the `main` that `python -m` runs
         assert got.package == "muscle_ros" and got.cmd[0] == str(PREFIX / "lib" / "muscle_ros" / got.executable)
         assert got.executable in scripts, (got.executable, scripts)
-        assert _entry(scripts[got.executable]) is importlib.import_module(argv[2]).main
+        assert _entry(scripts[got.executable]) is _main_of(argv[2])
         # the same node name, namespace and params file
         assert _ros_args(got.cmd) == _ros_args(argv), (got.cmd, argv)
         assert got.cmd[1:] == _ros_args(got.cmd)          # no arguments before --ros-args
@@ -171,6 +186,6 @@ def test_every_node_module_has_a_console_script():
 
     scripts = _console_scripts()
     for module, exe in EXECUTABLES.items():
-        assert _entry(scripts[exe]) is importlib.import_module(module).main
+        assert _entry(scripts[exe]) is _main_of(module)
     one = plan_launch(ROOT / "config" / "arm_muscles.yaml", one_process=True).nodes[0]
     assert one.executable == "muscle_group" and one.argv("python")[2] == one.module

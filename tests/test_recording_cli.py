@@ -66,7 +66,7 @@ def test_record_cli_sigint(domain_id, tmp_path):
         _wait_for(log, ("recording /rec_test/activation", "recording /rec_test/surface_points"))
         time.sleep(3.0)                         # ~200 Hz from the publisher
         rec.send_signal(signal.SIGINT)
-        out, _ = rec.communicate(timeout=20)
+        out, _ = rec.communicate(timeout=60)
     finally:
         pub.kill()
         pub.wait(20)

@@ -32,7 +32,7 @@ __all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE",
            "GROUP_MODULE", "GROUP_NODE_NAME"]
 
 NODE_MODULE = "muscle_ros.node"
-GROUP_MODULE = "muscle_ros.ros.group_node"   # --one-process: every section as one muscle of one group node
+GROUP_MODULE = "muscle_ros.group"   # --one-process: every section as one muscle of one group node
 GROUP_NODE_NAME = "muscles"
 # The console script (pyproject [project.scripts]; lib/muscle_ros/ in a colcon install) of each
 # node module: its `main`, which `python -m <module>` runs (run_plan) and `ros2 launch` starts.

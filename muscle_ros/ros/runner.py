@@ -17,9 +17,10 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import ParameterError, RecordingUnavailable
-from .shutdown import SPIN_TIMEOUT_S, StopRequest
+from ..shutdown import SPIN_TIMEOUT_S, StopRequest
 
-__all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "managed_flag", "run_node"]
+__all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "MAX_DOMAIN_ID", "domain_id_error", "managed_flag", "release_context",
+           "run_node"]
 
 EXIT_BAD_PARAM = 2
 MANAGED_FLAG = "--managed"
@@ -27,14 +28,26 @@ MANAGED_FLAG = "--managed"
 NodeFactory = Callable[[Callable[[], None]], Any]      # on_loop_fail -> a node with start/stop
 
 
-def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | None, label: str) -> int:
+def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | None, label: str,
+             stop: StopRequest | None = None) -> int:
     """Run one node until stopped; ``--managed`` (before ``--ros-args``) selects ``managed``.
+    ``stop``: the handlers the entry point installed before its imports (muscle_ros.entry);
+    a signal already seen there ends the run before the node is built.
     Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters at start)."""
     argv = list(sys.argv if args is None else [label, *args])
     is_managed, argv = managed_flag(argv)
-    stop = StopRequest()            # first: a signal during start-up also means an ordered stop
+    stop = stop or StopRequest()    # first: a signal during start-up also means an ordered stop
+    if stop():
+        stop.restore()
+        return 0
+    bad_domain = domain_id_error()
+    if bad_domain:
+        stop.restore()
+        print(f"muscle_ros {label}: {bad_domain}", file=sys.stderr)
+        return EXIT_BAD_PARAM
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: Any = None
+    executor: Any = None
     code = 0
     try:
         try:
@@ -59,9 +72,50 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
         if node is not None:
             node.stop()
             node.destroy_node()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         rclpy.try_shutdown()
+        release_context()
         stop.restore()
     return code
+
+
+#: the largest ROS_DOMAIN_ID whose DDS ports exist (the RTPS well-known port formula of Fast DDS,
+#: ROS 2's default RMW: 7400 + 250 * domain + offsets must stay below 65536)
+MAX_DOMAIN_ID = 232
+
+
+def domain_id_error(env: Any = None) -> str:
+    """Why ROS_DOMAIN_ID is unusable ('' if it is fine).  Fast DDS refuses a domain id over 232
+    and then ends the whole process with exit code 1 and a log line, so check it first."""
+    import os
+
+    value = (os.environ if env is None else env).get("ROS_DOMAIN_ID", "")
+    if value.strip() == "":
+        return ""
+    try:
+        domain = int(value)
+    except ValueError:
+        domain = -1
+    if 0 <= domain <= MAX_DOMAIN_ID:
+        return ""
+    return f"ROS_DOMAIN_ID={value!r} is invalid: expected an integer 0..{MAX_DOMAIN_ID}"
+
+
+def release_context(context: Any = None) -> None:
+    """Finalise the rclpy context (default: the global one) before the interpreter exits.
+
+    ``shutdown`` alone leaves the rmw context - its DDS participant and Fast DDS's graph
+    listener thread - alive until the last handle is collected, which for a node's reference
+    cycles is during interpreter finalisation or never; Fast DDS's static factory then deletes
+    the participant at exit while that thread still runs, and the process aborts ("malloc_
+    consolidate(): unaligned fastbin chunk detected", SIGABRT after a clean stop; core dumps
+    show ~DomainParticipantFactory in exit handlers).  Collect the cycles, then destroy the
+    context handle so rcl_context_fini runs now."""
+    import gc
+
+    gc.collect()
+    (context or rclpy.get_default_context()).destroy()
 
 
 def managed_flag(argv: list[str]) -> tuple[bool, list[str]]:
