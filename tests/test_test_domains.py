@@ -41,9 +41,7 @@ def test_two_sessions_at_once_never_share_an_id(tmp_path):
         import sys
         sys.path.insert(0, {str(HERE)!r})
         from pathlib import Path
-        import pytest
-
-from conftest import DomainAllocator
+        from conftest import DomainAllocator
         a = DomainAllocator(lock_dir=Path({str(tmp_path)!r}))
         print(" ".join(str(a.acquire()) for _ in range(40)), flush=True)
         sys.stdin.read()                   # hold them until told
