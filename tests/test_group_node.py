@@ -87,7 +87,8 @@ def group(module_ros, module_domain_id):
                                    listen=("state", "applied_input", "surface_points", "origin_force"))
     probe.wait_connected(timeout=240.0)     # start-up derives IDE coefficients (a fresh cache)
     yield node, probe
-    assert module_ros.close() == [0], node.output
+    module_ros.close()                      # (the module's other nodes are the bad configurations')
+    assert node.stop() == 0, node.output
 
 
 @pytest.mark.slow
