@@ -202,9 +202,10 @@ def _drive_node(node: Any, samples: Any, rate_hz: float, stop: _StopFlag) -> int
     from std_msgs.msg import Float64
     from std_srvs.srv import Trigger
 
+    from ..ros.contract import INPUT_TOPICS
+
     base = f"{_DEMO_NS}/"
-    pubs = [node.create_publisher(Float64, base + name, 10)
-            for name in ("external_force", "activation", "insertion_displacement")]
+    pubs = [node.create_publisher(Float64, base + name, 10) for name in INPUT_TOPICS]
     reset = node.create_client(Trigger, f"{base}{_DEMO_NODE}/reset")
     set_params = node.create_client(SetParameters, f"{base}{_DEMO_NODE}/set_parameters")
     deadline = time.monotonic() + 15.0

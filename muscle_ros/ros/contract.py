@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from enum import Enum
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
@@ -20,8 +20,10 @@ from .errors import ContractError
 
 __all__ = [
     "Direction", "Reliability", "TopicWhen", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
-    "load_contract", "CONTRACT_FILE", "message_class", "INPUT_TOPICS", "OUTPUT_TOPICS",
-    "load_group_contract", "GROUP_OUTPUT_ROLES", "role",
+    "load_contract", "CONTRACT_FILE", "message_class", "contract_from_dict",
+    "load_group_contract", "role", "require_outputs",
+    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS", "INPUT_TOPICS", "OUTPUT_TOPICS", "APPLIED_NAMES",
+    "GROUP_INPUT_ROLES", "GROUP_INPUT_TOPICS", "GROUP_OUTPUT_ROLES", "GROUP_OUTPUT_TOPICS",
 ]
 
 CONTRACT_FILE = MSGS_SPEC_DIR / "topics.yaml"
@@ -110,6 +112,22 @@ class Contract:
 
     def outputs(self) -> tuple[TopicSpec, ...]:
         return tuple(t for t in self.topics if t.direction is Direction.OUT)
+
+    def per_tick_outputs(self) -> tuple[TopicSpec, ...]:
+        """The outputs published once per tick (no ``rate_hz``)."""
+        return tuple(t for t in self.outputs() if t.rate_hz is None)
+
+    def periodic_outputs(self) -> tuple[TopicSpec, ...]:
+        """The outputs published at their own ``rate_hz`` (/diagnostics)."""
+        return tuple(t for t in self.outputs() if t.rate_hz is not None)
+
+    def by_role(self, name: str, direction: Direction | None = None) -> TopicSpec:
+        """The topic whose role (last name segment, see ``role``) is ``name``."""
+        found = [t for t in self.topics if role(t) == name and (direction is None or t.direction is direction)]
+        if len(found) != 1:
+            raise ContractError(f"msgs_spec: expected one topic with role {name!r}, found "
+                                f"{[t.name for t in found]} (topics: {', '.join(t.name for t in self.topics)})")
+        return found[0]
 
     def for_node(self, joint_space: bool = False) -> "Contract":
         """The topics a node has: all ``always`` ones, plus the joint-space ones if it has joints."""
@@ -209,6 +227,56 @@ def message_class(type_name: str) -> type:
     return getattr(module, name)
 
 
-INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")
-OUTPUT_TOPICS = ("contractile_force", "origin_force", "surface_points", "applied_input")
-GROUP_OUTPUT_ROLES = ("state", "origin_force", "surface_points", "applied_input")
+def require_outputs(contract: Contract, per_tick: Mapping[str, type], periodic: Mapping[str, type], node: str,
+                    key: Callable[[TopicSpec], str] = lambda t: t.name) -> None:
+    """Refuse a contract whose outputs are not exactly what ``node`` publishes.
+
+    ``per_tick``/``periodic``: key (``key(topic)``: its name, or its role) -> message class of the
+    outputs the node publishes every tick / on its diagnostics timer.  A contract output the node
+    has no code for would be a publisher that never publishes: ContractError naming it; the
+    same for an output the node publishes that the contract lacks, or a type that differs."""
+    for when, want, topics in (("every tick", per_tick, contract.per_tick_outputs()),
+                               ("at rate_hz", periodic, contract.periodic_outputs())):
+        have = {key(t): t for t in topics}
+        unknown = sorted(t.name for k, t in have.items() if k not in want)
+        if unknown:
+            raise ContractError(f"msgs_spec output {', '.join(unknown)}: the {node} has no code to publish it "
+                                f"(it publishes {when}: {', '.join(sorted(want)) or 'nothing'}); remove it from "
+                                "msgs_spec/topics.yaml or implement it")
+        missing = sorted(set(want) - set(have))
+        if missing:
+            raise ContractError(f"msgs_spec has no output {', '.join(missing)} that the {node} publishes {when} "
+                                f"(msgs_spec outputs {when}: {', '.join(t.name for t in topics) or 'none'})")
+        for k, t in have.items():
+            if message_class(t.type) is not want[k]:
+                raise ContractError(f"msgs_spec output {t.name}: type {t.type}, but the {node} publishes "
+                                    f"{want[k].__module__}.{want[k].__name__}")
+
+
+FLOAT64 = "std_msgs/msg/Float64"
+APPLIED_INPUT = "applied_input"          # the output whose joint_names are the applied-input row
+
+_SINGLE = load_contract()
+_GROUP = load_group_contract()
+
+INPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _SINGLE.inputs() if t.type == FLOAT64)
+"""The single node's Float64 inputs, in contract order (= the model input channels)."""
+OUTPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _SINGLE.for_node().per_tick_outputs())
+"""The outputs every single node publishes each tick (joint-space ones not included)."""
+APPLIED_NAMES: tuple[str, ...] = _SINGLE.topic(APPLIED_INPUT).joint_names
+"""The row of ``applied_input``: the inputs a step used, then drive code and step index."""
+JOINT_STATES: str = next(t.name for t in _SINGLE.inputs() if t.when is TopicWhen.JOINT_SPACE)
+"""The joint-space input (angles in; x_0(q) to the displacement channel)."""
+DIAGNOSTICS: str = _SINGLE.periodic_outputs()[0].name
+"""The diagnostics output (published on the diagnostics timer, not per tick)."""
+STAMPED_SUFFIX = "_stamped"              # a PointStamped input <input>_stamped feeds the channel <input>
+GROUP_INPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.inputs() if t.relative)
+"""The group node's array inputs (``muscles/<input>``)."""
+GROUP_INPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.inputs() if t.relative)
+GROUP_OUTPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.for_node().per_tick_outputs())
+"""The outputs every group node publishes each tick (joint-space ones not included)."""
+GROUP_OUTPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.for_node().per_tick_outputs())
+
+if APPLIED_NAMES[:len(INPUT_TOPICS)] != INPUT_TOPICS or GROUP_INPUT_ROLES != INPUT_TOPICS:
+    raise ContractError(f"msgs_spec: {APPLIED_INPUT}.joint_names {list(APPLIED_NAMES)} must start with the Float64 "
+                        f"inputs {list(INPUT_TOPICS)}, and the group inputs {list(GROUP_INPUT_ROLES)} be the same")

@@ -19,22 +19,43 @@ import numpy as np
 
 from ..model import Chain, Drive, Stepper, make_stepper
 from .buffers import float_view
+from .contract import APPLIED_NAMES, INPUT_TOPICS
+from .errors import ContractError
 from .params import NodeParams
 from .timed import ChannelTiming, TimedChannel
 
 __all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES"]
 
-APPLIED_NAMES = ("external_force", "activation", "insertion_displacement", "drive", "step")
 
 
 class Channel(int, Enum):
+    """A model input; its topic (and applied_input entry) is the contract's Float64 input of that index."""
+
     EXTERNAL_FORCE = 0
     ACTIVATION = 1
     INSERTION_DISPLACEMENT = 2
 
     @property
     def topic(self) -> str:
-        return APPLIED_NAMES[self.value]
+        return INPUT_TOPICS[self.value]
+
+    @classmethod
+    def of_topic(cls, name: str) -> "Channel":
+        """The channel a Float64 input topic (or group input role) feeds; ContractError if none."""
+        if name not in INPUT_TOPICS:
+            raise ContractError(f"msgs_spec input {name!r}: no model input of that name "
+                                f"(inputs: {', '.join(INPUT_TOPICS)})")
+        return cls(INPUT_TOPICS.index(name))
+
+
+_APPLIED_TAIL = ("drive", "step")      # what a step writes into applied after its inputs
+
+if len(INPUT_TOPICS) != len(Channel):
+    raise ContractError(f"msgs_spec: {len(INPUT_TOPICS)} Float64 inputs {list(INPUT_TOPICS)}; "
+                        f"the model has {len(Channel)} ({', '.join(c.name.lower() for c in Channel)})")
+if APPLIED_NAMES != INPUT_TOPICS + _APPLIED_TAIL:
+    raise ContractError(f"msgs_spec applied_input.joint_names {list(APPLIED_NAMES)}: the step writes "
+                        f"{list(INPUT_TOPICS + _APPLIED_TAIL)}")
 
 
 class Verdict(str, Enum):

@@ -16,13 +16,11 @@ from .core import Channel, Verdict
 from .group_joints import GroupJoints
 from .preserialized import PreSerialized
 
-__all__ = ["JOINT_OUTPUT_NAMES", "joint_outputs", "joint_states_callback"]
-
-JOINT_OUTPUT_NAMES = ("joint_torques", "muscles/moment")     # msgs_spec group topics, in this order
+__all__ = ["joint_outputs", "joint_states_callback"]
 
 
-def joint_outputs(jn: GroupJoints, frame_id: str, pubs: dict[str, Any]) -> tuple[tuple[Any, ...], ...]:
-    """(serialized messages, (destination, source) copies, (publisher, message) pairs) of the two topics."""
+def joint_outputs(jn: GroupJoints, frame_id: str) -> tuple[dict[str, PreSerialized], tuple[Any, ...]]:
+    """(role of the msgs_spec output -> serialized message, (destination, source) copies) of the two topics."""
     torques, moment = JointState(), JointState()
     for msg in (torques, moment):
         msg.header.frame_id = frame_id
@@ -34,8 +32,7 @@ def joint_outputs(jn: GroupJoints, frame_id: str, pubs: dict[str, Any]) -> tuple
     mv = float_view
     copies = ((ser[0].views["position"], mv(jn.q_joint)), (ser[0].views["effort"], mv(jn.torque)),
               (ser[1].views["position"], mv(jn.r)), (ser[1].views["effort"], mv(jn.tau)))
-    roles = tuple(n.rsplit("/", 1)[-1] for n in JOINT_OUTPUT_NAMES)
-    return ser, copies, tuple((pubs[r], ps) for r, ps in zip(roles, ser, strict=False))
+    return {"joint_torques": ser[0], "moment": ser[1]}, copies
 
 
 def joint_states_callback(node: Any, topic: str) -> Any:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from typing import Any, Callable, ClassVar
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -29,18 +30,22 @@ from std_srvs.srv import Trigger
 from ..model import ConfigError
 from .buffers import float_view
 from .contract import (
-    INPUT_TOPICS,
+    APPLIED_INPUT,
+    APPLIED_NAMES,
+    JOINT_STATES,
     Contract,
+    Direction,
     load_contract,
     load_group_contract,
     message_class,
+    require_outputs,
     role,
 )
-from .core import APPLIED_NAMES, Channel, Verdict
-from .errors import ParameterError
+from .core import Channel, Verdict
+from .errors import ContractError, ParameterError
 from .group_core import GroupCore
 from .group_diag import group_statuses
-from .group_joint_topics import JOINT_OUTPUT_NAMES, joint_outputs, joint_states_callback
+from .group_joint_topics import joint_outputs, joint_states_callback
 from .group_params import (
     PER_MUSCLE_KEYS,
     GroupParams,
@@ -50,7 +55,6 @@ from .group_params import (
 )
 from .group_topics import PerMuscleTopics
 from .loop import runs_in_thread
-from .node_inputs import JOINT_STATES
 from .params import NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
@@ -61,6 +65,7 @@ from .ticking import TickingNode
 __all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
 _MAX_TAKE = 64
+GROUP_DIAGNOSTICS = "diagnostics"          # the role of the group's diagnostics output (timer, not per tick)
 GROUP_RUNTIME_SETTABLE = frozenset({"drive", "force_limit", "displacement_limit"})   # as <muscle>.<key>
 
 
@@ -109,11 +114,19 @@ class MuscleGroupNode(TickingNode, Node):
         m = g.m
         names = list(g.names)
 
+        # -- the messages published every tick, keyed by the role of their msgs_spec topic -------
+        tick_msgs = self._build_messages(names)
+        require_outputs(self.contract, {r: JointState for r in tick_msgs}, {GROUP_DIAGNOSTICS: DiagnosticArray},
+                        "muscle group node", key=role)                              # ContractError
+        self._ser = tuple(tick_msgs.values())
+
         # -- publishers and subscriptions, from msgs_spec (group section) ------------------
         private = p.topic_scope is TopicScope.PRIVATE
         self.pubs: dict[str, Any] = {}
         for t in self.contract.outputs():
             self.pubs[role(t)] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
+        self._publish = tuple((self.pubs[r], ps) for r, ps in tick_msgs.items())
+        self._out_names = tuple(self.contract.by_role(r, Direction.OUT).name for r in tick_msgs)
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
         group = PolledGroup() if self._polled else None
         self.subs = []
@@ -123,12 +136,14 @@ class MuscleGroupNode(TickingNode, Node):
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
                 if cls is not JointState:
-                    raise ParameterError("msgs_spec", t.type, f"sensor_msgs/msg/JointState for {JOINT_STATES}")
+                    raise ContractError(f"msgs_spec input {t.name}: type {t.type}, the group node takes "
+                                        "sensor_msgs/msg/JointState")
                 cb = joint_states_callback(self, t.name)
             else:
-                channel = Channel(INPUT_TOPICS.index(role(t)))
+                channel = Channel.of_topic(role(t))                    # ContractError: no such input
                 if cls is not Float64MultiArray:
-                    raise ParameterError("msgs_spec", t.type, "std_msgs/msg/Float64MultiArray for the group inputs")
+                    raise ContractError(f"msgs_spec input {t.name}: type {t.type}, the group node takes "
+                                        "std_msgs/msg/Float64MultiArray")
                 cb = self._input_callback(channel, t.name)
             sub = self.create_subscription(cls, t.ros_name(private), cb, t.qos.to_rclpy(), raw=True,
                                            callback_group=group)
@@ -137,49 +152,6 @@ class MuscleGroupNode(TickingNode, Node):
             self._takers.append((sub.handle.take_message, cls, cb))
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
-
-        # -- preallocated messages; each tick copies the batch outputs through memoryviews ---
-        b = self.core.batch
-        self._state, self._origin, self._points, self._applied = JointState(), JointState(), JointState(), JointState()
-        self._msgs = (self._state, self._origin, self._points, self._applied)
-        self._stamp = self._state.header.stamp
-        for msg in self._msgs:
-            msg.header.frame_id = self.frame_id
-            msg.header.stamp = self._stamp
-        total = int(b.offsets[-1])
-        joint_names = self.contract.topic(next(t.name for t in self.contract.outputs()
-                                               if role(t) == "applied_input")).joint_names
-        if tuple(joint_names) != APPLIED_NAMES:
-            raise ParameterError("msgs_spec", joint_names, ", ".join(APPLIED_NAMES))
-        self._state.name = names
-        self._origin.name = names
-        self._points.name = [f"{nm}/x{j}" for nm, n in zip(names, b.n, strict=False) for j in range(int(n))]
-        self._applied.name = [f"{nm}/{f}" for nm in names for f in APPLIED_NAMES]
-        self._state.position, self._state.velocity, self._state.effort = [0.0] * m, [0.0] * m, [0.0] * m
-        self._origin.effort = [0.0] * m
-        self._points.position, self._points.velocity, self._points.effort = [0.0] * total, [0.0] * total, [0.0] * total
-        self._applied.position = [0.0] * (m * len(APPLIED_NAMES))
-        # serialized once; each tick patches the stamp and the numbers in place (see preserialized.py)
-        pv = ("position", "velocity", "effort")
-        ser = (PreSerialized(self._state, pv), PreSerialized(self._origin, ("effort",)),
-               PreSerialized(self._points, pv), PreSerialized(self._applied, ("position",)))
-        self._ser = ser
-        mv = float_view
-        self._copies = ((ser[0].views["position"], mv(b.x0)), (ser[0].views["velocity"], mv(b.v0)),
-                        (ser[0].views["effort"], mv(b.p_kurcz)), (ser[1].views["effort"], mv(b.f_origin)),
-                        (ser[2].views["position"], mv(b.surface_x)), (ser[2].views["velocity"], mv(b.surface_v)),
-                        (ser[2].views["effort"], mv(b.surface_f)),
-                        (ser[3].views["position"], mv(self.core.applied.reshape(-1))))
-        self._publish = tuple((self.pubs[r], ps) for r, ps in
-                              zip(("state", "origin_force", "surface_points", "applied_input"), ser, strict=False))
-        self._out_names = tuple(next(t.name for t in self.contract.outputs() if role(t) == r)
-                                for r in ("state", "origin_force", "surface_points", "applied_input"))
-        if self.core.joints is not None:            # joint space: joint_torques and muscles/moment
-            ser_j, copies_j, pub_j = joint_outputs(self.core.joints, self.frame_id, self.pubs)
-            self._ser += ser_j
-            self._copies += copies_j
-            self._publish += pub_j
-            self._out_names += JOINT_OUTPUT_NAMES
 
         # -- per-muscle topics (the single-muscle contract under <muscle>/) -------------------
         self._queue: collections.deque[tuple[Channel, int, float | None, int]] = collections.deque()
@@ -195,12 +167,53 @@ class MuscleGroupNode(TickingNode, Node):
 
         # -- loop and diagnostics -------------------------------------------------------------
         self._diag_last: dict[str, Any] = {}
+        self._diag_name = self.contract.by_role(GROUP_DIAGNOSTICS, Direction.OUT).name
         self._setup_loop(p)
         self.get_logger().info(
             f"muscle group {self.get_fully_qualified_name()}: {m} muscles ({', '.join(names[:8])}"
-            f"{' ...' if m > 8 else ''}), {total} points, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
+            f"{' ...' if m > 8 else ''}), {int(self.core.batch.offsets[-1])} points, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
             + (", per-muscle topics" if g.per_muscle_topics else "")
             + (f", recording to {p.record}" if p.record else ""))
+
+    def _build_messages(self, names: list[str]) -> dict[str, PreSerialized]:
+        """The per-tick messages, serialized once (each tick patches the stamp and the numbers in
+        place, see preserialized.py), keyed by output role; and the copies that fill them."""
+        applied = self.contract.by_role(APPLIED_INPUT, Direction.OUT).joint_names
+        if applied != APPLIED_NAMES:
+            raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names {list(applied)}: the group node writes "
+                                f"{list(APPLIED_NAMES)}")
+        b = self.core.batch
+        m = len(names)
+        self._state, self._origin, self._points, self._applied = JointState(), JointState(), JointState(), JointState()
+        self._msgs = (self._state, self._origin, self._points, self._applied)
+        self._stamp = self._state.header.stamp
+        for msg in self._msgs:
+            msg.header.frame_id = self.frame_id
+            msg.header.stamp = self._stamp
+        total = int(b.offsets[-1])
+        self._state.name = names
+        self._origin.name = names
+        self._points.name = [f"{nm}/x{j}" for nm, n in zip(names, b.n, strict=False) for j in range(int(n))]
+        self._applied.name = [f"{nm}/{f}" for nm in names for f in APPLIED_NAMES]
+        self._state.position, self._state.velocity, self._state.effort = [0.0] * m, [0.0] * m, [0.0] * m
+        self._origin.effort = [0.0] * m
+        self._points.position, self._points.velocity, self._points.effort = [0.0] * total, [0.0] * total, [0.0] * total
+        self._applied.position = [0.0] * (m * len(APPLIED_NAMES))
+        pv = ("position", "velocity", "effort")
+        ser = (PreSerialized(self._state, pv), PreSerialized(self._origin, ("effort",)),
+               PreSerialized(self._points, pv), PreSerialized(self._applied, ("position",)))
+        mv = float_view
+        self._copies = ((ser[0].views["position"], mv(b.x0)), (ser[0].views["velocity"], mv(b.v0)),
+                        (ser[0].views["effort"], mv(b.p_kurcz)), (ser[1].views["effort"], mv(b.f_origin)),
+                        (ser[2].views["position"], mv(b.surface_x)), (ser[2].views["velocity"], mv(b.surface_v)),
+                        (ser[2].views["effort"], mv(b.surface_f)),
+                        (ser[3].views["position"], mv(self.core.applied.reshape(-1))))
+        out = {"state": ser[0], "origin_force": ser[1], "surface_points": ser[2], APPLIED_INPUT: ser[3]}
+        if self.core.joints is not None:            # joint space: joint_torques and muscles/moment
+            joint_ser, joint_copies = joint_outputs(self.core.joints, self.frame_id)
+            out.update(joint_ser)
+            self._copies += joint_copies
+        return out
 
     # -- inputs ---------------------------------------------------------------------------------
     def _input_callback(self, channel: Channel, topic: str) -> Any:
@@ -305,8 +318,6 @@ class MuscleGroupNode(TickingNode, Node):
 
     # -- diagnostics --------------------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-
         if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
             return
         rec_err = self.recorder.error if self.recorder else ""
@@ -317,7 +328,7 @@ class MuscleGroupNode(TickingNode, Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = group_statuses(self, rec_err, self._wrong_type_publishers())
-        self._publish_diagnostics_array(self.pubs["diagnostics"], arr)
+        self._publish_diagnostics_array(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], arr)
 
     def _metadata(self) -> dict[str, Any]:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""

@@ -17,14 +17,23 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from .buffers import float_view
-from .contract import OUTPUT_TOPICS, Contract, message_class
-from .core import APPLIED_NAMES, Channel
+from .contract import (
+    APPLIED_INPUT,
+    APPLIED_NAMES,
+    DIAGNOSTICS,
+    Contract,
+    message_class,
+    require_outputs,
+)
+from .core import Channel
+from .errors import ContractError
 from .group_core import GroupCore
 from .node_inputs import input_kind
 
@@ -43,15 +52,19 @@ class PerMuscleTopics:
         items = []
         # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
         # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
-        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in contract.for_node().inputs())
-        kinds = {name: message_class(contract.topic(name).type) for name in OUTPUT_TOPICS}
-        if kinds["contractile_force"] is not WrenchStamped or kinds["surface_points"] is not JointState:
-            raise ValueError("msgs_spec: single-muscle outputs changed type; update group_topics.py")
+        single = contract.for_node()
+        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs())
+        handled = {"contractile_force": WrenchStamped, "origin_force": WrenchStamped, "surface_points": JointState,
+                   APPLIED_INPUT: JointState}
+        require_outputs(single, handled, {DIAGNOSTICS: DiagnosticArray},          # /diagnostics: the group's
+                        "group node's per-muscle topics")
+        if single.topic(APPLIED_INPUT).joint_names != APPLIED_NAMES:
+            raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names: the group node writes {list(APPLIED_NAMES)}")
+        outputs = tuple(single.topic(o) for o in handled)
         sx, sv, sf = float_view(b.surface_x), float_view(b.surface_v), float_view(b.surface_f)
         for i, name in enumerate(names):
             base = f"~/{name}" if private else name
-            pubs = [node.create_publisher(kinds[o], f"{base}/{o}", contract.topic(o).qos.to_rclpy())
-                    for o in OUTPUT_TOPICS]
+            pubs = [node.create_publisher(handled[t.name], f"{base}/{t.name}", t.qos.to_rclpy()) for t in outputs]
             wk, wo, pts, ap = WrenchStamped(), WrenchStamped(), JointState(), JointState()
             for msg in (wk, wo, pts, ap):
                 msg.header.frame_id = name
@@ -63,7 +76,7 @@ class PerMuscleTopics:
             ap.position = [0.0] * len(APPLIED_NAMES)
             copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
                       (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
-            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap), strict=False))))
+            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap), strict=True))))
             for t, channel, stamped in inputs:
                 cls = PointStamped if stamped else Float64
                 self.subs.append(node.create_subscription(cls, f"{base}/{t.name}",

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle.managed_entity import ManagedEntity
 
-from .errors import ParameterError, RecordingUnavailable
+from .errors import ContractError, ParameterError, RecordingUnavailable
 
 if TYPE_CHECKING:                      # for the checker a managed node is a Node
     from rclpy.node import Node as _NodeBase
@@ -116,7 +116,7 @@ class ManagedMixin(LifecycleNodeMixin, _NodeBase):
         """Run ``action``; on success rclpy's own callback ``then`` (the managed entities)."""
         try:
             action()
-        except (ParameterError, RecordingUnavailable) as exc:
+        except (ParameterError, ContractError, RecordingUnavailable) as exc:
             self.get_logger().error(f"{name} failed: {exc}")
             return TransitionCallbackReturn.FAILURE
         except Exception as exc:  # noqa: BLE001 - rclpy would turn it into ERROR without a word

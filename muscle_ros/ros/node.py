@@ -17,6 +17,7 @@ import sys
 import time
 from typing import Any, Callable, ClassVar, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -26,12 +27,21 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from .buffers import float_view
-from .contract import Contract, load_contract, message_class
-from .node_inputs import JOINT_STATES, input_kind, joint_state_callback
+from .contract import (
+    APPLIED_INPUT,
+    APPLIED_NAMES,
+    DIAGNOSTICS,
+    JOINT_STATES,
+    Contract,
+    load_contract,
+    message_class,
+    require_outputs,
+)
+from .node_inputs import input_kind, joint_state_callback
 from .timed import Dejitter
-from .core import APPLIED_NAMES, Channel, MuscleCore, Verdict
+from .core import Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
-from .errors import ParameterError
+from .errors import ContractError, ParameterError
 from .loop import runs_in_thread
 from .overload import LoopWindow, log_overload_line
 from .polled import PolledGroup
@@ -75,11 +85,19 @@ class MuscleNode(TickingNode, Node):
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
 
+        # -- the messages published every tick, keyed by their msgs_spec topic --------------
+        tick_msgs = self._build_messages()
+        require_outputs(self.contract, {n: type(m) for n, m in tick_msgs.items()},
+                        {DIAGNOSTICS: DiagnosticArray}, "muscle node")              # ContractError
+
         # -- publishers and subscriptions, from msgs_spec ---------------------------
         private = p.topic_scope is TopicScope.PRIVATE
         self.pubs: dict[str, Any] = {}
         for t in self.contract.outputs():
             self.pubs[t.name] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
+        self._rec_names: tuple[str, ...] = tuple(tick_msgs)
+        self._msgs: tuple[Any, ...] = tuple(tick_msgs.values())
+        self._publish = tuple((self.pubs[n], m) for n, m in tick_msgs.items())
         self.subs = []
         # With the loop thread the inputs are taken by the loop itself at the start of each tick
         # (the executor never waits on them): no executor wake-up and Python wait-set rebuild
@@ -105,54 +123,6 @@ class MuscleNode(TickingNode, Node):
         srv = self.contract.services[0]
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
-        # -- preallocated messages (one stamp object shared by every output) ---------
-        self._wrench_k = WrenchStamped()
-        self._wrench_o = WrenchStamped()
-        self._points = JointState()
-        self._applied = JointState()
-        self._stamp = self._wrench_k.header.stamp
-        for msg in (self._wrench_k, self._wrench_o, self._points, self._applied):
-            msg.header.frame_id = self.frame_id
-            msg.header.stamp = self._stamp
-        self._points.name = [f"x{j}" for j in range(self.chain.n)]
-        applied_names = list(self.contract.topic("applied_input").joint_names)
-        if tuple(applied_names) != APPLIED_NAMES:
-            raise ParameterError("msgs_spec", applied_names, ", ".join(APPLIED_NAMES))
-        self._applied.name = applied_names
-        self._p_pubs = tuple(self.pubs[n] for n in ("contractile_force", "origin_force",
-                                                   "surface_points", "applied_input"))
-        self._msgs: tuple[Any, ...] = (self._wrench_k, self._wrench_o, self._points, self._applied)
-        self._publish = tuple(zip(self._p_pubs, self._msgs, strict=False))
-        self._rec_names: tuple[str, ...] = ("contractile_force", "origin_force", "surface_points", "applied_input")
-        self._joint_msg: JointState | None = None
-        if self.core.joint is not None:              # joint space: the muscle's moment on its joint
-            jm = JointState()
-            jm.header.frame_id = self.frame_id
-            jm.header.stamp = self._stamp
-            jm.name = [self.core.joint.joint]
-            jm.position = [0.0]
-            jm.effort = [0.0]
-            self._joint_msg = jm
-            self._publish += ((self.pubs["joint_torques"], jm),)
-            self._msgs += (jm,)
-            self._rec_names += ("joint_torques",)
-        self._force_k = self._wrench_k.wrench.force
-        self._force_o = self._wrench_o.wrench.force
-        # The messages keep their own float64 arrays; each tick copies the stepper's output
-        # into them through memoryviews (no per-tick lists or arrays).  The stepper's out
-        # vector is [x (n), v (n), element force (n), P_kurcz, F_origin], overwritten in place.
-        n = self.chain.n
-        st = self.core.stepper
-        self._points.position = self._points.velocity = self._points.effort = [0.0] * n
-        self._applied.position = [0.0] * len(APPLIED_NAMES)
-        out = float_view(st.out)
-        self._out = out
-        self._i_pk, self._i_fo = 3 * n, 3 * n + 1
-        self._copies = ((memoryview(self._points.position), out[0:n]),
-                        (memoryview(self._points.velocity), out[n:2 * n]),
-                        (memoryview(self._points.effort), out[2 * n:3 * n]),
-                        (memoryview(self._applied.position), float_view(self.core.applied)))
-
         # -- recording ----------------------------------------------------------------
         self.recorder: RecordSink | None = None
         if p.record:
@@ -168,6 +138,50 @@ class MuscleNode(TickingNode, Node):
             f"muscle {self.get_fully_qualified_name()}: form {self.chain.name} (n={self.chain.n}), "
             f"solver {p.solver.value}, drive {p.drive.value}, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
             + (f", recording to {p.record}" if p.record else ""))
+
+    def _build_messages(self) -> dict[str, Any]:
+        """The preallocated per-tick messages (one stamp object shared by all), keyed by the
+        msgs_spec output each is published on; and the memoryview copies that fill them."""
+        if self.contract.topic(APPLIED_INPUT).joint_names != APPLIED_NAMES:
+            raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names "
+                                f"{list(self.contract.topic(APPLIED_INPUT).joint_names)}: the node writes "
+                                f"{list(APPLIED_NAMES)}")
+        self._wrench_k = WrenchStamped()
+        self._wrench_o = WrenchStamped()
+        self._points = JointState()
+        self._applied = JointState()
+        self._stamp = self._wrench_k.header.stamp
+        msgs: dict[str, Any] = {"contractile_force": self._wrench_k, "origin_force": self._wrench_o,
+                                "surface_points": self._points, APPLIED_INPUT: self._applied}
+        self._joint_msg: JointState | None = None
+        if self.core.joint is not None:              # joint space: the muscle's moment on its joint
+            jm = JointState()
+            jm.name = [self.core.joint.joint]
+            jm.position = [0.0]
+            jm.effort = [0.0]
+            self._joint_msg = jm
+            msgs["joint_torques"] = jm
+        for msg in msgs.values():
+            msg.header.frame_id = self.frame_id
+            msg.header.stamp = self._stamp
+        self._points.name = [f"x{j}" for j in range(self.chain.n)]
+        self._applied.name = list(APPLIED_NAMES)
+        self._force_k = self._wrench_k.wrench.force
+        self._force_o = self._wrench_o.wrench.force
+        # The messages keep their own float64 arrays; each tick copies the stepper's output
+        # into them through memoryviews (no per-tick lists or arrays).  The stepper's out
+        # vector is [x (n), v (n), element force (n), P_kurcz, F_origin], overwritten in place.
+        n = self.chain.n
+        self._points.position = self._points.velocity = self._points.effort = [0.0] * n
+        self._applied.position = [0.0] * len(APPLIED_NAMES)
+        out = float_view(self.core.stepper.out)
+        self._out = out
+        self._i_pk, self._i_fo = 3 * n, 3 * n + 1
+        self._copies = ((memoryview(self._points.position), out[0:n]),
+                        (memoryview(self._points.velocity), out[n:2 * n]),
+                        (memoryview(self._points.effort), out[2 * n:3 * n]),
+                        (memoryview(self._applied.position), float_view(self.core.applied)))
+        return msgs
 
     # -- inputs -----------------------------------------------------------------------
     def _executor_callback(self, cb: Any) -> Any:
@@ -281,8 +295,6 @@ class MuscleNode(TickingNode, Node):
 
     # -- diagnostics ------------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-
         if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
             return
         core, loop = self.core, self.loop
@@ -345,7 +357,7 @@ class MuscleNode(TickingNode, Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
-        self._publish_diagnostics_array(self.pubs["/diagnostics"], arr)
+        self._publish_diagnostics_array(DIAGNOSTICS, self.pubs[DIAGNOSTICS], arr)
 
     def _metadata(self) -> dict[str, Any]:
         desc = dict(self.core.stepper.description)

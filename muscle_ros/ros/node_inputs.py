@@ -11,28 +11,24 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from .contract import INPUT_TOPICS
+from .contract import INPUT_TOPICS, JOINT_STATES, STAMPED_SUFFIX
 from .core import Channel, Verdict
-from .errors import ParameterError
+from .errors import ContractError
 
-__all__ = ["JOINT_STATES", "STAMPED_INPUTS", "input_kind", "joint_state_callback"]
-
-JOINT_STATES = "/joint_states"     # joint-space muscles: angles in, x_0(q) to the displacement input
-
-# stamped inputs: topic -> the channel it feeds (header.stamp = the time the command is for)
-STAMPED_INPUTS = {"insertion_displacement_stamped": Channel.INSERTION_DISPLACEMENT}
+__all__ = ["JOINT_STATES", "input_kind", "joint_state_callback"]
 
 
 def input_kind(name: str, cls: type) -> tuple[Channel, bool]:
-    """(channel, stamped) of a contract input topic."""
-    if name in STAMPED_INPUTS:
-        if cls is not PointStamped:
-            raise ParameterError("msgs_spec", name, "geometry_msgs/msg/PointStamped for a stamped input")
-        return STAMPED_INPUTS[name], True
-    if name not in INPUT_TOPICS or cls is not Float64:
-        raise ParameterError("msgs_spec", name, "std_msgs/msg/Float64 inputs " + ", ".join(INPUT_TOPICS)
-                             + " or stamped " + ", ".join(STAMPED_INPUTS))
-    return Channel(INPUT_TOPICS.index(name)), False
+    """(channel, stamped) of a contract input topic: a Float64 ``<input>`` or a PointStamped
+    ``<input>_stamped`` (header.stamp = the time the command is for) feeding the channel ``<input>``.
+    Anything else: ContractError naming the topic."""
+    if cls is PointStamped and name.endswith(STAMPED_SUFFIX):
+        return Channel.of_topic(name.removesuffix(STAMPED_SUFFIX)), True
+    if cls is Float64 and name in INPUT_TOPICS:
+        return Channel.of_topic(name), False
+    raise ContractError(f"msgs_spec input {name!r} ({cls.__module__}.{cls.__name__}): the node has no code to "
+                        f"take it (std_msgs/msg/Float64 inputs {', '.join(INPUT_TOPICS)}, geometry_msgs/msg/"
+                        f"PointStamped <input>{STAMPED_SUFFIX}, or sensor_msgs/msg/JointState {JOINT_STATES})")
 
 
 def joint_state_callback(node: Any, topic: str) -> Any:

@@ -23,12 +23,10 @@ from typing import Any, Callable, Sequence
 
 from ..recording import BagReader, RecordingError
 from ..recording.qos import Durability, QosProfile, Reliability
-from .recorder import message_class
+from .contract import GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
 
 __all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "target_names", "INPUT_TOPICS"]
 
-INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")
-GROUP_INPUT_TOPICS = tuple(f"muscles/{t}" for t in INPUT_TOPICS)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
-from .errors import ParameterError, RecordingUnavailable
+from .errors import ContractError, ParameterError, RecordingUnavailable
 from .shutdown import SPIN_TIMEOUT_S, StopRequest
 
 __all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "managed_flag", "run_node"]
@@ -29,7 +29,7 @@ NodeFactory = Callable[[Callable[[], None]], Any]      # on_loop_fail -> a node 
 
 def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | None, label: str) -> int:
     """Run one node until stopped; ``--managed`` (before ``--ros-args``) selects ``managed``.
-    Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters at start)."""
+    Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters or msgs_spec at start)."""
     argv = list(sys.argv if args is None else [label, *args])
     is_managed, argv = managed_flag(argv)
     stop = StopRequest()            # first: a signal during start-up also means an ordered stop
@@ -39,7 +39,7 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
     try:
         try:
             node = (managed if is_managed else plain)(stop.request)
-        except (ParameterError, RecordingUnavailable) as exc:
+        except (ParameterError, ContractError, RecordingUnavailable) as exc:
             print(f"muscle_ros {label}: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAM
         executor = node.make_executor()

@@ -72,13 +72,13 @@ class TickingNode:
             n += sum(1 for i in infos if i.topic_type != typ)
         return n
 
-    def _publish_diagnostics_array(self, pub: Any, arr: Any) -> None:
-        """Publish one DiagnosticArray and record it (the bag's /diagnostics)."""
+    def _publish_diagnostics_array(self, topic: str, pub: Any, arr: Any) -> None:
+        """Publish one DiagnosticArray on msgs_spec ``topic`` and record it."""
         pub.publish(arr)
         rec = self.recorder
         if rec is not None:
             t = time.time_ns()
-            rec.write_msg("/diagnostics", arr, t, t)
+            rec.write_msg(topic, arr, t, t)
 
     def make_executor(self) -> Executor:
         """The executor this node spins in (chosen by the loop; before configure: by ``loop``)."""
