@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from enum import Enum
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Mapping
 
 import yaml
 
@@ -22,7 +22,8 @@ __all__ = [
     "Direction", "Reliability", "TopicWhen", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
     "load_contract", "CONTRACT_FILE", "message_class", "contract_from_dict",
     "load_group_contract", "role", "require_outputs",
-    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS", "INPUT_TOPICS", "OUTPUT_TOPICS", "APPLIED_NAMES",
+    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS",
+    "INPUT_TOPICS", "OUTPUT_TOPICS", "APPLIED_NAMES",
     "GROUP_INPUT_ROLES", "GROUP_INPUT_TOPICS", "GROUP_OUTPUT_ROLES", "GROUP_OUTPUT_TOPICS",
 ]
 

@@ -171,7 +171,8 @@ class MuscleGroupNode(TickingNode, Node):
         self._setup_loop(p)
         self.get_logger().info(
             f"muscle group {self.get_fully_qualified_name()}: {m} muscles ({', '.join(names[:8])}"
-            f"{' ...' if m > 8 else ''}), {int(self.core.batch.offsets[-1])} points, {p.rate_hz:g} Hz, loop {self.loop.kind.value}"
+            f"{' ...' if m > 8 else ''}), {int(self.core.batch.offsets[-1])} points, {p.rate_hz:g} Hz, "
+            f"loop {self.loop.kind.value}"
             + (", per-muscle topics" if g.per_muscle_topics else "")
             + (f", recording to {p.record}" if p.record else ""))
 
