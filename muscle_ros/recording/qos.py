@@ -24,7 +24,9 @@ __all__ = [
     "QosDuration",
     "QosProfile",
     "INFINITE",
+    "UNSPECIFIED",
     "DEFAULT_QOS",
+    "keep_last",
     "qos_to_dicts",
     "dump_qos_yaml",
     "parse_qos",
@@ -50,6 +52,11 @@ class _QosEnum(Enum):
             except ValueError:
                 pass
         raise RecordingInputError(field, value, cls._allowed())
+
+    @property
+    def code(self) -> int:
+        """The rmw integer code (rmw/types.h; rclpy's policy enums use the same values)."""
+        return _INT_CODES[type(self).__name__][self.value]
 
     @classmethod
     def _allowed(cls) -> str:
@@ -121,8 +128,14 @@ class QosDuration:
     def to_dict(self) -> dict[str, int]:
         return {"sec": self.sec, "nsec": self.nsec}
 
+    @property
+    def ns(self) -> int:
+        return self.sec * 1_000_000_000 + self.nsec
+
 
 INFINITE = QosDuration(9223372036, 854775807)
+UNSPECIFIED = QosDuration(0, 0)
+"""RMW_DURATION_UNSPECIFIED: the rmw's default (what an rclpy QoSProfile holds unless set)."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +199,15 @@ class QosProfile:
 
 
 DEFAULT_QOS = QosProfile()
+
+
+def keep_last(reliability: Reliability, depth: int, durability: Durability = Durability.VOLATILE) -> QosProfile:
+    """KEEP_LAST ``depth`` with the given reliability and durability, every other policy the rmw
+    default (unspecified durations, system-default liveliness: what ``rclpy.qos.QoSProfile(depth=...)``
+    leaves them)."""
+    return QosProfile(history=History.KEEP_LAST, depth=depth, reliability=reliability, durability=durability,
+                      deadline=UNSPECIFIED, lifespan=UNSPECIFIED, liveliness=Liveliness.SYSTEM_DEFAULT,
+                      liveliness_lease_duration=UNSPECIFIED)
 
 
 def qos_to_dicts(profiles: Iterable[QosProfile]) -> list[dict[str, Any]]:

@@ -16,6 +16,8 @@ from typing import Any, Callable, Mapping
 import yaml
 
 from .. import MSGS_SPEC_DIR
+from ..recording.qos import QosProfile, keep_last
+from ..recording.qos import Reliability as RecReliability
 from .errors import ContractError
 
 __all__ = [
@@ -52,14 +54,17 @@ class QosSpec:
     reliability: Reliability
     depth: int
 
-    def to_rclpy(self) -> Any:
-        """The rclpy QoSProfile (KEEP_LAST, VOLATILE)."""
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    def to_profile(self) -> QosProfile:
+        """The profile in the recording layer's (rosbag2's) form: KEEP_LAST ``depth``, VOLATILE,
+        the rest the rmw default."""
+        rel = RecReliability.RELIABLE if self.reliability is Reliability.RELIABLE else RecReliability.BEST_EFFORT
+        return keep_last(rel, self.depth)
 
-        rel = (ReliabilityPolicy.RELIABLE if self.reliability is Reliability.RELIABLE
-               else ReliabilityPolicy.BEST_EFFORT)
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth, reliability=rel,
-                          durability=DurabilityPolicy.VOLATILE)
+    def to_rclpy(self) -> Any:
+        """The rclpy QoSProfile (``ros.qos.to_rclpy`` of ``to_profile``)."""
+        from .qos import to_rclpy          # rclpy only when a node asks
+
+        return to_rclpy(self.to_profile())
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from typing import Any, Mapping
 
 from .contract import Contract, Direction, message_class
 from .errors import RecordingUnavailable
-from .recorder import offered_qos
+from .qos import offered_qos
 
 __all__ = ["RecordSink"]
 

@@ -9,66 +9,16 @@ log_time = the DDS reception timestamp, publish_time = the source timestamp.
 
 from __future__ import annotations
 
-import importlib
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from ..recording import BagWriter, RecordingError
-from ..recording.qos import (Durability, History, Liveliness, QosDuration, QosProfile, Reliability)
+from ..recording.qos import Reliability
+from .contract import message_class
+from .qos import offered_qos, subscription_qos
 
-__all__ = ["TopicRecorder", "RecorderStats", "qos_from_rclpy", "offered_qos", "subscription_qos", "message_class"]
-
-
-def message_class(msgtype: str) -> type:
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-def _duration(d: Any) -> QosDuration:
-    ns = int(getattr(d, "nanoseconds", 0))
-    return QosDuration.from_ns(min(ns, 2**63 - 1))
-
-
-def qos_from_rclpy(q: Any) -> QosProfile:
-    """Our QosProfile from an rclpy QoSProfile (as the graph reports a publisher's)."""
-    return QosProfile(
-        history=History.parse(int(q.history), "history"),
-        depth=int(q.depth),
-        reliability=Reliability.parse(int(q.reliability), "reliability"),
-        durability=Durability.parse(int(q.durability), "durability"),
-        deadline=_duration(q.deadline),
-        lifespan=_duration(q.lifespan),
-        liveliness=Liveliness.parse(int(q.liveliness), "liveliness"),
-        liveliness_lease_duration=_duration(q.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
-    )
-
-
-def offered_qos(node: Any, topic: str, *, own: bool = False) -> tuple[QosProfile, ...]:
-    """The QoS profiles the publishers of ``topic`` offer, as the ROS graph reports them
-    (``get_publishers_info_by_topic``, what rosbag2's recorder stores: rosbag2_transport
-    recorder.cpp ``offered_qos_profiles_for_topic``).  ``own``: only ``node``'s own publishers.
-    Fast DDS reports history UNKNOWN and depth 0 for every endpoint (history and depth are
-    not part of DDS discovery); rosbag2 stores them so, and so do we."""
-    infos = node.get_publishers_info_by_topic(topic)
-    if own:
-        me = (node.get_name(), node.get_namespace())
-        infos = [i for i in infos if (i.node_name, i.node_namespace) == me]
-    return tuple(qos_from_rclpy(i.qos_profile) for i in infos)
-
-
-def subscription_qos(offered: Sequence[QosProfile], depth: int = 100) -> Any:
-    """A reader QoS that matches all offered writer profiles (rosbag2's adaptive rule)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    best_effort = any(p.reliability is Reliability.BEST_EFFORT for p in offered)
-    transient = bool(offered) and all(p.durability is Durability.TRANSIENT_LOCAL for p in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
-    )
+__all__ = ["TopicRecorder", "RecorderStats"]
 
 
 @dataclass(frozen=True)
@@ -135,7 +85,7 @@ class TopicRecorder:
         for topic, sub in list(self._subs.items()):
             if self._best_effort[topic]:
                 continue
-            offered = [qos_from_rclpy(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic)]
+            offered = offered_qos(self.node, topic)
             if any(p.reliability is Reliability.BEST_EFFORT for p in offered):
                 self.node.destroy_subscription(sub)
                 self._best_effort[topic] = True

@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ..recording import BagReader, RecordingError
-from ..recording.qos import Durability, QosProfile, Reliability
+from ..recording.qos import Reliability, keep_last
 from .contract import GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
+from .qos import publisher_qos, to_rclpy
 
 __all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "target_names", "INPUT_TOPICS"]
 
@@ -91,22 +92,9 @@ def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None
     return out
 
 
-def _publisher_qos(profiles: Sequence[QosProfile]) -> Any:
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    p = profiles[0] if profiles else QosProfile()
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(p.depth, 10),
-        reliability=ReliabilityPolicy.BEST_EFFORT if p.reliability is Reliability.BEST_EFFORT
-        else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if p.durability is Durability.TRANSIENT_LOCAL
-        else DurabilityPolicy.VOLATILE)
-
-
 def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
                should_stop: Callable[[], bool] = lambda: False,
                log: Callable[[str], None] | None = None) -> ReplayStats:
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
     say = log or (lambda s: node.get_logger().info(s))
@@ -123,11 +111,10 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
             cls = message_class(info.msgtype)
         except (ImportError, AttributeError, ValueError) as exc:
             raise RecordingError(f"cannot publish {t}: type {info.msgtype!r} is not installed ({exc})") from None
-        pubs[t] = node.create_publisher(cls, names[t], _publisher_qos(info.qos))
+        pubs[t] = node.create_publisher(cls, names[t], publisher_qos(info.qos))
     clock_pub = None
     if options.clock_hz:
-        clock_pub = node.create_publisher(Clock, "/clock",
-                                          QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        clock_pub = node.create_publisher(Clock, "/clock", to_rclpy(keep_last(Reliability.BEST_EFFORT, 1)))
 
     # Discovery: start when every publisher has a subscriber, or after wait_s.
     deadline = time.monotonic() + options.wait_s
