@@ -2,6 +2,7 @@
 
 from .cdr import fix_cdr, prepare_cdr, serialize_cdr
 from .errors import BagFormatError, CdrError, RecordingError, RecordingInputError, SchemaError
+from .node_record import GROUP_KIND, METADATA_NAME, GroupRecord, MetaKey, NodeRecord, read_node_record
 from .qos import DEFAULT_QOS, QosProfile, dump_qos_yaml, parse_qos
 from .reader import BagMessage, BagReader, TopicInfo
 from .recover import RecoverSummary, recover
@@ -15,5 +16,6 @@ __all__ = [
     "serialize_cdr", "fix_cdr", "prepare_cdr",
     "QosProfile", "DEFAULT_QOS", "dump_qos_yaml", "parse_qos",
     "definition_text", "type_hash",
+    "METADATA_NAME", "GROUP_KIND", "MetaKey", "NodeRecord", "GroupRecord", "read_node_record",
     "RecordingError", "RecordingInputError", "SchemaError", "CdrError", "BagFormatError",
 ]

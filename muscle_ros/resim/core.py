@@ -23,6 +23,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..recording.cdr_decode import decode_cdr
+from ..recording.node_record import METADATA_NAME
 from .errors import CompareError
 from ..recording.reader import BagReader
 
@@ -174,11 +175,11 @@ def clean(x: Any) -> Any:
 
 def json_field(meta: dict[str, str], key: str, path: Path) -> Any:
     if key not in meta:
-        raise CompareError(f"{path}: metadata 'muscle_ros' has no {key!r} (keys: {sorted(meta)})")
+        raise CompareError(f"{path}: metadata {METADATA_NAME!r} has no {str(key)!r} (keys: {sorted(meta)})")
     try:
         return json.loads(meta[key])
     except ValueError as exc:
-        raise CompareError(f"{path}: metadata muscle_ros.{key} is not JSON ({exc})") from None
+        raise CompareError(f"{path}: metadata {METADATA_NAME}.{key} is not JSON ({exc})") from None
 
 
 def stamp_values(reader: BagReader, topic: str | None, extract: Callable[[dict[str, Any]], Any]) -> dict[int, Any]:

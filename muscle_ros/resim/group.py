@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..recording.errors import RecordingError
+from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from .errors import CompareError
 from ..recording.reader import BagReader
 from .core import (Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values,
@@ -47,10 +48,10 @@ class GroupComparison:
 
 def is_group_bag(path: "str | os.PathLike[str]") -> bool:
     try:
-        meta = BagReader(path).metadata.get("muscle_ros") or {}
+        meta = BagReader(path).metadata.get(METADATA_NAME) or {}
     except RecordingError:
         return False
-    return meta.get("kind") == "group"
+    return meta.get(MetaKey.KIND) == GROUP_KIND
 
 
 def _rows(names: list[str], layout: list[str], what: str, path: Path) -> np.ndarray:
@@ -76,12 +77,12 @@ def _load(path: Path, batched: bool) -> GroupComparison:
     from ..model import chain_from_dict
 
     reader = BagReader(path)
-    meta = reader.metadata.get("muscle_ros")
-    if meta is None or meta.get("kind") != "group":
+    meta = reader.metadata.get(METADATA_NAME)
+    if meta is None or meta.get(MetaKey.KIND) != GROUP_KIND:
         raise CompareError(f"{path}: not a muscle group recording (metadata muscle_ros.kind must be 'group')")
-    muscles = json_field(meta, "muscles", path)
-    layout = json_field(meta, "applied_input_layout", path)
-    rate_hz = float(json_field(meta, "rate_hz", path))
+    muscles = json_field(meta, MetaKey.MUSCLES, path)
+    layout = json_field(meta, MetaKey.APPLIED_INPUT_LAYOUT, path)
+    rate_hz = float(json_field(meta, MetaKey.RATE_HZ, path))
     names = [str(mu["name"]) for mu in muscles]
     if list(layout.get("rows", [])) != names or tuple(layout.get("columns", ())) != APPLIED_FIELDS:
         raise CompareError(f"{path}: applied_input_layout {layout} does not match the muscles {names} "

@@ -11,7 +11,6 @@ node (the loop thread takes the array inputs itself at the start of each tick).
 from __future__ import annotations
 
 import collections
-import json
 import os
 import sys
 import time
@@ -28,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ..model import ConfigError
+from ..recording.node_record import GroupRecord
 from .buffers import float_view
 from .contract import (
     APPLIED_INPUT,
@@ -331,17 +331,15 @@ class MuscleGroupNode(TickingNode, Node):
         arr.status = group_statuses(self, rec_err, self._wrong_type_publishers())
         self._publish_diagnostics_array(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], arr)
 
-    def _metadata(self) -> dict[str, Any]:
+    def _metadata(self) -> GroupRecord:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""
         g = self.gparams
         muscles = [{"name": s.name, "chain": c.to_dict(), "solver": s.params.solver.value,
                     "drive": s.params.drive.value, "parameters": s.params.as_ros()}
                    for s, c in zip(g.muscles, self.chains, strict=False)]
-        return {"node": self.get_fully_qualified_name(), "kind": "group",
-                "parameters": json.dumps(g.as_ros()), "muscles": json.dumps(muscles),
-                "applied_input_layout": json.dumps({"rows": list(g.names), "columns": list(APPLIED_NAMES)}),
-                "rate_hz": json.dumps(g.node.rate_hz), "contract_section": "group",
-                "contract_version": str(self.contract.version)}
+        return GroupRecord(node=self.get_fully_qualified_name(), parameters=g.as_ros(), muscles=muscles,
+                           applied_columns=APPLIED_NAMES, rate_hz=g.node.rate_hz,
+                           contract_version=self.contract.version)
 
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:

@@ -12,7 +12,6 @@ hands the inputs back to the executor (for comparisons only).
 from __future__ import annotations
 
 import os
-import json
 import sys
 import time
 from typing import Any, Callable, ClassVar, Sequence
@@ -26,6 +25,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from ..recording.node_record import NodeRecord
 from .buffers import float_view
 from .contract import (
     APPLIED_INPUT,
@@ -359,13 +359,10 @@ class MuscleNode(TickingNode, Node):
         arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
         self._publish_diagnostics_array(DIAGNOSTICS, self.pubs[DIAGNOSTICS], arr)
 
-    def _metadata(self) -> dict[str, Any]:
-        desc = dict(self.core.stepper.description)
-        return {"node": self.get_fully_qualified_name(),
-                "parameters": json.dumps(self.params.as_ros()),
-                "chain": json.dumps(self.chain.to_dict()),
-                "model": json.dumps(desc, default=str),
-                "contract_version": str(self.contract.version)}
+    def _metadata(self) -> NodeRecord:
+        return NodeRecord(node=self.get_fully_qualified_name(), parameters=self.params.as_ros(),
+                          chain=self.chain.to_dict(), model=dict(self.core.stepper.description),
+                          contract_version=self.contract.version)
 
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:

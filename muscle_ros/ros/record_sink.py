@@ -18,11 +18,11 @@ diagnostics; further writes are dropped and publishing goes on.
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from typing import Any, Mapping
 
+from ..recording.node_record import METADATA_NAME, GroupRecord, NodeRecord
 from .contract import Contract, Direction, message_class
 from .errors import RecordingUnavailable
 from .qos import offered_qos
@@ -35,7 +35,7 @@ _GRAPH_WAIT_S = 0.01
 
 class RecordSink:
     def __init__(self, path: str, contract: Contract, resolved: Mapping[str, str],
-                 metadata: Mapping[str, Any], compression: str = "zstd", *, node: Any,
+                 metadata: NodeRecord | GroupRecord, compression: str = "zstd", *, node: Any,
                  max_duration_s: float = 0.0, max_size_mb: float = 0.0) -> None:
         from ..recording import BagWriter, RecordingError, prepare_cdr, serialize_cdr   # only when recording
 
@@ -70,8 +70,7 @@ class RecordSink:
 
             self._timer = node.create_timer(_DISCOVERY_PERIOD_S, self._discover,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._w.add_metadata("muscle_ros", {k: v if isinstance(v, str) else json.dumps(v, default=str)
-                                            for k, v in metadata.items()})
+        self._w.add_metadata(METADATA_NAME, metadata.to_record())
 
     def _offered(self, topic: str) -> list[Any]:
         try:

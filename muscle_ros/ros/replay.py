@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ..recording import BagReader, RecordingError
+from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.qos import Reliability, keep_last
 from .contract import GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
 from .qos import publisher_qos, to_rclpy
@@ -62,9 +63,9 @@ class ReplayStats:
 
 
 def default_topics(reader: BagReader) -> list[str]:
-    meta = reader.metadata.get("muscle_ros")
+    meta = reader.metadata.get(METADATA_NAME)
     if meta is not None:
-        if meta.get("kind") == "group":
+        if meta.get(MetaKey.KIND) == GROUP_KIND:
             inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in GROUP_INPUT_TOPICS)]
         else:
             inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
@@ -77,7 +78,7 @@ def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None
     """Bag topic -> the name to publish it on: itself, or moved from the recorded node's namespace."""
     if namespace is None:
         return {t: t for t in topics}
-    fqn = (reader.metadata.get("muscle_ros") or {}).get("node", "")
+    fqn = (reader.metadata.get(METADATA_NAME) or {}).get(MetaKey.NODE, "")
     if not fqn.startswith("/"):
         raise RecordingError(f"{reader.path}: --namespace needs a muscle_ros recording (its metadata names the "
                              "recorded node); remap single topics with --ros-args -r FROM:=TO")
