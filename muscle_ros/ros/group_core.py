@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model import Chain, Drive
+from .contract import JOINT_STATES
 from .core import APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
@@ -195,7 +196,7 @@ class GroupCore:
         if chk.joints_ok.all():
             return Verdict.ACCEPTED
         bad = [(jn.joints[j], float(qj[j])) for j in np.flatnonzero(~chk.joints_ok)]
-        self.last_problem = ("/joint_states: " + ", ".join(f"{n}={q!r}" for n, q in bad[:5])
+        self.last_problem = (f"{JOINT_STATES}: " + ", ".join(f"{n}={q!r}" for n, q in bad[:5])
                              + " rejected (missing, not finite or x_0 beyond the limit); last good angle held")
         if chk.missing.any():
             return Verdict.REJECTED_MISSING
