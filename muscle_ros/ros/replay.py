@@ -22,13 +22,13 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ..recording import BagReader, RecordingError
-from ..recording.qos import Durability, QosProfile, Reliability
-from .recorder import message_class
+from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
+from ..recording.qos import Reliability, keep_last
+from .contract import GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
+from .qos import publisher_qos, to_rclpy
 
 __all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "target_names", "INPUT_TOPICS"]
 
-INPUT_TOPICS = ("external_force", "activation", "insertion_displacement")
-GROUP_INPUT_TOPICS = tuple(f"muscles/{t}" for t in INPUT_TOPICS)
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,9 @@ class ReplayStats:
 
 
 def default_topics(reader: BagReader) -> list[str]:
-    meta = reader.metadata.get("muscle_ros")
+    meta = reader.metadata.get(METADATA_NAME)
     if meta is not None:
-        if meta.get("kind") == "group":
+        if meta.get(MetaKey.KIND) == GROUP_KIND:
             inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in GROUP_INPUT_TOPICS)]
         else:
             inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
@@ -78,7 +78,7 @@ def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None
     """Bag topic -> the name to publish it on: itself, or moved from the recorded node's namespace."""
     if namespace is None:
         return {t: t for t in topics}
-    fqn = (reader.metadata.get("muscle_ros") or {}).get("node", "")
+    fqn = (reader.metadata.get(METADATA_NAME) or {}).get(MetaKey.NODE, "")
     if not fqn.startswith("/"):
         raise RecordingError(f"{reader.path}: --namespace needs a muscle_ros recording (its metadata names the "
                              "recorded node); remap single topics with --ros-args -r FROM:=TO")
@@ -93,22 +93,9 @@ def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None
     return out
 
 
-def _publisher_qos(profiles: Sequence[QosProfile]) -> Any:
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    p = profiles[0] if profiles else QosProfile()
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(p.depth, 10),
-        reliability=ReliabilityPolicy.BEST_EFFORT if p.reliability is Reliability.BEST_EFFORT
-        else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if p.durability is Durability.TRANSIENT_LOCAL
-        else DurabilityPolicy.VOLATILE)
-
-
 def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
                should_stop: Callable[[], bool] = lambda: False,
                log: Callable[[str], None] | None = None) -> ReplayStats:
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
     say = log or (lambda s: node.get_logger().info(s))
@@ -125,11 +112,10 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
             cls = message_class(info.msgtype)
         except (ImportError, AttributeError, ValueError) as exc:
             raise RecordingError(f"cannot publish {t}: type {info.msgtype!r} is not installed ({exc})") from None
-        pubs[t] = node.create_publisher(cls, names[t], _publisher_qos(info.qos))
+        pubs[t] = node.create_publisher(cls, names[t], publisher_qos(info.qos))
     clock_pub = None
     if options.clock_hz:
-        clock_pub = node.create_publisher(Clock, "/clock",
-                                          QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        clock_pub = node.create_publisher(Clock, "/clock", to_rclpy(keep_last(Reliability.BEST_EFFORT, 1)))
 
     # Discovery: start when every publisher has a subscriber, or after wait_s.
     deadline = time.monotonic() + options.wait_s

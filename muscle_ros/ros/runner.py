@@ -16,8 +16,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
-from .errors import ParameterError, RecordingUnavailable
 from ..shutdown import SPIN_TIMEOUT_S, StopRequest
+from .errors import ContractError, ParameterError, RecordingUnavailable
 
 __all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "MAX_DOMAIN_ID", "domain_id_error", "managed_flag", "release_context",
            "run_node"]
@@ -33,7 +33,7 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
     """Run one node until stopped; ``--managed`` (before ``--ros-args``) selects ``managed``.
     ``stop``: the handlers the entry point installed before its imports (muscle_ros.entry);
     a signal already seen there ends the run before the node is built.
-    Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters at start)."""
+    Returns the exit code: 0, 1 (the tick loop failed) or 2 (bad parameters or msgs_spec at start)."""
     argv = list(sys.argv if args is None else [label, *args])
     is_managed, argv = managed_flag(argv)
     stop = stop or StopRequest()    # first: a signal during start-up also means an ordered stop
@@ -52,7 +52,7 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
     try:
         try:
             node = (managed if is_managed else plain)(stop.request)
-        except (ParameterError, RecordingUnavailable) as exc:
+        except (ParameterError, ContractError, RecordingUnavailable) as exc:
             print(f"muscle_ros {label}: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAM
         executor = node.make_executor()
