@@ -81,6 +81,9 @@ def test_batch_equals_single_steppers(group, rate, seed) -> None:
         single = np.stack(outs_s[:, i])
         got = np.stack(outs_b[:, i])
         assert_close(got, single, np.abs(single).max(axis=0), f"muscle {i} {group[i][0].name} {group[i][1]}")
+        # stronger than required: one BLAS gemv per muscle map, the call Stepper.step makes,
+        # so the outputs are bitwise equal (group recordings re-simulate exactly either way)
+        assert np.array_equal(got, single), f"muscle {i} not bitwise"
 
 
 def test_state_access_and_errors() -> None:

@@ -90,68 +90,66 @@ class BatchStepper:
         keys: dict[tuple[int, int], list[int]] = {}
         for i in range(m):
             keys.setdefault((int(rows[i]), int(cols[i])), []).append(i)
-        x_base = np.zeros(m, dtype=np.intp)
-        r_base = np.zeros(m, dtype=np.intp)
-        xo = ro = 0
-        for (r, c), members in keys.items():
+        # one block of r entries per muscle (group-major, muscle order inside a group) in each of
+        # two buffers; a step reads [z; u] from the first c entries of every block of one buffer
+        # and writes [z'; out] over the whole block of the other (the parity flips every step)
+        base = np.zeros(m, dtype=np.intp)
+        size = 0
+        for (r, _c), members in keys.items():
             for i in members:
-                x_base[i], r_base[i] = xo, ro
-                xo, ro = xo + c, ro + r
-        self._x = np.zeros(xo)
-        self._r = np.zeros(ro)
-        self._groups: list[tuple[Array, Array, Array]] = []       # (active maps, X view, R view)
+                base[i] = size
+                size += r
+        self._buf = (np.zeros(size), np.zeros(size))
+        self._p = 0                                               # buffer holding [z; u] of the next step
+        self._groups: tuple[list[tuple[Array, Array, Array]], ...] = ([], [])   # per parity: (maps, X, R)
         self._stacks: list[tuple[Index, Array, Array]] = []       # (members, force maps, displacement maps)
         for (r, c), members in keys.items():
-            k, x0, r0 = len(members), int(x_base[members[0]]), int(r_base[members[0]])
+            k, b0 = len(members), int(base[members[0]])
             mf = np.ascontiguousarray(np.stack([steppers[i]._maps[Drive.FORCE] for i in members]))
             md = np.ascontiguousarray(np.stack([steppers[i]._maps[Drive.DISPLACEMENT] for i in members]))
-            xv = self._x[x0:x0 + k * c].reshape(k, c, 1)
-            rv = self._r[r0:r0 + k * r].reshape(k, r, 1)
-            self._groups.append((mf.copy(), xv, rv))
+            active = mf.copy()
+            views = [(np.lib.stride_tricks.as_strided(buf[b0:b0 + k * r], (k, c, 1), (8 * r, 8, 8)),
+                      buf[b0:b0 + k * r].reshape(k, r, 1)) for buf in self._buf]
+            self._groups[0].append((active, views[0][0], views[1][1]))
+            self._groups[1].append((active, views[1][0], views[0][1]))
             self._stacks.append((np.asarray(members, dtype=np.intp), mf, md))
 
         ix0 = np.array([s._ix0 for s in steppers], dtype=np.intp)
         iv0 = np.array([s._iv0 for s in steppers], dtype=np.intp)
-        self._i_f = x_base + self.nz                 # P_zew slot in X
-        self._i_a = self._i_f + 1                    # activation slot in X
-        self._i_x0 = x_base + ix0                    # x0 state in X
-        self._i_v0 = x_base + iv0                    # v0 state in X
-        self._r_x0 = r_base + ix0                    # x0 state in R
-        self._r_ox0 = r_base + self.nz               # published x0 (out row 0) in R
-        self._x_base, self._r_base = x_base, r_base
+        self._i_f = base + self.nz                   # P_zew slot; also published x0 (out row 0) after a step
+        self._i_a = self._i_f + 1                    # activation slot
+        self._i_x0 = base + ix0                      # x0 state
+        self._i_v0 = base + iv0                      # v0 state
+        self._base = base
+        self._f = np.zeros(m)                        # P_zew per muscle this step (0 in displacement drive)
 
-        # gather R -> T = [states | x0 v0 p_kurcz f_origin | surface x | surface v | surface f]
-        out0 = r_base + self.nz                       # out vector start in R
+        # gather of the written buffer -> T = [x0 v0 p_kurcz f_origin | surface x | surface v | surface f]
+        out0 = base + self.nz                         # out vector start in a block
         n, off = self.n, self.offsets
         pts = _ranges(out0, n)                        # x_j rows of every muscle, muscle-major
-        state_src = _ranges(r_base, self.nz)
-        gather = np.concatenate([state_src, out0, out0 + n, out0 + 3 * n, out0 + 3 * n + 1,
+        gather = np.concatenate([out0, out0 + n, out0 + 3 * n, out0 + 3 * n + 1,
                                  pts, pts + np.repeat(n, n), pts + np.repeat(2 * n, n)])
         self._gather = gather.astype(np.intp)
-        self._state_dst = _ranges(x_base, self.nz)
-        ns, total = len(state_src), int(off[-1])
+        total = int(off[-1])
         self._t = np.zeros(len(gather))
         t = self._t
-        self._t_state = t[:ns]
-        self.x0, self.v0 = t[ns:ns + m], t[ns + m:ns + 2 * m]
-        self.p_kurcz, self.f_origin = t[ns + 2 * m:ns + 3 * m], t[ns + 3 * m:ns + 4 * m]
-        s0 = ns + 4 * m
-        self.outputs = t[ns:]        # all published outputs: x0, v0, p_kurcz, f_origin, surface x, v, f
+        self.outputs = t             # all published outputs: x0, v0, p_kurcz, f_origin, surface x, v, f
+        self.x0, self.v0 = t[:m], t[m:2 * m]
+        self.p_kurcz, self.f_origin = t[2 * m:3 * m], t[3 * m:4 * m]
+        s0 = 4 * m
         self.surface_x = t[s0:s0 + total]
         self.surface_v = t[s0 + total:s0 + 2 * total]
         self.surface_f = t[s0 + 2 * total:s0 + 3 * total]
         self.steps = np.zeros(m, dtype=np.int64)
         self.time = np.zeros(m)
-        # owners of every X / R / T entry, for masked resets
-        self._x_owner = self._owner(x_base, cols, len(self._x))
-        self._r_owner = self._owner(r_base, rows, len(self._r))
-        self._t_owner = np.concatenate([np.repeat(np.arange(m), self.nz), np.tile(np.arange(m), 4),
-                                        np.tile(np.repeat(np.arange(m), n), 3)])
+        # owners of every buffer / T entry, for masked resets
+        self._owner = self._owners(base, rows, size)
+        self._t_owner = np.concatenate([np.tile(np.arange(m), 4), np.tile(np.repeat(np.arange(m), n), 3)])
         self._pattern = b""
         self._set_pattern(np.zeros(m, dtype=np.int8))
 
     @staticmethod
-    def _owner(base: Index, length: Index, size: int) -> Index:
+    def _owners(base: Index, length: Index, size: int) -> Index:
         owner = np.empty(size, dtype=np.intp)
         owner[_ranges(base, length)] = np.repeat(np.arange(len(base)), length)
         return owner
@@ -174,17 +172,19 @@ class BatchStepper:
         if bad.size:
             raise ConfigError(f"drive[{int(bad[0])}]", f"code {int(drive[bad[0]])}", "0 (force), 1 (displacement)")
         disp = drive == 1
-        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups, strict=True):
+        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups[0], strict=True):
             sel = disp[members][:, None, None]
             np.copyto(active, md, where=sel)
             np.copyto(active, mf, where=~sel)
-        force_idx, disp_idx = np.flatnonzero(~disp), np.flatnonzero(disp)
-        self._x[self._i_f[disp_idx]] = 0.0            # Stepper: P_zew := 0 in displacement drive
+        disp_idx = np.flatnonzero(disp)
+        self._f[disp_idx] = 0.0                       # Stepper: P_zew := 0 in displacement drive
         self._all_force = disp_idx.size == 0
-        self._force_idx, self._disp_idx = force_idx, disp_idx
-        self._if_force = self._i_f[force_idx]
+        self._force_mask = ~disp
+        self._disp_idx = disp_idx
         self._ix0_disp, self._iv0_disp = self._i_x0[disp_idx], self._i_v0[disp_idx]
-        self._rx0_disp, self._rox0_disp = self._r_x0[disp_idx], self._r_ox0[disp_idx]
+        # after the product: x0 state and published x0 := x_cmd
+        self._x0_dst = np.concatenate([self._i_x0[disp_idx], self._i_f[disp_idx]])
+        self._x0_src = np.concatenate([disp_idx, disp_idx])
         self._pattern = drive.astype(np.int8).tobytes()
 
     # -- stepping --------------------------------------------------------------
@@ -204,40 +204,40 @@ class BatchStepper:
             self._set_pattern(d)
         # fancy setitem, and take without bounds mode: np.put / take(mode="raise")
         # buffer and check every element (measured 3-5x slower at 100 muscles)
-        x, r = self._x, self._r
+        p = self._p
+        x, r = self._buf[p], self._buf[1 - p]
         if self._all_force:
             x[self._i_f] = f
         else:
-            if self._force_idx.size:
-                x[self._if_force] = f[self._force_idx]
-            xd = xc[self._disp_idx]
-            v = np.subtract(xd, x[self._ix0_disp])
+            np.copyto(self._f, f, where=self._force_mask)
+            x[self._i_f] = self._f
+            v = np.subtract(xc[self._disp_idx], x[self._ix0_disp])
             np.multiply(v, self.rate_hz, out=v)
             x[self._iv0_disp] = v
         x[self._i_a] = a
         matmul = np.matmul
-        for maps, xv, rv in self._groups:
+        for maps, xv, rv in self._groups[p]:
             matmul(maps, xv, out=rv)
         if not self._all_force:
-            r[self._rx0_disp] = xd                    # x0 state and published x0 := x_cmd
-            r[self._rox0_disp] = xd
+            r[self._x0_dst] = xc[self._x0_src]
         np.take(r, self._gather, out=self._t, mode="wrap")      # indices are in range by construction
-        x[self._state_dst] = self._t_state
+        self._p = 1 - p
         np.add(self.steps, 1, out=self.steps)
         np.multiply(self.steps, self.dt, out=self.time)
 
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         """Back to rest (zero state and outputs, time 0) for the muscles in ``mask`` (all if None)."""
         if mask is None:
-            for arr in (self._x, self._r, self._t, self.time):
+            for arr in (*self._buf, self._t, self.time):
                 arr[:] = 0.0
             self.steps[:] = 0
             return
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self.m,):
             raise ConfigError("mask", f"shape {mask.shape}", f"one flag per muscle, shape ({self.m},)")
-        self._x[mask[self._x_owner]] = 0.0
-        self._r[mask[self._r_owner]] = 0.0
+        sel = mask[self._owner]
+        for buf in self._buf:
+            buf[sel] = 0.0
         self._t[mask[self._t_owner]] = 0.0
         self.steps[mask] = 0
         self.time[mask] = 0.0
@@ -251,19 +251,19 @@ class BatchStepper:
     def out(self, i: int) -> Array:
         """Muscle i's output vector in ``Stepper.out`` layout (3n + 2), a copy."""
         i = self._check(i)
-        start = int(self._r_base[i] + self.nz[i])
-        return self._r[start:start + 3 * int(self.n[i]) + 2].copy()
+        start = int(self._base[i] + self.nz[i])
+        return self._buf[self._p][start:start + 3 * int(self.n[i]) + 2].copy()
 
     def state(self, i: int) -> Array:
         """Muscle i's state vector (as ``Stepper.state``), a copy."""
         i = self._check(i)
-        start = int(self._x_base[i])
-        return self._x[start:start + int(self.nz[i])].copy()
+        start = int(self._base[i])
+        return self._buf[self._p][start:start + int(self.nz[i])].copy()
 
     def set_state(self, i: int, z: Array) -> None:
         i = self._check(i)
         z = np.asarray(z, dtype=np.float64)
         if z.shape != (int(self.nz[i]),):
             raise ConfigError("state", f"shape {z.shape}", f"shape ({int(self.nz[i])},) for muscle {i}")
-        start = int(self._x_base[i])
-        self._x[start:start + int(self.nz[i])] = z
+        start = int(self._base[i])
+        self._buf[self._p][start:start + int(self.nz[i])] = z

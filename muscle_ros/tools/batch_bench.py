@@ -62,7 +62,7 @@ def _layouts(batch: BatchStepper) -> dict[str, Callable[[], None]]:
     """The product alone, for each layout considered (force maps)."""
     import scipy.sparse as sp
 
-    groups = batch._groups
+    groups = batch._groups[0]
 
     def grouped() -> None:
         for maps, xv, rv in groups:
@@ -96,7 +96,7 @@ def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, r
                      step: Callable[..., None] = step) -> None:
             step(f, a, x, d)
 
-        row: dict[str, Any] = {"muscles": m, "shape_groups": len(batch._groups),
+        row: dict[str, Any] = {"muscles": m, "shape_groups": len(batch._groups[0]),
                                "step": _stats(_runs(one_step, calls, runs), m)}
         if layouts:
             row["product_only"] = {name: _stats(_runs(fn, calls, runs), m) for name, fn in _layouts(batch).items()}
