@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from muscle_ros.model import (BatchStepper, ConfigError, Drive, Scenario, chain_from_dict, form, form_names,
                               make_stepper, simulate, simulate_many)
-from muscle_ros.model.compare import compare_form, compare_forms
+from muscle_ros.model.compare import compare_form, compare_forms, max_relative_difference
 
 DRIVES = (Drive.FORCE, Drive.DISPLACEMENT)
 
@@ -144,3 +144,5 @@ def test_batched_compare_equals_per_form_compare() -> None:
             # values equal to 1e-12 relative move (DES-IDE)/DES·100 by at most ~2e-10 %
             assert abs(v["error_percent"] - w["error_percent"]) <= 2e-10
         assert abs(c.max_rel_dynamic_error - single.max_rel_dynamic_error) <= 2e-12
+        # the batched all-forms difference is the per-pair function's number exactly
+        assert c.max_rel_dynamic_error == max_relative_difference(c.des, c.ide)

@@ -6,11 +6,14 @@ from dataclasses import dataclass
 from typing import Any, Iterable, TypedDict
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .chain import Chain, form
 from .scenario import Scenario
 from .simulate import SimulationResult, simulate, simulate_many
 from .types import Solver
+
+Array = NDArray[np.float64]
 
 __all__ = ["FormComparison", "PhaseComparison", "compare_form", "compare_forms", "relative_error_percent"]
 
@@ -44,6 +47,50 @@ def max_relative_difference(a: SimulationResult, b: SimulationResult) -> float:
     return worst
 
 
+def _signals(r: SimulationResult) -> tuple[Array, ...]:
+    return r.x, r.v, r.element_force, r.p_kurcz, r.f_origin
+
+
+def _batched_max_relative_differences(pairs: list[tuple[SimulationResult, SimulationResult]],
+                                      chunk_rows: int = 256) -> list[float] | None:
+    """``max_relative_difference`` of every pair at once when all signals are columns of one
+    history array (``simulate_many``'s results): the same numbers, without reading strided
+    columns of a wide array one by one.  None when the results are laid out otherwise."""
+    hist = pairs[0][0].x.base if pairs else None
+    if not (isinstance(hist, np.ndarray) and hist.ndim == 2 and hist.dtype == np.float64
+            and hist.flags.c_contiguous):
+        return None
+    h0, row = hist.ctypes.data, hist.strides[0]
+    width = hist.shape[1]
+    cd: list[Any] = []
+    ci: list[Any] = []
+    starts = []
+    for a, b in pairs:
+        starts.append(sum(len(c) for c in cd))
+        for sa, sb in zip(_signals(a), _signals(b), strict=True):
+            cols = []
+            for arr in (sa, sb):
+                if arr.base is not hist or arr.strides[0] != row or (arr.ndim == 2 and arr.strides[1] != 8):
+                    return None
+                c0 = (arr.ctypes.data - h0) // 8
+                cols.append(np.arange(c0, c0 + (arr.shape[1] if arr.ndim == 2 else 1)))
+            if cols[0].size != cols[1].size or cols[0][-1] >= width or cols[1][-1] >= width:
+                return None
+            cd.append(cols[0])
+            ci.append(cols[1])
+    col_d, col_i = np.concatenate(cd), np.concatenate(ci)
+    scale = np.zeros(col_d.size)
+    diff = np.zeros(col_d.size)
+    for r0 in range(0, hist.shape[0], chunk_rows):
+        block = hist[r0:r0 + chunk_rows]
+        da, db = np.take(block, col_d, axis=1), np.take(block, col_i, axis=1)
+        np.maximum(scale, np.max(np.abs(da), axis=0), out=scale)
+        np.maximum(diff, np.max(np.abs(da - db), axis=0), out=diff)
+    ratio = np.zeros(col_d.size)
+    np.divide(diff, scale, out=ratio, where=scale > 0.0)
+    return [float(v) for v in np.maximum.reduceat(ratio, np.asarray(starts))]
+
+
 @dataclass(frozen=True)
 class FormComparison:
     form: str
@@ -67,12 +114,14 @@ def compare_form(chain: Chain, scenario: Scenario, rate_hz: float = 1000.0) -> F
     return _comparison(chain, des, ide)
 
 
-def _comparison(chain: Chain, des: SimulationResult, ide: SimulationResult) -> FormComparison:
+def _comparison(chain: Chain, des: SimulationResult, ide: SimulationResult,
+                max_rel: float | None = None) -> FormComparison:
     phases: dict[str, PhaseComparison] = {}
     for pd, pi in zip(des.phase_values(), ide.phase_values(), strict=True):
         phases[pd.phase] = PhaseComparison(quantity=pd.quantity, des=pd.value, ide=pi.value,
                                            error_percent=relative_error_percent(pd.value, pi.value))
-    return FormComparison(chain.name, phases, max_relative_difference(des, ide), des, ide)
+    return FormComparison(chain.name, phases, max_relative_difference(des, ide) if max_rel is None else max_rel,
+                          des, ide)
 
 
 def compare_forms(names: Iterable[str | Chain], scenario: Scenario, rate_hz: float = 1000.0) -> list[FormComparison]:
@@ -81,4 +130,6 @@ def compare_forms(names: Iterable[str | Chain], scenario: Scenario, rate_hz: flo
     if not chains:
         return []
     runs = simulate_many([c for c in chains for _ in Solver], scenario, [s for _ in chains for s in Solver], rate_hz)
-    return [_comparison(c, runs[2 * i], runs[2 * i + 1]) for i, c in enumerate(chains)]
+    pairs = [(runs[2 * i], runs[2 * i + 1]) for i in range(len(chains))]
+    worst = _batched_max_relative_differences(pairs) or [max_relative_difference(a, b) for a, b in pairs]
+    return [_comparison(c, a, b, w) for c, (a, b), w in zip(chains, pairs, worst, strict=True)]

@@ -29,13 +29,12 @@ def chain_matrices(chain: Chain) -> tuple[Array, Array, Array, Array]:
 
     def tridiag(e: Array) -> Array:
         # element j: +e_j on (j,j); -e_j on (j,j+1),(j+1,j); +e_j on (j+1,j+1) if j+1 < n
-        mat = np.zeros((n, n))
-        for j in range(n):
-            mat[j, j] += e[j]
-            if j + 1 < n:
-                mat[j + 1, j + 1] += e[j]
-                mat[j, j + 1] -= e[j]
-                mat[j + 1, j] -= e[j]
+        diag = np.array(e, dtype=np.float64)
+        diag[1:] += e[:-1]                    # e_j + e_{j-1}: the same sum in either order
+        mat = np.diag(diag)
+        j = np.arange(n - 1)
+        mat[j, j + 1] = -e[:-1]
+        mat[j + 1, j] = -e[:-1]
         return mat
 
     p = np.asarray(chain.internal_force_weights())
