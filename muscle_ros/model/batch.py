@@ -8,30 +8,35 @@ stack and advances each such shape group with ONE ``np.matmul`` of
 with exactly the call ``Stepper.step`` makes through ``np.dot``, so every
 muscle's outputs are bitwise those of its own Stepper.
 
-Layout choice (measured, ``muscle-ros bench`` shows the numbers):
-  * padded single product (every map zero-padded to the largest shape, one
-    matmul or einsum): more work (an M2-DES map is 1/10 of an M3-IDE one),
-    slower from ~100 muscles on, and not bitwise - padding changes OpenBLAS's
-    blocking of the dot products (measured: outputs move by <= 4e-16 of the
-    signal over the complex exertion, inside the 1e-14 requirement);
-  * block-diagonal dense: O(m^2) work, 40x slower at 100 muscles;
-  * scipy.sparse CSR block diagonal: one call but ~2x slower than the grouped
-    stacks, and its row sums are in another order (not bitwise either).
-  Stacked matmul per shape group is fastest from ~100 muscles (at 10 muscles
-  padded is within noise of it: 2 shapes there) and exact by construction;
-  the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE), custom chains add theirs.
+Layout choice (measured; the numbers, dated, are in docs/batch_layout.md and
+``muscle-ros bench`` shows them again):
+  * the per-shape stacked matmul is the fastest product we found and exact by
+    construction.  Padded single products, einsum, multiply-reduce, vecdot,
+    scipy.sparse CSR and a naive compiled loop were all slower at 100 muscles;
+    column-major maps (dgemv_n) are within ~10 % of it and not bitwise.
+  * the product is bound by reading the maps (~420 kB at 100 mixed muscles, about 530
+    doubles per muscle): one plain copy of all maps costs ~0.1-0.15 us per muscle
+    on the 2-core test machine, so about 0.1 us per muscle-step is the floor for
+    any kernel that reads float64 maps, before the per-step overhead.
+  * bitwise equality of a row needs the same matrix in the same call: dropping the
+    out rows that repeat state rows (DES x, v; 15 % of the entries) changes
+    OpenBLAS's row blocking and the low bits of ~half the rows (measured).
+  The 54 forms have 6 shapes (M1/M2/M3 x DES/IDE); custom chains add theirs.
 
-Buffers (flat, group-major, muscle order inside a group):
-  X  inputs  [z; u] per muscle (c entries)    - each group a (k, c) block
-  R  results [z'; out] per muscle (r entries) - each group a (k, r) block
-  T  one gather of R per step: [next states | published outputs]; the public
-     arrays (x0, v0, p_kurcz, f_origin, surface_*) are views of T's tail and
-     the states are put back into X - two fancy-index calls for all muscles.
+Buffers: two flat buffers B0, B1 ("ping-pong"), one block of r entries per muscle
+(group-major, muscle order inside a group).  A step reads [z; u] from the first c
+entries of every block of one buffer (a strided (k, c, 1) view per group) and
+writes [z'; out] over the whole blocks of the other; the next step reads that
+one, so the next state is already in place (no scatter of states).  The input
+slots u = [P_zew, a] share their places with out rows 0-1 of the previous
+product: the published outputs are gathered before the next step writes its
+inputs there.  T: one gather of the written buffer per step, [x0 v0 p_kurcz
+f_origin | surface x | surface v | surface f]; the public arrays are views of T.
 Drives: both drives' stacks are kept; the active stack is re-selected with one
 masked ``copyto`` per group only when a muscle's drive changes (compare the
 drive codes' bytes each step, ~0.2 us).  Displacement drive as in Stepper:
-v0 := (x_cmd - x0)·rate in X before the product, x0 := x_cmd in R after it,
-P_zew := 0 (its slot in X is zeroed when the drive switches).
+v0 := (x_cmd - x0)·rate before the product, x0 := x_cmd (state and published
+x0) after it, P_zew := 0 (written every step: 0 for displaced muscles).
 """
 
 from __future__ import annotations

@@ -5,7 +5,9 @@
   every third muscle in displacement drive), and the product alone for the
   layouts we considered, so the choice stays justified by numbers:
   grouped (one stacked matmul per map shape, the one used), padded (every map
-  zero-padded to the largest, one matmul), scipy.sparse block-diagonal CSR.
+  zero-padded to the largest, one matmul), einsum per group, column-major maps,
+  scipy.sparse block-diagonal CSR; and one plain copy of all maps, the memory
+  floor of any kernel that reads them once per step.
 * ``offline_compare``: ``compare all`` (54 forms, DES and IDE, complex
   exertion) with its set-up/stepping split.
 * ``batched_vs_ivp``: seconds per form of the batched offline run against
@@ -76,9 +78,26 @@ def _layouts(batch: BatchStepper) -> dict[str, Callable[[], None]]:
     xp, rp = np.zeros((len(maps), cmax, 1)), np.zeros((len(maps), rmax, 1))
     block = sp.block_diag(maps, format="csr")
     xb = np.zeros(block.shape[1])
+    # einsum per shape group, and column-major maps (numpy then calls dgemv_n, axpy order)
+    es = [(mp, xv[..., 0], rv[..., 0]) for mp, xv, rv in groups]
+    cm = [(np.ascontiguousarray(mp.transpose(0, 2, 1)).transpose(0, 2, 1), xv, rv.copy()) for mp, xv, rv in groups]
+    flat = np.concatenate([a.ravel() for a in maps])
+    copy = np.empty_like(flat)
+
+    def einsum() -> None:
+        for mp, xv, rv in es:
+            np.einsum("krc,kc->kr", mp, xv, out=rv)
+
+    def colmajor() -> None:
+        for mp, xv, rv in cm:
+            np.matmul(mp, xv, out=rv)
+
     return {"grouped matmul (used)": grouped,
             "padded matmul": lambda: np.matmul(padded, xp, out=rp),
-            "scipy.sparse CSR": lambda: block @ xb}
+            "einsum per group": einsum,
+            "column-major maps": colmajor,
+            "scipy.sparse CSR": lambda: block @ xb,
+            "copy of all maps (memory floor)": lambda: np.copyto(copy, flat)}
 
 
 def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, runs: int = 7,
