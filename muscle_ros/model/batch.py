@@ -126,7 +126,9 @@ class BatchStepper:
         self._i_x0 = base + ix0                      # x0 state
         self._i_v0 = base + iv0                      # v0 state
         self._base = base
-        self._f = np.zeros(m)                        # P_zew per muscle this step (0 in displacement drive)
+        # array operands: a Python scalar costs a ufunc call ~0.4 us more (numpy 2 scalar promotion)
+        self._one = np.ones((), dtype=np.int64)
+        self._rate = np.array(self.rate_hz)
 
         # gather of the written buffer -> T = [x0 v0 p_kurcz f_origin | surface x | surface v | surface f]
         out0 = base + self.nz                         # out vector start in a block
@@ -146,7 +148,6 @@ class BatchStepper:
         self.surface_v = t[s0 + total:s0 + 2 * total]
         self.surface_f = t[s0 + 2 * total:s0 + 3 * total]
         self.steps = np.zeros(m, dtype=np.int64)
-        self.time = np.zeros(m)
         # owners of every buffer / T entry, for masked resets
         self._owner = self._owners(base, rows, size)
         self._t_owner = np.concatenate([np.tile(np.arange(m), 4), np.tile(np.repeat(np.arange(m), n), 3)])
@@ -182,10 +183,9 @@ class BatchStepper:
             np.copyto(active, md, where=sel)
             np.copyto(active, mf, where=~sel)
         disp_idx = np.flatnonzero(disp)
-        self._f[disp_idx] = 0.0                       # Stepper: P_zew := 0 in displacement drive
         self._all_force = disp_idx.size == 0
-        self._force_mask = ~disp
         self._disp_idx = disp_idx
+        self._if_disp = self._i_f[disp_idx]          # Stepper: P_zew := 0 in displacement drive
         self._ix0_disp, self._iv0_disp = self._i_x0[disp_idx], self._i_v0[disp_idx]
         # after the product: x0 state and published x0 := x_cmd
         self._x0_dst = np.concatenate([self._i_x0[disp_idx], self._i_f[disp_idx]])
@@ -211,13 +211,11 @@ class BatchStepper:
         # buffer and check every element (measured 3-5x slower at 100 muscles)
         p = self._p
         x, r = self._buf[p], self._buf[1 - p]
-        if self._all_force:
-            x[self._i_f] = f
-        else:
-            np.copyto(self._f, f, where=self._force_mask)
-            x[self._i_f] = self._f
+        x[self._i_f] = f
+        if not self._all_force:
+            x[self._if_disp] = 0.0
             v = np.subtract(xc[self._disp_idx], x[self._ix0_disp])
-            np.multiply(v, self.rate_hz, out=v)
+            np.multiply(v, self._rate, v)
             x[self._iv0_disp] = v
         x[self._i_a] = a
         matmul = np.matmul
@@ -225,15 +223,20 @@ class BatchStepper:
             matmul(maps, xv, out=rv)
         if not self._all_force:
             r[self._x0_dst] = xc[self._x0_src]
-        np.take(r, self._gather, out=self._t, mode="wrap")      # indices are in range by construction
+        # the method, not np.take (its Python wrapper costs ~1.5 us); indices in range by construction
+        r.take(self._gather, None, self._t, "wrap")
         self._p = 1 - p
-        np.add(self.steps, 1, out=self.steps)
-        np.multiply(self.steps, self.dt, out=self.time)
+        np.add(self.steps, self._one, self.steps)
+
+    @property
+    def time(self) -> Array:
+        """Model time of every muscle [s], steps · dt as in Stepper (a new array)."""
+        return np.multiply(self.steps, self.dt)
 
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         """Back to rest (zero state and outputs, time 0) for the muscles in ``mask`` (all if None)."""
         if mask is None:
-            for arr in (*self._buf, self._t, self.time):
+            for arr in (*self._buf, self._t):
                 arr[:] = 0.0
             self.steps[:] = 0
             return
@@ -245,7 +248,6 @@ class BatchStepper:
             buf[sel] = 0.0
         self._t[mask[self._t_owner]] = 0.0
         self.steps[mask] = 0
-        self.time[mask] = 0.0
 
     # -- per-muscle access -----------------------------------------------------
     def _check(self, i: int) -> int:
