@@ -12,8 +12,9 @@ Layout choice (measured; the numbers, dated, are in docs/batch_layout.md and
 ``muscle-ros bench`` shows them again):
   * the per-shape stacked matmul is the fastest product we found and exact by
     construction.  Padded single products, einsum, multiply-reduce, vecdot,
-    scipy.sparse CSR and a naive compiled loop were all slower at 100 muscles;
-    column-major maps (dgemv_n) are within ~10 % of it and not bitwise.
+    scipy.sparse CSR were all slower at 100 muscles, a compiled loop (numba
+    prototype) only ~15 % faster; column-major maps (dgemv_n) change the cost by
+    -29 %..+6 % per shape and are not bitwise equal to Stepper's dgemv.
   * the product is bound by reading the maps (~420 kB at 100 mixed muscles, about 530
     doubles per muscle): one plain copy of all maps costs ~0.1-0.15 us per muscle
     on the 2-core test machine, so about 0.1 us per muscle-step is the floor for
