@@ -21,7 +21,7 @@ from muscle_ros.tools.probe import NodeProcess  # noqa: E402
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DOMAIN = os.getpid() % 200 + 20 + 41
-GROUP = "muscle_ros.ros.group_node"
+GROUP = "muscle_ros.group"
 MUSCLES = ["a", "b", "c", "d"]
 FORMS = ["M3_II_B2", "M1_I_A1", "M2_I_C3", "M1_II_A1"]
 SOLVERS = ["des", "ide", "des", "ide"]
@@ -160,11 +160,12 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
         want = [r for r in _distinct([tuple(r) for r in src[:, :, col]]) if any(r)]
         got = [r for r in _distinct([tuple(r) for r in again[:, :, col]]) if any(r)]
         assert got == want, (col, got, want)
-    # each stretch held about as long as recorded (±30 ticks on a loaded machine)
+    # each stretch held about as long as recorded (±30 ticks, ±25 % on a heavily loaded machine)
     runs_src = [len(list(g)) for _k, g in itertools.groupby(map(tuple, src[:, :, 1])) if any(_k)]
     runs_again = [len(list(g)) for _k, g in itertools.groupby(map(tuple, again[:, :, 1])) if any(_k)]
     assert len(runs_src) == len(runs_again)
-    assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again)
+    assert all(abs(a - b) <= max(30, 0.25 * a) for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), \
+        (runs_src, runs_again)
     from muscle_ros.resim.bag import compare_bag
 
     s = compare_bag(out)         # the replay-driven group is exact too

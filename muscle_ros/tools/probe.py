@@ -21,6 +21,7 @@ from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
+from ..ros.runner import domain_id_error, release_context
 
 __all__ = ["Probe", "Received", "NodeProcess"]
 
@@ -44,6 +45,7 @@ class Probe:
                  listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
                  diagnostics: bool = True, name: str = "muscle_probe",
                  listen_bases: Iterable[str] | None = None, fast_receive: bool = True) -> None:
+        _check_domain(domain_id)
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
@@ -267,6 +269,14 @@ class Probe:
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=2.0)
+        release_context(self.context)     # its DDS participant now, not at interpreter exit
+
+
+def _check_domain(domain_id: int) -> None:
+    """Fast DDS ends the whole process (exit code 1) on a domain id over 232: raise instead."""
+    error = domain_id_error({"ROS_DOMAIN_ID": str(domain_id)})
+    if error:
+        raise ValueError(error)
 
 
 class NodeProcess:
@@ -279,6 +289,7 @@ class NodeProcess:
         import subprocess
         import sys
 
+        _check_domain(domain_id)
         self.env = {**os.environ, **(env or {}), "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1"}
         argv = [sys.executable, "-m", module, *extra_args]
         ros = list(ros_args)
