@@ -90,6 +90,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     fqn = node.get_fully_qualified_name()
     out = [build_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)]
     ns = node.get_namespace().rstrip("/")
+    model_time = b.time                       # one array (BatchStepper.time is computed when read)
     for i, s in enumerate(g.muscles):
         st_i = tuple((JOINT_STATES if is_joint[i] and c.value == disp else c.topic)
                      for c in Channel if stale[c.value, i])
@@ -103,7 +104,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             "drive": core.drive_of(i).value,
             "points": int(b.n[i]),
             "rate_hz_achieved": w.rate_hz,
-            "model_time_s": float(b.time[i]),
+            "model_time_s": float(model_time[i]),
             "rejected_inputs": int(rej_m[i]),
             "clamped_inputs": int(core.clamped[:, i].sum()),
             "stale_inputs": len(st_i),
