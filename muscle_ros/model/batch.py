@@ -13,8 +13,8 @@ Layout choice (measured; the numbers, dated, are in docs/batch_layout.md and
   * the per-shape stacked matmul is the fastest product we found and exact by
     construction.  Padded single products, einsum, multiply-reduce, vecdot,
     scipy.sparse CSR were all slower at 100 muscles, a compiled loop (numba
-    prototype) only ~15 % faster; column-major maps (dgemv_n) change the cost by
-    -29 %..+6 % per shape and are not bitwise equal to Stepper's dgemv.
+    prototype) only ~15 % faster; column-major maps (dgemv_n) save ~5 % and
+    are not bitwise equal to Stepper's dgemv (unless Stepper changes too).
   * the product is bound by reading the maps (~420 kB at 100 mixed muscles, about 530
     doubles per muscle): one plain copy of all maps costs ~0.1-0.15 us per muscle
     on the 2-core test machine, so about 0.1 us per muscle-step is the floor for
