@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from muscle_ros.model import (BatchStepper, ConfigError, Drive, Scenario, chain_from_dict, form, form_names,
                               make_stepper, simulate, simulate_many)
-from muscle_ros.model.compare import compare_form, compare_forms
+from muscle_ros.model.compare import compare_form, compare_forms, max_relative_difference
 
 DRIVES = (Drive.FORCE, Drive.DISPLACEMENT)
 
@@ -81,6 +81,9 @@ def test_batch_equals_single_steppers(group, rate, seed) -> None:
         single = np.stack(outs_s[:, i])
         got = np.stack(outs_b[:, i])
         assert_close(got, single, np.abs(single).max(axis=0), f"muscle {i} {group[i][0].name} {group[i][1]}")
+        # stronger than required: one BLAS gemv per muscle map, the call Stepper.step makes,
+        # so the outputs are bitwise equal (group recordings re-simulate exactly either way)
+        assert np.array_equal(got, single), f"muscle {i} not bitwise"
 
 
 def test_state_access_and_errors() -> None:
@@ -141,3 +144,5 @@ def test_batched_compare_equals_per_form_compare() -> None:
             # values equal to 1e-12 relative move (DES-IDE)/DES·100 by at most ~2e-10 %
             assert abs(v["error_percent"] - w["error_percent"]) <= 2e-10
         assert abs(c.max_rel_dynamic_error - single.max_rel_dynamic_error) <= 2e-12
+        # the batched all-forms difference is the per-pair function's number exactly
+        assert c.max_rel_dynamic_error == max_relative_difference(c.des, c.ide)

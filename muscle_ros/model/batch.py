@@ -8,30 +8,36 @@ stack and advances each such shape group with ONE ``np.matmul`` of
 with exactly the call ``Stepper.step`` makes through ``np.dot``, so every
 muscle's outputs are bitwise those of its own Stepper.
 
-Layout choice (measured, ``muscle-ros bench`` shows the numbers):
-  * padded single product (every map zero-padded to the largest shape, one
-    matmul or einsum): more work (an M2-DES map is 1/10 of an M3-IDE one),
-    slower from ~100 muscles on, and not bitwise - padding changes OpenBLAS's
-    blocking of the dot products (measured: outputs move by <= 4e-16 of the
-    signal over the complex exertion, inside the 1e-14 requirement);
-  * block-diagonal dense: O(m^2) work, 40x slower at 100 muscles;
-  * scipy.sparse CSR block diagonal: one call but ~2x slower than the grouped
-    stacks, and its row sums are in another order (not bitwise either).
-  Stacked matmul per shape group is fastest from ~100 muscles (at 10 muscles
-  padded is within noise of it: 2 shapes there) and exact by construction;
-  the 54 forms have 6 shapes (M1/M2/M3 x DES/IDE), custom chains add theirs.
+Layout choice (measured; the numbers, dated, are in docs/batch_layout.md and
+``muscle-ros bench`` shows them again):
+  * the per-shape stacked matmul is the fastest product we found and exact by
+    construction.  Padded single products, einsum, multiply-reduce, vecdot,
+    scipy.sparse CSR were all slower at 100 muscles, a compiled loop (numba
+    prototype) only ~15 % faster; column-major maps (dgemv_n) save ~5 % and
+    are not bitwise equal to Stepper's dgemv (unless Stepper changes too).
+  * the product is bound by reading the maps (~420 kB at 100 mixed muscles, about 530
+    doubles per muscle): one plain copy of all maps costs ~0.1-0.15 us per muscle
+    on the 2-core test machine, so about 0.1 us per muscle-step is the floor for
+    any kernel that reads float64 maps, before the per-step overhead.
+  * bitwise equality of a row needs the same matrix in the same call: dropping the
+    out rows that repeat state rows (DES x, v; 15 % of the entries) changes
+    OpenBLAS's row blocking and the low bits of ~half the rows (measured).
+  The 54 forms have 6 shapes (M1/M2/M3 x DES/IDE); custom chains add theirs.
 
-Buffers (flat, group-major, muscle order inside a group):
-  X  inputs  [z; u] per muscle (c entries)    - each group a (k, c) block
-  R  results [z'; out] per muscle (r entries) - each group a (k, r) block
-  T  one gather of R per step: [next states | published outputs]; the public
-     arrays (x0, v0, p_kurcz, f_origin, surface_*) are views of T's tail and
-     the states are put back into X - two fancy-index calls for all muscles.
+Buffers: two flat buffers B0, B1 ("ping-pong"), one block of r entries per muscle
+(group-major, muscle order inside a group).  A step reads [z; u] from the first c
+entries of every block of one buffer (a strided (k, c, 1) view per group) and
+writes [z'; out] over the whole blocks of the other; the next step reads that
+one, so the next state is already in place (no scatter of states).  The input
+slots u = [P_zew, a] share their places with out rows 0-1 of the previous
+product: the published outputs are gathered before the next step writes its
+inputs there.  T: one gather of the written buffer per step, [x0 v0 p_kurcz
+f_origin | surface x | surface v | surface f]; the public arrays are views of T.
 Drives: both drives' stacks are kept; the active stack is re-selected with one
 masked ``copyto`` per group only when a muscle's drive changes (compare the
 drive codes' bytes each step, ~0.2 us).  Displacement drive as in Stepper:
-v0 := (x_cmd - x0)·rate in X before the product, x0 := x_cmd in R after it,
-P_zew := 0 (its slot in X is zeroed when the drive switches).
+v0 := (x_cmd - x0)·rate before the product, x0 := x_cmd (state and published
+x0) after it, P_zew := 0 (written every step: 0 for displaced muscles).
 """
 
 from __future__ import annotations
@@ -90,68 +96,67 @@ class BatchStepper:
         keys: dict[tuple[int, int], list[int]] = {}
         for i in range(m):
             keys.setdefault((int(rows[i]), int(cols[i])), []).append(i)
-        x_base = np.zeros(m, dtype=np.intp)
-        r_base = np.zeros(m, dtype=np.intp)
-        xo = ro = 0
-        for (r, c), members in keys.items():
+        # one block of r entries per muscle (group-major, muscle order inside a group) in each of
+        # two buffers; a step reads [z; u] from the first c entries of every block of one buffer
+        # and writes [z'; out] over the whole block of the other (the parity flips every step)
+        base = np.zeros(m, dtype=np.intp)
+        size = 0
+        for (r, _c), members in keys.items():
             for i in members:
-                x_base[i], r_base[i] = xo, ro
-                xo, ro = xo + c, ro + r
-        self._x = np.zeros(xo)
-        self._r = np.zeros(ro)
-        self._groups: list[tuple[Array, Array, Array]] = []       # (active maps, X view, R view)
+                base[i] = size
+                size += r
+        self._buf = (np.zeros(size), np.zeros(size))
+        self._p = 0                                               # buffer holding [z; u] of the next step
+        self._groups: tuple[list[tuple[Array, Array, Array]], ...] = ([], [])   # per parity: (maps, X, R)
         self._stacks: list[tuple[Index, Array, Array]] = []       # (members, force maps, displacement maps)
         for (r, c), members in keys.items():
-            k, x0, r0 = len(members), int(x_base[members[0]]), int(r_base[members[0]])
+            k, b0 = len(members), int(base[members[0]])
             mf = np.ascontiguousarray(np.stack([steppers[i]._maps[Drive.FORCE] for i in members]))
             md = np.ascontiguousarray(np.stack([steppers[i]._maps[Drive.DISPLACEMENT] for i in members]))
-            xv = self._x[x0:x0 + k * c].reshape(k, c, 1)
-            rv = self._r[r0:r0 + k * r].reshape(k, r, 1)
-            self._groups.append((mf.copy(), xv, rv))
+            active = mf.copy()
+            views = [(np.lib.stride_tricks.as_strided(buf[b0:b0 + k * r], (k, c, 1), (8 * r, 8, 8)),
+                      buf[b0:b0 + k * r].reshape(k, r, 1)) for buf in self._buf]
+            self._groups[0].append((active, views[0][0], views[1][1]))
+            self._groups[1].append((active, views[1][0], views[0][1]))
             self._stacks.append((np.asarray(members, dtype=np.intp), mf, md))
 
         ix0 = np.array([s._ix0 for s in steppers], dtype=np.intp)
         iv0 = np.array([s._iv0 for s in steppers], dtype=np.intp)
-        self._i_f = x_base + self.nz                 # P_zew slot in X
-        self._i_a = self._i_f + 1                    # activation slot in X
-        self._i_x0 = x_base + ix0                    # x0 state in X
-        self._i_v0 = x_base + iv0                    # v0 state in X
-        self._r_x0 = r_base + ix0                    # x0 state in R
-        self._r_ox0 = r_base + self.nz               # published x0 (out row 0) in R
-        self._x_base, self._r_base = x_base, r_base
+        self._i_f = base + self.nz                   # P_zew slot; also published x0 (out row 0) after a step
+        self._i_a = self._i_f + 1                    # activation slot
+        self._i_x0 = base + ix0                      # x0 state
+        self._i_v0 = base + iv0                      # v0 state
+        self._base = base
+        # array operands: a Python scalar costs a ufunc call ~0.4 us more (numpy 2 scalar promotion)
+        self._one = np.ones((), dtype=np.int64)
+        self._rate = np.array(self.rate_hz)
 
-        # gather R -> T = [states | x0 v0 p_kurcz f_origin | surface x | surface v | surface f]
-        out0 = r_base + self.nz                       # out vector start in R
+        # gather of the written buffer -> T = [x0 v0 p_kurcz f_origin | surface x | surface v | surface f]
+        out0 = base + self.nz                         # out vector start in a block
         n, off = self.n, self.offsets
         pts = _ranges(out0, n)                        # x_j rows of every muscle, muscle-major
-        state_src = _ranges(r_base, self.nz)
-        gather = np.concatenate([state_src, out0, out0 + n, out0 + 3 * n, out0 + 3 * n + 1,
+        gather = np.concatenate([out0, out0 + n, out0 + 3 * n, out0 + 3 * n + 1,
                                  pts, pts + np.repeat(n, n), pts + np.repeat(2 * n, n)])
         self._gather = gather.astype(np.intp)
-        self._state_dst = _ranges(x_base, self.nz)
-        ns, total = len(state_src), int(off[-1])
+        total = int(off[-1])
         self._t = np.zeros(len(gather))
         t = self._t
-        self._t_state = t[:ns]
-        self.x0, self.v0 = t[ns:ns + m], t[ns + m:ns + 2 * m]
-        self.p_kurcz, self.f_origin = t[ns + 2 * m:ns + 3 * m], t[ns + 3 * m:ns + 4 * m]
-        s0 = ns + 4 * m
-        self.outputs = t[ns:]        # all published outputs: x0, v0, p_kurcz, f_origin, surface x, v, f
+        self.outputs = t             # all published outputs: x0, v0, p_kurcz, f_origin, surface x, v, f
+        self.x0, self.v0 = t[:m], t[m:2 * m]
+        self.p_kurcz, self.f_origin = t[2 * m:3 * m], t[3 * m:4 * m]
+        s0 = 4 * m
         self.surface_x = t[s0:s0 + total]
         self.surface_v = t[s0 + total:s0 + 2 * total]
         self.surface_f = t[s0 + 2 * total:s0 + 3 * total]
         self.steps = np.zeros(m, dtype=np.int64)
-        self.time = np.zeros(m)
-        # owners of every X / R / T entry, for masked resets
-        self._x_owner = self._owner(x_base, cols, len(self._x))
-        self._r_owner = self._owner(r_base, rows, len(self._r))
-        self._t_owner = np.concatenate([np.repeat(np.arange(m), self.nz), np.tile(np.arange(m), 4),
-                                        np.tile(np.repeat(np.arange(m), n), 3)])
+        # owners of every buffer / T entry, for masked resets
+        self._owner = self._owners(base, rows, size)
+        self._t_owner = np.concatenate([np.tile(np.arange(m), 4), np.tile(np.repeat(np.arange(m), n), 3)])
         self._pattern = b""
         self._set_pattern(np.zeros(m, dtype=np.int8))
 
     @staticmethod
-    def _owner(base: Index, length: Index, size: int) -> Index:
+    def _owners(base: Index, length: Index, size: int) -> Index:
         owner = np.empty(size, dtype=np.intp)
         owner[_ranges(base, length)] = np.repeat(np.arange(len(base)), length)
         return owner
@@ -174,17 +179,18 @@ class BatchStepper:
         if bad.size:
             raise ConfigError(f"drive[{int(bad[0])}]", f"code {int(drive[bad[0]])}", "0 (force), 1 (displacement)")
         disp = drive == 1
-        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups, strict=True):
+        for (members, mf, md), (active, _xv, _rv) in zip(self._stacks, self._groups[0], strict=True):
             sel = disp[members][:, None, None]
             np.copyto(active, md, where=sel)
             np.copyto(active, mf, where=~sel)
-        force_idx, disp_idx = np.flatnonzero(~disp), np.flatnonzero(disp)
-        self._x[self._i_f[disp_idx]] = 0.0            # Stepper: P_zew := 0 in displacement drive
+        disp_idx = np.flatnonzero(disp)
         self._all_force = disp_idx.size == 0
-        self._force_idx, self._disp_idx = force_idx, disp_idx
-        self._if_force = self._i_f[force_idx]
+        self._disp_idx = disp_idx
+        self._if_disp = self._i_f[disp_idx]          # Stepper: P_zew := 0 in displacement drive
         self._ix0_disp, self._iv0_disp = self._i_x0[disp_idx], self._i_v0[disp_idx]
-        self._rx0_disp, self._rox0_disp = self._r_x0[disp_idx], self._r_ox0[disp_idx]
+        # after the product: x0 state and published x0 := x_cmd
+        self._x0_dst = np.concatenate([self._i_x0[disp_idx], self._i_f[disp_idx]])
+        self._x0_src = np.concatenate([disp_idx, disp_idx])
         self._pattern = drive.astype(np.int8).tobytes()
 
     # -- stepping --------------------------------------------------------------
@@ -204,43 +210,45 @@ class BatchStepper:
             self._set_pattern(d)
         # fancy setitem, and take without bounds mode: np.put / take(mode="raise")
         # buffer and check every element (measured 3-5x slower at 100 muscles)
-        x, r = self._x, self._r
-        if self._all_force:
-            x[self._i_f] = f
-        else:
-            if self._force_idx.size:
-                x[self._if_force] = f[self._force_idx]
-            xd = xc[self._disp_idx]
-            v = np.subtract(xd, x[self._ix0_disp])
-            np.multiply(v, self.rate_hz, out=v)
+        p = self._p
+        x, r = self._buf[p], self._buf[1 - p]
+        x[self._i_f] = f
+        if not self._all_force:
+            x[self._if_disp] = 0.0
+            v = np.subtract(xc[self._disp_idx], x[self._ix0_disp])
+            np.multiply(v, self._rate, v)
             x[self._iv0_disp] = v
         x[self._i_a] = a
         matmul = np.matmul
-        for maps, xv, rv in self._groups:
+        for maps, xv, rv in self._groups[p]:
             matmul(maps, xv, out=rv)
         if not self._all_force:
-            r[self._rx0_disp] = xd                    # x0 state and published x0 := x_cmd
-            r[self._rox0_disp] = xd
-        np.take(r, self._gather, out=self._t, mode="wrap")      # indices are in range by construction
-        x[self._state_dst] = self._t_state
-        np.add(self.steps, 1, out=self.steps)
-        np.multiply(self.steps, self.dt, out=self.time)
+            r[self._x0_dst] = xc[self._x0_src]
+        # the method, not np.take (its Python wrapper costs ~1.5 us); indices in range by construction
+        r.take(self._gather, None, self._t, "wrap")
+        self._p = 1 - p
+        np.add(self.steps, self._one, self.steps)
+
+    @property
+    def time(self) -> Array:
+        """Model time of every muscle [s], steps · dt as in Stepper (a new array)."""
+        return np.multiply(self.steps, self.dt)
 
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         """Back to rest (zero state and outputs, time 0) for the muscles in ``mask`` (all if None)."""
         if mask is None:
-            for arr in (self._x, self._r, self._t, self.time):
+            for arr in (*self._buf, self._t):
                 arr[:] = 0.0
             self.steps[:] = 0
             return
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self.m,):
             raise ConfigError("mask", f"shape {mask.shape}", f"one flag per muscle, shape ({self.m},)")
-        self._x[mask[self._x_owner]] = 0.0
-        self._r[mask[self._r_owner]] = 0.0
+        sel = mask[self._owner]
+        for buf in self._buf:
+            buf[sel] = 0.0
         self._t[mask[self._t_owner]] = 0.0
         self.steps[mask] = 0
-        self.time[mask] = 0.0
 
     # -- per-muscle access -----------------------------------------------------
     def _check(self, i: int) -> int:
@@ -251,19 +259,19 @@ class BatchStepper:
     def out(self, i: int) -> Array:
         """Muscle i's output vector in ``Stepper.out`` layout (3n + 2), a copy."""
         i = self._check(i)
-        start = int(self._r_base[i] + self.nz[i])
-        return self._r[start:start + 3 * int(self.n[i]) + 2].copy()
+        start = int(self._base[i] + self.nz[i])
+        return self._buf[self._p][start:start + 3 * int(self.n[i]) + 2].copy()
 
     def state(self, i: int) -> Array:
         """Muscle i's state vector (as ``Stepper.state``), a copy."""
         i = self._check(i)
-        start = int(self._x_base[i])
-        return self._x[start:start + int(self.nz[i])].copy()
+        start = int(self._base[i])
+        return self._buf[self._p][start:start + int(self.nz[i])].copy()
 
     def set_state(self, i: int, z: Array) -> None:
         i = self._check(i)
         z = np.asarray(z, dtype=np.float64)
         if z.shape != (int(self.nz[i]),):
             raise ConfigError("state", f"shape {z.shape}", f"shape ({int(self.nz[i])},) for muscle {i}")
-        start = int(self._x_base[i])
-        self._x[start:start + int(self.nz[i])] = z
+        start = int(self._base[i])
+        self._buf[self._p][start:start + int(self.nz[i])] = z
