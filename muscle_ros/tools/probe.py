@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import threading
 import time
+import warnings
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -21,8 +23,11 @@ from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
+from . import rclpy_private
 
-__all__ = ["Probe", "Received", "NodeProcess"]
+__all__ = ["DIAGNOSTICS", "NodeProcess", "Probe", "RawListener", "READER_QOS", "Received", "WRITER_QOS"]
+
+DIAGNOSTICS, DIAGNOSTICS_TYPE = "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"
 
 
 @dataclass(frozen=True)
@@ -31,6 +36,61 @@ class Received:
     data: bytes
 
 
+# what every probe listens and publishes with: deep enough for a 1 kHz stream and a slow reader
+READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+
+def _recorder(store: list[Received]) -> Callable[[bytes], None]:
+    now = time.time_ns
+
+    def cb(data: bytes) -> None:
+        store.append(Received(now(), data))
+
+    return cb
+
+
+class RawListener:
+    """Raw subscriptions whose messages are appended (with their receive time) to lists.
+
+    ``fast``: taken by a thread of their own waiting on a wait set of just them
+    (``rclpy_private.RawTaker``) instead of by the executor, which rebuilds its wait set in
+    Python for every message (~20 % of a core per 1 kHz stream on the test machine).  On an
+    rclpy the adapter does not support it warns and the executor takes them (the public path).
+    """
+
+    def __init__(self, node: Node, context: Context, fast: bool = True, name: str = "probe-rx") -> None:
+        if fast:
+            try:
+                rclpy_private.check_supported()
+            except rclpy_private.UnsupportedRclpy as exc:
+                warnings.warn(f"{exc}; receiving through the executor instead", RuntimeWarning, stacklevel=3)
+                fast = False
+        self.fast = fast
+        self._node, self._context, self._name = node, context, name
+        self._group = PolledGroup() if fast else None
+        self.subscriptions: list[Any] = []
+        self._sinks: list[tuple[Any, Callable[[bytes], None]]] = []
+        self._taker: rclpy_private.RawTaker | None = None
+
+    def add(self, msg_type: Any, topic: str, store: list[Received]) -> Any:
+        """Subscribe to ``topic``; its messages go to ``store``.  Before ``start``."""
+        cb = _recorder(store)
+        sub = self._node.create_subscription(msg_type, topic, cb, READER_QOS, raw=True, callback_group=self._group)
+        self.subscriptions.append(sub)
+        self._sinks.append((sub, cb))
+        return sub
+
+    def start(self) -> None:
+        if self.fast and self._sinks:
+            self._taker = rclpy_private.RawTaker(self._context, self._sinks, self._name).start()
+
+    def stop(self) -> None:
+        """End the receive thread (fast) - what was received stays."""
+        if self._taker is not None:
+            self._taker.stop()
 
 
 class Probe:
@@ -41,7 +101,7 @@ class Probe:
     """
 
     def __init__(self, domain_id: int, bases: Iterable[str] = ("",),
-                 listen: Iterable[str] = ("contractile_force", "origin_force", "surface_points", "applied_input"),
+                 listen: Iterable[str] | None = None,
                  diagnostics: bool = True, name: str = "muscle_probe",
                  listen_bases: Iterable[str] | None = None, fast_receive: bool = True) -> None:
         self.contract = load_contract()
@@ -50,43 +110,25 @@ class Probe:
         self.node = Node(name, context=self.context)
         self.nodes = tuple(b.rstrip("/") for b in bases)
         self.received: dict[str, list[Received]] = {}
-        self._lock = threading.Lock()
         self.pubs: dict[str, Any] = {}
         self._clients: dict[str, Any] = {}
-        self._subs = []
-        reader_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-        writer_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        topics = (tuple(t.name for t in self.contract.for_node().outputs() if t.relative) if listen is None
+                  else tuple(listen))
         listened = set(self.nodes if listen_bases is None else (b.rstrip("/") for b in listen_bases))
-        # fast_receive: the listened topics are taken by a dedicated thread waiting on a wait set
-        # of just them, instead of by the executor (which rebuilds its wait set in Python for
-        # every message: ~20 % of a core per 1 kHz stream on the test machine)
-        group = PolledGroup() if fast_receive else None
-        self._fast: list[tuple[Any, Any, list[Received]]] = []
+        self.listener = RawListener(self.node, self.context, fast_receive)
         for fqn in self.nodes:
             for t in self.contract.for_node().inputs():
                 self.pubs[f"{fqn}/{t.name}"] = self.node.create_publisher(
-                    message_class(t.type), f"{fqn}/{t.name}", writer_qos)
-            for topic in (listen if fqn in listened else ()):
-                t = self.contract.topic(topic)
+                    message_class(t.type), f"{fqn}/{t.name}", WRITER_QOS)
+            for topic in (topics if fqn in listened else ()):
                 full = f"{fqn}/{topic}"
                 self.received[full] = []
-                self._subs.append(self.node.create_subscription(
-                    message_class(t.type), full, self._recorder(full), reader_qos, raw=True,
-                    callback_group=group))
+                self.listener.add(message_class(self.contract.topic(topic).type), full, self.received[full])
         if diagnostics:
-            self.received["/diagnostics"] = []
-            self._subs.append(self.node.create_subscription(
-                message_class("diagnostic_msgs/msg/DiagnosticArray"), "/diagnostics",
-                self._recorder("/diagnostics"), reader_qos, raw=True, callback_group=group))
-        if fast_receive:
-            self._fast = [(s.handle, s.msg_type, self.received[s.topic_name]) for s in self._subs]
-        self._stop = threading.Event()
-        self._rx_thread: threading.Thread | None = None
-        if self._fast:
-            self._rx_thread = threading.Thread(target=self._receive, name="probe-rx", daemon=True)
-            self._rx_thread.start()
+            self.received[DIAGNOSTICS] = []
+            self.listener.add(message_class(DIAGNOSTICS_TYPE), DIAGNOSTICS, self.received[DIAGNOSTICS])
+        self._subs = self.listener.subscriptions
+        self.listener.start()
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -97,36 +139,6 @@ class Probe:
             self.executor.spin()
         except Exception:  # shutdown races end the thread
             pass
-
-    def _receive(self) -> None:
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-        subs = self._fast
-        now = time.time_ns
-        try:
-            ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
-            while not self._stop.is_set():
-                ws.clear_entities()
-                for handle, _typ, _store in subs:
-                    ws.add_subscription(handle)
-                ws.wait(100_000_000)
-                for handle, typ, store in subs:
-                    while True:
-                        got = handle.take_message(typ, True)
-                        if got is None:
-                            break
-                        store.append(Received(now(), got[0]))
-        except Exception:  # shutdown races end the thread
-            pass
-
-    def _recorder(self, topic: str) -> Any:
-        store = self.received[topic]
-        now = time.time_ns
-
-        def cb(data: bytes) -> None:
-            store.append(Received(now(), data))
-
-        return cb
 
     # -- inputs --------------------------------------------------------------------------------
     def publish(self, topic: str, value: float) -> int:
@@ -155,9 +167,9 @@ class Probe:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             ok = all(p.get_subscription_count() > 0 for p in self.pubs.values())
-            ok = ok and all(s.topic_name == "/diagnostics" or self.node.count_publishers(s.topic_name) > 0
+            ok = ok and all(s.topic_name == DIAGNOSTICS or self.node.count_publishers(s.topic_name) > 0
                             for s in self._subs)
-            if ok and all(self.received[s.topic_name] for s in self._subs if s.topic_name != "/diagnostics"):
+            if ok and all(self.received[s.topic_name] for s in self._subs if s.topic_name != DIAGNOSTICS):
                 return
             time.sleep(0.05)
         raise TimeoutError(f"muscle topics under {self.nodes} not connected within {timeout} s")
@@ -165,7 +177,7 @@ class Probe:
     # -- outputs -------------------------------------------------------------------------------
     def messages(self, topic: str, since_ns: int = 0, until_ns: int | None = None) -> list[tuple[int, Any]]:
         full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
-        typ = message_class("diagnostic_msgs/msg/DiagnosticArray") if full == "/diagnostics" else \
+        typ = message_class(DIAGNOSTICS_TYPE) if full == DIAGNOSTICS else \
             message_class(self.contract.topic(full.rsplit("/", 1)[1]).type)
         rows = list(self.received[full])
         end = until_ns if until_ns is not None else 1 << 62
@@ -173,9 +185,7 @@ class Probe:
 
     def stop_receiving(self) -> None:
         """End the fast_receive thread (what was received stays), e.g. before analysing it."""
-        self._stop.set()
-        if self._rx_thread is not None:
-            self._rx_thread.join(timeout=2.0)
+        self.listener.stop()
 
     def count(self, topic: str) -> int:
         full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
@@ -186,15 +196,19 @@ class Probe:
             v.clear()
 
     def diagnostics(self, node_fqn: str = "/muscle") -> list[dict[str, str]]:
-        """Key/values (plus level and message) of every received status of ``node_fqn``."""
-        fqn = node_fqn
+        """Key/values (plus _level, _message, _hardware_id) of every received status of ``node_fqn``."""
+        return self.statuses(f"{node_fqn}: muscle")
+
+    def statuses(self, name: str) -> list[dict[str, str]]:
+        """Key/values (plus _level, _message, _hardware_id) of every received status called ``name``."""
         out = []
-        for _t, arr in self.messages("/diagnostics"):
+        for _t, arr in self.messages(DIAGNOSTICS):
             for st in arr.status:
-                if st.name == f"{fqn}: muscle":
+                if st.name == name:
                     d = {kv.key: kv.value for kv in st.values}
                     d["_level"] = str(int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else st.level)
                     d["_message"] = st.message
+                    d["_hardware_id"] = st.hardware_id
                     out.append(d)
         return out
 
@@ -259,9 +273,7 @@ class Probe:
         return fut.result()
 
     def close(self) -> None:
-        self._stop.set()
-        if self._rx_thread is not None:
-            self._rx_thread.join(timeout=2.0)
+        self.listener.stop()
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         if self.context.ok():
