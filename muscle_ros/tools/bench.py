@@ -14,10 +14,7 @@ streams activation values that are unique per message to each, and listens to
 
 from __future__ import annotations
 
-import gc
 import json
-import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -30,6 +27,8 @@ import numpy as np
 
 from ..ros.params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
 from ..ros.realtime import set_fifo
+from .process import NodeProcess
+from .window import first_seen, percentile, stream_window
 
 __all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
 
@@ -125,32 +124,21 @@ def lift_client(cfg: BenchConfig, log: Any = sys.stderr) -> int:
     return prio
 
 
-def _pct(a: np.ndarray, q: float) -> float:
-    return float(np.percentile(a, q)) if a.size else float("nan")
-
-
 def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
-    env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
     tmp = Path(tempfile.mkdtemp(prefix="muscle_bench_"))
     nodes = _params_file(cfg, tmp / "bench.yaml")
     if cfg.nodes == 1:
-        argv = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", "__node:=m0", "-r", "__ns:=/bench",
-                "--params-file", str(tmp / "bench.yaml")]
+        proc = NodeProcess(cfg.domain_id, ["-r", "__node:=m0", "-r", "__ns:=/bench", "--params-file",
+                                           str(tmp / "bench.yaml")], log_path=tmp / "nodes.log")
     else:
-        argv = [sys.executable, "-m", "muscle_ros", "launch", str(tmp / "bench.yaml")]
-    logf = open(tmp / "nodes.log", "w")
-    proc = subprocess.Popen(argv, env=env, stdout=logf, stderr=subprocess.STDOUT)
+        proc = NodeProcess(cfg.domain_id, module="muscle_ros", extra_args=["launch", str(tmp / "bench.yaml")],
+                           log_path=tmp / "nodes.log")
     try:
         if cfg.client_per_node and len(nodes) > 1:
-            return _measure_in_children(cfg, nodes, tmp, env)
+            return _measure_in_children(cfg, nodes, tmp, proc.env)
         return measure(cfg, nodes)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        logf.close()
+        proc.stop(timeout=15)
 
 
 def _measure_in_children(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], tmp: Path,
@@ -202,28 +190,14 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
     # discovery); measure the steady state, after any backlog in the client has drained
     time.sleep(1.0 + 1.0 * min(len(nodes) - 1, 3))
     probe.clear()
-    # no collection in the client during the window: a full one over the ~10^5 received
-    # messages holds the GIL for tens of ms (the node freezes its objects for the same reason)
-    gc_was = gc.isenabled()
-    gc.disable()
-    t_start = time.time_ns()
-    k = 0
-    next_t = time.monotonic()
-    end = next_t + cfg.duration_s
-    while time.monotonic() < end:
-        k += 1
+
+    def send(k: int) -> None:
         for fqn, base in nodes:
             value = k * 1e-7
             sent[fqn].append((value, probe.publish(f"{base}/activation", value)))
-        next_t += 1.0 / cfg.input_rate_hz
-        time.sleep(max(0.0, next_t - time.monotonic()))
-    time.sleep(0.2)
-    t_end = time.time_ns()
-    # the window ends here: what arrives while the figures are computed (deserialising tens of
-    # thousands of messages per node) is neither counted nor allowed to compete for the GIL
-    probe.stop_receiving()
-    if gc_was:
-        gc.enable()
+
+    win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=probe.stop_receiving)
+    t_start, t_end = win.t_start_ns, win.t_end_ns
     results = []
     for i, (fqn, base) in enumerate(nodes):
         if i >= n_listen:
@@ -240,16 +214,13 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
         p_ns = 1e9 * period
         grid = int(round((uniq[-1] - uniq[0]) / p_ns)) + 1 if uniq.size else 0
         d_recv = np.abs(np.diff(recv_s) - p_ns) / 1e6
-        first_seen: dict[float, tuple[int, int]] = {}
-        for (r, _m), s, a in zip(rows, stamps, acts, strict=True):
-            if a not in first_seen:
-                first_seen[a] = (r, int(s))
+        seen = first_seen(acts)
         lat, lat_stamp = [], []
         for value, t_send in sent[fqn]:
-            if value in first_seen:
-                r, s = first_seen[value]
-                lat.append((r - t_send) / p_ns)
-                lat_stamp.append((s - t_send) / p_ns)
+            if value in seen:
+                i = seen[value]
+                lat.append((int(recv[i]) - t_send) / p_ns)
+                lat_stamp.append((int(stamps[i]) - t_send) / p_ns)
         lat_a, lat_s = np.array(lat), np.array(lat_stamp)
         diags = [d for d in probe.diagnostics(fqn)]
         jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]]) if len(diags) > 1 else np.array([])
@@ -260,7 +231,7 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
             node=fqn, loop=cfg.loop.value, gc_mode=cfg.gc_mode.value, seconds=(t_end - t_start) / 1e9,
             grid_ticks=grid, received_ticks=int(uniq.size),
             published_percent=100.0 * uniq.size / grid if grid else 0.0,
-            client_period_error_p99_ms=_pct(d_recv, 99),
+            client_period_error_p99_ms=percentile(d_recv, 99),
             client_period_error_max_ms=float(d_recv.max()) if d_recv.size else float("nan"),
             node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
             node_period_error_p99_ms_median_second=float(np.median(jit)) if jit.size else float("nan"),
@@ -268,9 +239,9 @@ def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_l
             node_step_time_p99_us_worst_second=float(stp.max()) if stp.size else float("nan"),
             node_overruns=over, node_skipped=skip,
             inputs_sent=len(sent[fqn]), inputs_seen=int(lat_a.size),
-            latency_p50_periods=_pct(lat_a, 50), latency_p99_periods=_pct(lat_a, 99),
+            latency_p50_periods=percentile(lat_a, 50), latency_p99_periods=percentile(lat_a, 99),
             latency_max_periods=float(lat_a.max()) if lat_a.size else float("nan"),
-            latency_to_stamp_p99_periods=_pct(lat_s, 99)))
+            latency_to_stamp_p99_periods=percentile(lat_s, 99)))
     return results
 
 

@@ -16,11 +16,8 @@ Figures on a shared machine are noisy; the benchmark belongs on an otherwise idl
 
 from __future__ import annotations
 
-import gc
 import json
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,6 +29,8 @@ from typing import Any
 import numpy as np
 
 from .bench import BenchConfig, _prio_yaml, lift_client
+from .process import NodeProcess
+from .window import first_seen, percentile, stream_window
 
 __all__ = [
     "GroupFigures",
@@ -92,29 +91,17 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _pct(a: np.ndarray, q: float) -> float:
-    return float(np.percentile(a, q)) if a.size else float("nan")
-
-
 def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr) -> list[GroupFigures]:
-    env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
     tmp = Path(tempfile.mkdtemp(prefix="muscle_group_bench_"))
     out = []
     prio = lift_client(cfg, log)
     for m in sizes:
-        logf = open(tmp / f"group{m}.log", "w")
-        proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.ros.group_node", "--ros-args", *group_args(cfg, m)],
-                                env=env, stdout=logf, stderr=subprocess.STDOUT)
+        proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.ros.group_node",
+                           log_path=tmp / f"group{m}.log")
         try:
             out.append(_measure(cfg, m, proc.pid, prio))
         finally:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            logf.close()
+            proc.stop(timeout=20)
         print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
     return out
 
@@ -128,41 +115,28 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
         time.sleep(2.0)
         probe.received["applied_input"].clear()
         probe.probe.clear()
-        gc_was = gc.isenabled()
-        gc.disable()
         period = 1.0 / cfg.rate_hz
         sent: list[tuple[float, int]] = []
-        cpu0, wall0 = process_cpu_seconds(pid), time.monotonic()
-        t_start = time.time_ns()
-        k = 0
-        next_t = time.monotonic()
-        end = next_t + cfg.duration_s
         values = np.full(m, 0.5)
-        while time.monotonic() < end:
-            k += 1
+        cpu: list[tuple[float, float]] = [(process_cpu_seconds(pid), time.monotonic())]
+
+        def send(k: int) -> None:
             values[0] = k * 1e-7
             sent.append((values[0], probe.publish("activation", values.tolist())))
-            next_t += 1.0 / cfg.input_rate_hz
-            time.sleep(max(0.0, next_t - time.monotonic()))
-        cpu1, wall1 = process_cpu_seconds(pid), time.monotonic()
-        time.sleep(0.2)
-        t_end = time.time_ns()
-        time.sleep(1.2)                                 # the next diagnostics
-        probe.stop_receiving()
-        if gc_was:
-            gc.enable()
+
+        win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=probe.stop_receiving,
+                            after_s=1.2,             # the next diagnostics
+                            at_last_send=lambda: cpu.append((process_cpu_seconds(pid), time.monotonic())))
+        (cpu0, wall0), (cpu1, wall1) = cpu
+        t_start, t_end = win.t_start_ns, win.t_end_ns
         rows = [(r, msg) for r, msg in probe.messages("applied_input") if t_start <= r <= t_end]
         stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows],
                           dtype=np.int64)
         uniq = np.unique(stamps)
         p_ns = 1e9 * period
         grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0
-        first_seen: dict[float, int] = {}
-        for (r, x) in rows:
-            a = x.position[1]
-            if a not in first_seen:
-                first_seen[a] = r
-        lat = np.array([(first_seen[v] - t) / p_ns for v, t in sent if v in first_seen])
+        seen = first_seen([x.position[1] for _, x in rows])
+        lat = np.array([(rows[seen[v]][0] - t) / p_ns for v, t in sent if v in seen])
         diags = [d for d in probe.statuses("/bench/muscles: muscle group")]
         jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]])
         stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
@@ -176,7 +150,7 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
             node_overruns=int(last.get("overruns", -1)) - int(first.get("overruns", 0)),
             node_skipped=int(last.get("skipped_ticks", -1)) - int(first.get("skipped_ticks", 0)),
             cpu_fraction=(cpu1 - cpu0) / (wall1 - wall0), inputs_sent=len(sent), inputs_seen=int(lat.size),
-            latency_p50_periods=_pct(lat, 50), latency_p99_periods=_pct(lat, 99),
+            latency_p50_periods=percentile(lat, 50), latency_p99_periods=percentile(lat, 99),
             latency_max_periods=float(lat.max()) if lat.size else float("nan"),
             node_rt_priority=int(last.get("realtime_priority", -1)), client_rt_priority=client_prio)
     finally:

@@ -24,6 +24,7 @@ from rclpy.serialization import deserialize_message
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
 from . import rclpy_private
+from .process import NodeProcess
 
 __all__ = ["DIAGNOSTICS", "NodeProcess", "Probe", "RawListener", "READER_QOS", "Received", "WRITER_QOS"]
 
@@ -279,49 +280,3 @@ class Probe:
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=2.0)
-
-
-class NodeProcess:
-    """A muscle node subprocess (``python -m muscle_ros.node``) for tests: stop() always ends it."""
-
-    def __init__(self, domain_id: int, ros_args: Iterable[str] = (), *, env: dict[str, str] | None = None,
-                 log_path: str | None = None, preexec_fn: Any = None, module: str = "muscle_ros.node",
-                 extra_args: Iterable[str] = ()) -> None:
-        import os
-        import subprocess
-        import sys
-
-        self.env = {**os.environ, **(env or {}), "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1"}
-        argv = [sys.executable, "-m", module, *extra_args]
-        ros = list(ros_args)
-        if ros:
-            argv += ["--ros-args", *ros]
-        self.argv = argv
-        import tempfile
-
-        # a file, not a pipe: a chatty node must never block on a full pipe
-        self._log: Any = open(log_path, "w+") if log_path else tempfile.TemporaryFile("w+")
-        self.proc = subprocess.Popen(argv, env=self.env, text=True, preexec_fn=preexec_fn,
-                                     stdout=self._log, stderr=subprocess.STDOUT)
-        self.output = ""
-
-    def stop(self, sig: int | None = None, timeout: float = 10.0) -> int:
-        import signal
-        import subprocess
-
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig if sig is not None else signal.SIGINT)
-        try:
-            self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        if self._log is not None:
-            self._log.seek(0)
-            self.output = self._log.read()
-            self._log.close()
-            self._log = None
-        return int(self.proc.returncode)
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None

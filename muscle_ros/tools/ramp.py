@@ -16,8 +16,6 @@ the ramp start to its end (and to the end of the hold), late and underrun counts
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .process import NodeProcess
 
 __all__ = ["RampConfig", "RampResult", "analyse_bag", "format_result", "run_ramp"]
 
@@ -91,28 +91,19 @@ def run_ramp(cfg: RampConfig, out_dir: Path | None = None, log: Any = sys.stderr
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="muscle_ramp_"))
     work.mkdir(parents=True, exist_ok=True)
     bag = work / f"bag_{int(cfg.sender_hz)}hz_{'stamped' if cfg.stamped else 'float64'}_{time.time_ns()}"
-    env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
-    argv = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", f"__ns:={_NS}", "-r", f"__node:={_NODE}",
-            "-p", f"form:={cfg.form}", "-p", "drive:=displacement", "-p", f"rate_hz:={cfg.rate_hz}",
-            "-p", f"record:={bag}", "-p", f"input_delay:={cfg.input_delay}",
-            "-p", f"dejitter:={'true' if cfg.dejitter else 'false'}", "-p", "stale_timeout_s:=0.0"]
-    logf = open(work / "node.log", "a")
-    proc = subprocess.Popen(argv, env=env, stdout=logf, stderr=subprocess.STDOUT)
+    ros_args = ["-r", f"__ns:={_NS}", "-r", f"__node:={_NODE}", "-p", f"form:={cfg.form}", "-p", "drive:=displacement",
+                "-p", f"rate_hz:={cfg.rate_hz}", "-p", f"record:={bag}", "-p", f"input_delay:={cfg.input_delay}",
+                "-p", f"dejitter:={'true' if cfg.dejitter else 'false'}", "-p", "stale_timeout_s:=0.0"]
+    proc = NodeProcess(cfg.domain_id, ros_args, log_path=work / "node.log", append_log=True)
     try:
         sent, late_ms = _stream(cfg)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        logf.close()
+        proc.stop(timeout=30)
     return analyse_bag(bag, cfg, sent, late_ms)
 
 
 def _stream(cfg: RampConfig) -> tuple[int, float]:
-    from ..tools.probe import Probe
+    from .probe import Probe
 
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     _lift(cfg.client_rt_priority)

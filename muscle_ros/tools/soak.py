@@ -14,11 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
-import signal
-import subprocess
-import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field
@@ -26,6 +22,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
+
+from .process import NodeProcess
 
 __all__ = ["SoakConfig", "SoakResult", "run_soak", "rss_kb", "slope_mb_per_h", "format_soak"]
 
@@ -97,7 +95,7 @@ def slope_mb_per_h(samples: Sequence[tuple[float, int]]) -> float:
     return float(k * 1024 * 3600 / 1e6)
 
 
-def _node_argv(cfg: SoakConfig, bag: Path | None) -> list[str]:
+def _node_args(cfg: SoakConfig, bag: Path | None) -> list[str]:
     params = [("form", cfg.form), ("solver", cfg.solver), ("rate_hz", repr(float(cfg.rate_hz))),
               ("topic_scope", "private"), ("stale_timeout_s", "1.0")]
     if bag is not None:
@@ -107,10 +105,10 @@ def _node_argv(cfg: SoakConfig, bag: Path | None) -> list[str]:
         if cfg.record_max_size_mb is not None:
             params.append(("record_max_size_mb", repr(float(cfg.record_max_size_mb))))
     params.extend(cfg.extra_params)
-    argv = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", "__node:=soak", "-r", "__ns:=/"]
+    args = ["-r", "__node:=soak", "-r", "__ns:=/"]
     for k, v in params:
-        argv += ["-p", f"{k}:={v}"]
-    return argv
+        args += ["-p", f"{k}:={v}"]
+    return args
 
 
 def run_soak(cfg: SoakConfig, progress: Callable[[str], None] | None = None) -> SoakResult:
@@ -122,9 +120,7 @@ def run_soak(cfg: SoakConfig, progress: Callable[[str], None] | None = None) -> 
     bag: Path | None = None
     if cfg.record:
         bag = Path(cfg.bag) if cfg.bag else tmp / "bag"
-    env = {**os.environ, "ROS_DOMAIN_ID": str(cfg.domain_id), "PYTHONUNBUFFERED": "1"}
-    log = open(tmp / "node.log", "w+")
-    proc = subprocess.Popen(_node_argv(cfg, bag), env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = NodeProcess(cfg.domain_id, _node_args(cfg, bag), log_path=tmp / "node.log")
     samples: list[tuple[float, int]] = []
     notes: list[str] = []
     sent = 0
@@ -138,7 +134,7 @@ def run_soak(cfg: SoakConfig, progress: Callable[[str], None] | None = None) -> 
         next_report = t0 + 60.0
         while True:
             now = time.monotonic()
-            if now >= end or proc.poll() is not None:
+            if now >= end or not proc.alive():
                 break
             if now >= next_sample:
                 samples.append((now - t0, rss_kb(proc.pid)))
@@ -152,24 +148,16 @@ def run_soak(cfg: SoakConfig, progress: Callable[[str], None] | None = None) -> 
             sent += 1
             next_in += 1.0 / cfg.input_rate_hz
             time.sleep(max(0.0, min(next_in, next_sample) - time.monotonic()))
-        if proc.poll() is not None:
+        if not proc.alive():
             notes.append(f"the node exited early (code {proc.returncode}) after {time.monotonic() - t0:.0f} s")
     finally:
         if probe is not None:
             probe.close()
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        code = proc.stop(timeout=60)
+        if proc.killed:
             notes.append("the node did not stop within 60 s of SIGINT; killed")
-        log.seek(0)
-        tail = log.read().strip().splitlines()[-5:]
-        log.close()
-    if proc.returncode != 0:
-        notes.append("node log tail: " + " | ".join(tail))
+    if code != 0:
+        notes.append("node log tail: " + " | ".join(proc.output.strip().splitlines()[-5:]))
     files: tuple[str, ...] = ()
     size = 0
     if bag is not None and bag.is_dir():
@@ -182,7 +170,7 @@ def run_soak(cfg: SoakConfig, progress: Callable[[str], None] | None = None) -> 
     half = [s for s in fit if s[0] >= (fit[0][0] + fit[-1][0]) / 2] if fit else []
     return SoakResult(cfg, tuple(samples), slope_mb_per_h(fit), slope_mb_per_h(half),
                       fit[0][1] / 1024 if fit else float("nan"), samples[-1][1] / 1024 if samples else float("nan"),
-                      int(proc.returncode), files, size, sent, tuple(notes))
+                      code, files, size, sent, tuple(notes))
 
 
 def format_soak(r: SoakResult) -> str:

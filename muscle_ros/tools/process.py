@@ -1,0 +1,63 @@
+"""A node (or launch) subprocess that measuring tools and tests start and always end."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = ["NodeProcess"]
+
+
+class NodeProcess:
+    """``python -m <module> [extra_args] [--ros-args ros_args]`` in ``domain_id``; stop() always ends it.
+
+    Its output goes to ``log_path`` (appended to with ``append_log``) or a temporary file, never
+    a pipe (a chatty node must never block on a full pipe); ``output`` holds it after ``stop``.
+    """
+
+    def __init__(self, domain_id: int, ros_args: Iterable[str] = (), *, env: dict[str, str] | None = None,
+                 log_path: str | os.PathLike[str] | None = None, preexec_fn: Any = None,
+                 module: str = "muscle_ros.node", extra_args: Iterable[str] = (), append_log: bool = False) -> None:
+        self.env = {**os.environ, **(env or {}), "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1"}
+        argv = [sys.executable, "-m", module, *extra_args]
+        ros = list(ros_args)
+        if ros:
+            argv += ["--ros-args", *ros]
+        self.argv = argv
+        self._log: Any = (open(log_path, "a+" if append_log else "w+") if log_path is not None
+                          else tempfile.TemporaryFile("w+"))
+        self._log_start = self._log.tell()
+        self.proc = subprocess.Popen(argv, env=self.env, text=True, preexec_fn=preexec_fn,
+                                     stdout=self._log, stderr=subprocess.STDOUT)
+        self.pid = self.proc.pid
+        self.output = ""
+        self.killed = False        # stop() had to SIGKILL it
+
+    def stop(self, sig: int | None = None, timeout: float = 10.0) -> int:
+        """Signal it (SIGINT unless ``sig``), wait up to ``timeout`` s, then kill it; its exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig if sig is not None else signal.SIGINT)
+        try:
+            self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            self.killed = True
+        if self._log is not None:
+            self._log.seek(self._log_start)
+            self.output = self._log.read()
+            self._log.close()
+            self._log = None
+        return int(self.proc.returncode)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.returncode
