@@ -180,96 +180,6 @@ def register(sub: Any) -> None:
 
 
 # ---------------------------------------------------------------------------- demo
-_DEMO_NS = "/muscle_demo"
-_DEMO_NODE = "muscle"
-
-
-def _call(node: Any, client: Any, request: Any, what: str, timeout_s: float = 5.0) -> Any:
-    if not client.wait_for_service(timeout_sec=timeout_s):
-        raise RuntimeError(f"{what}: service {client.srv_name} not available")
-    done = threading.Event()
-    future = client.call_async(request)
-    future.add_done_callback(lambda _f: done.set())
-    if not done.wait(timeout_s):
-        raise RuntimeError(f"{what}: no answer from {client.srv_name} within {timeout_s} s")
-    return future.result()
-
-
-def _drive_node(node: Any, samples: Any, rate_hz: float, stop: _StopFlag) -> int:
-    """Stream the scenario's inputs as a controller would; reset/switch drive at part starts."""
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    from std_msgs.msg import Float64
-    from std_srvs.srv import Trigger
-
-    base = f"{_DEMO_NS}/"
-    pubs = [node.create_publisher(Float64, base + name, 10)
-            for name in ("external_force", "activation", "insertion_displacement")]
-    reset = node.create_client(Trigger, f"{base}{_DEMO_NODE}/reset")
-    set_params = node.create_client(SetParameters, f"{base}{_DEMO_NODE}/set_parameters")
-    deadline = time.monotonic() + 15.0
-    while any(p.get_subscription_count() == 0 for p in pubs):
-        if time.monotonic() > deadline or stop():
-            raise RuntimeError("the muscle node's input subscriptions did not appear within 15 s")
-        time.sleep(0.05)
-    from ..model import Drive
-
-    msgs = [Float64(), Float64(), Float64()]
-    drive: Any = None
-    last_x = 0.0
-    period = 1.0 / rate_hz
-    t0 = time.monotonic()
-
-    def publish(values: tuple[float, float, float]) -> None:
-        for m, v, pub in zip(msgs, values, pubs, strict=False):
-            m.data = v
-            pub.publish(m)
-
-    def set_drive(d: Any) -> None:
-        req = SetParameters.Request(parameters=[Parameter("drive", value=d.value).to_parameter_msg()])
-        res = _call(node, set_params, req, "set drive")
-        if not res.results[0].successful:
-            raise RuntimeError(f"the node refused drive={d.value}: {res.results[0].reason}")
-
-    for k in range(samples.steps):
-        if stop():
-            return k
-        values = (float(samples.external_force[k]), float(samples.activation[k]),
-                  float(samples.insertion_displacement[k]))
-        if k == 0 or samples.reset[k]:
-            # A part starting from rest.  Reset and drive are separate calls applied at later
-            # ticks, so go through states where their timing does not matter: release (zero
-            # forces, the imposed x_0 kept, force drive: no displacement jump), reset to rest,
-            # x_0 command 0, then the part's drive at rest.
-            publish((0.0, 0.0, last_x))
-            if drive is not Drive.FORCE:
-                drive = Drive.FORCE
-                set_drive(drive)
-            time.sleep(0.02)
-            _call(node, reset, Trigger.Request(), "reset")
-            publish((0.0, 0.0, 0.0))
-            time.sleep(0.02)
-            if samples.drive[k] is not drive:
-                drive = samples.drive[k]
-                set_drive(drive)
-                time.sleep(0.02)
-            t0 = time.monotonic() - k * period   # keep the part's own timing
-        elif samples.drive[k] is not drive:      # a drive change within a part: the state carries over
-            publish(values)
-            drive = samples.drive[k]
-            set_drive(drive)
-            t0 = time.monotonic() - k * period
-        publish(values)
-        last_x = values[2]
-        due = t0 + (k + 1) * period
-        while True:
-            now = time.monotonic()
-            if now >= due:
-                break
-            time.sleep(min(due - now, 0.0005) if due - now > 0.0002 else 0)
-    return samples.steps
-
-
 def _cmd_closed_loop(ns: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
@@ -294,7 +204,6 @@ def _cmd_closed_loop(ns: argparse.Namespace) -> int:
 
 
 def _cmd_demo(ns: argparse.Namespace) -> int:
-    import subprocess
     from pathlib import Path
 
     if ns.closed_loop:
@@ -302,6 +211,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
 
     from ..model import Scenario
     from ..resim.bag import compare_bag, plot_bag_comparison
+    from ..tools.demo import DEMO_NAMESPACE, DEMO_NODE, DemoConfig, run_demo
 
     out = Path(ns.out or f"muscle_ros_demo_{time.strftime('%Y%m%d_%H%M%S')}")
     bag = out / "bag"
@@ -315,40 +225,16 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         return 2
     out.mkdir(parents=True, exist_ok=True)
     stop = _StopFlag()
-    cmd = [sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", f"__ns:={_DEMO_NS}",
-           "-r", f"__node:={_DEMO_NODE}", "-p", f"form:={ns.form}", "-p", f"solver:={ns.solver}",
-           "-p", f"rate_hz:={ns.rate}", "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={bag}"]
-    log_path = out / "node.log"
-    print(f"starting the muscle node {_DEMO_NS}/{_DEMO_NODE} ({ns.form}, {ns.solver}, {ns.rate:g} Hz, "
-          f"{_domain_note()}), log {log_path}", flush=True)
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        rclpy, node, executor = _init_ros(ns, "muscle_demo_controller")
-        spin_stop = threading.Event()
-        spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.02)
-                                                   for _ in iter(spin_stop.is_set, True)], daemon=True)
-        spinner.start()
-        try:
-            print(f"driving it through '{ns.scenario}' ({samples.steps} steps, {samples.steps / ns.rate:g} s) "
-                  "over DDS ...", flush=True)
-            sent = _drive_node(node, samples, ns.rate, stop)
-            time.sleep(0.1)
-        except RuntimeError as exc:
-            print(f"muscle-ros demo: {exc}", file=sys.stderr)
-            sent = -1
-        finally:
-            spin_stop.set()
-            spinner.join(2)
-            node.destroy_node()
-            rclpy.try_shutdown()
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-    if sent < 0 or proc.returncode not in (0, -signal.SIGINT):
-        print(f"muscle-ros demo: the node exited with {proc.returncode}; see {log_path}", file=sys.stderr)
+    cfg = DemoConfig(out=out, form=ns.form, solver=ns.solver, rate_hz=ns.rate)
+    print(f"starting the muscle node {DEMO_NAMESPACE}/{DEMO_NODE} ({ns.form}, {ns.solver}, {ns.rate:g} Hz, "
+          f"{_domain_note()}), log {cfg.log}", flush=True)
+    print(f"driving it through '{ns.scenario}' ({samples.steps} steps, {samples.steps / ns.rate:g} s) "
+          "over DDS ...", flush=True)
+    run = run_demo(cfg, samples, stop, tuple(getattr(ns, "ros_args", ())))
+    if run.error:
+        print(f"muscle-ros demo: {run.error}", file=sys.stderr)
+    if not run.ok:
+        print(f"muscle-ros demo: the node exited with {run.node_exit_code}; see {cfg.log}", file=sys.stderr)
         return 1
     result = compare_bag(bag)
     png = plot_bag_comparison(result, out / "comparison.png")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -104,10 +104,13 @@ class Probe:
     def __init__(self, domain_id: int, bases: Iterable[str] = ("",),
                  listen: Iterable[str] | None = None,
                  diagnostics: bool = True, name: str = "muscle_probe",
-                 listen_bases: Iterable[str] | None = None, fast_receive: bool = True) -> None:
+                 listen_bases: Iterable[str] | None = None, fast_receive: bool = True,
+                 ros_args: Sequence[str] = ()) -> None:
+        """``ros_args``: ``--ros-args ...`` for this client's context.  rclpy installs no signal
+        handlers for a context other than its default one (rclpy/__init__.py ``init``, jazzy)."""
         self.contract = load_contract()
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id, args=[])
+        rclpy.init(context=self.context, domain_id=domain_id, args=[name, *ros_args] if ros_args else [])
         self.node = Node(name, context=self.context)
         self.nodes = tuple(b.rstrip("/") for b in bases)
         self.received: dict[str, list[Received]] = {}
@@ -216,18 +219,14 @@ class Probe:
     def call_reset(self, node_fqn: str = "/muscle", timeout: float = 5.0) -> Any:
         from std_srvs.srv import Trigger
 
-        cli = self.node.create_client(Trigger, f"{node_fqn}/reset")
-        if not cli.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError("reset service not available")
+        cli = self._client(Trigger, f"{node_fqn}/reset", timeout)
         return self._call(cli, Trigger.Request(), timeout)
 
     def set_parameters(self, values: dict[str, Any], node_fqn: str = "/muscle", timeout: float = 5.0) -> Any:
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
-        cli = self.node.create_client(SetParameters, f"{node_fqn}/set_parameters")
-        if not cli.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError("set_parameters service not available")
+        cli = self._client(SetParameters, f"{node_fqn}/set_parameters", timeout)
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         return self._call(cli, req, timeout)
 
