@@ -87,7 +87,7 @@ def recorded(tmp_path_factory) -> Path:
 def test_compare_group_bag_every_muscle_exact(recorded):
     from muscle_ros.resim.bag import compare_bag
 
-    s = compare_bag(recorded)
+    s = compare_bag(recorded).to_json()
     assert s["kind"] == "group" and s["muscles"] == 4 and s["steps"] > 1000
     assert [mu["name"] for mu in s["per_muscle"]] == MUSCLES
     assert [mu["form"] for mu in s["per_muscle"]] == FORMS
@@ -167,7 +167,7 @@ def test_replay_group_bag_drives_a_fresh_group(recorded, tmp_path):
     assert all(abs(a - b) <= 30 for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again)
     from muscle_ros.resim.bag import compare_bag
 
-    s = compare_bag(out)         # the replay-driven group is exact too
+    s = compare_bag(out).to_json()         # the replay-driven group is exact too
     assert s["node"] == "/h/muscles" and s["max_rel_recorded_vs_resim"] <= 1e-12
 
 

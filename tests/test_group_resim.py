@@ -88,7 +88,7 @@ def test_group_bag_errors_name_the_problem(tmp_path, capsys):
     from muscle_ros.resim.bag import compare_bag
     from muscle_ros.resim.errors import CompareError
 
-    ok = compare_bag(_group_bag(tmp_path / "ok", ["a"]))
+    ok = compare_bag(_group_bag(tmp_path / "ok", ["a"])).to_json()
     assert ok["kind"] == "group" and ok["steps"] == 3 and ok["per_muscle"][0]["recorded_outputs"]["p_kurcz"] == 0
     with pytest.raises(CompareError, match="applied_input_layout"):
         compare_bag(_group_bag(tmp_path / "bad_layout", ["b"]))

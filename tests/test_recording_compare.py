@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -9,7 +10,8 @@ import pytest
 
 from muscle_ros.model import Drive, form, make_stepper
 from muscle_ros.recording import BagWriter
-from muscle_ros.resim.bag import compare_bag, load_comparison, plot_bag_comparison
+from muscle_ros.resim.bag import BagSummary, compare_bag, load_comparison
+from muscle_ros.resim.plots import plot_bag_comparison
 from muscle_ros.resim.errors import CompareError
 from test_recording_support import TS, float64_cdr
 
@@ -80,7 +82,11 @@ def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at
 def test_compare_reproduces_recording_and_compares_solvers(tmp_path):
     bag = tmp_path / "run"
     n = make_node_like_bag(bag)
-    r = compare_bag(bag)
+    result = compare_bag(bag)
+    assert isinstance(result.summary, BagSummary) and result.summary.steps == n
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.summary.steps = 0
+    r = result.to_json()
     json.dumps(r)  # JSON-able for `muscle-ros compare --json`
     assert r["form"] == "M2_I_A1" and r["steps"] == n and r["recorded_solver"] == "des"
     assert r["resets"] == 0 and r["missing_steps"] == 0 and r["first_step"] == 1
@@ -94,14 +100,14 @@ def test_compare_reproduces_recording_and_compares_solvers(tmp_path):
     assert r["max_static_rel_error_percent"] < 1e-4
     first = r["static_states"][0]
     assert first["inputs"]["activation"] == 0.0 and first["des"]["p_kurcz"] == pytest.approx(-10.0, rel=1e-9)
-    png = plot_bag_comparison(r, tmp_path / "cmp.png")
+    png = plot_bag_comparison(result, tmp_path / "cmp.png")
     assert png.stat().st_size > 20_000
 
 
 def test_compare_ide_recording_resets_and_gaps(tmp_path):
     bag = tmp_path / "ide_run"
     make_node_like_bag(bag, solver="ide", seconds=1.0, drop_step=500, reset_at=700)
-    r = compare_bag(bag)
+    r = compare_bag(bag).to_json()
     assert r["recorded_solver"] == "ide"
     assert r["ide_vs_recorded"]["p_kurcz"]["max_abs"] == 0.0
     assert r["missing_steps"] == 1 and r["resets"] == 1

@@ -211,7 +211,7 @@ def test_replay_drives_a_live_muscle_node(tmp_path):
     # applied: same applied inputs, same DES outputs, bit for bit
     from muscle_ros.resim.bag import compare_bag
 
-    summary = compare_bag(out)
+    summary = compare_bag(out).to_json()
     for signal_name in ("p_kurcz", "f_origin", "x"):
         assert summary["des_vs_recorded"][signal_name]["max_abs"] == 0.0, summary["des_vs_recorded"]
     assert summary["des_vs_ide"]["x"]["max_rel"] < 1e-6

@@ -214,6 +214,6 @@ def test_node_splits_its_recording_and_split_bag_compares(tmp_path):
     assert len(msgs) == r.message_count
     stamps = [t for topic, t, _ in msgs if topic == "/spl/applied_input"]
     assert stamps == sorted(stamps) and len(stamps) == r.topics["/spl/applied_input"].message_count
-    summary = compare_bag(bag)
+    summary = compare_bag(bag).to_json()
     assert summary["steps"] == len(stamps) and summary["missing_steps"] == 0
     assert summary["des_vs_recorded"]["p_kurcz"]["max_rel"] < 1e-9

@@ -210,7 +210,8 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         return _cmd_closed_loop(ns)
 
     from ..model import Scenario
-    from ..resim.bag import compare_bag, plot_bag_comparison
+    from ..resim.bag import load_comparison
+    from ..resim.plots import plot_bag_comparison
     from ..tools.demo import DEMO_NAMESPACE, DEMO_NODE, DemoConfig, run_demo
 
     out = Path(ns.out or f"muscle_ros_demo_{time.strftime('%Y%m%d_%H%M%S')}")
@@ -236,8 +237,9 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
     if not run.ok:
         print(f"muscle-ros demo: the node exited with {run.node_exit_code}; see {cfg.log}", file=sys.stderr)
         return 1
-    result = compare_bag(bag)
-    png = plot_bag_comparison(result, out / "comparison.png")
+    comparison = load_comparison(bag)
+    result = comparison.to_json()
+    png = plot_bag_comparison(comparison, out / "comparison.png")
     (out / "comparison.json").write_text(json.dumps(result, indent=2))
     if ns.json:
         print(json.dumps(result, indent=2))

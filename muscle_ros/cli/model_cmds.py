@@ -227,15 +227,17 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 
 
 def _compare_bag(path: str, ns: argparse.Namespace) -> int:
-    from ..resim.bag import compare_bag, plot_bag_comparison
+    from ..resim.bag import compare_bag
+    from ..resim.plots import plot_comparison
 
     try:
-        summary = compare_bag(path)
+        result = compare_bag(path)
     except (ConfigError, ModelError, OSError, ValueError) as exc:
         return _fail(exc)
+    summary = result.to_json()
     print(json.dumps(summary, indent=2, default=str) if ns.json else _text(summary))
     if ns.plot:
-        plot_bag_comparison(summary, ns.plot)
+        plot_comparison(result, ns.plot)
         print(f"plot written to {ns.plot}", file=sys.stderr if ns.json else sys.stdout)
     return 0
 

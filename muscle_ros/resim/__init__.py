@@ -6,14 +6,16 @@ Reads bags through ``recording``; never imports rclpy.
 
 from __future__ import annotations
 
-from .bag import Comparison, compare_bag, load_comparison, plot_bag_comparison
+from .bag import BagSummary, Comparison, compare_bag, load_comparison
 from .core import Resimulation, resimulate, resimulate_group, static_segments
 from .errors import CompareError
-from .group import GroupComparison, compare_group_bag, is_group_bag, load_group_comparison, plot_group_comparison
+from .group import GroupComparison, GroupSummary, MuscleSummary, compare_group_bag, is_group_bag, load_group_comparison
+from .plots import plot_bag_comparison, plot_comparison, plot_group_comparison
 
 __all__ = [
-    "Comparison", "compare_bag", "load_comparison", "plot_bag_comparison",
+    "BagSummary", "Comparison", "compare_bag", "load_comparison",
     "Resimulation", "resimulate", "resimulate_group", "static_segments",
     "CompareError",
-    "GroupComparison", "compare_group_bag", "is_group_bag", "load_group_comparison", "plot_group_comparison",
+    "GroupComparison", "GroupSummary", "MuscleSummary", "compare_group_bag", "is_group_bag", "load_group_comparison",
+    "plot_bag_comparison", "plot_comparison", "plot_group_comparison",
 ]

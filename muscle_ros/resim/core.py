@@ -167,7 +167,7 @@ def clean(x: Any) -> Any:
         return str(x)
     if isinstance(x, dict):
         return {k: clean(v) for k, v in x.items()}
-    if isinstance(x, list):
+    if isinstance(x, (list, tuple)):
         return [clean(v) for v in x]
     return x
 

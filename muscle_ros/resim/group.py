@@ -1,4 +1,4 @@
-"""Offline comparison of a muscle group node's recording (issue 7): every muscle, DES and IDE.
+"""Offline comparison of a muscle group node's recording: every muscle, DES and IDE.
 
 The group node's ``muscle_ros`` metadata holds per muscle its chain, solver, drive and
 parameters, and the layout of ``muscles/applied_input`` (JointState, names
@@ -15,34 +15,91 @@ muscle_ros.model only; no rclpy.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..recording.errors import RecordingError
-from .errors import CompareError
 from ..recording.reader import BagReader
-from .core import (Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values,
-                    static_segments)
+from .bag import Metrics, finite_counts, solver_blocks, worst_static
+from .core import Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values, \
+    static_segments
+from .errors import CompareError
 
-__all__ = ["GroupComparison", "QUANTITIES", "compare_group_bag", "is_group_bag", "load_group_comparison",
-           "plot_group_comparison"]
+if TYPE_CHECKING:
+    from ..model import Chain
+
+__all__ = ["GroupComparison", "GroupSummary", "MuscleSummary", "QUANTITIES", "compare_group_bag", "is_group_bag",
+           "load_group_comparison"]
 
 APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "drive", "step")
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
+ROLES = ("applied_input", "state", "origin_force", "surface_points")
 _WHAT = "one muscle group per bag expected"
 
 
 @dataclass(frozen=True)
+class MuscleSummary:
+    name: str
+    form: str
+    n_points: int
+    solver: str
+    drive: str
+    first_step: int
+    resets: int
+    missing_steps: int
+    recorded_outputs: dict[str, int]
+    recorded_vs_resim: dict[str, Metrics]     # the recording against the muscle's own solver
+    des_vs_recorded: dict[str, Metrics]
+    ide_vs_recorded: dict[str, Metrics]
+    des_vs_ide: dict[str, Metrics]
+    static_states: list[dict[str, Any]]
+    max_static_rel_error_percent: float
+
+
+@dataclass(frozen=True)
+class GroupSummary:
+    """What ``muscle-ros compare BAG`` reports of a group recording (``to_json``: NaN as strings)."""
+    bag: str
+    kind: str                      # "group"
+    node: str
+    muscles: int
+    rate_hz: float
+    steps: int
+    duration_s: float
+    max_rel_recorded_vs_resim: float
+    max_rel_des_vs_ide: float
+    per_muscle: tuple[MuscleSummary, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["per_muscle"] = list(d["per_muscle"])
+        return dict(clean(d))
+
+
+@dataclass(frozen=True)
 class GroupComparison:
-    summary: dict[str, Any]
+    summary: GroupSummary
     names: tuple[str, ...]
     t: np.ndarray                                   # s since the first recorded tick
     applied: np.ndarray                             # (N, m, 5)
     recorded: tuple[dict[str, np.ndarray], ...]     # per muscle: QUANTITIES, NaN where missing
     sim: tuple[dict[str, dict[str, np.ndarray]], ...]   # per muscle: solver -> QUANTITIES
+
+    def to_json(self) -> dict[str, Any]:
+        return self.summary.to_json()
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """What the group's metadata says: its muscles, their chains and the tick rate."""
+    meta: dict[str, str]
+    muscles: list[dict[str, Any]]
+    names: list[str]
+    chains: list[Chain]
+    rate_hz: float
 
 
 def is_group_bag(path: "str | os.PathLike[str]") -> bool:
@@ -72,10 +129,15 @@ def load_group_comparison(path: "str | os.PathLike[str]", *, batched: bool = Tru
         raise CompareError(str(exc)) from None
 
 
-def _load(path: Path, batched: bool) -> GroupComparison:
+def compare_group_bag(path: "str | os.PathLike[str]") -> GroupComparison:
+    """The per-muscle DES/IDE re-simulation of a group recording."""
+    return load_group_comparison(path)
+
+
+# -- the steps of _load ------------------------------------------------------------------------
+def _setup(reader: BagReader, path: Path) -> _Setup:
     from ..model import chain_from_dict
 
-    reader = BagReader(path)
     meta = reader.metadata.get("muscle_ros")
     if meta is None or meta.get("kind") != "group":
         raise CompareError(f"{path}: not a muscle group recording (metadata muscle_ros.kind must be 'group')")
@@ -86,132 +148,103 @@ def _load(path: Path, batched: bool) -> GroupComparison:
     if list(layout.get("rows", [])) != names or tuple(layout.get("columns", ())) != APPLIED_FIELDS:
         raise CompareError(f"{path}: applied_input_layout {layout} does not match the muscles {names} "
                            f"x {list(APPLIED_FIELDS)}")
-    chains = [chain_from_dict(mu["chain"]) for mu in muscles]
-    m = len(names)
-    topics = {r: find_topic(reader, f"muscles/{r}", _WHAT)
-              for r in ("applied_input", "state", "origin_force", "surface_points")}
-    if topics["applied_input"] is None:
+    return _Setup(meta, muscles, names, [chain_from_dict(mu["chain"]) for mu in muscles], rate_hz)
+
+
+def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Tick stamps (ns, ascending) and every muscle's applied inputs (N x m x 5)."""
+    if topic is None:
         raise CompareError(f"{path}: no muscles/applied_input topic; topics are {sorted(reader.topics)}")
-    raw = stamp_values(reader, topics["applied_input"], lambda d: (d["name"], d["position"]))
+    raw = stamp_values(reader, topic, lambda d: (d["name"], d["position"]))
     if not raw:
         raise CompareError(f"{path}: muscles/applied_input has no messages")
     stamps = np.array(sorted(raw), dtype=np.int64)
     want = [f"{nm}/{f}" for nm in names for f in APPLIED_FIELDS]
     idx = _rows(list(raw[int(stamps[0])][0]), want, "muscles/applied_input", path)
-    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), m, 5)
-    N = len(stamps)
-    offsets = np.concatenate([[0], np.cumsum([c.n for c in chains])])
-    nan_p = np.full(int(offsets[-1]), np.nan)
+    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), len(names), 5)
+    return stamps, applied
 
-    def columns(topic: str | None, fields: tuple[str, ...], layout_names: list[str], width: int) -> list[np.ndarray]:
-        vals = stamp_values(reader, topic, lambda d: d)
-        out = [np.full((N, width), np.nan) for _ in fields]
-        if not vals:
-            return out
-        order = _rows(list(next(iter(vals.values()))["name"]), layout_names, topic or "", path)
-        for k, s in enumerate(stamps):
-            d = vals.get(int(s))
-            if d is None:
-                continue
-            for o, f in zip(out, fields, strict=False):
-                arr = np.asarray(d[f], float)
-                if len(arr) >= width:
-                    o[k] = arr[order]
+
+def _columns(reader: BagReader, topic: str | None, stamps: np.ndarray, fields: tuple[str, ...],
+             layout_names: list[str], path: Path) -> list[np.ndarray]:
+    """``fields`` of a JointState topic at every tick (N x len(layout_names)), NaN where missing."""
+    vals = stamp_values(reader, topic, lambda d: d)
+    width = len(layout_names)
+    out = [np.full((len(stamps), width), np.nan) for _ in fields]
+    if not vals:
         return out
+    order = _rows(list(next(iter(vals.values()))["name"]), layout_names, topic or "", path)
+    for k, s in enumerate(stamps):
+        d = vals.get(int(s))
+        if d is None:
+            continue
+        for o, f in zip(out, fields, strict=False):
+            arr = np.asarray(d[f], float)
+            if len(arr) >= width:
+                o[k] = arr[order]
+    return out
 
-    x0, v0, pk = columns(topics["state"], ("position", "velocity", "effort"), names, m)
-    (fo,) = columns(topics["origin_force"], ("effort",), names, m)
+
+def _recorded(reader: BagReader, topics: dict[str, str | None], stamps: np.ndarray, setup: _Setup,
+              path: Path) -> list[dict[str, np.ndarray]]:
+    """Per muscle: the recorded QUANTITIES at every tick (NaN where missing)."""
+    names, chains = setup.names, setup.chains
+    x0, v0, pk = _columns(reader, topics["state"], stamps, ("position", "velocity", "effort"), names, path)
+    (fo,) = _columns(reader, topics["origin_force"], stamps, ("effort",), names, path)
     point_names = [f"{nm}/x{j}" for nm, c in zip(names, chains, strict=False) for j in range(c.n)]
-    px, pv, pf = columns(topics["surface_points"], ("position", "velocity", "effort"), point_names, len(nan_p))
+    px, pv, pf = _columns(reader, topics["surface_points"], stamps, ("position", "velocity", "effort"),
+                          point_names, path)
+    offsets = np.concatenate([[0], np.cumsum([c.n for c in chains])])
+    out = []
+    for i in range(len(names)):
+        lo, hi = int(offsets[i]), int(offsets[i + 1])
+        out.append({"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
+                    "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]})
+    return out
+
+
+def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np.ndarray, rate_hz: float,
+                    rec: dict[str, np.ndarray], rs: Resimulation,
+                    path: Path) -> tuple[MuscleSummary, dict[str, dict[str, np.ndarray]]]:
+    """One muscle's summary (``applied``: its N x 5 rows) and its re-simulation with x0/v0 added."""
+    sim = {s: {**q, "x0": q["x"][:, 0], "v0": q["v"][:, 0]} for s, q in rs.sim.items()}
+    solver = str(mu.get("solver", "des"))
+    if solver not in sim:
+        raise CompareError(f"{path}: muscle {mu['name']!r} has solver {solver!r}; allowed: des, ide")
+    segments = static_segments(applied, t, rate_hz, sim)
+    summary = MuscleSummary(
+        name=mu["name"], form=chain.name, n_points=chain.n, solver=solver, drive=mu.get("drive", ""),
+        first_step=int(round(applied[0, 4])), resets=rs.resets, missing_steps=rs.missing_steps,
+        recorded_outputs=finite_counts(rec, ("p_kurcz", "f_origin", "x")),
+        recorded_vs_resim={q: metrics(rec[q], sim[solver][q]) for q in QUANTITIES},
+        **solver_blocks(rec, sim, QUANTITIES),
+        static_states=segments, max_static_rel_error_percent=worst_static(segments))
+    return summary, sim
+
+
+def _worst(per_muscle: list[MuscleSummary], key: str) -> float:
+    vals = [v["max_rel"] for mu in per_muscle for v in getattr(mu, key).values() if np.isfinite(v["max_rel"])]
+    return max(vals, default=float("nan"))
+
+
+def _load(path: Path, batched: bool) -> GroupComparison:
+    reader = BagReader(path)
+    setup = _setup(reader, path)
+    topics = {r: find_topic(reader, f"muscles/{r}", _WHAT) for r in ROLES}
+    stamps, applied = _applied_rows(reader, topics["applied_input"], setup.names, path)
+    recorded = _recorded(reader, topics, stamps, setup, path)
     t = (stamps - stamps[0]) / 1e9
+    chains, rate_hz = setup.chains, setup.rate_hz
     resims: list[Resimulation] = (resimulate_group(chains, rate_hz, applied) if batched else
                                   [resimulate(c, rate_hz, applied[:, i, :]) for i, c in enumerate(chains)])
-    recorded, sims, per_muscle = [], [], []
-    for i, (mu, chain) in enumerate(zip(muscles, chains, strict=False)):
-        lo, hi = int(offsets[i]), int(offsets[i + 1])
-        rec = {"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
-               "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]}
-        rs = resims[i]
-        sim = {s: {**q, "x0": q["x"][:, 0], "v0": q["v"][:, 0]} for s, q in rs.sim.items()}
-        solver = str(mu.get("solver", "des"))
-        if solver not in sim:
-            raise CompareError(f"{path}: muscle {mu['name']!r} has solver {solver!r}; allowed: des, ide")
-
-        def block(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any]:
-            return {q: metrics(a[q], b[q]) for q in QUANTITIES}
-
-        segments = static_segments(applied[:, i, :], t, rate_hz, sim)
-        per_muscle.append({
-            "name": mu["name"], "form": chain.name, "n_points": chain.n, "solver": solver,
-            "drive": mu.get("drive", ""), "first_step": int(round(applied[0, i, 4])),
-            "resets": rs.resets, "missing_steps": rs.missing_steps,
-            "recorded_outputs": {q: int(np.isfinite(rec[q]).all(axis=-1).sum() if rec[q].ndim > 1
-                                        else np.isfinite(rec[q]).sum()) for q in ("p_kurcz", "f_origin", "x")},
-            "recorded_vs_resim": block(rec, sim[solver]),
-            "des_vs_recorded": block(rec, sim["des"]),
-            "ide_vs_recorded": block(rec, sim["ide"]),
-            "des_vs_ide": block(sim["des"], sim["ide"]),
-            "static_states": segments,
-            "max_static_rel_error_percent": max((abs(v) for s in segments for v in s["rel_error_percent"].values()),
-                                                default=0.0),
-        })
-        recorded.append(rec)
+    per_muscle, sims = [], []
+    for i, (mu, chain) in enumerate(zip(setup.muscles, chains, strict=False)):
+        summary, sim = _muscle_summary(mu, chain, applied[:, i, :], t, rate_hz, recorded[i], resims[i], path)
+        per_muscle.append(summary)
         sims.append(sim)
-
-    def worst(key: str) -> float:
-        vals = [v["max_rel"] for mu in per_muscle for v in mu[key].values() if np.isfinite(v["max_rel"])]
-        return max(vals, default=float("nan"))
-
-    summary = {
-        "bag": str(path), "kind": "group", "node": meta.get("node", ""), "muscles": m, "rate_hz": rate_hz,
-        "steps": N, "duration_s": float(t[-1]),
-        "max_rel_recorded_vs_resim": worst("recorded_vs_resim"), "max_rel_des_vs_ide": worst("des_vs_ide"),
-        "per_muscle": per_muscle,
-    }
-    return GroupComparison(clean(summary), tuple(names), t, applied, tuple(recorded), tuple(sims))
-
-
-def compare_group_bag(path: "str | os.PathLike[str]") -> dict[str, Any]:
-    """JSON-able per-muscle summary of the DES/IDE re-simulation of a group recording."""
-    return load_group_comparison(path).summary
-
-
-def plot_group_comparison(result: "dict[str, Any] | GroupComparison", png_path: "str | os.PathLike[str]") -> Path:
-    """Per muscle: P_kurcz recorded and re-simulated; |recorded - re-simulation| and |DES - IDE| over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    cmp = result if isinstance(result, GroupComparison) else load_group_comparison(result["bag"])
-    s, t = cmp.summary, cmp.t
-    fig, axes = plt.subplots(3, 1, figsize=(13, 10), sharex=True, constrained_layout=True)
-    colors = plt.cm.tab10(np.linspace(0, 1, 10))
-    stride = max(1, len(t) // 60)
-    floor = 1e-18
-    for i, (nm, mu) in enumerate(zip(cmp.names, s["per_muscle"], strict=False)):
-        c = colors[i % 10]
-        own = cmp.sim[i][mu["solver"]]
-        rec = cmp.recorded[i]
-        axes[0].plot(t, own["p_kurcz"], color=c, lw=1.4, label=f"{nm} ({mu['form']}, {mu['solver'].upper()})")
-        axes[0].plot(t[::stride], rec["p_kurcz"][::stride], "o", ms=3, mfc="none", color=c)
-        diff = np.nanmax(np.abs(np.column_stack([rec["x"] - own["x"], rec["p_kurcz"] - own["p_kurcz"]])), axis=1)
-        axes[1].semilogy(t, np.maximum(np.nan_to_num(diff, nan=floor), floor), color=c, lw=1.0, label=nm)
-        dd = np.max(np.abs(cmp.sim[i]["des"]["x"] - cmp.sim[i]["ide"]["x"]), axis=1)
-        axes[2].semilogy(t, np.maximum(dd, floor), color=c, lw=1.0, label=nm)
-    axes[0].set_ylabel("P_kurcz [N]\n(line: offline, o: recorded)")
-    axes[0].set_title(f"group {s['node']}: {s['muscles']} muscles at {s['rate_hz']:g} Hz, {s['steps']} ticks — "
-                      f"{'/'.join(Path(s['bag']).parts[-2:])}")
-    axes[1].set_ylabel("max(|Δx_j|, |ΔP_kurcz|)\nrecorded − own solver\n(exact 0 drawn at 1e-18)")
-    axes[1].set_title(f"recorded vs offline re-simulation: worst max rel {float(s['max_rel_recorded_vs_resim']):.2e}",
-                      fontsize=10)
-    axes[2].set_ylabel("max_j |x_j DES − IDE| [m]")
-    axes[2].set_title(f"DES vs IDE: worst max rel {float(s['max_rel_des_vs_ide']):.2e}", fontsize=10)
-    axes[2].set_xlabel("time since the first recorded tick [s]")
-    for ax in axes:
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    out = Path(png_path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    group = GroupSummary(
+        bag=str(path), kind="group", node=setup.meta.get("node", ""), muscles=len(setup.names), rate_hz=rate_hz,
+        steps=len(stamps), duration_s=float(t[-1]),
+        max_rel_recorded_vs_resim=_worst(per_muscle, "recorded_vs_resim"),
+        max_rel_des_vs_ide=_worst(per_muscle, "des_vs_ide"), per_muscle=tuple(per_muscle))
+    return GroupComparison(group, tuple(setup.names), t, applied, tuple(recorded), tuple(sims))
