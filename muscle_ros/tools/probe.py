@@ -28,7 +28,7 @@ from .process import NodeProcess
 
 __all__ = ["DIAGNOSTICS", "NodeProcess", "Probe", "RawListener", "READER_QOS", "Received", "WRITER_QOS"]
 
-DIAGNOSTICS, DIAGNOSTICS_TYPE = "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"
+DIAGNOSTICS = "/diagnostics"          # the contract's (msgs_spec/topics.yaml) absolute diagnostics topic
 
 
 @dataclass(frozen=True)
@@ -130,7 +130,8 @@ class Probe:
                 self.listener.add(message_class(self.contract.topic(topic).type), full, self.received[full])
         if diagnostics:
             self.received[DIAGNOSTICS] = []
-            self.listener.add(message_class(DIAGNOSTICS_TYPE), DIAGNOSTICS, self.received[DIAGNOSTICS])
+            self.listener.add(message_class(self.contract.topic(DIAGNOSTICS).type), DIAGNOSTICS,
+                              self.received[DIAGNOSTICS])
         self._subs = self.listener.subscriptions
         self.listener.start()
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -181,8 +182,8 @@ class Probe:
     # -- outputs -------------------------------------------------------------------------------
     def messages(self, topic: str, since_ns: int = 0, until_ns: int | None = None) -> list[tuple[int, Any]]:
         full = topic if topic in self.received else f"{self.nodes[0]}/{topic}"
-        typ = message_class(DIAGNOSTICS_TYPE) if full == DIAGNOSTICS else \
-            message_class(self.contract.topic(full.rsplit("/", 1)[1]).type)
+        name = DIAGNOSTICS if full == DIAGNOSTICS else full.rsplit("/", 1)[1]
+        typ = message_class(self.contract.topic(name).type)
         rows = list(self.received[full])
         end = until_ns if until_ns is not None else 1 << 62
         return [(r.recv_ns, deserialize_message(r.data, typ)) for r in rows if since_ns <= r.recv_ns <= end]
