@@ -1,6 +1,6 @@
 """``muscle-ros bench-node --group N[,N...]``: one group node of N muscles over real DDS.
 
-For each N it starts ``muscle_ros.ros.group_node`` with N muscles (forms cycling
+For each N it starts ``muscle_ros.group`` with N muscles (forms cycling
 over the 54, every 4th on IDE, every 3rd in displacement drive), streams array
 activations whose first entry is unique per message, listens to
 ``muscles/applied_input`` and reports:
@@ -96,7 +96,7 @@ def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stder
     out = []
     prio = lift_client(cfg, log)
     for m in sizes:
-        proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.ros.group_node",
+        proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
                            log_path=tmp / f"group{m}.log")
         try:
             out.append(_measure(cfg, m, proc.pid, prio))

@@ -23,8 +23,9 @@ from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
+from ..ros.runner import release_context
 from . import rclpy_private
-from .process import NodeProcess
+from .process import NodeProcess, check_domain
 
 __all__ = ["DIAGNOSTICS", "NodeProcess", "Probe", "RawListener", "READER_QOS", "Received", "WRITER_QOS"]
 
@@ -108,6 +109,7 @@ class Probe:
                  ros_args: Sequence[str] = ()) -> None:
         """``ros_args``: ``--ros-args ...`` for this client's context.  rclpy installs no signal
         handlers for a context other than its default one (rclpy/__init__.py ``init``, jazzy)."""
+        check_domain(domain_id)
         self.contract = load_contract()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[name, *ros_args] if ros_args else [])
@@ -280,3 +282,4 @@ class Probe:
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=2.0)
+        release_context(self.context)     # its DDS participant now, not at interpreter exit

@@ -10,7 +10,16 @@ import tempfile
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["NodeProcess"]
+__all__ = ["NodeProcess", "check_domain"]
+
+
+def check_domain(domain_id: int) -> None:
+    """Fast DDS ends the whole process (exit code 1) on a domain id over 232: raise ValueError instead."""
+    from ..ros.runner import domain_id_error
+
+    error = domain_id_error({"ROS_DOMAIN_ID": str(domain_id)})
+    if error:
+        raise ValueError(error)
 
 
 class NodeProcess:
@@ -23,6 +32,7 @@ class NodeProcess:
     def __init__(self, domain_id: int, ros_args: Iterable[str] = (), *, env: dict[str, str] | None = None,
                  log_path: str | os.PathLike[str] | None = None, preexec_fn: Any = None,
                  module: str = "muscle_ros.node", extra_args: Iterable[str] = (), append_log: bool = False) -> None:
+        check_domain(domain_id)
         self.env = {**os.environ, **(env or {}), "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1"}
         argv = [sys.executable, "-m", module, *extra_args]
         ros = list(ros_args)
