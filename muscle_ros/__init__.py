@@ -11,10 +11,8 @@ from pathlib import Path
 
 # The model's matrices are tiny (at most ~50 x 50): OpenBLAS threads only add
 # synchronisation to them, and a real-time process must not spin BLAS threads
-# beside its controller.  Measured on the 2-core machine: building the 108
-# steppers of `compare all` took 0.92 s CPU with OpenBLAS's default threads and
-# 0.24 s with one.  Takes effect when muscle_ros is imported before numpy; an
-# explicit OPENBLAS_NUM_THREADS wins.
+# beside its controller (measurement: docs/batch_layout.md).  Takes effect when
+# muscle_ros is imported before numpy; an explicit OPENBLAS_NUM_THREADS wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["__version__", "CONFIG_DIR", "MSGS_SPEC_DIR"]

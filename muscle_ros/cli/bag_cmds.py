@@ -5,35 +5,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
-import threading
 import time
 from typing import Any
+
+from ..shutdown import StopRequest
 
 __all__ = ["register"]
 
 
-
 def _domain_note() -> str:
     return f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
-
-
-class _StopFlag:
-    """SIGINT/SIGTERM set a flag (rclpy's own handlers are disabled so that we close the bag)."""
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-        self.signum = 0
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._handle)
-
-    def _handle(self, signum: int, _frame: Any) -> None:
-        self.signum = signum
-        self.event.set()
-
-    def __call__(self) -> bool:
-        return self.event.is_set()
 
 
 def _init_ros(ns: argparse.Namespace, node_name: str) -> tuple[Any, Any, Any]:
@@ -67,7 +49,7 @@ def _close_ros(node: Any) -> None:
 def _cmd_record(ns: argparse.Namespace) -> int:
     from ..recording import BagWriter, RecordingError
 
-    stop = _StopFlag()
+    stop = StopRequest()
     try:
         writer = BagWriter(ns.output, compression=ns.compression)
     except RecordingError as exc:
@@ -109,7 +91,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     from ..recording import RecordingError
     from ..ros.replay import ReplayOptions, replay_bag
 
-    stop = _StopFlag()
+    stop = StopRequest()
     try:
         opts = ReplayOptions(rate=ns.rate, loop=ns.loop, topics=tuple(ns.topics) if ns.topics else None,
                              clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace)
@@ -240,7 +222,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         print(f"muscle-ros demo: {exc}", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    stop = _StopFlag()
+    stop = StopRequest()
     from ..ros.runner import domain_id_error
 
     if domain_id_error():           # Fast DDS would end the process with exit code 1 and a log line

@@ -1,4 +1,4 @@
-"""Many muscles advanced by one batched product per step (issue 7).
+"""Many muscles advanced by one batched product per step.
 
 Each muscle keeps its single-muscle ``Stepper`` map M (rows nz + 3n + 2, columns
 nz + 2; ``lti.Stepper``):  [z_{k+1}; out_{k+1}] = M [z_k; u_k].  The batch stores

@@ -1,7 +1,7 @@
 """The muscle group node: m muscles in one process, one fixed-rate loop, one batch step per tick.
 
 The Node subclass only declares parameters, publishers, subscriptions, timers and
-the reset service, and calls the pure ``GroupCore.step()`` once per tick (issue 7).
+the reset service, and calls the pure ``GroupCore.step()`` once per tick.
 Topics come from the ``group:`` section of msgs_spec/topics.yaml; with
 ``per_muscle_topics: true`` the single-muscle contract is also served under
 ``<muscle>/``.  Ticks are timed by ``muscle_ros.ros.loop`` exactly as in the single

@@ -1,4 +1,4 @@
-"""The real-time muscle node (SPEC §6).
+"""The real-time muscle node (its topics: docs/contract.md, msgs_spec/topics.yaml).
 
 The Node subclass only declares parameters, publishers, subscriptions, timers
 and the reset service, and calls the pure ``MuscleCore.step()`` once per tick.
