@@ -23,6 +23,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..recording.cdr_decode import decode_cdr
+from ..recording.node_record import METADATA_NAME
 from .errors import CompareError
 from ..recording.reader import BagReader
 
@@ -167,18 +168,18 @@ def clean(x: Any) -> Any:
         return str(x)
     if isinstance(x, dict):
         return {k: clean(v) for k, v in x.items()}
-    if isinstance(x, list):
+    if isinstance(x, (list, tuple)):
         return [clean(v) for v in x]
     return x
 
 
 def json_field(meta: dict[str, str], key: str, path: Path) -> Any:
     if key not in meta:
-        raise CompareError(f"{path}: metadata 'muscle_ros' has no {key!r} (keys: {sorted(meta)})")
+        raise CompareError(f"{path}: metadata {METADATA_NAME!r} has no {str(key)!r} (keys: {sorted(meta)})")
     try:
         return json.loads(meta[key])
     except ValueError as exc:
-        raise CompareError(f"{path}: metadata muscle_ros.{key} is not JSON ({exc})") from None
+        raise CompareError(f"{path}: metadata {METADATA_NAME}.{key} is not JSON ({exc})") from None
 
 
 def stamp_values(reader: BagReader, topic: str | None, extract: Callable[[dict[str, Any]], Any]) -> dict[int, Any]:
