@@ -1,4 +1,4 @@
-"""The topic contract drives the nodes (issue 11): every msgs_spec output of the single node and
+"""The topic contract drives the nodes every msgs_spec output of the single node and
 of the group node is published on every tick (and /diagnostics on its timer), every msgs_spec
 input is subscribed and nothing else is, and a contract with an output or input the node has no
 code for is refused at start-up with a ContractError naming it.

@@ -35,7 +35,7 @@ DIAG_KEYS = {"minLevel", "pinnedIds", "topicToRender", "hardwareIdFilter", "sort
 # /topic.field.field[3] or [:]  (Foxglove message path syntax, without filters)
 MESSAGE_PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+?)(?P<fields>(?:\.[A-Za-z_][A-Za-z0-9_]*(?:\[(?:\d+|:)\])?)+)$")
 
-# The group's aggregated outputs (issue 7), used until msgs_spec/ has its `group:` section
+# The group's aggregated outputs, used until msgs_spec/ has its `group:` section
 GROUP_FALLBACK = {f"muscles/{n}": "sensor_msgs/msg/JointState"
                   for n in ("state", "origin_force", "surface_points", "applied_input")}
 ARM_MUSCLES = 4   # config/arm_group.yaml: biceps, triceps, brachialis, deltoid
@@ -121,7 +121,7 @@ def test_layout_is_foxglove_layout_data_plotting_contract_topics(layout):
             if idx:
                 assert int(idx.group(1)) < applied_len, p["value"]
             plotted.add(topic)
-    # what the issue asks to be plotted
+    # the outputs a user plots first: every per-tick output of the node
     if layout == "muscle_node":
         assert {"/contractile_force", "/origin_force", "/surface_points", "/applied_input"} <= plotted
     else:

@@ -1,4 +1,4 @@
-"""The muscle group node as a real process over real DDS (issue 7): statics of mixed muscles
+"""The muscle group node as a real process over real DDS: statics of mixed muscles
 against closed forms, exact re-simulation from applied_input, bad-input counters per muscle,
 bad configuration, the one-process launch of config/arm_muscles.yaml, a 100-muscle group."""
 

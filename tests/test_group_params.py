@@ -14,13 +14,13 @@ from muscle_ros.ros.group_params import (
 )
 from muscle_ros.ros.params import DEFAULTS, parse_params
 
-ISSUE = {"rate_hz": 1000.0, "muscles": ["biceps", "triceps", "brachialis"], "solver": "des", "drive": "force",
+ARM_EXAMPLE = {"rate_hz": 1000.0, "muscles": ["biceps", "triceps", "brachialis"], "solver": "des", "drive": "force",
          "biceps.form": "M1_I_A1", "triceps.form": "M3_II_B2", "triceps.solver": "ide",
          "brachialis.form": "M2_I_A1", "brachialis.drive": "displacement"}
 
 
-def test_the_issue_example():
-    g = parse_group(ISSUE)
+def test_the_arm_example():
+    g = parse_group(ARM_EXAMPLE)
     assert g.names == ("biceps", "triceps", "brachialis") and g.m == 3 and not g.per_muscle_topics
     by = {s.name: s.params for s in g.muscles}
     assert by["biceps"].solver is Solver.DES and by["triceps"].solver is Solver.IDE
@@ -40,7 +40,7 @@ def test_group_defaults_then_muscle_overrides():
 
 
 def test_round_trip_through_flat_ros_parameters():
-    g = parse_group(ISSUE)
+    g = parse_group(ARM_EXAMPLE)
     assert parse_group(g.as_ros()) == g
     assert set(PER_MUSCLE_KEYS) <= set(DEFAULTS.as_ros()) and set(GROUP_KEYS) >= set(DEFAULTS.as_ros())
 
@@ -60,7 +60,7 @@ def test_round_trip_through_flat_ros_parameters():
 ])
 def test_bad_entries_name_the_key_and_the_allowed_values(extra, name, allowed):
     with pytest.raises(ParameterError) as exc:
-        parse_group({**ISSUE, **extra})
+        parse_group({**ARM_EXAMPLE, **extra})
     assert exc.value.name == name and allowed in str(exc.value), str(exc.value)
     assert f"parameter '{name}'" in str(exc.value)
 
@@ -69,7 +69,7 @@ def test_per_muscle_errors_reuse_the_single_node_validation():
     with pytest.raises(ParameterError) as single:
         parse_params({"solver": "rk4"})
     with pytest.raises(ParameterError) as group:
-        parse_group({**ISSUE, "triceps.solver": "rk4"})
+        parse_group({**ARM_EXAMPLE, "triceps.solver": "rk4"})
     assert group.value.allowed == single.value.allowed
 
 

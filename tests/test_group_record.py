@@ -1,4 +1,4 @@
-"""A muscle group's recording over real DDS (issue 7, item 4): `record:=` writes one bag,
+"""A muscle group's recording over real DDS: `record:=` writes one bag,
 `compare BAG` re-simulates every muscle exactly, `replay BAG` drives a fresh group again."""
 
 from __future__ import annotations

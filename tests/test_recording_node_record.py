@@ -1,4 +1,4 @@
-"""The ``muscle_ros`` bag metadata record (issue 11: its keys defined once): written by the
+"""The ``muscle_ros`` bag metadata record (its keys defined once): written by the
 writers, read back equal; the readers (re-simulation, replay) find the keys the nodes write."""
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from muscle_ros.ros.errors import ParameterError
 from muscle_ros.ros.params import DEFAULTS, LoopKind, TopicScope, build_chain, parse_params
 
 
-def test_defaults_match_the_issue():
+def test_defaults_match_the_contract_docs():
     assert DEFAULTS.form == "M1_I_A1" and DEFAULTS.solver is Solver.DES
     assert DEFAULTS.drive is Drive.FORCE and DEFAULTS.rate_hz == 1000.0
     assert DEFAULTS.max_internal_force == 20.0 and DEFAULTS.record == ""

@@ -1,4 +1,4 @@
-"""QoS conversion between rclpy and the recording layer (muscle_ros.ros.qos, issue 11: written
+"""QoS conversion between rclpy and the recording layer (muscle_ros.ros.qos, written
 once): both directions exact for every policy value and duration, the msgs_spec profiles, the
 adaptive reader/writer rules, and a real publisher's profile as the ROS graph reports it."""
 

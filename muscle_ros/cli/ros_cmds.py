@@ -122,23 +122,18 @@ def _latency_arg(v: str) -> str:
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("node", help="run one real-time muscle node (ROS 2); parameters via --ros-args",
-                       description="Run one muscle node. All ROS arguments go after --ros-args, e.g. "
-                                   "muscle-ros node --ros-args -p form:=M2_I_B1 -r __node:=biceps "
-                                   "--params-file config/arm_muscles.yaml")
-    p.add_argument("--managed", action="store_true",
-                   help="a lifecycle (managed) node: it waits unconfigured for configure/activate on "
-                        "<node>/change_state (e.g. `ros2 lifecycle set /muscle configure`)")
-    p.set_defaults(func=_cmd_node)
-
-    p = sub.add_parser("group", help="run a muscle group node (many muscles, one process, one loop; ROS 2)",
-                       description="Run N muscles in one real-time process, stepped as one batch. "
-                                   "muscle-ros group --ros-args --params-file config/arm_group.yaml "
-                                   "(parameters: muscles, group defaults, <muscle>.<key>)")
-    p.add_argument("--managed", action="store_true",
-                   help="a lifecycle (managed) node: it waits unconfigured for configure/activate on "
-                        "<node>/change_state (e.g. `ros2 lifecycle set /muscles configure`)")
-    p.set_defaults(func=_cmd_group)
+    for name, func, default_node, help_text, description in (
+            ("node", _cmd_node, "/muscle", "run one real-time muscle node (ROS 2); parameters via --ros-args",
+             "Run one muscle node. All ROS arguments go after --ros-args, e.g. muscle-ros node --ros-args "
+             "-p form:=M2_I_B1 -r __node:=biceps --params-file config/arm_muscles.yaml"),
+            ("group", _cmd_group, "/muscles", "run a muscle group node (many muscles, one process, one loop; ROS 2)",
+             "Run N muscles in one real-time process, stepped as one batch. muscle-ros group --ros-args "
+             "--params-file config/arm_group.yaml (parameters: muscles, group defaults, <muscle>.<key>)")):
+        p = sub.add_parser(name, help=help_text, description=description)
+        p.add_argument("--managed", action="store_true",
+                       help="a lifecycle (managed) node: it waits unconfigured for configure/activate on "
+                            f"<node>/change_state (e.g. `ros2 lifecycle set {default_node} configure`)")
+        p.set_defaults(func=func)
 
     p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",
                        description="Start one node per section of PARAMS_FILE; logs are prefixed with the "

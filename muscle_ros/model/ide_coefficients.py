@@ -27,7 +27,6 @@ import hashlib
 import json
 import os
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .chain import Chain
-from .errors import ConfigError, ModelError
+from .errors import ModelError
+from .types import Parsable
 
 __all__ = ["IdeCoefficients", "Precision", "ide_coefficients", "derive_ide_coefficients", "cache_dir"]
 
@@ -45,22 +45,12 @@ _VERSION = 2
 Complex = NDArray[np.complex128]
 
 
-class Precision(str, Enum):
+class Precision(Parsable):
     """Arithmetic of the roots and residues: HIGH = 50-digit mpmath (the default),
     DOUBLE = float64 throughout (a demonstration of the study's failure, not for use)."""
 
     HIGH = "high"
     DOUBLE = "double"
-
-    @classmethod
-    def parse(cls, value: "str | Precision") -> "Precision":
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ConfigError("precision", f"unknown precision {value!r}",
-                              ", ".join(m.value for m in cls)) from None
 
 
 @dataclass(frozen=True)

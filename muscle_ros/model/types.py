@@ -7,12 +7,14 @@ from typing import TypeVar
 
 from .errors import ConfigError
 
-__all__ = ["Solver", "Drive"]
+__all__ = ["Parsable", "Solver", "Drive"]
 
-_E = TypeVar("_E", bound="_Parsable")
+_E = TypeVar("_E", bound="Parsable")
 
 
-class _Parsable(str, Enum):
+class Parsable(str, Enum):
+    """A string Enum parsed case-insensitively from its value (the base of Solver, Drive, Precision)."""
+
     @classmethod
     def parse(cls: type[_E], value: "str | _E", field: str | None = None) -> _E:
         """The member named by ``value`` (case-insensitive); ConfigError naming the allowed values."""
@@ -26,14 +28,14 @@ class _Parsable(str, Enum):
                               allowed) from None
 
 
-class Solver(_Parsable):
+class Solver(Parsable):
     """DES: the full 2n-state system.  IDE: the insertion-point integro-differential equation."""
 
     DES = "des"
     IDE = "ide"
 
 
-class Drive(_Parsable):
+class Drive(Parsable):
     """FORCE: external force P_zew drives the insertion.  DISPLACEMENT: x_0(t) is imposed."""
 
     FORCE = "force"

@@ -18,7 +18,7 @@ from typing import Any
 from .errors import RecordingError
 
 __all__ = ["METADATA_NAME", "GROUP_KIND", "GROUP_SECTION", "MetaKey", "NodeRecord", "GroupRecord",
-           "read_node_record"]
+           "json_value", "read_node_record"]
 
 METADATA_NAME = "muscle_ros"
 GROUP_KIND = "group"
@@ -42,7 +42,9 @@ def _plain(record: Mapping[MetaKey, str]) -> dict[str, str]:
     return {k.value: v for k, v in record.items()}
 
 
-def _json(record: Mapping[str, str], key: MetaKey) -> Any:
+def json_value(record: Mapping[str, str], key: "MetaKey | str") -> Any:
+    """The JSON value of ``key`` in a muscle_ros record; RecordingError naming the key if absent or not JSON."""
+    key = MetaKey(key)
     if key not in record:
         raise RecordingError(f"metadata {METADATA_NAME!r} has no {key.value!r} (keys: {sorted(record)})")
     try:
@@ -78,8 +80,9 @@ class NodeRecord:
     def from_record(cls, record: Mapping[str, str]) -> NodeRecord:
         if record.get(MetaKey.KIND) == GROUP_KIND:
             raise RecordingError(f"metadata {METADATA_NAME}: a group record (kind {GROUP_KIND!r}), not a single node's")
-        return cls(_text(record, MetaKey.NODE), _json(record, MetaKey.PARAMETERS), _json(record, MetaKey.CHAIN),
-                   _json(record, MetaKey.MODEL), int(_text(record, MetaKey.CONTRACT_VERSION)))
+        return cls(_text(record, MetaKey.NODE), json_value(record, MetaKey.PARAMETERS),
+                   json_value(record, MetaKey.CHAIN), json_value(record, MetaKey.MODEL),
+                   int(_text(record, MetaKey.CONTRACT_VERSION)))
 
 
 @dataclass(frozen=True)
@@ -114,10 +117,10 @@ class GroupRecord:
         if record.get(MetaKey.KIND) != GROUP_KIND:
             raise RecordingError(f"metadata {METADATA_NAME}.{MetaKey.KIND.value} is "
                                  f"{record.get(MetaKey.KIND)!r}, expected {GROUP_KIND!r}")
-        muscles = _json(record, MetaKey.MUSCLES)
-        layout = _json(record, MetaKey.APPLIED_INPUT_LAYOUT)
-        out = cls(_text(record, MetaKey.NODE), _json(record, MetaKey.PARAMETERS), muscles,
-                  tuple(layout.get("columns", ())), float(_json(record, MetaKey.RATE_HZ)),
+        muscles = json_value(record, MetaKey.MUSCLES)
+        layout = json_value(record, MetaKey.APPLIED_INPUT_LAYOUT)
+        out = cls(_text(record, MetaKey.NODE), json_value(record, MetaKey.PARAMETERS), muscles,
+                  tuple(layout.get("columns", ())), float(json_value(record, MetaKey.RATE_HZ)),
                   int(_text(record, MetaKey.CONTRACT_VERSION)), _text(record, MetaKey.CONTRACT_SECTION))
         if list(layout.get("rows", ())) != list(out.names):
             raise RecordingError(f"metadata {METADATA_NAME}.{MetaKey.APPLIED_INPUT_LAYOUT.value} rows "

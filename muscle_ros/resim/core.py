@@ -14,7 +14,6 @@ Numerics via muscle_ros.model only; no rclpy.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..recording.cdr_decode import decode_cdr
-from ..recording.node_record import METADATA_NAME
+from ..recording.errors import RecordingError
+from ..recording.node_record import json_value
 from .errors import CompareError
 from ..recording.reader import BagReader
 
@@ -174,12 +174,11 @@ def clean(x: Any) -> Any:
 
 
 def json_field(meta: dict[str, str], key: str, path: Path) -> Any:
-    if key not in meta:
-        raise CompareError(f"{path}: metadata {METADATA_NAME!r} has no {str(key)!r} (keys: {sorted(meta)})")
+    """``recording.node_record.json_value`` as a CompareError naming the bag."""
     try:
-        return json.loads(meta[key])
-    except ValueError as exc:
-        raise CompareError(f"{path}: metadata {METADATA_NAME}.{key} is not JSON ({exc})") from None
+        return json_value(meta, key)
+    except RecordingError as exc:
+        raise CompareError(f"{path}: {exc}") from None
 
 
 def stamp_values(reader: BagReader, topic: str | None, extract: Callable[[dict[str, Any]], Any]) -> dict[int, Any]:

@@ -201,24 +201,24 @@ def contract_from_dict(data: Mapping[str, Any], section: str = "") -> Contract:
     return Contract(int(data.get("version", 1)), tuple(topics), services)
 
 
-@lru_cache(maxsize=4)
-def load_contract(path: str | Path = CONTRACT_FILE) -> Contract:
-    """Read msgs_spec/topics.yaml (cached)."""
+def _read_spec(path: str | Path) -> Any:
     p = Path(path)
     if not p.is_file():
         raise ContractError(f"msgs_spec file not found: {p}")
     with p.open() as fh:
-        return contract_from_dict(yaml.safe_load(fh))
+        return yaml.safe_load(fh)
+
+
+@lru_cache(maxsize=4)
+def load_contract(path: str | Path = CONTRACT_FILE) -> Contract:
+    """Read msgs_spec/topics.yaml (cached)."""
+    return contract_from_dict(_read_spec(path))
 
 
 @lru_cache(maxsize=4)
 def load_group_contract(path: str | Path = CONTRACT_FILE) -> Contract:
     """The group node's contract: the ``group:`` section of msgs_spec/topics.yaml (cached)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ContractError(f"msgs_spec file not found: {p}")
-    with p.open() as fh:
-        return contract_from_dict(yaml.safe_load(fh), "group")
+    return contract_from_dict(_read_spec(path), "group")
 
 
 def role(topic: TopicSpec) -> str:

@@ -85,6 +85,7 @@ def loop_figures(rate_hz: float, w: WindowStats, loop: Any) -> dict[str, object]
         "ticks_window": w.ticks,
         "overruns": loop.stats.overruns,
         "skipped_ticks": loop.scheduler.skipped,
+        "clock_rebases": loop.scheduler.rebases,       # the tick clock went back (e.g. /clock restarted)
     }
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from .buffers import float_view
@@ -41,18 +40,14 @@ def joint_states_callback(node: Any, topic: str) -> Any:
     core = node.core
     log = node.get_logger()
 
+    def malformed() -> None:
+        for i in core.joints.index:
+            core.malformed(Channel.INSERTION_DISPLACEMENT, int(i))
+
     def callback(data: bytes, recv_ns: int, _seq: int | None) -> None:
         now = time.monotonic_ns()
-        rec = node.recorder
-        if rec is not None:
-            t = time.time_ns()
-            rec.write_raw(topic, data, t, t)
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
-            for i in core.joints.index:
-                core.malformed(Channel.INSERTION_DISPLACEMENT, int(i))
-            log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+        msg = node._receive(topic, data, JointState, malformed)
+        if msg is None:
             return
         st = msg.header.stamp
         stamp = st.sec * 1_000_000_000 + st.nanosec

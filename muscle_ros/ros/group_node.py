@@ -11,6 +11,7 @@ node (the loop thread takes the array inputs itself at the start of each tick).
 from __future__ import annotations
 
 import collections
+import functools
 import os
 import sys
 import time
@@ -21,7 +22,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -226,17 +226,12 @@ class MuscleGroupNode(TickingNode, Node):
         # estimated grid (as the single node's unstamped inputs)
         dejitter = Dejitter() if self.params.dejitter else None
 
+        malformed = functools.partial(core.malformed, channel)
+
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
-            rec = self.recorder
-            if rec is not None:
-                t = time.time_ns()
-                rec.write_raw(topic, data, t, t)
-            try:
-                msg = deserialize_message(data, Float64MultiArray)
-            except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
-                core.malformed(channel)
-                log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+            msg = self._receive(topic, data, Float64MultiArray, malformed)
+            if msg is None:
                 return
             t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
             verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now, t_ns)

@@ -11,6 +11,7 @@ hands the inputs back to the executor (for comparisons only).
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import time
@@ -20,7 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -190,17 +191,12 @@ class MuscleNode(TickingNode, Node):
         dejitter = self.dejitters[channel] if self.params.dejitter and not stamped else None
         cls = PointStamped if stamped else Float64
 
+        malformed = functools.partial(core.malformed, channel)
+
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
-            rec = self.recorder
-            if rec is not None:
-                t = time.time_ns()
-                rec.write_raw(topic, data, t, t)
-            try:
-                msg = deserialize_message(data, cls)
-            except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
-                core.malformed(channel)
-                log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+            msg = self._receive(topic, data, cls, malformed)
+            if msg is None:
                 return
             if stamped:
                 value = msg.point.x

@@ -3,11 +3,11 @@ the /joint_states callback of joint-space muscles (angle -> x_0(q) through the c
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Any
 
 from geometry_msgs.msg import PointStamped
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -40,17 +40,12 @@ def joint_state_callback(node: Any, topic: str) -> Any:
     name = joint.joint
     cache: list[Any] = [None, -1]          # the last name list seen and the joint's index in it
 
+    malformed = functools.partial(core.malformed, Channel.INSERTION_DISPLACEMENT)
+
     def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
         now = time.monotonic_ns()
-        rec = node.recorder
-        if rec is not None:
-            t = time.time_ns()
-            rec.write_raw(topic, data, t, t)
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception:  # any undecodable bytes are a rejected input
-            core.malformed(Channel.INSERTION_DISPLACEMENT)
-            log.warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+        msg = node._receive(topic, data, JointState, malformed)
+        if msg is None:
             return
         names = msg.name
         if names != cache[0]:

@@ -152,6 +152,19 @@ def _number(name: str, value: Any, *, positive: bool = False, non_negative: bool
     return int(value) if integer else float(value)
 
 
+def _auto_or_number(name: str, value: Any, allowed: str, lo: float, hi: float, *, integer: bool = False,
+                    too_high: str = "") -> Any:
+    """``auto`` (RtAuto.AUTO) or a number in [lo, hi]; the error names ``allowed`` (+ ``too_high`` above hi)."""
+    if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
+        return RtAuto.AUTO
+    v = _number(name, value, integer=integer, allowed=allowed)
+    if v < lo:
+        raise ParameterError(name, value, allowed)
+    if v > hi:
+        raise ParameterError(name, value, allowed + too_high)
+    return v
+
+
 def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodeParams:
     """Validate ``raw`` (name -> value) over ``base``; unknown names are ignored by the caller."""
     kw: dict[str, Any] = {}
@@ -194,23 +207,10 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name == "gc_mode":
             kw[name] = _enum(GcMode, name, value)
         elif name == "realtime_priority":
-            allowed = "auto or an integer 0 (off) .. 99"
-            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
-                kw[name] = RtAuto.AUTO
-                continue
-            v = _number(name, value, non_negative=True, integer=True, allowed=allowed)
-            if v > 99:
-                raise ParameterError(name, value, allowed)
-            kw[name] = v
+            kw[name] = _auto_or_number(name, value, "auto or an integer 0 (off) .. 99", 0, 99, integer=True)
         elif name == "cpu_dma_latency_us":
-            allowed = "auto, an integer -1 (leave the system alone) or >= 0 (us)"
-            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
-                kw[name] = RtAuto.AUTO
-                continue
-            v = _number(name, value, integer=True, allowed=allowed)
-            if v < -1:
-                raise ParameterError(name, value, allowed)
-            kw[name] = v
+            kw[name] = _auto_or_number(name, value, "auto, an integer -1 (leave the system alone) or >= 0 (us)",
+                                       -1, math.inf, integer=True)
         elif name == "max_catch_up":
             kw[name] = _number(name, value, non_negative=True, integer=True, allowed="an integer >= 0 (ticks)")
         elif name == "stale_timeout_s":
@@ -218,14 +218,8 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name in ("force_limit", "displacement_limit"):
             kw[name] = _number(name, value, positive=True, allowed="a finite limit > 0")
         elif name == "input_delay":
-            allowed = "auto or a delay >= 0 s (0 = apply each input at the next tick)"
-            if isinstance(value, str) and value.strip().lower() == RtAuto.AUTO.value:
-                kw[name] = RtAuto.AUTO
-                continue
-            v = _number(name, value, non_negative=True, allowed=allowed)
-            if v > 10.0:
-                raise ParameterError(name, value, allowed + ", at most 10 s")
-            kw[name] = v
+            kw[name] = _auto_or_number(name, value, "auto or a delay >= 0 s (0 = apply each input at the next tick)",
+                                       0.0, 10.0, too_high=", at most 10 s")
         elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement"):
             kw[name] = _enum(Hold, name, value)
         elif name == "dejitter":

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import gc
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
+from rclpy.serialization import deserialize_message
 
 from .loop import executor_for, make_loop
 from .overload import OverloadReporter, startup_rate_check
@@ -69,6 +70,20 @@ class TickingNode:
         time = the node clock's now (follows /clock with use_sim_time)."""
         clock = self.get_clock()
         return lambda data: cb(data, clock.now().nanoseconds, None)
+
+    def _receive(self, topic: str, data: bytes, cls: Any, malformed: Callable[[], object]) -> Any:
+        """An input callback's first part: record the raw message, deserialize it; undecodable
+        bytes are a rejected input (``malformed()`` counts it, a throttled warning): None."""
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_raw(topic, data, t, t)
+        try:
+            return deserialize_message(data, cls)
+        except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
+            malformed()
+            self.get_logger().warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
+            return None
 
     def _take_inputs(self) -> None:
         """Loop thread: hand every input message that has arrived to its callback
