@@ -185,6 +185,13 @@ def test_replay_drives_a_live_muscle_node(ros, domain_id, tmp_path):
     out = tmp_path / "node_run"
     node = ros.node(domain_id, ["-r", "__ns:=/rm", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
                                 "-p", f"record:={out}"])
+    # replay once the node ticks: inputs that reach a node before its first tick are superseded
+    # by the newest one at that tick (the subscriptions match before the loop starts)
+    probe = ros.probe(domain_id, bases=("/rm",), listen=("applied_input",), diagnostics=False, name="replay_wait")
+    end = time.monotonic() + 60.0
+    while probe.count("/rm/applied_input") == 0:
+        assert time.monotonic() < end and node.alive(), node.output
+        time.sleep(0.02)
     proc = run_replay(domain_id, src)
     assert proc.returncode == 0, proc.stderr
     time.sleep(0.3)
