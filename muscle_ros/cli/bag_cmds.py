@@ -18,15 +18,22 @@ def _domain_note() -> str:
     return f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
 
 
+def _domain_refused() -> bool:
+    """An unusable ROS_DOMAIN_ID, said on stderr (Fast DDS would end the process with exit code 1)."""
+    from ..ros.runner import domain_id_error
+
+    error = domain_id_error()
+    if error:
+        print(f"muscle-ros: {error}", file=sys.stderr)
+    return bool(error)
+
+
 def _init_ros(ns: argparse.Namespace, node_name: str) -> tuple[Any, Any, Any]:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from ..ros.runner import domain_id_error
-
-    if domain_id_error():           # Fast DDS would end the process with exit code 1 and a log line
-        print(f"muscle-ros: {domain_id_error()}", file=sys.stderr)
+    if _domain_refused():
         raise SystemExit(2)
     rclpy.init(args=["muscle-ros", *getattr(ns, "ros_args", [])], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(node_name)
@@ -223,10 +230,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         return 2
     out.mkdir(parents=True, exist_ok=True)
     stop = StopRequest()
-    from ..ros.runner import domain_id_error
-
-    if domain_id_error():           # Fast DDS would end the process with exit code 1 and a log line
-        print(f"muscle-ros: {domain_id_error()}", file=sys.stderr)
+    if _domain_refused():
         return 2
     cfg = DemoConfig(out=out, form=ns.form, solver=ns.solver, rate_hz=ns.rate)
     print(f"starting the muscle node {DEMO_NAMESPACE}/{DEMO_NODE} ({ns.form}, {ns.solver}, {ns.rate:g} Hz, "
