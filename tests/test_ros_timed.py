@@ -238,10 +238,18 @@ def test_dejitter_relocks_after_a_pause_and_skips_lost_samples():
     assert dj.place(t2 + 50 * MS, 1) == t2 + 50 * MS
     # ... but never before the previous sample (a restart on an arrival behind the grid)
     assert dj.place(t2 + 10 * MS, 1) == t2 + 50 * MS + 1
-    # a first period taken from a burst (two samples 10 us apart): nothing fits, it starts again
+    # a first period taken from a burst (two samples 10 us apart, faster than any sender): it
+    # starts again from the second sample
     dj = Dejitter()
     dj.place(t, 1)
     dj.place(t + 10_000, 2)
+    placed = [dj.place(t + 2 * MS * k, 2 + k) for k in range(1, 40)]
+    assert dj.relocks == 0 and dj.outliers == 0
+    assert all(abs(p - (t + 2 * MS * k)) < 1_000 for k, p in zip(range(1, 40), placed, strict=True) if k > 20)
+    # a burst that passes the floor (60 us): nothing fits, it starts again
+    dj = Dejitter()
+    dj.place(t, 1)
+    dj.place(t + 60_000, 2)
     placed = [dj.place(t + 2 * MS * k, 2 + k) for k in range(1, 40)]
     assert dj.relocks == 1
     assert all(abs(p - (t + 2 * MS * k)) < 1_000 for k, p in zip(range(1, 40), placed, strict=True) if k > 20)

@@ -108,6 +108,9 @@ class MuscleCore:
         self.missing_joint = 0
         self.q = 0.0                                 # the joint angle of the last step
         self.torque = 0.0                            # r(q)·F_t of the last step [N·m]
+        # applied values (after hold, delay and extrapolation) checked against the limits like a
+        # command: one beyond them is not applied, the channel's previous applied value is kept
+        self.applied_held = [0, 0, 0]
         self.model_faults = 0                        # steps whose outputs were not finite (model reset)
         self.resets = 0
         self._reset_pending = False
@@ -254,6 +257,16 @@ class MuscleCore:
             p_zew, a, x_cmd = held[0], held[1], 0.0
         else:
             p_zew, a, x_cmd = 0.0, held[1], held[2]
+        ap = self._applied_view
+        if not -self.force_limit <= p_zew <= self.force_limit:
+            p_zew = ap[0]
+            self.applied_held[0] += 1
+        if not 0.0 <= a <= 1.0:
+            a = ap[1]
+            self.applied_held[1] += 1
+        if not -self.displacement_limit <= x_cmd <= self.displacement_limit:
+            x_cmd = ap[2]
+            self.applied_held[2] += 1
         out = st.step(p_zew, a, x_cmd, drive)
         # a NaN or Inf anywhere makes the sum non-finite (an overflowing sum of finite values
         # would too, which bounded inputs cannot produce); 5x cheaper than isfinite().all()
@@ -263,7 +276,6 @@ class MuscleCore:
             out = st.out
         if joint is not None:
             self.torque = joint.moment_arm.torque(self.q, out[3 * self.n])
-        ap = self._applied_view
         ap[0] = p_zew
         ap[1] = a
         ap[2] = x_cmd

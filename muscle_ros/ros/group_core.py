@@ -74,6 +74,9 @@ class GroupCore:
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
         self.missing_joint = np.zeros(m, dtype=np.int64)                # JointStates without the muscle's joint
+        # applied values (after hold, delay, extrapolation, x_0(q)) beyond a limit: not applied, the
+        # muscle's previous applied value kept (per Channel and muscle)
+        self.applied_held = np.zeros((_NCH, m), dtype=np.int64)
         # joint-space muscles: x_0 from /joint_states (their insertion_displacement entries are ignored)
         self.joints: GroupJoints | None = None
         if any(p.joint for p in mp):
@@ -98,6 +101,9 @@ class GroupCore:
         self._cols = tuple(self.applied[:, k] for k in range(len(APPLIED_NAMES)))
         np.copyto(self._cols[3], self.drive)
         self._check = _output_span(batch)
+        self._prev = np.zeros((_NCH, m))          # the applied P_zew, a, x_0 command of the last step
+        self._lim = np.zeros((_NCH, m), dtype=bool)
+        self._mag = np.zeros(m)
 
     # -- inputs (the thread that runs the ticks) ---------------------------------------------
     def offer(self, channel: Channel, values: Any, now_ns: int, time_ns: int | None = None) -> Verdict:
@@ -308,6 +314,7 @@ class GroupCore:
         jn = self.joints
         if jn is not None:
             xcmd[jn.index] = jn.update(tick_ns)
+        self._limit_applied(ext, act, xcmd)
         b.step(ext, act, xcmd, self.drive)
         # a NaN or Inf anywhere makes the sum non-finite: never publish a non-finite output
         for arr in self._check:
@@ -317,6 +324,23 @@ class GroupCore:
         np.copyto(cols[4], b.steps)
         if jn is not None:
             jn.moments(b.p_kurcz)
+
+    def _limit_applied(self, ext: NDArray[np.float64], act: NDArray[np.float64], xcmd: NDArray[np.float64]) -> None:
+        """Applied values beyond the limits (|P_zew| > force_limit, a outside [0, 1], |x_0| >
+        displacement_limit, NaN) keep the muscle's previous applied value, counted."""
+        lim, mag, prev = self._lim, self._mag, self._prev
+        np.abs(ext, out=mag)
+        np.logical_not(np.less_equal(mag, self.force_limit, out=lim[0]), out=lim[0])
+        np.logical_not((act >= 0.0) & (act <= 1.0), out=lim[1])
+        np.abs(xcmd, out=mag)
+        np.logical_not(np.less_equal(mag, self.displacement_limit, out=lim[2]), out=lim[2])
+        if lim.any():                                  # rare path
+            self.applied_held += lim
+            for k, col in enumerate((ext, act, xcmd)):
+                np.copyto(col, prev[k], where=lim[k])
+        np.copyto(prev[0], ext)
+        np.copyto(prev[1], act)
+        np.copyto(prev[2], xcmd)
 
     def _fault_reset(self) -> None:
         """Reset exactly the muscles whose outputs are not finite (rare path)."""

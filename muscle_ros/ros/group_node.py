@@ -205,6 +205,7 @@ class MuscleGroupNode(TickingNode, Node):
         ser = (PreSerialized(self._state, pv), PreSerialized(self._origin, ("effort",)),
                PreSerialized(self._points, pv), PreSerialized(self._applied, ("position",)))
         mv = float_view
+        self._copies: tuple[tuple[memoryview[float], memoryview[float]], ...]
         self._copies = ((ser[0].views["position"], mv(b.x0)), (ser[0].views["velocity"], mv(b.v0)),
                         (ser[0].views["effort"], mv(b.p_kurcz)), (ser[1].views["effort"], mv(b.f_origin)),
                         (ser[2].views["position"], mv(b.surface_x)), (ser[2].views["velocity"], mv(b.surface_v)),

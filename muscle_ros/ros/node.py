@@ -330,6 +330,7 @@ class MuscleNode(TickingNode, Node):
             values[f"{c.topic}.rejected"] = cnt.rejected
             values[f"{c.topic}.late"] = tim.late
             values[f"{c.topic}.underruns"] = tim.underruns
+            values[f"{c.topic}.applied_held"] = core.applied_held[c.value]
             values[f"{c.topic}.hold"] = self.params.hold_of(c.topic).value
             dj = self.dejitters[c].state()
             values[f"{c.topic}.sender_period_ms"] = dj.period_ns / 1e6

@@ -7,14 +7,18 @@ per tick, gives the value of the commanded path at the tick's time minus the del
 
 - ``Hold.FOH``: linear interpolation between the two samples around it (first-order hold;
   for the insertion displacement the stepper then follows the chord between ticks exactly);
-  past the newest sample (the buffer ran dry: an *underrun*) the last segment of a stream is
-  extrapolated for at most its length plus 4 delays, then held;
+  past the newest sample (the buffer ran dry: an *underrun*) the last segment is continued only
+  for a *steady* stream -- its last two segments agree in duration and slope, so a ramp stays
+  exact -- for at most that segment's length plus 4 delays (and 10 segments), then held.  A step, a pause, a
+  restart or a phase jump is held at the newest sample, never extrapolated: nothing is
+  invented (an applied value lies between the samples around it, or on a steady stream's line);
 - ``Hold.ZOH``: the latest sample whose apply time has come (zero-order hold).
 
 A sample whose apply time is not after the last evaluated tick is *late*: it is applied at
 once (in force from the next tick) and counted.  ``delay_ns == 0`` is the immediate mode, the
 node's behaviour before timed inputs: every accepted sample replaces the held value, the
-next tick uses the latest one, times are ignored.
+next tick uses the latest one, times are ignored.  The input limits are the core's business:
+it checks every applied value against them like a command.
 
 ``Dejitter`` estimates period and phase of an unstamped periodic stream from its arrival
 times (an alpha-beta tracker whose gains follow the recursive least-squares line fit of
@@ -22,7 +26,8 @@ arrival time against sample index up to ``window`` samples, then stay fixed; res
 are clipped to a few noise widths so one DDS stall does not bend the grid), and returns
 each sample's place on that grid.  Publication sequence numbers, when given, advance the
 grid over lost samples.  A phase jump (the sender paused or restarted) is accepted after
-``confirm`` consecutive samples agree on it; a lone outlier is only placed on the grid.
+``confirm`` consecutive samples agree on it; a lone outlier that arrives late is placed on the
+grid, one that arrives early at its arrival (never later than it arrived).
 """
 
 from __future__ import annotations
@@ -35,16 +40,22 @@ from typing import Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["EXTRAPOLATION_DELAYS", "MAX_EXTRAPOLATED_SEGMENT_NS", "ChannelTiming", "Dejitter", "DejitterState", "Hold",
-           "TimedChannel"]
+__all__ = ["EXTRAPOLATION_DELAYS", "EXTRAPOLATION_SEGMENTS", "MAX_EXTRAPOLATED_SEGMENT_NS", "STEADY_DURATION",
+           "STEADY_SLOPE", "ChannelTiming", "Dejitter", "DejitterState", "Hold", "TimedChannel"]
 
 
-# FOH past the newest sample: a stream (samples at most this far apart) is extrapolated along
-# its last segment for that segment's length plus EXTRAPOLATION_DELAYS delays (one missing
-# sample and a sender stall of a few delays keep a ramp exact), then held; sparser commands
-# are held at once
+# FOH past the newest sample: a steady stream (samples at most this far apart, the last two
+# segments agreeing in duration to STEADY_DURATION and in slope to STEADY_SLOPE, relative) is
+# extrapolated along its last segment for that segment's length plus EXTRAPOLATION_DELAYS
+# delays (one missing sample and a sender stall of a few delays keep a ramp exact), then held;
+# anything else is held at once
 MAX_EXTRAPOLATED_SEGMENT_NS = 100_000_000
 EXTRAPOLATION_DELAYS = 4
+# ... and by at most this many of its segments (a ramp's last increment times this: knots
+# placed close together must not turn a small increment into a large continuation)
+EXTRAPOLATION_SEGMENTS = 10
+STEADY_DURATION = 0.25
+STEADY_SLOPE = 0.05
 
 
 class Hold(str, Enum):
@@ -73,21 +84,27 @@ class TimedChannel(Generic[V]):
     """The jitter buffer of one input.  Times are integer ns of one clock; ticks increase.
 
     Samples are knots at their apply times (time + delay).  Under FOH the value at a tick is
-    the straight line through the knot in force and the next one; when the next one has not
-    arrived (the buffer ran dry) the last segment is extrapolated (if it is at most 100 ms long)
-    for its length plus 4 delays, then held; sparser commands are held at once.  A late sample keeps its
-    (past) time: it becomes the knot in force, so the path from the next tick on runs through it (a ramp stays exact).
+    the straight line through the knot in force and the next one (never outside the two);
+    when the next one has not arrived (the buffer ran dry) the last segment of a steady stream
+    (three knots on one line, evenly spaced, at most 100 ms apart) is extrapolated for its length
+    plus 4 delays, then held; anything else (a step, a pause, sparse commands) is held at once.
+    An array channel decides per entry.  A late sample keeps its (past) time: it becomes the knot
+    in force, so the path from the next tick on runs through it (a ramp stays exact).
     """
 
     __slots__ = (
+        "_array",
         "_dry",
         "_has_left",
         "_has_prev",
+        "_has_prev2",
         "_lt",
         "_lv",
         "_prev_tick",
         "_pt",
         "_pv",
+        "_qt",
+        "_qv",
         "_t",
         "_v",
         "capacity",
@@ -110,16 +127,20 @@ class TimedChannel(Generic[V]):
         self.capacity = capacity
         self._t: list[int] = []          # apply times of the pending samples (> the last tick), sorted
         self._v: list[V] = []
-        self._lt, self._pt = 0, 0
+        self._lt, self._pt, self._qt = 0, 0, 0
         self._lv: V = initial            # the knot in force (apply time _lt, value)
         self._pv: V = initial            # the knot before it (the slope under FOH)
-        self._has_left = self._has_prev = False
+        self._qv: V = initial            # the one before that (is the stream steady?)
+        self._has_left = self._has_prev = self._has_prev2 = False
+        self._array = isinstance(initial, np.ndarray)
         self._prev_tick: int | None = None
         self._dry = 0                    # FOH ticks past the newest sample since the last push
         self.samples = self.late = self.underruns = self.overflows = 0
         self.value: V = initial          # the value at the last tick (immediate mode: the latest sample)
 
     def _advance(self, t: int, v: V) -> None:
+        if self._has_prev:
+            self._qt, self._qv, self._has_prev2 = self._pt, self._pv, True
         if self._has_left:
             self._pt, self._pv, self._has_prev = self._lt, self._lv, True
         self._lt, self._lv, self._has_left = t, v, True
@@ -166,7 +187,7 @@ class TimedChannel(Generic[V]):
         self.value = value
         if self.delay_ns:
             self._advance(self._prev_tick if self._prev_tick is not None else -(1 << 62), value)
-            self._has_prev = False       # no slope through a sample without a time
+            self._has_prev = self._has_prev2 = False   # no slope through a sample without a time
 
     # -- the tick ------------------------------------------------------------------------
     def at(self, tick_ns: int) -> V:
@@ -181,7 +202,7 @@ class TimedChannel(Generic[V]):
                 self._lv = vs[-1]
                 ts.clear()
                 vs.clear()
-            self._lt, self._has_prev = tick_ns, False
+            self._lt, self._has_prev, self._has_prev2 = tick_ns, False, False
         self._prev_tick = tick_ns
         n_due = 0
         while n_due < len(ts) and ts[n_due] <= tick_ns:
@@ -198,16 +219,38 @@ class TimedChannel(Generic[V]):
         if self.hold is Hold.FOH:
             t0 = self._lt
             if ts:
-                self.value = v0 + (vs[0] - v0) * ((tick_ns - t0) / (ts[0] - t0))
+                # between the knot in force and the next: a convex combination of the two
+                # (w < 0 only for a knot in force after the tick: an overflow dropped it early)
+                w = (tick_ns - t0) / (ts[0] - t0)
+                self.value = v0 + (vs[0] - v0) * (w if w > 0.0 else 0.0)
                 return self.value
             self._dry += 1
-            seg = t0 - self._pt
-            if self._has_prev and 0 < seg <= MAX_EXTRAPOLATED_SEGMENT_NS:
-                dt = min(tick_ns - t0, seg + EXTRAPOLATION_DELAYS * self.delay_ns)
-                self.value = v0 + (v0 - self._pv) * (dt / seg)
-                return self.value
+            if self._has_prev2:
+                x = self._continued(tick_ns, t0, v0)
+                if x is not None:
+                    self.value = x
+                    return x
         self.value = v0
         return v0
+
+    def _continued(self, tick_ns: int, t0: int, v0: V) -> V | None:
+        """FOH past the newest knot: the last segment continued where the stream is steady
+        (x(t) = v0 + slope * min(t - t0, seg + 4 delays, 10 seg)), or None (held)."""
+        seg, seg0 = t0 - self._pt, self._pt - self._qt
+        if not (0 < seg <= MAX_EXTRAPOLATED_SEGMENT_NS and 0 < seg0
+                and abs(seg - seg0) <= STEADY_DURATION * seg0):
+            return None
+        d1, d0 = v0 - self._pv, self._pv - self._qv
+        # slopes d1/seg and d0/seg0 agree: |d1*seg0 - d0*seg| <= tol * max(|d1*seg0|, |d0*seg|)
+        # (both zero: a constant stream, continued as itself)
+        a, b = d1 * seg0, d0 * seg
+        ok = abs(a - b) <= STEADY_SLOPE * np.maximum(abs(a), abs(b))
+        f = min(min(tick_ns - t0, seg + EXTRAPOLATION_DELAYS * self.delay_ns) / seg, EXTRAPOLATION_SEGMENTS)
+        if not self._array:
+            return v0 + d1 * f if ok else None
+        if not ok.any():
+            return None
+        return np.where(ok, v0 + d1 * f, v0)   # type: ignore[return-value]
 
     def counters(self) -> ChannelTiming:
         return ChannelTiming(self.samples, self.late, self.underruns, self.overflows)
@@ -234,7 +277,7 @@ class Dejitter:
     """
 
     def __init__(self, window: int = 500, clip_widths: float = 3.0, jump_fraction: float = 0.5,
-                 confirm: int = 3, min_noise_ns: float = 2_000.0) -> None:
+                 confirm: int = 3, min_noise_ns: float = 2_000.0, min_period_ns: float = 50_000.0) -> None:
         if window < 2 or confirm < 1:
             raise ValueError("window >= 2 and confirm >= 1 required")
         self.window = window
@@ -242,6 +285,7 @@ class Dejitter:
         self.jump_fraction = jump_fraction      # |residual| above this fraction of the period: outlier
         self.confirm = confirm
         self.min_noise_ns = min_noise_ns
+        self.min_period_ns = min_period_ns      # no sender is faster (20 kHz): a shorter first period is a burst
         self.relocks = 0
         self.outliers = 0
         self._last_out: int | None = None
@@ -288,7 +332,7 @@ class Dejitter:
         a = float(arrival_ns - self._o)
         if n == 1:                       # the second sample gives the first period estimate
             period = (a - self._t) / k
-            if not period > 0:
+            if not period >= self.min_period_ns:    # a burst (or a repeated time): start again here
                 self._start(arrival_ns, seq)
                 return arrival_ns
             self._period = period
@@ -340,7 +384,7 @@ class Dejitter:
                 cand.clear()
                 j = 0
         cand.append((a - j * period, j))
-        self._t = pred                   # keep the grid: this sample is placed on it
+        self._t = pred                   # keep the grid: a delayed sample is placed on it
         if len(cand) >= self.confirm:    # consistent with a new phase: lock to it
             self.relocks += 1
             anchor = min(c[0] for c in cand) + cand[-1][1] * period
@@ -348,4 +392,7 @@ class Dejitter:
             self._start(None, None)
             self._n, self._o, self._t, self._seq = 2, origin, anchor, seq
             return origin + int(round(anchor))
-        return self._o + int(round(pred))
+        # an early one (the sender sped up, or a sparse stream) is never placed after its
+        # arrival: it was sent before it arrived, and a place on the grid ahead would delay
+        # it by up to a whole estimated period
+        return arrival_ns if a < pred else self._o + int(round(pred))
