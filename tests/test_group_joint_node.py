@@ -23,7 +23,8 @@ JOINT_MUSCLES = {"flex": ("M1_I_A1", R, 0.2), "ext": ("M1_II_A1", -R, -0.3)}
 P_ZEW = 4.0
 ARGS = ["-r", "__ns:=/gj", "-r", "__node:=muscles", "-p", "muscles:=[flex,ext,push]", "-p", "stale_timeout_s:=0.3"]
 for _n, (_f, _r, _ref) in JOINT_MUSCLES.items():
-    ARGS += ["-p", f"{_n}.form:={_f}", "-p", f"{_n}.drive:=displacement", "-p", f"{_n}.joint:=elbow",
+    # no drive given: a joint-space muscle takes displacement drive (x_0 follows /joint_states)
+    ARGS += ["-p", f"{_n}.form:={_f}", "-p", f"{_n}.joint:=elbow",
              "-p", f"{_n}.moment_arm:={_r}", "-p", f"{_n}.joint_ref:={_ref}"]
 
 

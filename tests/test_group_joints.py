@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from muscle_ros.model import Drive
 from muscle_ros.model.joints import JointMuscle, MomentArm
 from muscle_ros.ros.core import Channel, Verdict
 from muscle_ros.ros.errors import ParameterError
@@ -100,4 +101,16 @@ def test_joint_keys_reuse_the_single_node_validation():
     assert drive.value.name == "flex.drive" and "displacement" in drive.value.allowed
     g = parse_group(RAW)
     assert parse_group(g.as_ros()) == g
+    # no drive given: a joint-space muscle takes displacement drive, even under a group drive: force
+    # (which the other muscles keep); the single node likewise
+    bare = {k: v for k, v in RAW.items() if not k.endswith(".drive")}
+    g2 = parse_group({**bare, "drive": "force", "muscles": [*RAW["muscles"], "other"]})
+    assert [s.params.drive for s in g2.muscles] == [
+        Drive.DISPLACEMENT if f"{n}.joint" in RAW else Drive.FORCE for n in [*RAW["muscles"], "other"]]
+    assert {s.params.drive for s in g2.muscles} == set(Drive)
+    assert parse_params({"joint": "elbow"}).drive is Drive.DISPLACEMENT
+    with pytest.raises(ParameterError, match="displacement for a muscle with a joint"):
+        parse_params({"joint": "elbow", "drive": "force"})
+    with pytest.raises(ParameterError):
+        parse_params({"joint": "elbow"}, drive_given=True)     # the node's default drive, given explicitly
     assert _core({"muscles": ["a"]}).joints is None

@@ -97,6 +97,9 @@ class MuscleGroupNode(TickingNode, Node):
         self.gparams: GroupParams = parse_group(raw)                   # ParameterError -> exit 2
         g = self.gparams
         for s in g.muscles:                                            # every muscle's effective keys
+            if s.params.joint and f"{s.name}.drive" not in raw:
+                self.get_logger().info(f"{s.name}: joint {s.params.joint!r}, displacement drive "
+                                       f"(x_0 follows {JOINT_STATES})")
             ros = s.params.as_ros()
             for k in PER_MUSCLE_KEYS:
                 if not self.has_parameter(f"{s.name}.{k}"):

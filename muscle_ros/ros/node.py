@@ -77,8 +77,12 @@ class MuscleNode(TickingNode, Node):
         """Parse the parameters, build the model, create the topics, service and timers, open
         the bag.  Raises ParameterError / RecordingUnavailable."""
         raw = {name: self.get_parameter(name).value for name in DEFAULTS.as_ros()}
-        self.params: NodeParams = parse_params(raw)           # ParameterError -> exit 2
+        # rclpy keeps the --ros-args/params-file values apart from the declared defaults
+        drive_given = "drive" in self._parameter_overrides
+        self.params: NodeParams = parse_params(raw, drive_given=drive_given)   # ParameterError -> exit 2
         p = self.params
+        if p.joint and not drive_given:
+            self.get_logger().info(f"joint {p.joint!r}: displacement drive (x_0 follows {JOINT_STATES})")
         self.chain = build_chain(p)                             # ParameterError (form)
         self.core = MuscleCore(p, self.chain)
         self.contract = self.contract.for_node(joint_space=self.core.joint is not None)

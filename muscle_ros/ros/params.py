@@ -165,8 +165,11 @@ def _auto_or_number(name: str, value: Any, allowed: str, lo: float, hi: float, *
     return v
 
 
-def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodeParams:
-    """Validate ``raw`` (name -> value) over ``base``; unknown names are ignored by the caller."""
+def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS, drive_given: bool | None = None) -> NodeParams:
+    """Validate ``raw`` (name -> value) over ``base``; unknown names are ignored by the caller.
+
+    A muscle with a joint takes displacement drive (x_0 follows /joint_states) unless a drive
+    was given (``drive_given``; None: ``"drive" in raw``): a given force drive is an error."""
     kw: dict[str, Any] = {}
     for name, value in raw.items():
         if name == "form":
@@ -245,6 +248,8 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
     out = replace(base, **kw)
     if out.joint and out.drive is not Drive.DISPLACEMENT:
+        if not ("drive" in raw if drive_given is None else drive_given):
+            return replace(out, drive=Drive.DISPLACEMENT)
         raise ParameterError("drive", out.drive.value, "displacement for a muscle with a joint "
                                                       f"({out.joint!r}: x_0 follows /joint_states)")
     return out
