@@ -217,9 +217,8 @@ def test_node_and_group_force_is_bounded_by_the_offline_simulation(samples, stam
     assert np.max(np.abs(live[:, 2])) <= 2.0 * 0.5 * peak + 1e-9
 
 
-def test_applied_values_beyond_the_limits_are_held_and_counted():
-    """A steady ramp continued past its newest sample stops at the displacement limit: the
-    previous applied value is kept, like a command beyond the limit."""
+def test_applied_values_beyond_the_limits_are_bounded_and_counted():
+    """A steady ramp continued past its newest sample stops at the displacement limit (counted)."""
     core = MuscleCore(parse_params({"drive": "displacement", "displacement_limit": 0.0105}), form("M1_I_A1"))
     group = GroupCore(parse_group({"muscles": ["a"], "drive": "displacement", "displacement_limit": 0.0105}),
                       [form("M1_I_A1")])
@@ -233,7 +232,7 @@ def test_applied_values_beyond_the_limits_are_held_and_counted():
         group.step(T0 + k * MS)
         xs.append(core.applied[2])
         xg.append(group.applied[0, 2])
-    assert max(xs) <= 0.0105 and max(xg) <= 0.0105
+    assert max(xs) == 0.0105 and max(xg) == 0.0105
     assert xs == pytest.approx(xg, abs=0)
     assert xs[12] == pytest.approx(0.010)       # the newest sample (10 mm at 12 ms) was applied
-    assert core.applied_held[2] >= 1 and int(group.applied_held[2, 0]) == core.applied_held[2]
+    assert core.applied_limited[2] >= 1 and int(group.applied_limited[2, 0]) == core.applied_limited[2]

@@ -4,8 +4,9 @@ No rclpy here: the node feeds ``offer()`` from its subscriptions and calls
 ``step()`` once per tick; everything numeric is the model layer's stepper.
 With the default loop thread ``offer`` and ``step`` both run on it (the tick takes
 the input messages itself); with the timer loops both run in the executor.  Each
-shared slot is a single Python float/int assignment (atomic under the GIL), so
-``request_reset``/``request_drive`` may come from any thread.
+shared slot is a single Python float/int assignment (atomic under the GIL); events
+(``request_reset``/``request_drive``/``request_limits``) may come from any thread and go on the
+commands' timeline (``timeline.Timeline``).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +25,7 @@ from .contract import APPLIED_NAMES, INPUT_TOPICS
 from .errors import ContractError
 from .params import NodeParams
 from .timed import ChannelTiming, TimedChannel
+from .timeline import EventKind, Timeline, TimedEvent
 
 __all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES"]
 
@@ -108,13 +111,13 @@ class MuscleCore:
         self.missing_joint = 0
         self.q = 0.0                                 # the joint angle of the last step
         self.torque = 0.0                            # r(q)·F_t of the last step [N·m]
-        # applied values (after hold, delay and extrapolation) checked against the limits like a
-        # command: one beyond them is not applied, the channel's previous applied value is kept
-        self.applied_held = [0, 0, 0]
+        # applied values (after hold, delay and extrapolation) checked against the limits: one
+        # beyond them is applied at the limit (NaN: the previous applied value), counted
+        self.applied_limited = [0, 0, 0]
         self.model_faults = 0                        # steps whose outputs were not finite (model reset)
         self.resets = 0
-        self._reset_pending = False
-        self._drive_pending: Drive | None = None
+        # resets, drive changes and new limits: applied at their time + input_delay, like commands
+        self.timeline: Timeline[Any] = Timeline(delay_ns)
         # applied inputs of the last step: P_zew, a, x_0 command, drive code, step index
         self.applied = np.zeros(len(APPLIED_NAMES))
         self._applied_view = float_view(self.applied)
@@ -216,12 +219,24 @@ class MuscleCore:
         return tuple(c for c in self.relevant_channels()
                      if self.last_rx_ns[c.value] and now_ns - self.last_rx_ns[c.value] > limit)
 
-    # -- commands (any thread; applied at the next tick) ---------------------------
-    def request_reset(self) -> None:
-        self._reset_pending = True
+    # -- events (any thread; applied at time_ns + input_delay, None: at the next tick) -----------
+    def request_reset(self, time_ns: int | None = None) -> None:
+        self.timeline.put(EventKind.RESET, None, time_ns)
 
-    def request_drive(self, drive: Drive) -> None:
-        self._drive_pending = drive
+    def request_drive(self, drive: Drive, time_ns: int | None = None) -> None:
+        self.timeline.put(EventKind.DRIVE, drive, time_ns)
+
+    def request_limits(self, force_limit: float, displacement_limit: float, time_ns: int | None = None) -> None:
+        self.timeline.put(EventKind.LIMITS, (force_limit, displacement_limit), time_ns)
+
+    def _apply(self, ev: TimedEvent[Any]) -> None:
+        if ev.kind is EventKind.RESET:
+            self.stepper.reset()
+            self.resets += 1
+        elif ev.kind is EventKind.DRIVE:
+            self.drive = ev.payload
+        else:
+            self.force_limit, self.displacement_limit = ev.payload
 
     # -- the tick (loop thread) -------------------------------------------------------
     def step(self, tick_ns: int | None = None) -> np.ndarray:
@@ -230,14 +245,9 @@ class MuscleCore:
         With ``tick_ns`` (the tick's time on the clock of the input times) each input is its
         jitter buffer's value at that time (FOH/ZOH of the samples due by then); without it,
         the latest accepted values (immediate)."""
-        if self._reset_pending:
-            self._reset_pending = False
-            self.stepper.reset()
-            self.resets += 1
-        pending = self._drive_pending
-        if pending is not None:
-            self._drive_pending = None
-            self.drive = pending
+        if self.timeline:
+            for ev in self.timeline.due(tick_ns):
+                self._apply(ev)
         st = self.stepper
         joint = self.joint
         held: Sequence[float]
@@ -258,15 +268,16 @@ class MuscleCore:
         else:
             p_zew, a, x_cmd = 0.0, held[1], held[2]
         ap = self._applied_view
-        if not -self.force_limit <= p_zew <= self.force_limit:
-            p_zew = ap[0]
-            self.applied_held[0] += 1
+        fl, dl = self.force_limit, self.displacement_limit
+        if not -fl <= p_zew <= fl:
+            p_zew = _bounded(p_zew, ap[0], -fl, fl)
+            self.applied_limited[0] += 1
         if not 0.0 <= a <= 1.0:
-            a = ap[1]
-            self.applied_held[1] += 1
-        if not -self.displacement_limit <= x_cmd <= self.displacement_limit:
-            x_cmd = ap[2]
-            self.applied_held[2] += 1
+            a = _bounded(a, ap[1], 0.0, 1.0)
+            self.applied_limited[1] += 1
+        if not -dl <= x_cmd <= dl:
+            x_cmd = _bounded(x_cmd, ap[2], -dl, dl)
+            self.applied_limited[2] += 1
         out = st.step(p_zew, a, x_cmd, drive)
         # a NaN or Inf anywhere makes the sum non-finite (an overflowing sum of finite values
         # would too, which bounded inputs cannot produce); 5x cheaper than isfinite().all()
@@ -282,3 +293,10 @@ class MuscleCore:
         ap[3] = 0.0 if drive is Drive.FORCE else 1.0
         ap[4] = float(st.steps)
         return out
+
+
+def _bounded(v: float, prev: float, lo: float, hi: float) -> float:
+    """``v`` within [lo, hi] (NaN: ``prev``, itself bounded)."""
+    if v != v:
+        v = prev
+    return lo if v < lo else hi if v > hi else v

@@ -7,8 +7,8 @@ one ``BatchStepper.step`` for every muscle at once.  Nothing in ``step()`` loops
 over muscles in Python.
 
 Threads: ``offer*`` and ``step`` run on the thread that runs the ticks;
-``request_reset``/``request_drive`` may come from any thread (each swaps one
-Python reference, atomic under the GIL; the tick applies them).
+``request_reset``/``request_drive``/``request_limits`` may come from any thread: events on the
+commands' timeline (``timeline.Timeline``), applied by the tick at their time + input_delay.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from .core import APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
 from .timed import ChannelTiming, TimedChannel
+from .timeline import EventKind, Timeline
 
 if TYPE_CHECKING:
     from ..model.batch import BatchStepper
@@ -74,9 +75,9 @@ class GroupCore:
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
         self.missing_joint = np.zeros(m, dtype=np.int64)                # JointStates without the muscle's joint
-        # applied values (after hold, delay, extrapolation, x_0(q)) beyond a limit: not applied, the
-        # muscle's previous applied value kept (per Channel and muscle)
-        self.applied_held = np.zeros((_NCH, m), dtype=np.int64)
+        # applied values (after hold, delay, extrapolation, x_0(q)) beyond a limit: applied at the
+        # limit (NaN: the muscle's previous applied value), counted per Channel and muscle
+        self.applied_limited = np.zeros((_NCH, m), dtype=np.int64)
         # joint-space muscles: x_0 from /joint_states (their insertion_displacement entries are ignored)
         self.joints: GroupJoints | None = None
         if any(p.joint for p in mp):
@@ -89,8 +90,8 @@ class GroupCore:
             TimedChannel(params.node.hold_of(c.topic), delay_ns, np.zeros(m)) for c in Channel) if delay_ns else None
         self.resets = 0
         self.last_problem = ""                                         # text of the last rejected input
-        self._reset_pending: NDArray[np.bool_] | None = None
-        self._drive_pending: dict[int, Drive] = {}
+        # resets, drive changes and new limits: applied at their time + input_delay, like commands
+        self.timeline: Timeline[Any] = Timeline(delay_ns)
         # scratch for the validation and the tick (no per-tick allocation)
         self._ok = np.zeros(m, dtype=bool)
         self._bad = np.zeros(m, dtype=bool)
@@ -263,19 +264,37 @@ class GroupCore:
     def drive_of(self, i: int) -> Drive:
         return Drive.FORCE if self.drive[i] == 0 else Drive.DISPLACEMENT
 
-    # -- commands (any thread; applied at the next tick) -----------------------------------
-    def request_reset(self, muscles: Sequence[int] | None = None) -> None:
-        """Return the given muscles (all when None) to rest at the next tick; inputs are kept."""
-        mask = np.zeros(self.m, dtype=bool)
-        if muscles is None:
-            mask[:] = True
-        else:
+    # -- events (any thread; applied at time_ns + input_delay, None: at the next tick) -----------
+    def request_reset(self, muscles: Sequence[int] | None = None, time_ns: int | None = None) -> None:
+        """Return the given muscles (all when None) to rest; inputs are kept."""
+        mask = None
+        if muscles is not None:
+            mask = np.zeros(self.m, dtype=bool)
             mask[list(muscles)] = True
-        prev = self._reset_pending
-        self._reset_pending = mask if prev is None else (mask | prev)
+        self.timeline.put(EventKind.RESET, mask, time_ns)
 
-    def request_drive(self, i: int, drive: Drive) -> None:
-        self._drive_pending = {**self._drive_pending, i: drive}
+    def request_drive(self, i: int, drive: Drive, time_ns: int | None = None) -> None:
+        self.timeline.put(EventKind.DRIVE, (i, drive), time_ns)
+
+    def request_limits(self, i: int, force_limit: float, displacement_limit: float, time_ns: int | None = None) -> None:
+        self.timeline.put(EventKind.LIMITS, (i, force_limit, displacement_limit), time_ns)
+
+    def _apply_events(self, tick_ns: int | None) -> None:
+        drives = False
+        for ev in self.timeline.due(tick_ns):
+            if ev.kind is EventKind.RESET:
+                self.batch.reset(ev.payload)
+                self.resets += 1
+            elif ev.kind is EventKind.DRIVE:
+                i, drv = ev.payload
+                self.drive[i] = DRIVE_CODE[drv]
+                drives = True
+            else:
+                i, self.force_limit[i], self.displacement_limit[i] = ev.payload
+        if drives:
+            np.equal(self.drive, 0, out=self._is_force)
+            np.logical_not(self._is_force, out=self._is_disp)
+            np.copyto(self._cols[3], self.drive)
 
     # -- the tick ------------------------------------------------------------------------------
     def step(self, tick_ns: int | None = None) -> None:
@@ -285,19 +304,8 @@ class GroupCore:
         value at the tick's time; None: the latest accepted angle); their moments and the joint
         torques are in ``joints`` after the step."""
         b = self.batch
-        reset = self._reset_pending
-        if reset is not None:
-            self._reset_pending = None
-            b.reset(None if reset.all() else reset)
-            self.resets += 1
-        pending = self._drive_pending
-        if pending:
-            self._drive_pending = {}
-            for i, drv in pending.items():         # only the muscles whose drive changes
-                self.drive[i] = DRIVE_CODE[drv]
-            np.equal(self.drive, 0, out=self._is_force)
-            np.logical_not(self._is_force, out=self._is_disp)
-            np.copyto(self._cols[3], self.drive)
+        if self.timeline:
+            self._apply_events(tick_ns)
         cols = self._cols
         ext, act, xcmd = cols[0], cols[1], cols[2]
         timed = self.timed
@@ -327,7 +335,8 @@ class GroupCore:
 
     def _limit_applied(self, ext: NDArray[np.float64], act: NDArray[np.float64], xcmd: NDArray[np.float64]) -> None:
         """Applied values beyond the limits (|P_zew| > force_limit, a outside [0, 1], |x_0| >
-        displacement_limit, NaN) keep the muscle's previous applied value, counted."""
+        displacement_limit) are applied at the limit, NaN as the muscle's previous applied value;
+        counted per muscle."""
         lim, mag, prev = self._lim, self._mag, self._prev
         np.abs(ext, out=mag)
         np.logical_not(np.less_equal(mag, self.force_limit, out=lim[0]), out=lim[0])
@@ -335,9 +344,12 @@ class GroupCore:
         np.abs(xcmd, out=mag)
         np.logical_not(np.less_equal(mag, self.displacement_limit, out=lim[2]), out=lim[2])
         if lim.any():                                  # rare path
-            self.applied_held += lim
-            for k, col in enumerate((ext, act, xcmd)):
-                np.copyto(col, prev[k], where=lim[k])
+            self.applied_limited += lim
+            fl, dl = self.force_limit, self.displacement_limit
+            for k, (col, lo, hi) in enumerate(((ext, -fl, fl), (act, np.zeros(self.m), np.ones(self.m)),
+                                               (xcmd, -dl, dl))):
+                np.copyto(col, prev[k], where=np.isnan(col))
+                np.clip(col, lo, hi, out=col)
         np.copyto(prev[0], ext)
         np.copyto(prev[1], act)
         np.copyto(prev[2], xcmd)

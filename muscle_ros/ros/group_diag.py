@@ -79,7 +79,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
     for c in Channel:
         values[f"{c.topic}.messages"] = int(core.messages[c.value])
         values[f"{c.topic}.wrong_length"] = int(core.messages_wrong_length[c.value])
-        values[f"{c.topic}.applied_held"] = int(core.applied_held[c.value].sum())
+        values[f"{c.topic}.applied_limited"] = int(core.applied_limited[c.value].sum())
         timing = core.timing(c)
         if timing is not None:
             values[f"{c.topic}.late"] = timing.late
@@ -124,7 +124,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             v[f"{c.topic}.rejected_range"] = int(core.rejected_range[k, i])
             v[f"{c.topic}.rejected_length"] = int(core.rejected_length[k, i])
             v[f"{c.topic}.clamped"] = int(core.clamped[k, i])
-            v[f"{c.topic}.applied_held"] = int(core.applied_held[k, i])
+            v[f"{c.topic}.applied_limited"] = int(core.applied_limited[k, i])
         if i in col:
             k = col[i]
             v["joint"] = jn.joints[int(jn.joint_of[k])]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import functools
+from dataclasses import replace
 import os
 import sys
 import time
@@ -281,9 +282,10 @@ class MuscleGroupNode(TickingNode, Node):
 
     # -- services and parameters ------------------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.core.request_reset()
+        self.core.request_reset(time_ns=self.get_clock().now().nanoseconds)
         response.success = True
-        response.message = f"{self.gparams.m} muscles returned to rest at the next tick (state zero, model time 0)"
+        response.message = (f"{self.gparams.m} muscles returned to rest at the tick input_delay after this call, "
+                            "in order with the commands (state zero, model time 0)")
         self.get_logger().info("reset requested")
         return response
 
@@ -306,12 +308,16 @@ class MuscleGroupNode(TickingNode, Node):
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=f"{self.gparams.names[i]}.{exc}")
         core = self.core
+        now = self.get_clock().now().nanoseconds          # on the timeline: applied at now + input_delay
         for i, new in news.items():
-            if new.drive is not core.drive_of(i):
-                core.request_drive(i, new.drive)
+            old = self.gparams.muscles[i].params
+            if new.drive is not old.drive:
+                core.request_drive(i, new.drive, now)
                 self.get_logger().info(f"{core.names[i]}: drive -> {new.drive.value} (state carries over)")
-            core.force_limit[i] = new.force_limit
-            core.displacement_limit[i] = new.displacement_limit
+            if (new.force_limit, new.displacement_limit) != (old.force_limit, old.displacement_limit):
+                core.request_limits(i, new.force_limit, new.displacement_limit, now)
+        self.gparams = replace(self.gparams, muscles=tuple(
+            replace(s, params=news[i]) if i in news else s for i, s in enumerate(self.gparams.muscles)))
         return SetParametersResult(successful=True)
 
     # -- diagnostics --------------------------------------------------------------------------------

@@ -248,9 +248,10 @@ class MuscleNode(TickingNode, Node):
 
     # -- services and parameters --------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.core.request_reset()
+        self.core.request_reset(self.get_clock().now().nanoseconds)
         response.success = True
-        response.message = "muscle returned to rest at the next tick (state zero, model time 0)"
+        response.message = ("muscle returned to rest at the tick input_delay after this call, in order with the "
+                            "commands (state zero, model time 0)")
         self.get_logger().info("reset requested")
         return response
 
@@ -269,11 +270,12 @@ class MuscleNode(TickingNode, Node):
             new = parse_params(updates, self.params)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        now = self.get_clock().now().nanoseconds          # on the timeline: applied at now + input_delay
         if new.drive is not self.params.drive:
-            self.core.request_drive(new.drive)
+            self.core.request_drive(new.drive, now)
             self.get_logger().info(f"drive -> {new.drive.value} (state carries over)")
-        self.core.force_limit = new.force_limit
-        self.core.displacement_limit = new.displacement_limit
+        if (new.force_limit, new.displacement_limit) != (self.params.force_limit, self.params.displacement_limit):
+            self.core.request_limits(new.force_limit, new.displacement_limit, now)
         self.params = new
         return SetParametersResult(successful=True)
 
@@ -334,7 +336,7 @@ class MuscleNode(TickingNode, Node):
             values[f"{c.topic}.rejected"] = cnt.rejected
             values[f"{c.topic}.late"] = tim.late
             values[f"{c.topic}.underruns"] = tim.underruns
-            values[f"{c.topic}.applied_held"] = core.applied_held[c.value]
+            values[f"{c.topic}.applied_limited"] = core.applied_limited[c.value]
             values[f"{c.topic}.hold"] = self.params.hold_of(c.topic).value
             dj = self.dejitters[c].state()
             values[f"{c.topic}.sender_period_ms"] = dj.period_ns / 1e6
