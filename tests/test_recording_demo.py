@@ -11,33 +11,56 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+import numpy as np
+
+from joint_support import isometric_p_kurcz
 from muscle_ros.recording import BagReader
+from muscle_ros.resim.bag import load_comparison
 from test_recording_support import read_all_rosbags
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_demo_step_scenario(domain_id, tmp_path):
+def test_demo_complex_scenario_is_the_scenario(domain_id, tmp_path):
+    """The README's main job with the scenario whose part changes (release, reset, drive switch)
+    are where a node can invent inputs: exit 0 only when the live run is the scenario, checked here
+    against the offline simulation independently of the demo's own check."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     out = tmp_path / "demo"
     proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
-                           "--scenario", "step"], capture_output=True, text=True, timeout=120, env=env)
+                           "--scenario", "complex"], capture_output=True, text=True, timeout=180, env=env)
     assert proc.returncode == 0, proc.stdout + proc.stderr + (out / "node.log").read_text()
     assert f"plot:       {out / 'comparison.png'}" in proc.stdout
     result = json.loads((out / "comparison.json").read_text())
-    assert result["form"] == "M2_I_A1" and result["steps"] >= 1000
-    assert result["missing_steps"] == 0 and result["resets"] >= 1
+    assert result["form"] == "M2_I_A1" and result["steps"] >= 5000
+    assert result["missing_steps"] == 0 and result["resets"] >= 3
     assert result["des_vs_recorded"]["p_kurcz"]["max_abs"] == 0.0   # the live DES node, reproduced exactly
     assert result["des_vs_ide"]["x"]["max_rel"] < 1e-6
-    # the step: a = 1 at x_0 = 0 -> the contractile force settles at -(internal force) for M2_I
-    # (one contractile element)
+    # the last part (step: a = 1 at x_0 = 0): the contractile force settles at the isometric force
     last = result["static_states"][-1]
     assert last["inputs"]["activation"] == 1.0 and last["inputs"]["drive"] == "displacement"
-    assert last["des"]["p_kurcz"] < -1.0
+    iso = isometric_p_kurcz("M2_I_A1", 0.0)
+    assert last["des"]["p_kurcz"] == pytest.approx(iso, rel=1e-4)    # ~1.2 s into the step: slowest mode e^-12
+    # sane: every part found, as long as the scenario's, compared on nearly all its ticks (not a
+    # vacuous check), within the force bound of the offline run, no input outside the scenario's range
+    sanity = result["sanity"]
+    assert sanity["ok"], sanity["problems"]
+    assert [p["name"] for p in sanity["parts"]] == ["eccentric", "isokinetic", "step"]
+    for part in sanity["parts"]:
+        assert part["compared"] >= 0.9 * part["ticks_expected"], part
+        assert part["max_force_dev_n"] <= sanity["force_bound_n"], part
+        assert part["ticks_live"] >= part["ticks_expected"] - 5, part
+    assert sanity["inputs_in_range"]
+    # independently of the check: the largest force within 5x the isometric force, the applied
+    # x_0 within the scenario's [-10 mm, 0] (plus a steady ramp's bounded continuation)
+    cmp = load_comparison(out / "bag")
+    assert np.nanmax(np.abs(cmp.recorded["p_kurcz"])) <= 5 * abs(iso)
+    assert cmp.applied[:, 2].min() >= -0.010 - 1e-6 and cmp.applied[:, 2].max() <= 0.0
+    assert cmp.applied[:, 0].max() <= 10.0 and cmp.applied[:, 0].min() >= 0.0
     assert (out / "comparison.png").stat().st_size > 20_000
     reader = BagReader(out / "bag")
     assert reader.complete and "muscle_ros" in reader.metadata
     msgs = read_all_rosbags(out / "bag")  # every message deserialises with rosbags
     topics = {t for t, _, _ in msgs}
     assert {"/muscle_demo/activation", "/muscle_demo/applied_input", "/muscle_demo/surface_points",
-            "/diagnostics"} <= topics
+            "/muscle_demo/insertion_displacement_stamped", "/diagnostics"} <= topics

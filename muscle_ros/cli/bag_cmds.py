@@ -213,10 +213,13 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
     if ns.closed_loop:
         return _cmd_closed_loop(ns)
 
-    from ..model import Scenario
+    from ..model import Scenario, chain_from_dict
+    from ..recording import BagReader
+    from ..recording.node_record import json_value
     from ..resim.bag import load_comparison
     from ..resim.plots import plot_bag_comparison
     from ..tools.demo import DEMO_NAMESPACE, DEMO_NODE, DemoConfig, run_demo
+    from ..tools.demo_check import check_demo
 
     out = Path(ns.out or f"muscle_ros_demo_{time.strftime('%Y%m%d_%H%M%S')}")
     bag = out / "bag"
@@ -245,6 +248,10 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
         return 1
     comparison = load_comparison(bag)
     result = comparison.to_json()
+    check = check_demo(comparison, samples, chain_from_dict(json_value(BagReader(bag).metadata["muscle_ros"], "chain")),
+                       ns.solver, run.skipped, run.late_ends)
+    result["sanity"] = {**check.to_json(), "sender_skipped": [list(r) for r in run.skipped],
+                        "sender_late_ends": list(run.late_ends), "input_delay_s": cfg.input_delay_s}
     png = plot_bag_comparison(comparison, out / "comparison.png")
     (out / "comparison.json").write_text(json.dumps(result, indent=2))
     if ns.json:
@@ -256,7 +263,21 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
               f"{result[result['recorded_solver'] + '_vs_recorded']['p_kurcz']['max_abs']:.1e} N")
         print(f"DES vs IDE: max |dP_kurcz| {d['p_kurcz']['max_abs']:.2e} N, max |dx| {d['x']['max_abs']:.2e} m, "
               f"max static rel. error {result['max_static_rel_error_percent']:.2e} %")
+    if not ns.json:
+        parts = ", ".join(f"{p.name} {p.ticks_live}/{p.ticks_expected} ticks, {p.max_force_dev_n:.1e} N"
+                          for p in check.parts)
+        print(f"live run vs the offline scenario: max |P_kurcz| {check.max_abs_p_kurcz_n:.2f} N; "
+              f"per part (ticks live/scenario, max |dP_kurcz| outside +-5 ms of input changes): {parts}")
+    skipped = samples.steps - run.steps_sent
+    if skipped > 0:
+        print(f"WARNING: the controller (this process) fell behind and skipped {skipped} of {samples.steps} "
+              "samples to stay in real time (a loaded machine); the node held or interpolated across them")
+    for line in check.warnings + check.problems:
+        print(f"WARNING: {line}")
     print(f"bag:        {bag}")
     print(f"plot:       {png}")
     print(f"comparison: {out / 'comparison.json'}")
+    if not check.ok:
+        print("muscle-ros demo: the live run is not the scenario (see the WARNING lines)", file=sys.stderr)
+        return 1
     return 0

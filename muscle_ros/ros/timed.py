@@ -8,8 +8,8 @@ per tick, gives the value of the commanded path at the tick's time minus the del
 - ``Hold.FOH``: linear interpolation between the two samples around it (first-order hold;
   for the insertion displacement the stepper then follows the chord between ticks exactly);
   past the newest sample (the buffer ran dry: an *underrun*) the last segment is continued only
-  for a *steady* stream -- its last two segments agree in duration and slope, so a ramp stays
-  exact -- for at most that segment's length plus 4 delays (and 10 segments), then held.  A step, a pause, a
+  for a *steady* stream -- its last two segments agree in slope (a lost sample aside), so a ramp
+  stays exact -- for at most that segment's length plus 4 delays (and 10 segments), then held.  A step, a pause, a
   restart or a phase jump is held at the newest sample, never extrapolated: nothing is
   invented (an applied value lies between the samples around it, or on a steady stream's line);
 - ``Hold.ZOH``: the latest sample whose apply time has come (zero-order hold).
@@ -40,21 +40,20 @@ from typing import Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["EXTRAPOLATION_DELAYS", "EXTRAPOLATION_SEGMENTS", "MAX_EXTRAPOLATED_SEGMENT_NS", "STEADY_DURATION",
-           "STEADY_SLOPE", "ChannelTiming", "Dejitter", "DejitterState", "Hold", "TimedChannel"]
+__all__ = ["EXTRAPOLATION_DELAYS", "EXTRAPOLATION_SEGMENTS", "MAX_EXTRAPOLATED_SEGMENT_NS", "STEADY_SLOPE",
+           "ChannelTiming", "Dejitter", "DejitterState", "Hold", "TimedChannel"]
 
 
 # FOH past the newest sample: a steady stream (samples at most this far apart, the last two
-# segments agreeing in duration to STEADY_DURATION and in slope to STEADY_SLOPE, relative) is
-# extrapolated along its last segment for that segment's length plus EXTRAPOLATION_DELAYS
-# delays (one missing sample and a sender stall of a few delays keep a ramp exact), then held;
-# anything else is held at once
+# segments agreeing in slope to STEADY_SLOPE, relative: three knots on one line) is extrapolated
+# along its last segment for that segment's length plus EXTRAPOLATION_DELAYS delays (one missing
+# sample and a sender stall of a few delays keep a ramp exact), then held; anything else is held
+# at once
 MAX_EXTRAPOLATED_SEGMENT_NS = 100_000_000
 EXTRAPOLATION_DELAYS = 4
 # ... and by at most this many of its segments (a ramp's last increment times this: knots
 # placed close together must not turn a small increment into a large continuation)
 EXTRAPOLATION_SEGMENTS = 10
-STEADY_DURATION = 0.25
 STEADY_SLOPE = 0.05
 
 
@@ -86,7 +85,7 @@ class TimedChannel(Generic[V]):
     Samples are knots at their apply times (time + delay).  Under FOH the value at a tick is
     the straight line through the knot in force and the next one (never outside the two);
     when the next one has not arrived (the buffer ran dry) the last segment of a steady stream
-    (three knots on one line, evenly spaced, at most 100 ms apart) is extrapolated for its length
+    (three knots on one line, at most 100 ms apart) is extrapolated for its length
     plus 4 delays, then held; anything else (a step, a pause, sparse commands) is held at once.
     An array channel decides per entry.  A late sample keeps its (past) time: it becomes the knot
     in force, so the path from the next tick on runs through it (a ramp stays exact).
@@ -237,8 +236,7 @@ class TimedChannel(Generic[V]):
         """FOH past the newest knot: the last segment continued where the stream is steady
         (x(t) = v0 + slope * min(t - t0, seg + 4 delays, 10 seg)), or None (held)."""
         seg, seg0 = t0 - self._pt, self._pt - self._qt
-        if not (0 < seg <= MAX_EXTRAPOLATED_SEGMENT_NS and 0 < seg0
-                and abs(seg - seg0) <= STEADY_DURATION * seg0):
+        if not (0 < seg <= MAX_EXTRAPOLATED_SEGMENT_NS and 0 < seg0):
             return None
         d1, d0 = v0 - self._pv, self._pv - self._qv
         # slopes d1/seg and d0/seg0 agree: |d1*seg0 - d0*seg| <= tol * max(|d1*seg0|, |d0*seg|)

@@ -3,6 +3,7 @@ driven through a sampled scenario over DDS by a ``Probe`` in this one, as a cont
 
 from __future__ import annotations
 
+import bisect
 import os
 import signal
 import time
@@ -18,7 +19,7 @@ __all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoRun", "drive_scenar
 
 DEMO_NAMESPACE = "/muscle_demo"
 DEMO_NODE = "muscle"
-_SETTLE_S = 0.02        # between a part's release, reset and drive switch (each applied at a later tick)
+_SETTLE_S = 0.02        # between a part's release, reset and drive switch (a rest of 20 ticks each)
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,9 @@ class DemoConfig:
     form: str = "M1_I_A1"
     solver: str = "des"
     rate_hz: float = 1000.0
+    # the node's jitter buffer: an open-loop scenario needs no low latency, and 20 ms absorb the
+    # delivery stalls of a loaded machine (the default 2 ticks is for controllers in the loop)
+    input_delay_s: float = 0.02
 
     @property
     def bag(self) -> Path:
@@ -42,6 +46,8 @@ class DemoRun:
     steps_sent: int            # -1: the controller failed (``error``)
     node_exit_code: int
     error: str = ""
+    skipped: tuple[tuple[int, int], ...] = ()   # [first, end) sample ranges the sender skipped (late)
+    late_ends: tuple[int, ...] = ()             # per part: ticks by which the sender released it late
 
     @property
     def ok(self) -> bool:
@@ -57,14 +63,17 @@ def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool]
     """Start the node (recording to ``cfg.bag``), drive it through ``samples``, stop it."""
     node_args = ["-r", f"__ns:={DEMO_NAMESPACE}", "-r", f"__node:={DEMO_NODE}", "-p", f"form:={cfg.form}",
                  "-p", f"solver:={cfg.solver}", "-p", f"rate_hz:={cfg.rate_hz}",
-                 "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={cfg.bag}"]
+                 "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={cfg.bag}",
+                 "-p", f"input_delay:={cfg.input_delay_s}"]
     proc = NodeProcess(_domain(), node_args, log_path=cfg.log)
     error = ""
+    skipped: list[tuple[int, int]] = []
+    late_ends: list[int] = []
     try:
         probe = Probe(_domain(), bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
                       name="muscle_demo_controller", ros_args=ros_args)
         try:
-            sent = drive_scenario(probe, samples, cfg.rate_hz, stop)
+            sent = drive_scenario(probe, samples, cfg.rate_hz, stop, skipped=skipped, late_ends=late_ends)
             time.sleep(0.1)
         finally:
             probe.close()
@@ -72,66 +81,99 @@ def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool]
         error, sent = str(exc), -1
     finally:
         code = proc.stop(timeout=30)
-    return DemoRun(sent, code, error)
+    return DemoRun(sent, code, error, tuple(skipped), tuple(late_ends))
 
 
 def drive_scenario(probe: Probe, samples: ScenarioSamples, rate_hz: float, stop: Callable[[], bool],
-                   node_fqn: str = f"{DEMO_NAMESPACE}/{DEMO_NODE}") -> int:
+                   node_fqn: str = f"{DEMO_NAMESPACE}/{DEMO_NODE}",
+                   skipped: list[tuple[int, int]] | None = None, late_ends: list[int] | None = None) -> int:
     """Stream the scenario's inputs on the probe's (first) node's topics at ``rate_hz``; reset and
-    switch drive at part starts.  Returns the steps sent (fewer when ``stop()`` turned true)."""
+    switch drive at part starts.  Returns the samples sent (fewer than the steps when the sender
+    fell behind and skipped some, or ``stop()`` turned true)."""
     try:
-        probe.wait_connected(timeout=15.0)
+        probe.wait_connected(timeout=60.0)
     except TimeoutError:
-        raise RuntimeError("the muscle node's input subscriptions did not appear within 15 s") from None
-    names = ("external_force", "activation", "insertion_displacement")
+        raise RuntimeError("the muscle node's input subscriptions did not appear within 60 s") from None
     drive: Drive | None = None
     last_x = 0.0
     period = 1.0 / rate_hz
+    period_ns = int(round(1e9 / rate_hz))
     t0 = time.monotonic()
+    t0_ns = time.time_ns()          # the same instant on the ROS (system) clock, for the stamps
 
-    def publish(values: tuple[float, float, float]) -> None:
-        for name, v in zip(names, values, strict=True):
-            probe.publish(name, v)
+    def publish(values: tuple[float, float, float], stamp_ns: int | None = None) -> None:
+        # force and activation as Float64 (held from their arrival); x_0 stamped with the time it is
+        # for, so the node follows the ramp exactly whatever the sender's jitter
+        probe.publish("external_force", values[0])
+        probe.publish("activation", values[1])
+        probe.publish_stamped("insertion_displacement_stamped", values[2],
+                              time.time_ns() if stamp_ns is None else stamp_ns)
+
+    def hold(values: tuple[float, float, float], seconds: float) -> None:
+        # keep streaming (no pause: an unstamped stream that pauses and resumes is ambiguous to
+        # the node's de-jitter, which would place the first sample after the pause on the old grid)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            publish(values)
+            time.sleep(period)
 
     def set_drive(d: Drive) -> None:
         res = probe.set_parameters({"drive": d.value}, node_fqn)
         if not res.results[0].successful:
             raise RuntimeError(f"the node refused drive={d.value}: {res.results[0].reason}")
 
-    for k in range(samples.steps):
+    # a part start or a drive change is never skipped (see below)
+    events = [k for k in range(1, samples.steps) if samples.reset[k] or samples.drive[k] is not samples.drive[k - 1]]
+    sent = 0
+    k = 0
+    while k < samples.steps:
         if stop():
-            return k
+            return sent
         values = (float(samples.external_force[k]), float(samples.activation[k]),
                   float(samples.insertion_displacement[k]))
         if k == 0 or samples.reset[k]:
-            # A part starting from rest.  Reset and drive are separate calls applied at later
-            # ticks, so go through states where their timing does not matter: release (zero
-            # forces, the imposed x_0 kept, force drive: no displacement jump), reset to rest,
-            # x_0 command 0, then the part's drive at rest.
+            if k and late_ends is not None:          # how late the previous part ends (a stall at its end)
+                late_ends.append(max(0, int((time.monotonic() - t0) / period) - k))
+            # A part starting from rest: release (zero forces, the imposed x_0 kept, force drive:
+            # no displacement jump), reset to rest, x_0 command 0, then the part's drive at rest.
+            # Reset and drive changes land on the commands' timeline, in this order.
             publish((0.0, 0.0, last_x))
             if drive is not Drive.FORCE:
                 drive = Drive.FORCE
                 set_drive(drive)
-            time.sleep(_SETTLE_S)
+            hold((0.0, 0.0, last_x), _SETTLE_S)
             probe.call_reset(node_fqn)
-            publish((0.0, 0.0, 0.0))
-            time.sleep(_SETTLE_S)
+            hold((0.0, 0.0, 0.0), _SETTLE_S)
             if samples.drive[k] is not drive:
                 drive = samples.drive[k]
                 set_drive(drive)
-                time.sleep(_SETTLE_S)
+                hold((0.0, 0.0, 0.0), _SETTLE_S)
             t0 = time.monotonic() - k * period   # keep the part's own timing
+            t0_ns = time.time_ns() - k * period_ns
         elif samples.drive[k] is not drive:      # a drive change within a part: the state carries over
             publish(values)
             drive = samples.drive[k]
             set_drive(drive)
             t0 = time.monotonic() - k * period
-        publish(values)
+            t0_ns = time.time_ns() - k * period_ns
+        publish(values, t0_ns + k * period_ns)
+        sent += 1
         last_x = values[2]
-        due = t0 + (k + 1) * period
+        # the next sample is the one due now: a sender that fell behind (a loaded machine) skips
+        # samples, as a real-time controller does, rather than falling behind the scenario's clock
+        # (up to the next part start or drive change, which is always sent)
+        nxt = k + 1
+        late = int((time.monotonic() - t0) / period)
+        if late > nxt:
+            i = bisect.bisect_right(events, k)
+            nxt = min(late, events[i] if i < len(events) else samples.steps)
+            if skipped is not None and nxt > k + 1:
+                skipped.append((k + 1, nxt))
+        due = t0 + nxt * period
         while True:
             now = time.monotonic()
             if now >= due:
                 break
             time.sleep(min(due - now, 0.0005) if due - now > 0.0002 else 0)
-    return samples.steps
+        k = nxt
+    return sent
