@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -21,14 +23,21 @@ from test_recording_support import read_all_rosbags
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_demo_complex_scenario_is_the_scenario(domain_id, tmp_path):
+@pytest.fixture(scope="module")
+def demo(module_domain_id, tmp_path_factory):
+    """One run of ``muscle-ros demo --scenario complex`` (M2_I_A1): (output dir, process)."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(module_domain_id))
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
+                           "--scenario", "complex"], capture_output=True, text=True, timeout=180, env=env)
+    return out, proc
+
+
+def test_demo_complex_scenario_is_the_scenario(demo):
     """The README's main job with the scenario whose part changes (release, reset, drive switch)
     are where a node can invent inputs: exit 0 only when the live run is the scenario, checked here
     against the offline simulation independently of the demo's own check."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    out = tmp_path / "demo"
-    proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
-                           "--scenario", "complex"], capture_output=True, text=True, timeout=180, env=env)
+    out, proc = demo
     assert proc.returncode == 0, proc.stdout + proc.stderr + (out / "node.log").read_text()
     assert f"plot:       {out / 'comparison.png'}" in proc.stdout
     result = json.loads((out / "comparison.json").read_text())
@@ -64,3 +73,47 @@ def test_demo_complex_scenario_is_the_scenario(domain_id, tmp_path):
     topics = {t for t, _, _ in msgs}
     assert {"/muscle_demo/activation", "/muscle_demo/applied_input", "/muscle_demo/surface_points",
             "/muscle_demo/insertion_displacement_stamped", "/diagnostics"} <= topics
+
+
+def _events(bag):
+    """The node's events in a bag: (kind, message) of its '<fqn>: event' statuses, in order."""
+    out = []
+    for topic, _t, msg in read_all_rosbags(bag):
+        if topic == "/diagnostics":
+            out += [(st.hardware_id, st.message) for st in msg.status if st.name.endswith(": event")]
+    return out
+
+
+def test_a_replay_of_the_demo_bag_reproduces_its_events_and_inputs(demo, domain_id, tmp_path):
+    """The demo's bag replayed into a fresh recording node (another namespace): the same resets and
+    drive changes in the same order, and the same applied inputs tick by tick (aligned at the first
+    reset) on >= 99 % of the ticks."""
+    out, proc = demo
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    bag2 = tmp_path / "replayed"
+    node = subprocess.Popen([sys.executable, "-m", "muscle_ros.node", "--ros-args", "-r", "__ns:=/again",
+                             "-r", "__node:=muscle", "-p", "form:=M2_I_A1", "-p", "input_delay:=0.02",
+                             "-p", "dejitter:=false", "-p", f"record:={bag2}"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        rep = subprocess.run([sys.executable, "-m", "muscle_ros", "replay", str(out / "bag"), "--namespace", "/again",
+                              "--wait", "60"], capture_output=True, text=True, timeout=180, env=env)
+        assert rep.returncode == 0, rep.stdout + rep.stderr
+        stats = json.loads(rep.stdout.strip().splitlines()[-1])
+        assert stats["events"]["reset"] == 3 and stats["events"]["parameters"] >= 3, stats
+        time.sleep(0.5)
+    finally:
+        node.send_signal(signal.SIGINT)
+        log = node.communicate(timeout=30)[0]
+    assert node.returncode == 0, log
+    first, again = _events(out / "bag"), _events(bag2)
+    assert [k for k, _ in first] == [k for k, _ in again] and len(first) >= 6
+    assert [m for k, m in first if k == "parameters"] == [m for k, m in again if k == "parameters"]
+    a, b = load_comparison(out / "bag").applied, load_comparison(bag2).applied
+    a, b = a[int(np.flatnonzero(a[:, 4] == 1)[1]):], b[int(np.flatnonzero(b[:, 4] == 1)[1]):]
+    n = min(len(a), len(b), 5000)
+    # P_zew, a, drive equal; x_0 equal up to the sub-tick phase of the two nodes' grids (one increment)
+    same = (np.all(a[:n, [0, 1, 3]] == b[:n, [0, 1, 3]], axis=1)
+            & (np.abs(a[:n, 2] - b[:n, 2]) <= 1.0e-5 + 1e-12))
+    assert same.mean() >= 0.99, (same.mean(), np.flatnonzero(~same)[:20])

@@ -101,7 +101,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     stop = StopRequest()
     try:
         opts = ReplayOptions(rate=ns.rate, loop=ns.loop, topics=tuple(ns.topics) if ns.topics else None,
-                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace)
+                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace, events=not ns.no_events)
     except RecordingError as exc:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
@@ -113,7 +113,8 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
         return 2
     finally:
         _close_ros(node)
-    out = {"published": stats.published, "loops": stats.loops, "clock_messages": stats.clock_messages,
+    out = {"published": stats.published, "events": stats.events, "loops": stats.loops,
+           "clock_messages": stats.clock_messages,
            "max_lateness_ms": round(stats.max_lateness_s * 1e3, 3), "wall_duration_s": round(stats.wall_duration_s, 3)}
     print(json.dumps(out), flush=True)
     return 0
@@ -160,6 +161,9 @@ def register(sub: Any) -> None:
                    help="wait up to S seconds for subscribers before starting (default 2)")
     p.add_argument("--namespace", default=None, metavar="NS",
                    help="publish the recorded node's topics under namespace NS instead (e.g. /arm2)")
+    p.add_argument("--no-events", action="store_true",
+                   help="do not re-issue the recorded resets and parameter changes (default: they are, "
+                        "at their recorded times, with the default topics)")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("recover", help="rebuild a complete, indexed bag after a crash")

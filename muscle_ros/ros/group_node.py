@@ -282,7 +282,9 @@ class MuscleGroupNode(TickingNode, Node):
 
     # -- services and parameters ------------------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.core.request_reset(time_ns=self.get_clock().now().nanoseconds)
+        now = self.get_clock().now().nanoseconds
+        self.core.request_reset(time_ns=now)
+        self._event("reset", f"{self.gparams.m} muscles to rest", now, {"muscles": ",".join(self.gparams.names)})
         response.success = True
         response.message = (f"{self.gparams.m} muscles returned to rest at the tick input_delay after this call, "
                             "in order with the commands (state zero, model time 0)")
@@ -318,9 +320,14 @@ class MuscleGroupNode(TickingNode, Node):
                 core.request_limits(i, new.force_limit, new.displacement_limit, now)
         self.gparams = replace(self.gparams, muscles=tuple(
             replace(s, params=news[i]) if i in news else s for i, s in enumerate(self.gparams.muscles)))
+        changes = {prm.name: prm.value for prm in params}
+        self._event("parameters", ", ".join(f"{k} -> {v}" for k, v in changes.items()), now, changes, tuple(params))
         return SetParametersResult(successful=True)
 
     # -- diagnostics --------------------------------------------------------------------------------
+    def _diagnostics_target(self) -> tuple[str, Any]:
+        return self._diag_name, self.pubs[GROUP_DIAGNOSTICS]
+
     def _publish_diagnostics(self) -> None:
         if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
             return

@@ -248,7 +248,9 @@ class MuscleNode(TickingNode, Node):
 
     # -- services and parameters --------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.core.request_reset(self.get_clock().now().nanoseconds)
+        now = self.get_clock().now().nanoseconds
+        self.core.request_reset(now)
+        self._event("reset", "reset to rest", now, {})
         response.success = True
         response.message = ("muscle returned to rest at the tick input_delay after this call, in order with the "
                             "commands (state zero, model time 0)")
@@ -276,10 +278,15 @@ class MuscleNode(TickingNode, Node):
             self.get_logger().info(f"drive -> {new.drive.value} (state carries over)")
         if (new.force_limit, new.displacement_limit) != (self.params.force_limit, self.params.displacement_limit):
             self.core.request_limits(new.force_limit, new.displacement_limit, now)
+        changes = {prm.name: prm.value for prm in params}
+        self._event("parameters", ", ".join(f"{k} -> {v}" for k, v in changes.items()), now, changes, tuple(params))
         self.params = new
         return SetParametersResult(successful=True)
 
     # -- diagnostics ------------------------------------------------------------------------
+    def _diagnostics_target(self) -> tuple[str, Any]:
+        return DIAGNOSTICS, self.pubs[DIAGNOSTICS]
+
     def _publish_diagnostics(self) -> None:
         if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
             return

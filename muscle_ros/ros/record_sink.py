@@ -54,6 +54,7 @@ class RecordSink:
         self.topics: dict[str, str] = {}
         self._types: dict[str, str] = {}
         self._pending: set[str] = set()          # inputs not yet registered in the bag
+        self._extra: set[str] = set()            # topics outside the contract, registered
         self._lock = threading.Lock()
         for t in contract.topics:
             name = resolved.get(t.name, t.name)
@@ -128,6 +129,23 @@ class RecordSink:
             self.dropped += 1
             return
         self.write_raw(topic, self._serialize(msg), log_time_ns, publish_time_ns)
+
+    def write_extra(self, name: str, msgtype: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
+        """A topic outside the contract (rclpy's /parameter_events): registered at its first
+        message with the profiles of this node's own publishers on it."""
+        if self.error:
+            self.dropped += 1
+            return
+        try:
+            with self._lock:
+                if name not in self._extra:
+                    self._w.add_topic(name, msgtype, qos=list(offered_qos(self._node, name, own=True)))
+                    self._extra.add(name)
+            self._w.write(name, self._serialize(msg), log_time_ns, publish_time_ns)
+            self.written += 1
+        except self._error_type as exc:
+            self.error = str(exc) or type(exc).__name__
+            self.dropped += 1
 
     def close(self) -> None:
         try:

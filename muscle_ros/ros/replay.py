@@ -9,6 +9,10 @@ drives a live node again): a single node's Float64 ``external_force``, ``activat
 ``insertion_displacement``; a muscle group's (metadata kind 'group') Float64MultiArray
 ``muscles/external_force``, ``muscles/activation``, ``muscles/insertion_displacement``
 (entries in the recorded ``muscles`` order: the live group must list the same muscles).
+Stamped inputs (``<input>_stamped``, /joint_states) are restamped onto the replay's clock
+(start + (stamp - first log time) / rate).  The recorded events of the node -- ``~/reset``
+calls and parameter changes (``events``: its ``<fqn>: event`` statuses, its ParameterEvents) --
+are re-issued to the target node at their log times, in order with the messages.
 Any other bag replays every topic.  ``namespace`` moves the topics of the recorded node's
 namespace (from the metadata's node name) to another one, e.g. the recording of /arm/muscles
 drives /arm2/muscles; ``--ros-args -r FROM:=TO`` remaps single topics.
@@ -16,6 +20,7 @@ drives /arm2/muscles; ``--ros-args -r FROM:=TO`` remaps single topics.
 
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,10 +29,13 @@ from typing import Any, Callable, Sequence
 from ..recording import BagReader, RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.qos import Reliability, keep_last
-from .contract import GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
+from ..recording.cdr_decode import decode_cdr
+from .contract import DIAGNOSTICS, GROUP_INPUT_TOPICS, INPUT_TOPICS, STAMPED_SUFFIX, message_class
+from .events import EVENT_SUFFIX, PARAMETER_EVENTS
 from .qos import publisher_qos, to_rclpy
 
-__all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "target_names", "INPUT_TOPICS"]
+__all__ = ["ReplayEvent", "ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "recorded_events",
+           "target_names", "INPUT_TOPICS"]
 
 
 
@@ -39,6 +47,7 @@ class ReplayOptions:
     clock_hz: float | None = None
     wait_s: float = 2.0   # wait up to this long for every publisher to be matched before starting
     namespace: str | None = None   # publish the recorded node's namespace's topics under this one
+    events: bool = True            # re-issue the recorded resets and parameter changes (default topics only)
 
     def __post_init__(self) -> None:
         ns = self.namespace
@@ -58,6 +67,7 @@ class ReplayStats:
     published: dict[str, int] = field(default_factory=dict)
     loops: int = 0
     clock_messages: int = 0
+    events: dict[str, int] = field(default_factory=dict)    # re-issued resets / parameter changes
     max_lateness_s: float = 0.0
     wall_duration_s: float = 0.0
 
@@ -68,10 +78,57 @@ def default_topics(reader: BagReader) -> list[str]:
         if meta.get(MetaKey.KIND) == GROUP_KIND:
             inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in GROUP_INPUT_TOPICS)]
         else:
-            inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
+            inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1].removesuffix(STAMPED_SUFFIX) in INPUT_TOPICS]
         if inputs:
             return inputs
     return list(reader.topics)
+
+
+@dataclass(frozen=True)
+class ReplayEvent:
+    """A recorded event of the node (``events``): re-issued at its log time."""
+
+    log_time: int
+    kind: str                        # "reset" or "parameters"
+    parameters: tuple[Any, ...] = ()  # rcl_interfaces/msg/Parameter for "parameters"
+
+
+def recorded_events(reader: BagReader) -> list[ReplayEvent]:
+    """The node's resets (its ``<fqn>: event`` statuses of kind reset on /diagnostics) and
+    parameter changes (its ParameterEvents on /parameter_events), in log-time order."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.serialization import deserialize_message
+
+    fqn = (reader.metadata.get(METADATA_NAME) or {}).get(MetaKey.NODE, "")
+    if not fqn:
+        return []
+    out: list[ReplayEvent] = []
+    if DIAGNOSTICS in reader.topics:
+        for m in reader.messages([DIAGNOSTICS]):
+            for st in decode_cdr(m.data, reader.topics[DIAGNOSTICS].msgtype)["status"]:
+                if st["name"] == fqn + EVENT_SUFFIX and st["hardware_id"] == "reset":
+                    out.append(ReplayEvent(m.log_time, "reset"))
+    if PARAMETER_EVENTS in reader.topics:
+        for m in reader.messages([PARAMETER_EVENTS]):
+            ev = deserialize_message(bytes(m.data), ParameterEvent)
+            if ev.node == fqn and ev.changed_parameters:
+                out.append(ReplayEvent(m.log_time, "parameters", tuple(ev.changed_parameters)))
+    return sorted(out, key=lambda e: e.log_time)
+
+
+def _restamp(data: bytes, rate: float, t_first: int, start_ns: int) -> bytes:
+    """A recorded message whose CDR starts with a std_msgs/Header (PointStamped, JointState):
+    its stamp moved onto the replay's clock, start_ns + (stamp - t_first) / rate; a zero stamp
+    (the receive time) stays zero."""
+    order = "<" if data[1] == 1 else ">"
+    sec, nsec = struct.unpack_from(order + "iI", data, 4)
+    stamp = sec * 1_000_000_000 + nsec
+    if stamp == 0:
+        return data
+    new = start_ns + int((stamp - t_first) / rate)
+    out = bytearray(data)
+    struct.pack_into(order + "iI", out, 4, *divmod(new, 1_000_000_000))
+    return bytes(out)
 
 
 def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None) -> dict[str, str]:
@@ -127,19 +184,25 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
             break
         time.sleep(0.02)
 
-    messages = list(reader.messages(topics))
-    stats = ReplayStats(published={t: 0 for t in topics})
+    messages: list[Any] = list(reader.messages(topics))
+    stamped = {t for t in topics if reader.topics[t].msgtype in _HEADER_FIRST}
+    events = recorded_events(reader) if options.events and options.topics is None else []
+    if events:
+        messages = sorted(messages + events, key=lambda m: m.log_time)
+    stats = ReplayStats(published={t: 0 for t in topics}, events={"reset": 0, "parameters": 0})
     if not messages:
         say(f"{bag}: no messages on {topics}")
         return stats
     moved = f" as {[names[t] for t in topics]}" if options.namespace is not None else ""
     say(f"replaying {len(messages)} messages on {topics}{moved} at rate {options.rate}")
     t_first = messages[0].log_time
+    issue = _event_issuer(node, reader, options, names) if events else None
     clock_msg = Clock()
     clock_period = 1.0 / options.clock_hz if options.clock_hz else 0.0
     wall0 = time.monotonic()
     while True:
         start = time.monotonic()
+        start_ros = node.get_clock().now().nanoseconds      # the same instant on the stamps' clock
         next_clock = start
         for m in messages:
             due = start + (m.log_time - t_first) / 1e9 / options.rate
@@ -159,7 +222,15 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
                 if now >= due:
                     break
                 time.sleep(max(0.0, min(wake - now, 0.05)))
-            pubs[m.topic].publish(bytes(m.data))
+            if isinstance(m, ReplayEvent):
+                assert issue is not None
+                issue(m)
+                stats.events[m.kind] += 1
+                continue
+            data = bytes(m.data)
+            if m.topic in stamped:            # the stamps follow the replay's clock
+                data = _restamp(data, options.rate, t_first, start_ros)
+            pubs[m.topic].publish(data)
             stats.published[m.topic] += 1
             stats.max_lateness_s = max(stats.max_lateness_s, time.monotonic() - due)
         stats.loops += 1
@@ -168,6 +239,33 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
     stats.wall_duration_s = time.monotonic() - wall0
     _flush(pubs.values())
     return stats
+
+
+_HEADER_FIRST = frozenset({"geometry_msgs/msg/PointStamped", "sensor_msgs/msg/JointState"})
+
+
+def _event_issuer(node: Any, reader: BagReader, options: ReplayOptions,
+                  names: dict[str, str]) -> Callable[[ReplayEvent], None]:
+    """Re-issue recorded events to the target node (the recorded one, or moved by --namespace):
+    ~/reset calls and set_parameters requests, asynchronously (the timeline orders them)."""
+    from rcl_interfaces.srv import SetParameters
+    from std_srvs.srv import Trigger
+
+    fqn = (reader.metadata.get(METADATA_NAME) or {}).get(MetaKey.NODE, "")
+    if options.namespace is not None:
+        fqn = options.namespace.rstrip("/") + "/" + fqn.rsplit("/", 1)[-1]
+    reset = node.create_client(Trigger, f"{fqn}/reset")
+    setp = node.create_client(SetParameters, f"{fqn}/set_parameters")
+    for cli in (reset, setp):
+        cli.wait_for_service(timeout_sec=max(options.wait_s, 0.1))
+
+    def issue(ev: ReplayEvent) -> None:
+        if ev.kind == "reset":
+            reset.call_async(Trigger.Request())
+        else:
+            setp.call_async(SetParameters.Request(parameters=list(ev.parameters)))
+
+    return issue
 
 
 def _flush(pubs: Any) -> None:

@@ -17,6 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
 from rclpy.serialization import deserialize_message
 
+from .events import PARAMETER_EVENTS, event_array, parameter_event
 from .loop import executor_for, make_loop
 from .overload import OverloadReporter, startup_rate_check
 from .params import GcMode, LoopKind
@@ -64,6 +65,23 @@ class TickingNode:
         warning = startup_rate_check(p.rate_hz, node._tick_cost_ns())
         if warning:
             self.get_logger().warning(warning)
+
+    def _event(self, kind: str, message: str, request_ns: int, values: dict[str, object],
+               parameters: tuple[Any, ...] = ()) -> None:
+        """An event received at ``request_ns`` (on the timeline: applied at + input_delay) on
+        /diagnostics and in the bag (``events``); changed ``parameters`` also as rclpy's ParameterEvent."""
+        node: Any = self                  # the host rclpy Node
+        topic, pub = node._diagnostics_target()
+        fqn = node.get_fully_qualified_name()
+        apply_ns = request_ns + int(round(self.params.input_delay_s() * 1e9))
+        arr = event_array(fqn, kind, message, request_ns, apply_ns, values)
+        pub.publish(arr)
+        rec = self.recorder
+        if rec is not None:
+            rec.write_msg(topic, arr, request_ns, request_ns)
+            if parameters:
+                rec.write_extra(PARAMETER_EVENTS, "rcl_interfaces/msg/ParameterEvent",
+                                parameter_event(fqn, parameters, request_ns), request_ns, request_ns)
 
     def _executor_callback(self, cb: Any) -> Any:
         """The subscription callback when the executor runs it (no message info): receive

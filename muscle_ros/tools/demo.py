@@ -29,7 +29,11 @@ class DemoConfig:
     solver: str = "des"
     rate_hz: float = 1000.0
     # the node's jitter buffer: an open-loop scenario needs no low latency, and 20 ms absorb the
-    # delivery stalls of a loaded machine (the default 2 ticks is for controllers in the loop)
+    # delivery stalls of a loaded machine (the default 2 ticks is for controllers in the loop).
+    # x_0 goes stamped; force and activation (held, Float64) are taken at their receive time
+    # without de-jittering: a sender that skips samples to keep up is not a periodic stream,
+    # and the de-jitter would place the first sample after a gap on the old grid (up to the
+    # delay early), out of step with the stamped x_0
     input_delay_s: float = 0.02
 
     @property
@@ -64,7 +68,7 @@ def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool]
     node_args = ["-r", f"__ns:={DEMO_NAMESPACE}", "-r", f"__node:={DEMO_NODE}", "-p", f"form:={cfg.form}",
                  "-p", f"solver:={cfg.solver}", "-p", f"rate_hz:={cfg.rate_hz}",
                  "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={cfg.bag}",
-                 "-p", f"input_delay:={cfg.input_delay_s}"]
+                 "-p", f"input_delay:={cfg.input_delay_s}", "-p", "dejitter:=false"]
     proc = NodeProcess(_domain(), node_args, log_path=cfg.log)
     error = ""
     skipped: list[tuple[int, int]] = []

@@ -169,8 +169,10 @@ def check_demo(cmp: Comparison, samples: ScenarioSamples, chain: Chain, solver: 
         changes = _changes(ext, act, x)
         for c in changes:
             keep[max(0, c - win):c + win + 1] = False
-        for a, b in skipped:             # a gap over a change delays it: compared from GAP_SETTLE_S after
-            if np.any((changes + k0 >= a) & (changes + k0 <= b)):
+        # a gap over a change (or just after it: the node continues a steady ramp for up to
+        # EXTRAPOLATION_SEGMENTS samples past its newest one) delays it: compared from GAP_SETTLE_S after
+        for a, b in skipped:
+            if np.any((changes + k0 >= a - EXTRAPOLATION_SEGMENTS - 1) & (changes + k0 <= b)):
                 keep[max(0, a - k0 - win):max(0, b - k0 + settle)] = False
         sel = j < n
         rows, jj = np.arange(s, end)[sel], j[sel]
