@@ -25,12 +25,20 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def demo(module_domain_id, tmp_path_factory):
-    """One run of ``muscle-ros demo --scenario complex`` (M2_I_A1): (output dir, process)."""
+    """A run of ``muscle-ros demo --scenario complex`` (M2_I_A1): (output dir, process).  A run
+    whose node reported in its diagnostics that it could not hold its rate (a starved process:
+    its receive times, and so its held inputs, come late) is run once more; a second such run is
+    the result."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(module_domain_id))
-    out = tmp_path_factory.mktemp("demo") / "demo"
-    proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
-                           "--scenario", "complex"], capture_output=True, text=True, timeout=180, env=env)
-    return out, proc
+    for attempt in range(2):
+        out = tmp_path_factory.mktemp("demo") / "demo"
+        proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
+                               "--scenario", "complex"], capture_output=True, text=True, timeout=180, env=env)
+        overloaded = proc.returncode == 1 and "the machine could not hold the node's rate" in proc.stdout
+        if not overloaded or attempt:
+            return out, proc
+        print(f"first demo run on an overloaded machine, once more:\n{proc.stdout}")
+    raise AssertionError("unreachable")
 
 
 def test_demo_complex_scenario_is_the_scenario(demo):
@@ -110,10 +118,20 @@ def test_a_replay_of_the_demo_bag_reproduces_its_events_and_inputs(demo, domain_
     first, again = _events(out / "bag"), _events(bag2)
     assert [k for k, _ in first] == [k for k, _ in again] and len(first) >= 6
     assert [m for k, m in first if k == "parameters"] == [m for k, m in again if k == "parameters"]
-    a, b = load_comparison(out / "bag").applied, load_comparison(bag2).applied
-    a, b = a[int(np.flatnonzero(a[:, 4] == 1)[1]):], b[int(np.flatnonzero(b[:, 4] == 1)[1]):]
-    n = min(len(a), len(b), 5000)
-    # P_zew, a, drive equal; x_0 equal up to the sub-tick phase of the two nodes' grids (one increment)
-    same = (np.all(a[:n, [0, 1, 3]] == b[:n, [0, 1, 3]], axis=1)
-            & (np.abs(a[:n, 2] - b[:n, 2]) <= 1.0e-5 + 1e-12))
-    assert same.mean() >= 0.99, (same.mean(), np.flatnonzero(~same)[:20])
+    # tick by tick from the first reset (by stamp: a skipped tick is a gap, not a shift)
+    rows = []
+    for cmp in (load_comparison(out / "bag"), load_comparison(bag2)):
+        tick = np.round(cmp.t * 1000.0).astype(np.int64)
+        r = int(np.flatnonzero(cmp.applied[:, 4] == 1)[1])
+        rows.append(dict(zip((tick[r:] - tick[r]).tolist(), cmp.applied[r:], strict=True)))
+    # aligned at the first reset, give or take the tick by which a service call's latency can move
+    # it (the stamped x_0 path is placed by its stamps, the reset by when the call arrives)
+    best = None
+    for shift in range(-3, 4):
+        common = sorted(set(rows[0]) & {k - shift for k in rows[1]} & set(range(5000)))
+        same = np.array([np.array_equal(rows[0][k][:4], rows[1][k + shift][:4]) for k in common])
+        if best is None or same.mean() > best[1].mean():
+            best = (shift, same, common)
+    shift, same, common = best
+    assert len(common) >= 4900
+    assert same.mean() >= 0.99, (shift, same.mean(), [k for k, ok in zip(common, same, strict=True) if not ok][:20])

@@ -81,7 +81,7 @@ class NodeParams:
     # hold a /dev/cpu_dma_latency request of this many us while running (-1 = leave the system
     # alone); auto = 0 us (idle CPUs poll) while the loop thread runs SCHED_FIFO, else -1
     cpu_dma_latency_us: int | RtAuto = RtAuto.AUTO
-    max_catch_up: int = 10              # ticks run back-to-back after a late wake-up; beyond: skipped
+    max_catch_up: int = 50              # ticks run back-to-back after a late wake-up; beyond: skipped
     stale_timeout_s: float = 0.1        # an input not refreshed for this long is stale (0 = never)
     force_limit: float = 1.0e4          # |P_zew| above this is rejected [N]
     displacement_limit: float = 1.0     # |x_0| above this is rejected [m]

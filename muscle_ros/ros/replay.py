@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ..recording import BagReader, RecordingError
-from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
+from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey, json_value
 from ..recording.qos import Reliability, keep_last
 from ..recording.cdr_decode import decode_cdr
 from .contract import DIAGNOSTICS, GROUP_INPUT_TOPICS, INPUT_TOPICS, STAMPED_SUFFIX, message_class
@@ -196,16 +196,24 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
     moved = f" as {[names[t] for t in topics]}" if options.namespace is not None else ""
     say(f"replaying {len(messages)} messages on {topics}{moved} at rate {options.rate}")
     t_first = messages[0].log_time
-    issue = _event_issuer(node, reader, options, names) if events else None
+    issue, lead = _event_issuer(node, reader, options, names) if events else (None, 0.0)
+    grid = _grid_phase(node, reader, names, options) if stamped else None
     clock_msg = Clock()
     clock_period = 1.0 / options.clock_hz if options.clock_hz else 0.0
     wall0 = time.monotonic()
     while True:
         start = time.monotonic()
         start_ros = node.get_clock().now().nanoseconds      # the same instant on the stamps' clock
+        if grid is not None:                                # start on the target's tick phase
+            wait_ns = (grid[0] - (grid[1] + start_ros - t_first)) % grid[2]
+            time.sleep(wait_ns / 1e9)
+            start += wait_ns / 1e9
+            start_ros += wait_ns
         next_clock = start
         for m in messages:
             due = start + (m.log_time - t_first) / 1e9 / options.rate
+            if isinstance(m, ReplayEvent):
+                due -= lead
             while True:
                 if should_stop():
                     stats.wall_duration_s = time.monotonic() - wall0
@@ -244,11 +252,46 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
 _HEADER_FIRST = frozenset({"geometry_msgs/msg/PointStamped", "sensor_msgs/msg/JointState"})
 
 
+def _grid_phase(node: Any, reader: BagReader, names: dict[str, str],
+                options: ReplayOptions) -> tuple[int, int, int] | None:
+    """(a tick stamp of the live target, the recording's first tick stamp, the period) so the
+    replay can start on the target's tick phase: restamped commands then sit where they sat
+    between the recorded ticks, and an interpolated x_0 is the recorded one (rate 1 only; None
+    when the bag or the target shows no tick)."""
+    from rclpy.wait_for_message import wait_for_message
+    from sensor_msgs.msg import JointState
+
+    meta = reader.metadata.get(METADATA_NAME) or {}
+    recorded = [t for t in reader.topics if t.rsplit("/", 1)[-1] == "applied_input"]
+    if options.rate != 1.0 or len(recorded) != 1 or not meta.get(MetaKey.NODE):
+        return None
+    try:
+        rate_hz = float(json_value(meta, MetaKey.PARAMETERS).get("rate_hz", 1000.0))
+    except (RecordingError, ValueError, AttributeError):
+        return None
+    first = next(iter(reader.messages(recorded)), None)
+    if first is None or first.data[1] != 1:
+        return None
+    sec, nsec = struct.unpack_from("<iI", first.data, 4)
+    prefix = recorded[0].rsplit("/", 1)[0]
+    target = next((names[t] for t in names if t.startswith(prefix + "/")), None)
+    if target is None:
+        return None
+    ok, msg = wait_for_message(JointState, node, target.rsplit("/", 1)[0] + "/applied_input",
+                               time_to_wait=max(options.wait_s, 1.0))
+    if not ok:
+        return None
+    live = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return live, sec * 1_000_000_000 + nsec, int(round(1e9 / rate_hz))
+
+
 def _event_issuer(node: Any, reader: BagReader, options: ReplayOptions,
-                  names: dict[str, str]) -> Callable[[ReplayEvent], None]:
+                  names: dict[str, str]) -> tuple[Callable[[ReplayEvent], None], float]:
     """Re-issue recorded events to the target node (the recorded one, or moved by --namespace):
-    ~/reset calls and set_parameters requests, asynchronously (the timeline orders them)."""
-    from rcl_interfaces.srv import SetParameters
+    ~/reset calls and set_parameters requests, asynchronously (the timeline orders them); and
+    the one-way latency of a request [s] (half the fastest of five get_parameters round trips),
+    by which each is sent early, so the target receives it when the recorded node did."""
+    from rcl_interfaces.srv import GetParameters, SetParameters
     from std_srvs.srv import Trigger
 
     fqn = (reader.metadata.get(METADATA_NAME) or {}).get(MetaKey.NODE, "")
@@ -259,13 +302,32 @@ def _event_issuer(node: Any, reader: BagReader, options: ReplayOptions,
     for cli in (reset, setp):
         cli.wait_for_service(timeout_sec=max(options.wait_s, 0.1))
 
-    def issue(ev: ReplayEvent) -> None:
-        if ev.kind == "reset":
-            reset.call_async(Trigger.Request())
-        else:
-            setp.call_async(SetParameters.Request(parameters=list(ev.parameters)))
+    pending: list[Any] = []
 
-    return issue
+    def issue(ev: ReplayEvent) -> None:
+        # in order: calls to two services may be served in either order, so an event waits for
+        # the one before it (a replay running late would otherwise send them together)
+        if pending and node.executor is not None and not pending[-1].done():
+            node.executor.spin_until_future_complete(pending[-1], timeout_sec=1.0)
+        if ev.kind == "reset":
+            fut = reset.call_async(Trigger.Request())
+        else:
+            fut = setp.call_async(SetParameters.Request(parameters=list(ev.parameters)))
+        pending[:] = [fut]
+
+    lead = 0.0
+    getp = node.create_client(GetParameters, f"{fqn}/get_parameters")
+    if node.executor is not None and getp.wait_for_service(timeout_sec=max(options.wait_s, 0.1)):
+        trips = []
+        for _ in range(5):
+            t0 = time.monotonic()
+            fut = getp.call_async(GetParameters.Request(names=["rate_hz"]))
+            node.executor.spin_until_future_complete(fut, timeout_sec=1.0)
+            if fut.done():
+                trips.append(time.monotonic() - t0)
+        lead = min(trips) / 2 if trips else 0.0
+    node.destroy_client(getp)
+    return issue, lead
 
 
 def _flush(pubs: Any) -> None:
