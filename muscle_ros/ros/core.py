@@ -66,6 +66,7 @@ class Verdict(str, Enum):
     REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
     REJECTED_MISSING = "missing_joint"   # a JointState without the muscle's joint
     REJECTED_LENGTH = "wrong_length"     # an array command whose length is not the muscle count
+    REJECTED_SKEWED = "skewed"           # a stamp from another clock (ros/clocks.py StampGate)
 
 
 @dataclass(frozen=True)
@@ -75,10 +76,11 @@ class InputCounters:
     rejected_range: int
     rejected_malformed: int
     clamped: int
+    rejected_skewed: int = 0
 
     @property
     def rejected(self) -> int:
-        return self.rejected_nonfinite + self.rejected_range + self.rejected_malformed
+        return self.rejected_nonfinite + self.rejected_range + self.rejected_malformed + self.rejected_skewed
 
 
 class MuscleCore:
@@ -99,6 +101,7 @@ class MuscleCore:
         self.rejected_range = [0, 0, 0]
         self.rejected_malformed = [0, 0, 0]
         self.clamped = [0, 0, 0]
+        self.skewed = [0, 0, 0]                      # stamps from another clock, rejected
         # one jitter buffer per Channel: samples applied at their time + input_delay
         delay_ns = int(round(params.input_delay_s() * 1e9))
         self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns, 0.0) for c in Channel]
@@ -181,10 +184,16 @@ class MuscleCore:
         self.rejected_malformed[channel.value] += 1
         return Verdict.REJECTED_MALFORMED
 
+    def stamp_skewed(self, channel: Channel) -> Verdict:
+        """A sample whose stamp is from another clock (rejected before ``offer``)."""
+        self.received[channel.value] += 1
+        self.skewed[channel.value] += 1
+        return Verdict.REJECTED_SKEWED
+
     def counters(self, channel: Channel) -> InputCounters:
         i = channel.value
         return InputCounters(self.received[i], self.rejected_nonfinite[i], self.rejected_range[i],
-                             self.rejected_malformed[i], self.clamped[i])
+                             self.rejected_malformed[i], self.clamped[i], self.skewed[i])
 
     def timing(self, channel: Channel) -> ChannelTiming:
         return self.timed[channel.value].counters()
@@ -194,7 +203,7 @@ class MuscleCore:
 
     def total_rejected(self) -> int:
         return (sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
-                + self.missing_joint)
+                + self.missing_joint + sum(self.skewed))
 
     def total_clamped(self) -> int:
         return sum(self.clamped)

@@ -24,6 +24,7 @@ class HealthInputs:
     wrong_type_publishers: int
     recording_error: str
     model_faults_window: int
+    clock_problem: str = ""        # sim time: waiting for /clock, or paused ('' = none)
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,9 @@ def assess(h: HealthInputs) -> Health:
     errors: list[str] = []
     warns: list[str] = []
     w = h.window
-    if w.ticks >= 2 and w.seconds > 0:
+    if h.clock_problem:            # no ticks because the sim clock does not move: say that, not "no ticks"
+        warns.append(h.clock_problem)
+    elif w.ticks >= 2 and w.seconds > 0:
         ratio = w.rate_hz / h.rate_hz
         if ratio < 0.90:
             errors.append(f"rate {w.rate_hz:.1f} Hz < 90% of {h.rate_hz:g} Hz")

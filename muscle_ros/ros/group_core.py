@@ -70,6 +70,7 @@ class GroupCore:
         self.rejected_length = np.zeros((_NCH, m), dtype=np.int64)     # a wrong-length array message
         self.rejected_malformed = np.zeros((_NCH, m), dtype=np.int64)  # bytes that do not deserialize
         self.clamped = np.zeros((_NCH, m), dtype=np.int64)
+        self.rejected_skewed = np.zeros((_NCH, m), dtype=np.int64)     # stamps from another clock
         self.messages = np.zeros(_NCH, dtype=np.int64)                 # array messages received
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
@@ -223,6 +224,16 @@ class GroupCore:
             return Verdict.REJECTED_MISSING
         return Verdict.REJECTED_NONFINITE if chk.nonfinite.any() else Verdict.REJECTED_RANGE
 
+    def joint_state_skewed(self) -> Verdict:
+        """A JointState whose stamp is from another clock: rejected for every joint-space muscle."""
+        jn = self.joints
+        if jn is None:
+            raise RuntimeError("joint_state_skewed without joint-space muscles")
+        c = Channel.INSERTION_DISPLACEMENT.value
+        self.received[c, jn.index] += 1
+        self.rejected_skewed[c, jn.index] += 1
+        return Verdict.REJECTED_SKEWED
+
     def _problem(self, channel: Channel, v: NDArray[np.float64], mask: NDArray[np.bool_], what: str) -> None:
         idx = np.flatnonzero(mask)
         shown = ", ".join(f"{self.names[i]}={float(v[i])!r}" for i in idx[:5]) + (" ..." if idx.size > 5 else "")
@@ -231,7 +242,8 @@ class GroupCore:
     # -- counters ----------------------------------------------------------------------------
     def rejected(self) -> NDArray[np.int64]:
         """Rejected entries per Channel and muscle (3 x m)."""
-        out = self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+        out = (self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+               + self.rejected_skewed)
         out[Channel.INSERTION_DISPLACEMENT.value] += self.missing_joint
         return out
 

@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from .core import Channel
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .node_inputs import JOINT_STATES
-from .overload import LoopWindow, log_overload_line
 
 __all__ = ["group_statuses"]
 
@@ -34,8 +33,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
                                "faults": np.zeros_like(core.model_faults)}
     node._diag_last = now
     d_over, d_skip = now["overruns"] - last["overruns"], now["skipped"] - last["skipped"]
-    line = node._overload.update(LoopWindow(time.monotonic(), now["ticks"] - last["ticks"], d_skip, d_over))
-    log_overload_line(node.get_logger(), line)      # the single node's terminal lines on overload
+    clock_problem = node._loop_window(now["ticks"] - last["ticks"], d_skip, d_over)   # as the single node
     d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
     stale = core.stale(time.monotonic_ns())        # (3, m)
     jn = core.joints
@@ -57,11 +55,12 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
 
     stale_topics = topics(stale)
     health = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej.sum()), stale_topics,
-                                 wrong_type_publishers, rec_err, int(d_faults.sum())))
+                                 wrong_type_publishers, rec_err, int(d_faults.sum()), clock_problem))
     values: dict[str, object] = {
         "muscles": g.m,
         "points": int(b.offsets[-1]),
         **loop_figures(g.node.rate_hz, w, loop),
+        **node._clock_values(),
         "rejected_inputs": int(rejected.sum()),
         "clamped_inputs": core.total_clamped(),
         "stale_inputs": int(stale.sum()),
@@ -87,6 +86,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         values["joints"] = ",".join(jn.joints)
         values["joint_states.missing_joint"] = int(core.missing_joint.sum())
         values["joint_states.late"] = jn.late()
+        values["joint_states.skewed"] = int(core.rejected_skewed[disp, jn.index].sum())
         for j, name in enumerate(jn.joints):
             values[f"{name}.angle_rad"] = float(jn.q_joint[j])
             values[f"{name}.torque_nm"] = float(jn.torque[j])
@@ -99,7 +99,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         st_i = tuple((JOINT_STATES if is_joint[i] and c.value == disp else c.topic)
                      for c in Channel if stale[c.value, i])
         h = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej[i]), st_i, 0, rec_err,
-                                int(d_faults[i])))
+                                int(d_faults[i]), clock_problem))
         v: dict[str, object] = {
             "group": fqn,
             "index": i,
@@ -127,6 +127,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             k = col[i]
             v["joint"] = jn.joints[int(jn.joint_of[k])]
             v["joint_states.missing_joint"] = int(core.missing_joint[i])
+            v["joint_states.skewed"] = int(core.rejected_skewed[disp, i])
             v["joint_angle_rad"] = float(jn.q[k])
             v["moment_arm_m"] = float(jn.r[k])
             v["joint_moment_nm"] = float(jn.tau[k])

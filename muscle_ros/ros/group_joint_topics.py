@@ -51,6 +51,11 @@ def joint_states_callback(node: Any, topic: str) -> Any:
             return
         st = msg.header.stamp
         stamp = st.sec * 1_000_000_000 + st.nanosec
+        off = node.stamp_gate.offset(stamp, recv_ns)      # a stamp from another clock: refused
+        if off is not None:
+            core.joint_state_skewed()
+            node._stamp_skewed(topic, off, stamp)
+            return
         verdict = core.offer_joint_state(msg.name, msg.position, now, stamp or recv_ns)   # unset stamp: receive time
         if verdict is not Verdict.ACCEPTED:
             log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)

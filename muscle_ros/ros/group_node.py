@@ -311,6 +311,10 @@ class MuscleGroupNode(TickingNode, Node):
         return SetParametersResult(successful=True)
 
     # -- diagnostics --------------------------------------------------------------------------------
+    def _diagnostics_out(self) -> tuple[str, Any]:
+        """The msgs_spec diagnostics topic and its publisher (clock events go there too)."""
+        return self._diag_name, self.pubs[GROUP_DIAGNOSTICS]
+
     def _publish_diagnostics(self) -> None:
         if not self.context.ok():       # embedded under rclpy's own signal handlers: shutting down
             return

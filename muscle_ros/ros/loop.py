@@ -10,6 +10,15 @@ SingleThreadedExecutor / the EventsExecutor; the tick runs in the executor.
 With ``use_sim_time`` the node always uses an rclpy timer (ticks follow
 /clock) — a wall-clock thread cannot follow simulated time.
 
+Sim time: the grid is on sim time, one tick per period of sim time however fast
+or slow /clock runs: a /clock step of several periods runs all its ticks back
+to back (up to ``clocks.SIM_CATCH_UP_S`` of sim time, beyond that the oldest are
+skipped and counted, as a late wake-up on wall time).  No /clock yet: no tick
+(the clock reads 0).  A /clock that jumps back re-anchors the grid at the new
+time (``clock_rebases``; the node logs it and records it) and the model state
+carries on.  Each tick is recorded in ``TickStats`` at its sim deadline (on sim
+time a tick is exactly on time by construction) with its wall-clock work.
+
 In every loop the shared ``Scheduler`` decides how many ticks are due, so a
 late wake-up is caught up tick by tick (up to ``max_catch_up``) or counted as
 skipped ticks; ``TickStats`` records lateness, period and work of every tick.
@@ -26,6 +35,7 @@ from typing import Any, Callable
 
 from rclpy.executors import Executor, SingleThreadedExecutor
 
+from .clocks import SIM_CATCH_UP_S, ClockJump, ClockWatch
 from .params import LoopKind, NodeParams, RtAuto
 from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
 from .timing import Scheduler, TickStats
@@ -84,7 +94,7 @@ def _set_timer_slack_ns(ns: int) -> bool:
 class TickLoop:
     kind: LoopKind
 
-    def __init__(self, node: Any, params: NodeParams, tick: Tick) -> None:
+    def __init__(self, node: Any, params: NodeParams, tick: Tick, sim_time: bool = False) -> None:
         self.node = node
         self.params = params
         self.tick = tick
@@ -94,6 +104,9 @@ class TickLoop:
         self.realtime_priority = 0
         self.cpu_latency_us = -1          # the CPU latency request held (-1 = none)
         self.on_fail: Callable[[], None] | None = None   # how a failed tick stops the process
+        self.sim_time = sim_time
+        self.clock = ClockWatch(sim_time)
+        self.on_clock_jump: Callable[[ClockJump], None] | None = None   # /clock went back (after the re-anchor)
 
     def make_executor(self) -> Executor:
         return executor_for(self.kind)
@@ -239,11 +252,38 @@ class ThreadLoop(TickLoop):
 class TimerLoop(TickLoop):
     """An rclpy timer on the node's clock (ROS time, or /clock with use_sim_time)."""
 
-    def __init__(self, node: Any, params: NodeParams, tick: Tick, kind: LoopKind) -> None:
-        super().__init__(node, params, tick)
+    def __init__(self, node: Any, params: NodeParams, tick: Tick, kind: LoopKind, sim_time: bool = False) -> None:
+        super().__init__(node, params, tick, sim_time)
         self.kind = kind
         self._timer: Any = None
         self._started = False
+        self._jump_handle: Any = None
+        if sim_time:
+            sched = self.scheduler
+            sched.max_catch_up = max(params.max_catch_up, int(SIM_CATCH_UP_S * params.rate_hz))
+            self._jump_handle = self._watch_clock()
+
+    def _watch_clock(self) -> Any:
+        """Every /clock change (rclpy's TimeSource sets the clock in the executor, which also runs
+        the timer): the watch's step size; a backward jump re-anchors the grid at the next call."""
+        from rclpy.clock import JumpThreshold
+        from rclpy.duration import Duration
+
+        clock = self.node.get_clock()
+        threshold = JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
+                                  on_clock_change=False)
+
+        def after(jump: Any) -> None:
+            now = clock.now().nanoseconds
+            back = self.clock.changed(now - jump.delta.nanoseconds, now)
+            if back is None:
+                return
+            self.scheduler.rebases += 1
+            self._started = False              # the next timer call anchors the grid at the new time
+            if self.on_clock_jump is not None:
+                self.on_clock_jump(back)
+
+        return clock.create_jump_callback(threshold, post_callback=after)
 
     def start(self) -> None:
         self._started = False                 # (re-)anchor the grid at the first timer call
@@ -268,6 +308,14 @@ class TimerLoop(TickLoop):
             sched.resume_at(now - sched.period_ns // 2)
         try:
             due = sched.due(now)
+            if self.sim_time:            # on sim time: each tick at its deadline, its work on the steady clock
+                mono = time.monotonic_ns
+                for k in range(due.first_index, due.first_index + due.run):
+                    deadline = sched.deadline(k)
+                    start = mono()
+                    self.tick(deadline)
+                    self.stats.record(deadline, deadline, deadline + mono() - start)
+                return
             for k in range(due.first_index, due.first_index + due.run):
                 deadline = sched.deadline(k)
                 start = clock.now().nanoseconds
@@ -295,5 +343,5 @@ def make_loop(node: Any, params: NodeParams, sim_time: bool, tick: Tick) -> Tick
     if runs_in_thread(params, sim_time):
         return ThreadLoop(node, params, tick)
     if params.loop is LoopKind.THREAD:
-        return TimerLoop(node, params, tick, LoopKind.TIMER)
-    return TimerLoop(node, params, tick, params.loop)
+        return TimerLoop(node, params, tick, LoopKind.TIMER, sim_time)
+    return TimerLoop(node, params, tick, params.loop, sim_time)

@@ -44,7 +44,6 @@ from .core import Channel, MuscleCore, Verdict
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .errors import ContractError, ParameterError
 from .loop import runs_in_thread
-from .overload import LoopWindow, log_overload_line
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
 from .record_sink import RecordSink
@@ -201,7 +200,13 @@ class MuscleNode(TickingNode, Node):
             if stamped:
                 value = msg.point.x
                 st = msg.header.stamp
-                t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns     # an unset stamp: receive time
+                stamp = st.sec * 1_000_000_000 + st.nanosec
+                off = self.stamp_gate.offset(stamp, recv_ns)       # a stamp from another clock: refused
+                if off is not None:
+                    core.stamp_skewed(channel)
+                    self._stamp_skewed(topic, off, stamp)
+                    return
+                t_ns = stamp or recv_ns                              # an unset stamp: receive time
             else:
                 value = msg.data
                 t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
@@ -284,8 +289,7 @@ class MuscleNode(TickingNode, Node):
                "rejected": core.total_rejected(), "faults": core.model_faults, "ticks": loop.stats.count}
         delta = {k: now[k] - last[k] for k in now}
         self._diag_last = now
-        line = self._overload.update(LoopWindow(time.monotonic(), delta["ticks"], delta["skipped"], delta["overruns"]))
-        log_overload_line(self.get_logger(), line)
+        clock_problem = self._loop_window(delta["ticks"], delta["skipped"], delta["overruns"])
         stale = tuple(JOINT_STATES if core.joint is not None and c is Channel.INSERTION_DISPLACEMENT else c.topic
                       for c in core.stale_channels(time.monotonic_ns(), self.params.stale_timeout_s))
         wrong = self._wrong_type_publishers()
@@ -295,9 +299,10 @@ class MuscleNode(TickingNode, Node):
             self.get_logger().error(f"recording to {self.params.record} failed: {rec_err}; "
                                     "publishing continues, the bag ends here")
         health = assess(HealthInputs(self.params.rate_hz, w, delta["overruns"], delta["skipped"],
-                                     delta["rejected"], stale, wrong, rec_err, delta["faults"]))
+                                     delta["rejected"], stale, wrong, rec_err, delta["faults"], clock_problem))
         values: dict[str, object] = {
             **loop_figures(self.params.rate_hz, w, loop),
+            **self._clock_values(),
             "rejected_inputs": core.total_rejected(),
             "clamped_inputs": core.total_clamped(),
             "stale_inputs": len(stale),
@@ -320,6 +325,7 @@ class MuscleNode(TickingNode, Node):
             values["joint"] = core.joint.joint
             values["joint_states.missing_joint"] = core.missing_joint
             values["joint_states.late"] = core.angle.late
+            values["joint_states.skewed"] = core.skewed[Channel.INSERTION_DISPLACEMENT.value]
             values["joint_angle_rad"] = core.q
             values["joint_torque_nm"] = core.torque
         values["late_inputs"] = core.total_late()
@@ -328,6 +334,7 @@ class MuscleNode(TickingNode, Node):
             tim = core.timing(c)
             values[f"{c.topic}.received"] = cnt.received
             values[f"{c.topic}.rejected"] = cnt.rejected
+            values[f"{c.topic}.skewed"] = cnt.rejected_skewed
             values[f"{c.topic}.late"] = tim.late
             values[f"{c.topic}.underruns"] = tim.underruns
             values[f"{c.topic}.hold"] = self.params.hold_of(c.topic).value
@@ -338,6 +345,10 @@ class MuscleNode(TickingNode, Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [build_status(f"{self.get_fully_qualified_name()}: muscle", self.chain.name, health, values)]
         self._publish_diagnostics_array(DIAGNOSTICS, self.pubs[DIAGNOSTICS], arr)
+
+    def _diagnostics_out(self) -> tuple[str, Any]:
+        """The msgs_spec diagnostics topic and its publisher (clock events go there too)."""
+        return DIAGNOSTICS, self.pubs[DIAGNOSTICS]
 
     def _metadata(self) -> NodeRecord:
         return NodeRecord(node=self.get_fully_qualified_name(), parameters=self.params.as_ros(),

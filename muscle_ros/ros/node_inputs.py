@@ -59,7 +59,13 @@ def joint_state_callback(node: Any, topic: str) -> Any:
             return
         q = float(msg.position[i])
         st = msg.header.stamp
-        t_ns = st.sec * 1_000_000_000 + st.nanosec or recv_ns
+        stamp = st.sec * 1_000_000_000 + st.nanosec
+        off = node.stamp_gate.offset(stamp, recv_ns)      # a stamp from another clock: refused
+        if off is not None:
+            core.stamp_skewed(Channel.INSERTION_DISPLACEMENT)
+            node._stamp_skewed(topic, off, stamp)
+            return
+        t_ns = stamp or recv_ns                           # an unset stamp: receive time
         verdict = core.offer_angle(q, now, t_ns)
         if verdict is not Verdict.ACCEPTED:
             log.warning(f"{topic}: {name} = {q!r} rejected ({verdict.value}); holding the last valid angle",

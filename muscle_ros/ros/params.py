@@ -13,14 +13,19 @@ from typing import Any, Mapping
 
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from ..model.joints import JointMuscle, MomentArm
+from .clocks import StampLimits
 from .errors import ParameterError
 from .timed import Hold
 
 __all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE",
-           "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "Hold", "parse_params", "build_chain"]
+           "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "STAMP_SKEW_INPUT_DELAYS", "STAMP_SKEW_MIN_S",
+           "STAMP_AGE_AUTO_S", "Hold", "parse_params", "build_chain"]
 
 AUTO_RT_PRIORITY = 20        # SCHED_FIFO priority that realtime_priority 'auto' asks for
 AUTO_INPUT_DELAY_PERIODS = 2  # input_delay 'auto' = this many tick periods (chosen by measurement)
+STAMP_SKEW_INPUT_DELAYS = 5   # max_stamp_skew_s 'auto' = this many input delays ...
+STAMP_SKEW_MIN_S = 0.05       # ... but at least 50 ms
+STAMP_AGE_AUTO_S = 1.0        # max_stamp_age_s 'auto'
 
 
 class LoopKind(str, Enum):
@@ -96,6 +101,11 @@ class NodeParams:
     hold_activation: Hold = Hold.ZOH
     hold_insertion_displacement: Hold = Hold.FOH
     dejitter: bool = True               # unstamped inputs: place samples on the sender's estimated grid
+    # stamped inputs: a stamp more than max_stamp_skew_s ahead of the node's clock or more than
+    # max_stamp_age_s behind it is from another clock and rejected (counted <input>.skewed);
+    # auto = STAMP_SKEW_INPUT_DELAYS input delays, at least STAMP_SKEW_MIN_S / STAMP_AGE_AUTO_S
+    max_stamp_skew_s: float | RtAuto = RtAuto.AUTO
+    max_stamp_age_s: float | RtAuto = RtAuto.AUTO
     # joint space: the muscle's joint in /joint_states (empty = none), its moment arm r(q) [m]
     # (coefficients c_0, c_1, ... of r = sum c_i q^i; one value = constant) and the angle
     # where x_0 = 0 [rad].  With a joint the node runs in displacement drive from /joint_states.
@@ -114,6 +124,15 @@ class NodeParams:
         if isinstance(self.input_delay, RtAuto):
             return AUTO_INPUT_DELAY_PERIODS / self.rate_hz
         return self.input_delay
+
+    def stamp_limits(self) -> StampLimits:
+        """max_stamp_skew_s / max_stamp_age_s in ns (auto resolved; inf: no limit)."""
+        ahead = (max(STAMP_SKEW_INPUT_DELAYS * self.input_delay_s(), STAMP_SKEW_MIN_S)
+                 if isinstance(self.max_stamp_skew_s, RtAuto) else self.max_stamp_skew_s)
+        behind = STAMP_AGE_AUTO_S if isinstance(self.max_stamp_age_s, RtAuto) else self.max_stamp_age_s
+        big = 2**62
+        return StampLimits(min(int(ahead * 1e9), big) if math.isfinite(ahead) else big,
+                           min(int(behind * 1e9), big) if math.isfinite(behind) else big)
 
     def hold_of(self, channel: str) -> Hold:
         """The hold mode of input ``channel`` (external_force, activation, insertion_displacement)."""
@@ -220,6 +239,12 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name == "input_delay":
             kw[name] = _auto_or_number(name, value, "auto or a delay >= 0 s (0 = apply each input at the next tick)",
                                        0.0, 10.0, too_high=", at most 10 s")
+        elif name in ("max_stamp_skew_s", "max_stamp_age_s"):
+            allowed = "auto or a time > 0 s (.inf = no limit)"
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and value == math.inf:
+                kw[name] = math.inf
+            else:
+                kw[name] = _auto_or_number(name, value, allowed, 1e-9, math.inf)
         elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement"):
             kw[name] = _enum(Hold, name, value)
         elif name == "dejitter":

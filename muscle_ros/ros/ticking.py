@@ -17,8 +17,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
 from rclpy.serialization import deserialize_message
 
+from .clocks import ClockJump, ClockState, StampGate
 from .loop import executor_for, make_loop
-from .overload import OverloadReporter, startup_rate_check
+from .overload import LoopWindow, OverloadReporter, log_overload_line, startup_rate_check
 from .params import GcMode, LoopKind
 
 if TYPE_CHECKING:
@@ -26,9 +27,10 @@ if TYPE_CHECKING:
     from .params import NodeParams
     from .record_sink import RecordSink
 
-__all__ = ["MAX_TAKE", "TickingNode"]
+__all__ = ["MAX_TAKE", "WAITING_LOG_EVERY_S", "TickingNode"]
 
 MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
+WAITING_LOG_EVERY_S = 10.0   # "waiting for /clock" is logged at the first diagnostics window, then this often
 
 
 class TickingNode:
@@ -56,6 +58,9 @@ class TickingNode:
         node: Any = self                  # the host rclpy Node
         self.loop = make_loop(node, p, node.sim_time, node._tick)
         self.loop.on_fail = node.on_loop_fail
+        self.loop.on_clock_jump = self._on_clock_jump
+        self.stamp_gate = StampGate(p.stamp_limits(), node.sim_time, self.loop.clock if node.sim_time else None)
+        self._clock_logged: tuple[ClockState, float] = (ClockState.WALL, 0.0)   # last logged state, when
         self._overload = OverloadReporter(p.rate_hz)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = node.create_timer(1.0 / p.diagnostics_rate_hz, node._publish_diagnostics, clock=steady)
@@ -95,6 +100,84 @@ class TickingNode:
                     break
                 info = got[1]
                 cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
+
+    # -- clocks -------------------------------------------------------------------------
+    def _stamp_skewed(self, topic: str, offset_ns: int, stamp_ns: int) -> None:
+        """The throttled WARN for a stamp from another clock (the caller counts it)."""
+        self.get_logger().warning(self.stamp_gate.message(topic, offset_ns, stamp_ns, time.time_ns()),
+                                  throttle_duration_sec=1.0)
+
+    def _loop_window(self, ticks: int, skipped: int, overruns: int) -> str:
+        """Once per diagnostics window: the sim clock's state (logged when it changes), the
+        overload lines (on sim time over sim seconds: a slow /clock is no overload); returns
+        the clock problem for the health message ('' if none)."""
+        loop = self.loop
+        wall = time.monotonic()
+        now_ns = self.get_clock().now().nanoseconds
+        state = loop.clock.look(now_ns, wall)
+        self._log_clock_state(state, now_ns, wall)
+        if state is ClockState.WALL:
+            clock_s = wall
+        elif state is ClockState.RUNNING:
+            clock_s = now_ns / 1e9
+        else:                                  # waiting or paused: no overload judgement, start afresh
+            self._overload = OverloadReporter(self.params.rate_hz)
+            return ("waiting for /clock (use_sim_time: true, no /clock message yet)" if state is ClockState.WAITING
+                    else f"sim time paused at {now_ns / 1e9:.3f} s (/clock not advancing)")
+        log_overload_line(self.get_logger(), self._overload.update(LoopWindow(clock_s, ticks, skipped, overruns)))
+        return ""
+
+    def _log_clock_state(self, state: ClockState, now_ns: int, wall: float) -> None:
+        last, since = self._clock_logged
+        log = self.get_logger()
+        if state is ClockState.WAITING:
+            if last is not ClockState.WAITING or wall - since >= WAITING_LOG_EVERY_S:
+                log.warning("use_sim_time is true and no /clock message has arrived: the loop waits for /clock "
+                            "(start the simulator, or `muscle-ros replay BAG --clock`); no tick until then")
+                self._clock_logged = (state, wall)
+            return
+        if state is last:
+            return
+        if state is ClockState.RUNNING:
+            log.info(f"/clock at {now_ns / 1e9:.3f} s: ticking on sim time")
+        elif state is ClockState.PAUSED:
+            log.info(f"sim time paused at {now_ns / 1e9:.3f} s (/clock not advancing): no ticks until it moves")
+        self._clock_logged = (state, wall)
+
+    def _clock_values(self) -> dict[str, object]:
+        """The clock's diagnostics keys."""
+        c = self.loop.clock
+        out: dict[str, object] = {"clock": c.state.value, "clock_jumps_back": c.jumps_back}
+        if c.sim_time:
+            out["sim_time_s"] = self.get_clock().now().nanoseconds / 1e9
+            out["sim_rate"] = c.sim_rate          # sim seconds per wall second over the last window
+            out["clock_step_ms"] = c.step_ns / 1e6
+        return out
+
+    def _on_clock_jump(self, jump: ClockJump) -> None:
+        """/clock went back (the loop has re-anchored its grid): log it and record it as an event."""
+        self.get_logger().warning(
+            f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s (from {jump.before_ns / 1e9:.6f} s to "
+            f"{jump.after_ns / 1e9:.6f} s): the tick grid restarts at the new time; the model state carries on "
+            "(call ~/reset if the simulation restarted)")
+        self._record_clock_event(jump)
+
+    def _record_clock_event(self, jump: ClockJump) -> None:
+        """The event, published and recorded on /diagnostics: a DiagnosticArray stamped with the
+        new time holding one status ``<node>: clock`` (WARN) with keys event, from_ns, to_ns, jump_s."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+        from .diagnostics import Health, build_status
+
+        node: Any = self
+        arr = DiagnosticArray()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(jump.after_ns, 1_000_000_000)
+        health = Health(DiagnosticStatus.WARN, f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s: tick grid reset")
+        arr.status = [build_status(f"{node.get_fully_qualified_name()}: clock", "clock", health,
+                                   {"event": "clock_jump_back", "from_ns": jump.before_ns, "to_ns": jump.after_ns,
+                                    "jump_s": jump.delta_ns / 1e9})]
+        topic, pub = node._diagnostics_out()
+        self._publish_diagnostics_array(topic, pub, arr)
 
     def _wrong_type_publishers(self) -> int:
         """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``)."""
