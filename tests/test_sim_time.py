@@ -1,0 +1,150 @@
+"""A node with use_sim_time over real DDS: waiting for /clock, driven by `muscle-ros replay --clock`
+at several rates (ticks on sim time, re-simulated exactly), and a /clock that jumps back."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from muscle_ros.recording import BagReader, BagWriter  # noqa: E402
+from muscle_ros.recording.cdr_decode import decode_cdr  # noqa: E402
+from test_recording_support import float64_cdr  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+T0 = 1_700_000_000_000_000_000          # the bag's (and so the sim clock's) start
+P = 1_000_000                           # tick period at 1 kHz [ns]
+ACTS = [round(0.1 * k, 1) for k in range(1, 11)]   # 10 activations, 100 ms apart (> one 40 Hz /clock step at rate 2)
+
+
+def _input_bag(path: Path, ns: str) -> Path:
+    w = BagWriter(path)
+    w.add_topic(f"{ns}/external_force", "std_msgs/msg/Float64")
+    w.add_topic(f"{ns}/activation", "std_msgs/msg/Float64")
+    w.add_metadata("muscle_ros", {"form": "M2_I_A1"})
+    for k, a in enumerate(ACTS):
+        t = T0 + k * 100_000_000
+        w.write(f"{ns}/external_force", float64_cdr(5.0), t, t)
+        w.write(f"{ns}/activation", float64_cdr(a), t + 1000, t)
+    t_end = T0 + len(ACTS) * 100_000_000       # one more sample, so /clock runs 100 ms past the last activation
+    w.write(f"{ns}/external_force", float64_cdr(5.0), t_end, t_end)
+    w.close()
+    return path
+
+
+def _replay(domain: int, bag: Path, *args: str) -> subprocess.Popen[str]:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    return subprocess.Popen([sys.executable, "-m", "muscle_ros", "replay", str(bag), "--wait", "10", "--clock", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _statuses(bag: Path, name: str) -> list[dict[str, object]]:
+    out = []
+    for m in BagReader(bag).messages(["/diagnostics"]):
+        for st in decode_cdr(m.data, "diagnostic_msgs/msg/DiagnosticArray")["status"]:
+            if st["name"] == name:
+                out.append({**{kv["key"]: kv["value"] for kv in st["values"]}, "_message": st["message"],
+                            "_level": st["level"]})
+    return out
+
+
+def _wait_waiting_for_clock(probe, fqn: str, node) -> dict[str, str]:
+    end = time.monotonic() + 90.0
+    while True:
+        d = probe.diagnostics(fqn)
+        if len(d) >= 2:
+            return d[-1]
+        assert time.monotonic() < end and node.alive(), node.output
+        time.sleep(0.1)
+
+
+@pytest.mark.parametrize("rate", [0.5, 1.0, 2.0])
+def test_replay_clock_drives_a_sim_time_node(ros, domain_id, tmp_path, rate):
+    """`replay --clock --rate R`: the node ticks once per sim period (stamps on the bag's time, no tick
+    skipped whatever R), applies the replayed inputs in order, and its bag re-simulates exactly."""
+    ns = "/sim"
+    src = _input_bag(tmp_path / "inputs", ns)
+    out = tmp_path / "node_run"
+    node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
+                                "-p", "use_sim_time:=true", "-p", f"record:={out}"])
+    probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name="sim_probe")
+    # no /clock yet: diagnostics say so (and the node does not tick)
+    last = _wait_waiting_for_clock(probe, f"{ns}/muscle", node)
+    assert "waiting for /clock" in last["_message"] and last["clock"] == "waiting for /clock", last
+    assert probe.count(f"{ns}/applied_input") == 0
+    proc = _replay(domain_id, src, "--rate", str(rate))
+    _o, err = proc.communicate(timeout=90)
+    assert proc.returncode == 0, err
+    time.sleep(1.5)                      # a diagnostics window with the clock paused (replay over)
+    (rc,) = ros.close(timeout=30.0)
+    assert rc in (0, -signal.SIGINT), node.output
+    log = node.output
+    assert "no /clock message has arrived" in log and "ticking on sim time" in log, log
+    assert "overloaded" not in log, log
+
+    r = BagReader(out)
+    stamps = [decode_cdr(m.data, "geometry_msgs/msg/WrenchStamped")["header"]["stamp"]
+              for m in r.messages([f"{ns}/contractile_force"])]
+    t = [s["sec"] * 1_000_000_000 + s["nanosec"] for s in stamps]
+    assert t and T0 - P <= t[0] and t[-1] <= T0 + (len(ACTS) + 1) * 100_000_000, (t[:3], t[-3:])
+    steps = {b - a for a, b in zip(t, t[1:])}
+    assert steps == {P}, sorted(steps)[:10]            # one tick per sim period, none skipped, none doubled
+    # the sim clock ran ~1 s; replay publishes /clock from its first message to its last
+    assert len(t) >= 900, len(t)
+    diags = _statuses(out, f"{ns}/muscle: muscle")
+    assert diags and diags[-1]["skipped_ticks"] == "0", diags[-1]
+    applied = [decode_cdr(m.data, "sensor_msgs/msg/JointState")["position"] for m in r.messages([f"{ns}/applied_input"])]
+    seq: list[float] = []
+    for p in applied:
+        if p[1] != 0.0 and (not seq or seq[-1] != p[1]):
+            seq.append(float(p[1]))
+    assert seq == ACTS, seq                             # every activation, in order
+    from muscle_ros.resim.bag import compare_bag
+
+    summary = compare_bag(out).to_json()
+    for name in ("p_kurcz", "f_origin", "x"):
+        assert summary["des_vs_recorded"][name]["max_abs"] == 0.0, summary["des_vs_recorded"]
+
+
+def test_clock_jumping_back_resets_the_grid_and_is_recorded(ros, domain_id, tmp_path):
+    """`replay --clock --loop`: at each loop /clock jumps back to the bag's start; the node logs it,
+    re-anchors its grid there, and its bag holds the event on /diagnostics."""
+    ns = "/simj"
+    src = _input_bag(tmp_path / "inputs", ns)
+    out = tmp_path / "node_run"
+    node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
+                                "-p", "use_sim_time:=true", "-p", f"record:={out}"])
+    probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name="simj_probe")
+    _wait_waiting_for_clock(probe, f"{ns}/muscle", node)
+    proc = _replay(domain_id, src, "--loop", "--rate", "2")
+    end = time.monotonic() + 60.0
+    while not any("clock_jumps_back" in d and int(d["clock_jumps_back"]) >= 1 for d in probe.diagnostics(f"{ns}/muscle")):
+        assert time.monotonic() < end and node.alive(), node.output
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=30)
+    (rc,) = ros.close(timeout=30.0)
+    assert rc in (0, -signal.SIGINT), node.output
+    assert "/clock jumped back by" in node.output, node.output
+    events = _statuses(out, f"{ns}/muscle: clock")
+    assert events and events[0]["event"] == "clock_jump_back", events
+    ev = events[0]
+    assert int(ev["to_ns"]) < int(ev["from_ns"]) and abs(int(ev["to_ns"]) - T0) < 200_000_000, ev
+    r = BagReader(out)
+    t = [(lambda s: s["sec"] * 1_000_000_000 + s["nanosec"])(decode_cdr(m.data, "geometry_msgs/msg/WrenchStamped")
+                                                              ["header"]["stamp"])
+         for m in r.messages([f"{ns}/contractile_force"])]
+    backs = [(a, b) for a, b in zip(t, t[1:]) if b < a]
+    assert backs, "no tick after the jump back"
+    a, b = backs[0]
+    assert b >= int(ev["to_ns"]) - P and b <= int(ev["to_ns"]) + 100_000_000, (a, b, ev)   # the grid restarted there
+    # between jumps: one tick per sim period
+    assert all(y - x == P for x, y in zip(t, t[1:]) if y >= x), "ticks skipped or doubled between jumps"
