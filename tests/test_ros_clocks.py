@@ -212,3 +212,53 @@ def test_joint_nodes_refuse_skewed_joint_states(rclpy_ctx):
     finally:
         single.destroy_node()
         group.destroy_node()
+
+
+def _sim_nodes(ctx):
+    from rclpy.parameter import Parameter
+
+    from muscle_ros.ros.group_node import MuscleGroupNode
+    from muscle_ros.ros.node import MuscleNode
+
+    sim = Parameter("use_sim_time", value=True)
+    return (MuscleNode(context=ctx, parameter_overrides=[sim]),
+            MuscleGroupNode(context=ctx, parameter_overrides=[sim, Parameter("muscles", value=["a", "b"])]))
+
+
+@pytest.mark.ros
+def test_sim_time_nodes_wait_for_clock_and_record_backward_jumps(rclpy_ctx):
+    """Both node kinds on sim time: 'waiting for /clock' in diagnostics (no overload line) until the
+    clock is set; a clock set backwards re-anchors the loop and is published/recorded as an event."""
+    from rclpy.time import Time
+
+    nodes = _sim_nodes(rclpy_ctx)
+    try:
+        for node in nodes:
+            sent: list[object] = []
+            node._publish_diagnostics_array = lambda topic, pub, arr, sent=sent: sent.append(arr)
+            node._publish_diagnostics()
+            node._publish_diagnostics()
+            first = sent[-1].status[0]
+            assert first.level == b"\x01" and first.message.startswith("waiting for /clock"), first
+            assert {kv.key: kv.value for kv in first.values}["clock"] == "waiting for /clock"
+            clock = node.get_clock()
+            for t in (100 * S, 100 * S + 25_000_000, 100 * S + 50_000_000):
+                clock.set_ros_time_override(Time(nanoseconds=t))
+            assert node.loop.clock.step_ns == 25_000_000 and node.loop.scheduler.rebases == 0
+            node._publish_diagnostics()
+            running = {kv.key: kv.value for kv in sent[-1].status[0].values}
+            assert running["clock"] == "sim" and "waiting" not in sent[-1].status[0].message
+            n_sent = len(sent)
+            clock.set_ros_time_override(Time(nanoseconds=40 * S))          # back by 60.05 s
+            assert node.loop.scheduler.rebases == 1 and node.loop.clock.jumps_back == 1
+            assert len(sent) == n_sent + 1
+            ev = sent[-1]
+            assert (ev.header.stamp.sec, ev.header.stamp.nanosec) == (40, 0)
+            st = ev.status[0]
+            assert st.name.endswith(": clock") and st.level == b"\x01"
+            kv = {k.key: k.value for k in st.values}
+            assert kv["event"] == "clock_jump_back" and int(kv["to_ns"]) == 40 * S
+            assert int(kv["from_ns"]) == 100 * S + 50_000_000
+    finally:
+        for node in nodes:
+            node.destroy_node()

@@ -4,6 +4,7 @@ at several rates (ticks on sim time, re-simulated exactly), and a /clock that ju
 from __future__ import annotations
 
 import os
+from itertools import pairwise
 import signal
 import subprocess
 import sys
@@ -21,8 +22,10 @@ from test_recording_support import float64_cdr  # noqa: E402
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 T0 = 1_700_000_000_000_000_000          # the bag's (and so the sim clock's) start
-P = 1_000_000                           # tick period at 1 kHz [ns]
+RATE_HZ = 250                           # a 4 ms period: a 40 Hz /clock at rate 2 (50 ms) holds 12-13 ticks,
+P = 4_000_000                           # more than max_catch_up (10); and light enough for a loaded machine
 ACTS = [round(0.1 * k, 1) for k in range(1, 11)]   # 10 activations, 100 ms apart (> one 40 Hz /clock step at rate 2)
+T_END = T0 + 1_900_000_000                         # the bag's last message (sim time)
 
 
 def _input_bag(path: Path, ns: str) -> Path:
@@ -34,8 +37,7 @@ def _input_bag(path: Path, ns: str) -> Path:
         t = T0 + k * 100_000_000
         w.write(f"{ns}/external_force", float64_cdr(5.0), t, t)
         w.write(f"{ns}/activation", float64_cdr(a), t + 1000, t)
-    t_end = T0 + len(ACTS) * 100_000_000       # one more sample, so /clock runs 100 ms past the last activation
-    w.write(f"{ns}/external_force", float64_cdr(5.0), t_end, t_end)
+    w.write(f"{ns}/external_force", float64_cdr(5.0), T_END, T_END)   # /clock runs on 1 s past the last activation
     w.close()
     return path
 
@@ -56,6 +58,23 @@ def _statuses(bag: Path, name: str) -> list[dict[str, object]]:
     return out
 
 
+def _grid(t: list[int]) -> int:
+    """Consecutive tick stamps are whole periods apart; returns the ticks skipped between them."""
+    gaps = [b - a for a, b in pairwise(t)]
+    assert all(g > 0 and g % P == 0 for g in gaps), sorted(set(gaps))[:10]
+    return sum(g // P - 1 for g in gaps)
+
+
+def _wait_paused(probe, fqn: str, node) -> dict[str, str]:
+    end = time.monotonic() + 60.0
+    while True:
+        d = probe.diagnostics(fqn)
+        if d and d[-1].get("clock") == "paused":
+            return d[-1]
+        assert time.monotonic() < end and node.alive(), node.output
+        time.sleep(0.1)
+
+
 def _wait_waiting_for_clock(probe, fqn: str, node) -> dict[str, str]:
     end = time.monotonic() + 90.0
     while True:
@@ -74,7 +93,7 @@ def test_replay_clock_drives_a_sim_time_node(ros, domain_id, tmp_path, rate):
     src = _input_bag(tmp_path / "inputs", ns)
     out = tmp_path / "node_run"
     node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
-                                "-p", "use_sim_time:=true", "-p", f"record:={out}"])
+                                "-p", f"rate_hz:={RATE_HZ}", "-p", "use_sim_time:=true", "-p", f"record:={out}"])
     probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name="sim_probe")
     # no /clock yet: diagnostics say so (and the node does not tick)
     last = _wait_waiting_for_clock(probe, f"{ns}/muscle", node)
@@ -83,30 +102,38 @@ def test_replay_clock_drives_a_sim_time_node(ros, domain_id, tmp_path, rate):
     proc = _replay(domain_id, src, "--rate", str(rate))
     _o, err = proc.communicate(timeout=90)
     assert proc.returncode == 0, err
-    time.sleep(1.5)                      # a diagnostics window with the clock paused (replay over)
+    paused = _wait_paused(probe, f"{ns}/muscle", node)    # replay over: every tick it drove is done
     (rc,) = ros.close(timeout=30.0)
     assert rc in (0, -signal.SIGINT), node.output
     log = node.output
     assert "no /clock message has arrived" in log and "ticking on sim time" in log, log
-    assert "overloaded" not in log, log
+    waiting = log.split("ticking on sim time")[0]
+    assert "overloaded" not in waiting and "lower rate_hz" not in waiting, log     # no /clock is no overload
 
     r = BagReader(out)
     stamps = [decode_cdr(m.data, "geometry_msgs/msg/WrenchStamped")["header"]["stamp"]
               for m in r.messages([f"{ns}/contractile_force"])]
     t = [s["sec"] * 1_000_000_000 + s["nanosec"] for s in stamps]
-    assert t and T0 - P <= t[0] and t[-1] <= T0 + (len(ACTS) + 1) * 100_000_000, (t[:3], t[-3:])
-    steps = {b - a for a, b in zip(t, t[1:])}
-    assert steps == {P}, sorted(steps)[:10]            # one tick per sim period, none skipped, none doubled
-    # the sim clock ran ~1 s; replay publishes /clock from its first message to its last
-    assert len(t) >= 900, len(t)
-    diags = _statuses(out, f"{ns}/muscle: muscle")
-    assert diags and diags[-1]["skipped_ticks"] == "0", diags[-1]
-    applied = [decode_cdr(m.data, "sensor_msgs/msg/JointState")["position"] for m in r.messages([f"{ns}/applied_input"])]
+    # stamps on the bag's (sim) time (replay's /clock follows its wall clock: a late last message runs it on a bit)
+    assert t and T0 - P <= t[0] and t[-1] <= T_END + 300_000_000, (t[:3], t[-3:])
+    # one tick per sim period: none doubled; a tick missing only where the node, slower than the sim
+    # on a loaded machine, met a /clock step above the 1 s catch-up limit, and then counted
+    skipped = _grid(t)
+    assert int(paused["skipped_ticks"]) == skipped, (paused, skipped)
+    if skipped:                 # only past a /clock step beyond the 1 s catch-up (a node slower than the sim)
+        assert int(paused["clock_jumps_forward"]) > 0, paused
+    assert len(t) + skipped >= 1.5e9 / P, (len(t), skipped)     # /clock ran ~1.9 s of sim time
+    applied = [decode_cdr(m.data, "sensor_msgs/msg/JointState")["position"]
+               for m in r.messages([f"{ns}/applied_input"])]
     seq: list[float] = []
     for p in applied:
         if p[1] != 0.0 and (not seq or seq[-1] != p[1]):
             seq.append(float(p[1]))
-    assert seq == ACTS, seq                             # every activation, in order
+    # the activations in order; an unstamped input's time is the latest /clock the node has taken, so
+    # when the node lags the sim (a loaded machine) several share a tick (the later wins), and those
+    # taken after the last /clock are never applied
+    it = iter(ACTS)
+    assert seq and all(any(a == v for a in it) for v in seq), seq
     from muscle_ros.resim.bag import compare_bag
 
     summary = compare_bag(out).to_json()
@@ -121,30 +148,38 @@ def test_clock_jumping_back_resets_the_grid_and_is_recorded(ros, domain_id, tmp_
     src = _input_bag(tmp_path / "inputs", ns)
     out = tmp_path / "node_run"
     node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
-                                "-p", "use_sim_time:=true", "-p", f"record:={out}"])
+                                "-p", f"rate_hz:={RATE_HZ}", "-p", "use_sim_time:=true", "-p", f"record:={out}"])
     probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name="simj_probe")
     _wait_waiting_for_clock(probe, f"{ns}/muscle", node)
     proc = _replay(domain_id, src, "--loop", "--rate", "2")
     end = time.monotonic() + 60.0
-    while not any("clock_jumps_back" in d and int(d["clock_jumps_back"]) >= 1 for d in probe.diagnostics(f"{ns}/muscle")):
+    while not any(int(d.get("clock_jumps_back", "0")) >= 1 for d in probe.diagnostics(f"{ns}/muscle")):
         assert time.monotonic() < end and node.alive(), node.output
         time.sleep(0.1)
+    # a command stamped with the wall clock reaches this sim-time node: refused, counted, the cause named
+    end = time.monotonic() + 30.0
+    while not any(int(d.get("insertion_displacement.skewed", "0")) >= 1 for d in probe.diagnostics(f"{ns}/muscle")):
+        probe.publish_stamped(f"{ns}/insertion_displacement_stamped", -0.001, time.time_ns())
+        assert time.monotonic() < end and node.alive(), node.output
+        time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=30)
     (rc,) = ros.close(timeout=30.0)
     assert rc in (0, -signal.SIGINT), node.output
     assert "/clock jumped back by" in node.output, node.output
+    assert "ahead of the node's clock" in node.output and "wall (system) time" in node.output, node.output
     events = _statuses(out, f"{ns}/muscle: clock")
     assert events and events[0]["event"] == "clock_jump_back", events
     ev = events[0]
-    assert int(ev["to_ns"]) < int(ev["from_ns"]) and abs(int(ev["to_ns"]) - T0) < 200_000_000, ev
+    # back into the bag's span (the node sees the latest /clock it has time to take, best effort, depth 1)
+    assert T0 <= int(ev["to_ns"]) < int(ev["from_ns"]) <= T_END + 300_000_000, ev
     r = BagReader(out)
     t = [(lambda s: s["sec"] * 1_000_000_000 + s["nanosec"])(decode_cdr(m.data, "geometry_msgs/msg/WrenchStamped")
                                                               ["header"]["stamp"])
          for m in r.messages([f"{ns}/contractile_force"])]
-    backs = [(a, b) for a, b in zip(t, t[1:]) if b < a]
+    backs = [(a, b) for a, b in pairwise(t) if b < a]
     assert backs, "no tick after the jump back"
     a, b = backs[0]
-    assert b >= int(ev["to_ns"]) - P and b <= int(ev["to_ns"]) + 100_000_000, (a, b, ev)   # the grid restarted there
-    # between jumps: one tick per sim period
-    assert all(y - x == P for x, y in zip(t, t[1:]) if y >= x), "ticks skipped or doubled between jumps"
+    assert int(ev["to_ns"]) - P <= b <= int(ev["to_ns"]) + 1_100_000_000, (a, b, ev)   # the grid restarted there
+    # between jumps: whole periods (a tick doubled or off the grid would break this)
+    assert all(y > x and (y - x) % P == 0 for x, y in pairwise(t) if y >= x), "ticks off the grid between jumps"

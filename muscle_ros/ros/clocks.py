@@ -114,6 +114,7 @@ class ClockWatch:
         self._steps: deque[int] = deque(maxlen=STEP_WINDOW)
         self.step_ns = 0                 # the largest recent forward /clock step (<= catch_up_ns)
         self.jumps_back = 0
+        self.jumps_forward = 0           # forward steps beyond catch_up_ns (their ticks are partly skipped)
         self._last_look: int | None = None
         self._rate_prev: tuple[int, float] | None = None
         self.state = ClockState.WAITING if sim_time else ClockState.WALL
@@ -125,9 +126,13 @@ class ClockWatch:
             self.jumps_back += 1
             return ClockJump(before_ns, after_ns)
         step = after_ns - before_ns
-        if before_ns and step <= self.catch_up_ns:       # the first /clock (from 0) is no step
+        if not before_ns:                                # the first /clock (from 0) is no step
+            return None
+        if step <= self.catch_up_ns:
             self._steps.append(step)
             self.step_ns = max(self._steps)
+        else:                                            # beyond the catch-up limit: ticks will be skipped
+            self.jumps_forward += 1
         return None
 
     def look(self, now_ns: int, wall_s: float) -> ClockState:

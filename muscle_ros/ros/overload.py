@@ -56,10 +56,11 @@ class _Sums:
 class OverloadReporter:
     """Throttled overload lines from successive windows (the clock is the windows' ``now_s``)."""
 
-    def __init__(self, rate_hz: float, report_every_s: float = 5.0) -> None:
+    def __init__(self, rate_hz: float, report_every_s: float = 5.0, advice: str = "lower rate_hz") -> None:
         if not rate_hz > 0 or not report_every_s > 0:
             raise ValueError("rate_hz and report_every_s must be > 0")
         self.rate_hz = rate_hz
+        self.advice = advice                # the line's remedy (on sim time: also a slower simulation)
         self.report_every_s = report_every_s
         self._prev_s: float | None = None
         self._since_line = _Sums()
@@ -100,7 +101,7 @@ class OverloadReporter:
         self._last_line_s = now_s
         return OverloadLine(
             f"{what}: {s.rate():.1f} Hz achieved of {self.rate_hz:g} Hz configured; {s.skipped} ticks skipped, "
-            f"{s.overruns} overruns in the last {s.seconds:.1f} s (see /diagnostics; lower rate_hz)", cleared=False)
+            f"{s.overruns} overruns in the last {s.seconds:.1f} s (see /diagnostics; {self.advice})", cleared=False)
 
 
 def startup_rate_check(rate_hz: float, tick_cost_ns: float) -> str | None:

@@ -61,7 +61,7 @@ class TickingNode:
         self.loop.on_clock_jump = self._on_clock_jump
         self.stamp_gate = StampGate(p.stamp_limits(), node.sim_time, self.loop.clock if node.sim_time else None)
         self._clock_logged: tuple[ClockState, float] = (ClockState.WALL, 0.0)   # last logged state, when
-        self._overload = OverloadReporter(p.rate_hz)
+        self._overload = self._new_overload()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = node.create_timer(1.0 / p.diagnostics_rate_hz, node._publish_diagnostics, clock=steady)
         node.add_on_set_parameters_callback(node._on_set_parameters)
@@ -102,6 +102,12 @@ class TickingNode:
                 cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
     # -- clocks -------------------------------------------------------------------------
+    def _new_overload(self) -> OverloadReporter:
+        """On sim time the rate is judged per sim second: too slow means the sim outruns the node."""
+        sim = bool(getattr(self, "sim_time", False))
+        return OverloadReporter(self.params.rate_hz, advice="lower rate_hz, or run the simulation slower: sim time "
+                                "advances faster than this node can step" if sim else "lower rate_hz")
+
     def _stamp_skewed(self, topic: str, offset_ns: int, stamp_ns: int) -> None:
         """The throttled WARN for a stamp from another clock (the caller counts it)."""
         self.get_logger().warning(self.stamp_gate.message(topic, offset_ns, stamp_ns, time.time_ns()),
@@ -121,7 +127,7 @@ class TickingNode:
         elif state is ClockState.RUNNING:
             clock_s = now_ns / 1e9
         else:                                  # waiting or paused: no overload judgement, start afresh
-            self._overload = OverloadReporter(self.params.rate_hz)
+            self._overload = self._new_overload()
             return ("waiting for /clock (use_sim_time: true, no /clock message yet)" if state is ClockState.WAITING
                     else f"sim time paused at {now_ns / 1e9:.3f} s (/clock not advancing)")
         log_overload_line(self.get_logger(), self._overload.update(LoopWindow(clock_s, ticks, skipped, overruns)))
@@ -152,6 +158,7 @@ class TickingNode:
             out["sim_time_s"] = self.get_clock().now().nanoseconds / 1e9
             out["sim_rate"] = c.sim_rate          # sim seconds per wall second over the last window
             out["clock_step_ms"] = c.step_ns / 1e6
+            out["clock_jumps_forward"] = c.jumps_forward   # /clock steps beyond the 1 s catch-up (ticks skipped)
         return out
 
     def _on_clock_jump(self, jump: ClockJump) -> None:
@@ -220,7 +227,7 @@ class TickingNode:
         """Stop ticking and diagnostics; the model state, inputs held and the bag stay."""
         self.loop.stop()
         self.diag_timer.cancel()
-        self._overload = OverloadReporter(self.params.rate_hz)     # a pause is no overload
+        self._overload = self._new_overload()     # a pause is no overload
 
     def stop(self) -> None:
         """Stop ticking and close the bag (nothing to do when not configured)."""
