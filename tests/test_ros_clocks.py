@@ -64,6 +64,7 @@ def test_skew_causes_name_the_clocks():
     assert "use_sim_time: true" in skew_cause(-WALL + 20 * S, 20 * S, WALL, sim_time=False)
     assert "another sim clock" in skew_cause(5 * S, 25 * S, WALL, sim_time=True)
     assert "NTP" in skew_cause(5 * S, WALL + 5 * S, WALL, sim_time=False)
+    assert "no /clock has arrived" in skew_cause(25 * S, 25 * S, WALL, sim_time=True)
 
 
 def test_clock_watch_states_and_backward_jumps():

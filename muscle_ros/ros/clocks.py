@@ -41,6 +41,8 @@ class StampLimits:
 
 def skew_cause(offset_ns: int, stamp_ns: int, wall_ns: int, sim_time: bool) -> str:
     """The likely cause of a stamp ``offset_ns`` away from the node's clock (for the warning)."""
+    if sim_time and stamp_ns == offset_ns:              # the node's clock reads 0
+        return "no /clock has arrived yet (this node runs on sim time and its clock reads 0)"
     if sim_time and abs(stamp_ns - wall_ns) < _WALL_NEAR_NS:
         return ("the stamp is on wall (system) time but this node runs on sim time (use_sim_time: true): "
                 "run the sender with use_sim_time: true too, or stamp with its ROS clock")
