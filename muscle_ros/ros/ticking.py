@@ -166,8 +166,8 @@ class TickingNode:
         self.get_logger().warning(
             f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s (from {jump.before_ns / 1e9:.6f} s to "
             f"{jump.after_ns / 1e9:.6f} s): the tick grid restarts at the new time; the model state carries on "
-            "(call ~/reset if the simulation restarted)")
-        self._record_clock_event(jump)
+            "(call ~/reset if the simulation restarted)", throttle_duration_sec=1.0)
+        self._record_clock_event(jump)          # every jump is an event, the log line at most once a second
 
     def _record_clock_event(self, jump: ClockJump) -> None:
         """The event, published and recorded on /diagnostics: a DiagnosticArray stamped with the
