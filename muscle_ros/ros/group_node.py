@@ -325,7 +325,8 @@ class MuscleGroupNode(TickingNode, Node):
         return SetParametersResult(successful=True)
 
     # -- diagnostics --------------------------------------------------------------------------------
-    def _diagnostics_target(self) -> tuple[str, Any]:
+    def _diagnostics_out(self) -> tuple[str, Any]:
+        """The msgs_spec diagnostics topic and its publisher (events go there too)."""
         return self._diag_name, self.pubs[GROUP_DIAGNOSTICS]
 
     def _publish_diagnostics(self) -> None:

@@ -17,9 +17,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
 from rclpy.serialization import deserialize_message
 
+from .clocks import ClockJump, ClockState, StampGate
 from .events import PARAMETER_EVENTS, event_array, parameter_event
 from .loop import executor_for, make_loop
-from .overload import OverloadReporter, startup_rate_check
+from .overload import LoopWindow, OverloadReporter, log_overload_line, startup_rate_check
 from .params import GcMode, LoopKind
 
 if TYPE_CHECKING:
@@ -27,9 +28,10 @@ if TYPE_CHECKING:
     from .params import NodeParams
     from .record_sink import RecordSink
 
-__all__ = ["MAX_TAKE", "TickingNode"]
+__all__ = ["MAX_TAKE", "WAITING_LOG_EVERY_S", "TickingNode"]
 
 MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
+WAITING_LOG_EVERY_S = 10.0   # "waiting for /clock" is logged at the first diagnostics window, then this often
 
 
 class TickingNode:
@@ -57,7 +59,10 @@ class TickingNode:
         node: Any = self                  # the host rclpy Node
         self.loop = make_loop(node, p, node.sim_time, node._tick)
         self.loop.on_fail = node.on_loop_fail
-        self._overload = OverloadReporter(p.rate_hz)
+        self.loop.on_clock_jump = self._on_clock_jump
+        self.stamp_gate = StampGate(p.stamp_limits(), node.sim_time, self.loop.clock if node.sim_time else None)
+        self._clock_logged: tuple[ClockState, float] = (ClockState.WALL, 0.0)   # last logged state, when
+        self._overload = self._new_overload()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = node.create_timer(1.0 / p.diagnostics_rate_hz, node._publish_diagnostics, clock=steady)
         node.add_on_set_parameters_callback(node._on_set_parameters)
@@ -71,7 +76,7 @@ class TickingNode:
         """An event received at ``request_ns`` (on the timeline: applied at + input_delay) on
         /diagnostics and in the bag (``events``); changed ``parameters`` also as rclpy's ParameterEvent."""
         node: Any = self                  # the host rclpy Node
-        topic, pub = node._diagnostics_target()
+        topic, pub = node._diagnostics_out()
         fqn = node.get_fully_qualified_name()
         apply_ns = request_ns + int(round(self.params.input_delay_s() * 1e9))
         arr = event_array(fqn, kind, message, request_ns, apply_ns, values)
@@ -114,6 +119,91 @@ class TickingNode:
                 info = got[1]
                 cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
+    # -- clocks -------------------------------------------------------------------------
+    def _new_overload(self) -> OverloadReporter:
+        """On sim time the rate is judged per sim second: too slow means the sim outruns the node."""
+        sim = bool(getattr(self, "sim_time", False))
+        return OverloadReporter(self.params.rate_hz, advice="lower rate_hz, or run the simulation slower: sim time "
+                                "advances faster than this node can step" if sim else "lower rate_hz")
+
+    def _stamp_skewed(self, topic: str, offset_ns: int, stamp_ns: int) -> None:
+        """The throttled WARN for a stamp from another clock (the caller counts it)."""
+        self.get_logger().warning(self.stamp_gate.message(topic, offset_ns, stamp_ns, time.time_ns()),
+                                  throttle_duration_sec=1.0)
+
+    def _loop_window(self, ticks: int, skipped: int, overruns: int) -> str:
+        """Once per diagnostics window: the sim clock's state (logged when it changes), the
+        overload lines (on sim time over sim seconds: a slow /clock is no overload); returns
+        the clock problem for the health message ('' if none)."""
+        loop = self.loop
+        wall = time.monotonic()
+        now_ns = self.get_clock().now().nanoseconds
+        state = loop.clock.look(now_ns, wall)
+        self._log_clock_state(state, now_ns, wall)
+        if state is ClockState.WALL:
+            clock_s = wall
+        elif state is ClockState.RUNNING:
+            clock_s = now_ns / 1e9
+        else:                                  # waiting or paused: no overload judgement, start afresh
+            self._overload = self._new_overload()
+            return ("waiting for /clock (use_sim_time: true, no /clock message yet)" if state is ClockState.WAITING
+                    else f"sim time paused at {now_ns / 1e9:.3f} s (/clock not advancing)")
+        log_overload_line(self.get_logger(), self._overload.update(LoopWindow(clock_s, ticks, skipped, overruns)))
+        return ""
+
+    def _log_clock_state(self, state: ClockState, now_ns: int, wall: float) -> None:
+        last, since = self._clock_logged
+        log = self.get_logger()
+        if state is ClockState.WAITING:
+            if last is not ClockState.WAITING or wall - since >= WAITING_LOG_EVERY_S:
+                log.warning("use_sim_time is true and no /clock message has arrived: the loop waits for /clock "
+                            "(start the simulator, or `muscle-ros replay BAG --clock`); no tick until then")
+                self._clock_logged = (state, wall)
+            return
+        if state is last:
+            return
+        if state is ClockState.RUNNING:
+            log.info(f"/clock at {now_ns / 1e9:.3f} s: ticking on sim time")
+        elif state is ClockState.PAUSED:
+            log.info(f"sim time paused at {now_ns / 1e9:.3f} s (/clock not advancing): no ticks until it moves")
+        self._clock_logged = (state, wall)
+
+    def _clock_values(self) -> dict[str, object]:
+        """The clock's diagnostics keys."""
+        c = self.loop.clock
+        out: dict[str, object] = {"clock": c.state.value, "clock_jumps_back": c.jumps_back}
+        if c.sim_time:
+            out["sim_time_s"] = self.get_clock().now().nanoseconds / 1e9
+            out["sim_rate"] = c.sim_rate          # sim seconds per wall second over the last window
+            out["clock_step_ms"] = c.step_ns / 1e6
+            out["clock_jumps_forward"] = c.jumps_forward   # /clock steps beyond the 1 s catch-up (ticks skipped)
+        return out
+
+    def _on_clock_jump(self, jump: ClockJump) -> None:
+        """/clock went back (the loop has re-anchored its grid): log it and record it as an event."""
+        self.get_logger().warning(
+            f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s (from {jump.before_ns / 1e9:.6f} s to "
+            f"{jump.after_ns / 1e9:.6f} s): the tick grid restarts at the new time; the model state carries on "
+            "(call ~/reset if the simulation restarted)", throttle_duration_sec=1.0)
+        self._record_clock_event(jump)          # every jump is an event, the log line at most once a second
+
+    def _record_clock_event(self, jump: ClockJump) -> None:
+        """The event, published and recorded on /diagnostics: a DiagnosticArray stamped with the
+        new time holding one status ``<node>: clock`` (WARN) with keys event, from_ns, to_ns, jump_s."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+        from .diagnostics import Health, build_status
+
+        node: Any = self
+        arr = DiagnosticArray()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(jump.after_ns, 1_000_000_000)
+        health = Health(DiagnosticStatus.WARN, f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s: tick grid reset")
+        arr.status = [build_status(f"{node.get_fully_qualified_name()}: clock", "clock", health,
+                                   {"event": "clock_jump_back", "from_ns": jump.before_ns, "to_ns": jump.after_ns,
+                                    "jump_s": jump.delta_ns / 1e9})]
+        topic, pub = node._diagnostics_out()
+        self._publish_diagnostics_array(topic, pub, arr)
+
     def _wrong_type_publishers(self) -> int:
         """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``)."""
         node: Any = self                  # the host rclpy Node
@@ -155,7 +245,7 @@ class TickingNode:
         """Stop ticking and diagnostics; the model state, inputs held and the bag stay."""
         self.loop.stop()
         self.diag_timer.cancel()
-        self._overload = OverloadReporter(self.params.rate_hz)     # a pause is no overload
+        self._overload = self._new_overload()     # a pause is no overload
 
     def stop(self) -> None:
         """Stop ticking and close the bag (nothing to do when not configured)."""
