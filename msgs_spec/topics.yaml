@@ -212,3 +212,12 @@ group:
     - name: ~/reset
       type: std_srvs/srv/Trigger
       meaning: "return every muscle of the group to rest (zero state, model time 0); inputs are kept"
+# Written to the node's bag only, not published on DDS (issue 20: who may command a muscle).
+# With command_publishers set, a stranger's appearance on a command topic and its departure
+# are one message each (level ERROR / INFO; name = the node's logger name; msg =
+# "stranger_appeared|stranger_left: node=<fqn> topic=<topic> gid=<hex> ..."), stamped with
+# the ROS time of the graph check that saw it.  Resolved as the node's outputs (relative).
+recorded:
+  - name: events
+    type: rcl_interfaces/msg/Log
+    meaning: "events of the run: strangers on the command topics appearing and leaving"

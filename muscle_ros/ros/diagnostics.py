@@ -24,6 +24,7 @@ class HealthInputs:
     wrong_type_publishers: int
     recording_error: str
     model_faults_window: int
+    strangers: tuple[str, ...] = ()        # command_publishers: "<node>@<topic>" not allowed, present
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,9 @@ def assess(h: HealthInputs) -> Health:
         warns.append(f"{h.wrong_type_publishers} publisher(s) of a wrong type on input topics")
     if h.model_faults_window:
         errors.append(f"{h.model_faults_window} non-finite model outputs (model reset)")
+    if h.strangers:
+        errors.append("commands refused while a publisher not in command_publishers is on the topic: "
+                      + ", ".join(h.strangers))
     if h.recording_error:
         errors.append(f"recording failed: {h.recording_error}")
     if errors:

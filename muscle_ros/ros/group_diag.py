@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from .command_watch import diagnostic_values
 from .core import Channel
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .node_inputs import JOINT_STATES
@@ -56,8 +57,9 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         return tuple(out)
 
     stale_topics = topics(stale)
+    strangers, command = diagnostic_values(node.command_watch)
     health = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej.sum()), stale_topics,
-                                 wrong_type_publishers, rec_err, int(d_faults.sum())))
+                                 wrong_type_publishers, rec_err, int(d_faults.sum()), strangers))
     values: dict[str, object] = {
         "muscles": g.m,
         "points": int(b.offsets[-1]),
@@ -75,6 +77,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         "per_muscle_topics": g.per_muscle_topics,
         "record": g.node.record,
         "recording_error": rec_err,
+        **command,
     }
     for c in Channel:
         values[f"{c.topic}.messages"] = int(core.messages[c.value])

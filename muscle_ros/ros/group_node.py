@@ -43,6 +43,7 @@ from .contract import (
 )
 from .core import Channel, Verdict
 from .errors import ContractError, ParameterError
+from .command_watch import watch_commands
 from .group_core import GroupCore
 from .group_diag import group_statuses
 from .group_joint_topics import joint_outputs, joint_states_callback
@@ -165,6 +166,12 @@ class MuscleGroupNode(TickingNode, Node):
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private)) for t in self.contract.topics}
             self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self)
+
+        # -- who may command (command_publishers; empty: anyone) ------------------------------
+        entries = [(t.name, sub, t.type) for t, sub in zip(self.contract.inputs(), self.subs, strict=True)]
+        self.command_watch = watch_commands(self, p.command_publishers, entries + (
+            self.per_muscle.inputs if self.per_muscle is not None else []), private)
+        self._command_gate = self.command_watch.gate if self.command_watch is not None else None
 
         # -- loop and diagnostics -------------------------------------------------------------
         self._diag_last: dict[str, Any] = {}

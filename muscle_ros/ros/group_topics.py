@@ -49,6 +49,7 @@ class PerMuscleTopics:
         self._pk = float_view(b.p_kurcz)
         self._fo = float_view(b.f_origin)
         self.subs = []
+        self.inputs: list[tuple[str, Any, str]] = []     # (gate key <muscle>/<input>, subscription, type)
         items = []
         # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
         # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
@@ -79,14 +80,20 @@ class PerMuscleTopics:
             items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap), strict=True))))
             for t, channel, stamped in inputs:
                 cls = PointStamped if stamped else Float64
+                key = f"{name}/{t.name}"
                 self.subs.append(node.create_subscription(cls, f"{base}/{t.name}",
-                                                          self._callback(queue, channel, i, stamped),
+                                                          self._callback(queue, channel, i, stamped, node, key),
                                                           t.qos.to_rclpy(), raw=True))
+                self.inputs.append((key, self.subs[-1], t.type))
         self._items = tuple(items)
 
     @staticmethod
-    def _callback(queue: collections.deque[Any], channel: Channel, i: int, stamped: bool = False) -> Any:
+    def _callback(queue: collections.deque[Any], channel: Channel, i: int, stamped: bool = False,
+                  node: Any = None, key: str = "") -> Any:
         def cb(data: bytes) -> None:
+            gate = getattr(node, "_command_gate", None)       # command_publishers: a stranger on the topic
+            if gate is not None and not gate(key):
+                return
             now = time.monotonic_ns()
             try:
                 value: float | None = (deserialize_message(data, PointStamped).point.x if stamped

@@ -41,6 +41,7 @@ from .contract import (
 from .node_inputs import input_kind, joint_state_callback
 from .timed import Dejitter
 from .core import Channel, MuscleCore, Verdict
+from .command_watch import diagnostic_values, watch_commands
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .errors import ContractError, ParameterError
 from .loop import runs_in_thread
@@ -131,6 +132,11 @@ class MuscleNode(TickingNode, Node):
                         for t in self.contract.topics}
             self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self,
                                        max_duration_s=p.record_max_duration_s, max_size_mb=p.record_max_size_mb)
+
+        # -- who may command (command_publishers; empty: anyone) -----------------------------
+        self.command_watch = watch_commands(self, p.command_publishers, [
+            (t.name, sub, t.type) for t, sub in zip(self.contract.inputs(), self.subs, strict=True)], private)
+        self._command_gate = self.command_watch.gate if self.command_watch is not None else None
 
         # -- loop and diagnostics ------------------------------------------------------
         self._diag_last = {"overruns": 0, "skipped": 0, "rejected": 0, "faults": 0, "ticks": 0}
@@ -294,8 +300,9 @@ class MuscleNode(TickingNode, Node):
             self.recording_error_logged = True
             self.get_logger().error(f"recording to {self.params.record} failed: {rec_err}; "
                                     "publishing continues, the bag ends here")
+        strangers, command = diagnostic_values(self.command_watch)
         health = assess(HealthInputs(self.params.rate_hz, w, delta["overruns"], delta["skipped"],
-                                     delta["rejected"], stale, wrong, rec_err, delta["faults"]))
+                                     delta["rejected"], stale, wrong, rec_err, delta["faults"], strangers))
         values: dict[str, object] = {
             **loop_figures(self.params.rate_hz, w, loop),
             "rejected_inputs": core.total_rejected(),
@@ -314,6 +321,7 @@ class MuscleNode(TickingNode, Node):
             "cpu_dma_latency_us": loop.cpu_latency_us,
             "record": self.params.record,
             "recording_error": rec_err,
+            **command,
         }
         values["input_delay_s"] = self.params.input_delay_s()
         if core.joint is not None:

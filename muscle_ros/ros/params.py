@@ -102,6 +102,9 @@ class NodeParams:
     joint: str = ""
     moment_arm: tuple[float, ...] = (0.0,)
     joint_ref: float = 0.0
+    # the node FQNs allowed to publish on the command inputs (empty = anyone); while another
+    # node publishes on an input, that input is not taken (ros/command_guard.py)
+    command_publishers: tuple[str, ...] = ()
 
     def joint_muscle(self) -> JointMuscle | None:
         """The joint-space mapping, or None without a joint."""
@@ -163,6 +166,19 @@ def _auto_or_number(name: str, value: Any, allowed: str, lo: float, hi: float, *
     if v > hi:
         raise ParameterError(name, value, allowed + too_high)
     return v
+
+
+def _node_names(name: str, value: Any) -> tuple[str, ...]:
+    """A list of node FQNs (``/ns/node``); an empty list (ROS gives [] or an empty byte array) = ()."""
+    allowed = "a list of fully qualified node names, e.g. [/bar_ctl, /arm/controller] (empty = anyone)"
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ParameterError(name, value, allowed)
+    out = []
+    for v in value:
+        if not isinstance(v, str) or not v.startswith("/") or v.endswith("/") or "//" in v or " " in v:
+            raise ParameterError(name, value, allowed)
+        out.append(v)
+    return tuple(out)
 
 
 def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodeParams:
@@ -241,6 +257,8 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
                                                   "coefficients c_0, c_1, ... (r = sum c_i q^i)") from None
         elif name == "joint_ref":
             kw[name] = _number(name, value, allowed="a finite angle [rad]")
+        elif name == "command_publishers":
+            kw[name] = _node_names(name, value)
         elif name == "diagnostics_rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
     out = replace(base, **kw)

@@ -72,6 +72,14 @@ class RecordSink:
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._w.add_metadata(METADATA_NAME, metadata.to_record())
 
+    def add_topic(self, key: str, name: str, msgtype: str) -> None:
+        """A topic the node writes itself that is not in its contract's topics (msgs_spec ``recorded``),
+        written as ``key``; no offered QoS (no publisher)."""
+        with self._lock:
+            self.topics[key] = name
+            self._types[key] = msgtype
+            self._w.add_topic(name, msgtype, qos=[])
+
     def _offered(self, topic: str) -> list[Any]:
         try:
             return list(offered_qos(self._node, self.topics[topic]))

@@ -34,6 +34,10 @@ MAX_TAKE = 64          # input messages taken per topic and tick at most (the re
 class TickingNode:
     """Mixin: ``class MuscleNode(TickingNode, Node)``."""
 
+    # command_publishers: ``gate(topic)`` = may the sample just taken from ``topic`` be used
+    # (command_watch.CommandWatch.gate); None = anyone may command
+    _command_gate: Callable[[str], bool] | None = None
+
     if TYPE_CHECKING:
         configured: bool
         params: NodeParams
@@ -73,7 +77,11 @@ class TickingNode:
 
     def _receive(self, topic: str, data: bytes, cls: Any, malformed: Callable[[], object]) -> Any:
         """An input callback's first part: record the raw message, deserialize it; undecodable
-        bytes are a rejected input (``malformed()`` counts it, a throttled warning): None."""
+        bytes are a rejected input (``malformed()`` counts it, a throttled warning): None.
+        While a stranger publishes on ``topic`` (command_publishers) nothing is taken: None."""
+        gate = self._command_gate
+        if gate is not None and not gate(topic):
+            return None
         rec = self.recorder
         if rec is not None:
             t = time.time_ns()

@@ -1,0 +1,129 @@
+"""command_publishers over real DDS: a node that lists who may command it refuses the commands
+of a topic while another node publishes on it, says so (log, /diagnostics at ERROR, the bag's
+``events``) and follows its controller again when the stranger has left."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rclpy.serialization import deserialize_message
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ERROR = "2"
+
+
+class Streamer:
+    """Publish ``value`` on ``topic`` of a probe at ~200 Hz from a thread until stopped."""
+
+    def __init__(self, probe, topic: str, value: float) -> None:
+        self.probe, self.topic, self.value = probe, topic, value
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.probe.publish(self.topic, self.value)
+            time.sleep(0.005)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+
+def _applied_forces(probe, since_ns: int = 0) -> list[float]:
+    return [float(m.position[0]) for _t, m in probe.messages("applied_input", since_ns)]
+
+
+def _wait(cond, timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"not within {timeout} s: {what}")
+
+
+def test_stranger_on_a_command_topic_is_refused_reported_and_recorded(ros, tmp_path):
+    from muscle_ros.recording import BagReader
+    from muscle_ros.tools.probe import Probe
+    from rcl_interfaces.msg import Log
+
+    domain = ros.domain()
+    bag = tmp_path / "guarded"
+    node = ros.node(domain, ["-r", "__node:=muscle", "-p", "command_publishers:=[/bar_ctl]",
+                             "-p", f"record:={bag}", "-p", "diagnostics_rate_hz:=5.0"])
+    ctl = ros.probe(domain, name="bar_ctl", listen=["applied_input"])
+    ctl.wait_connected(timeout=60)
+    bar = Streamer(ctl, "external_force", 10.0)
+    intruder = None
+    try:
+        _wait(lambda: 10.0 in _applied_forces(ctl)[-50:], 30, "the node applies /bar_ctl's 10 N")
+        # the stranger: publishes 99 N from the moment its publisher exists (no waiting for a match)
+        intruder = Probe(domain, name="intruder", diagnostics=False, listen=[])     # closed here, not by ros
+        t_in = time.time_ns()
+        bad = Streamer(intruder, "external_force", 99.0)
+        _wait(lambda: any(d["_level"] == ERROR and "/intruder" in d.get("command_strangers", "")
+                          for d in ctl.diagnostics("/muscle")), 30, "/diagnostics names /intruder at ERROR")
+        time.sleep(1.0)                                   # the stranger keeps publishing for a while
+        during = _applied_forces(ctl, t_in)
+        bad.stop()
+        intruder.close()
+        intruder = None
+        t_out = time.time_ns()
+        bar.value = 12.0                                  # /bar_ctl's new command, to be followed again
+        _wait(lambda: 12.0 in _applied_forces(ctl, t_out), 30, "after /intruder left the node follows /bar_ctl")
+        _wait(lambda: any(d["_level"] != ERROR and d.get("command_strangers") == ""
+                          for d in ctl.diagnostics("/muscle")[-3:]), 30, "diagnostics clear after it left")
+    finally:
+        bar.stop()
+        if intruder is not None:
+            intruder.close()
+    forces = _applied_forces(ctl)
+    assert 99.0 not in forces, "a tick applied the stranger's 99 N"
+    assert during and set(during) <= {10.0}, set(during)          # held /bar_ctl's last value meanwhile
+    err = [d for d in ctl.diagnostics("/muscle") if "/intruder" in d.get("command_strangers", "")]
+    assert err and all(d["_level"] == ERROR for d in err)
+    d = err[-1]
+    assert "/intruder@" in d["_message"] and "/external_force" in d["command_strangers"]
+    assert len(d["command_stranger_gids"].split(",")[0]) == 32                     # 16-byte GID, hex
+    assert int(d["command_strangers_seen"]) >= 1 and int(d["command_refused_samples"]) > 0
+    assert d["command_publishers"] == "/bar_ctl"
+    assert ros.close() == [0]
+    log = node.output
+    appeared = [ln for ln in log.splitlines() if "stranger_appeared" in ln and "/intruder" in ln]
+    assert appeared and all("[ERROR]" in ln and "gid=" in ln for ln in appeared), log
+    topics = {ln.split("topic=")[1].split()[0] for ln in appeared}
+    assert len(appeared) == len(topics), "ERROR logged more than once per topic"
+    assert any("stranger_left" in ln and "/intruder" in ln for ln in log.splitlines()), log
+    # the bag: one appeared (ERROR) and one left (INFO) event per topic the stranger was on
+    r = BagReader(bag)
+    events = [deserialize_message(m.data, Log) for m in r.messages(["/events"])]
+    assert r.types["/events"] == "rcl_interfaces/msg/Log"
+    kinds = [(e.function, e.msg.split("topic=")[1].split()[0]) for e in events if "/intruder" in e.msg]
+    assert sorted(t for k, t in kinds if k == "stranger_appeared") == sorted(topics)
+    assert sorted(t for k, t in kinds if k == "stranger_left") == sorted(topics)
+    assert all(e.level == (Log.ERROR if e.function == "stranger_appeared" else Log.INFO) for e in events)
+
+
+def test_without_command_publishers_anyone_commands(ros):
+    """The default (empty list): today's behaviour, a second publisher is obeyed."""
+    domain = ros.domain()
+    ros.node(domain, ["-r", "__node:=muscle", "-p", "diagnostics_rate_hz:=5.0"])
+    ctl = ros.probe(domain, name="bar_ctl", listen=["applied_input"])
+    ctl.wait_connected(timeout=60)
+    other = ros.probe(domain, name="intruder", diagnostics=False, listen=[])
+    s = Streamer(other, "external_force", 99.0)
+    try:
+        _wait(lambda: 99.0 in _applied_forces(ctl)[-50:], 30, "the node applies the other node's 99 N")
+        _wait(lambda: bool(ctl.diagnostics("/muscle")), 30, "diagnostics")
+    finally:
+        s.stop()
+    d = ctl.diagnostics("/muscle")[-1]
+    assert d["command_publishers"] == "" and "command_strangers" not in d
