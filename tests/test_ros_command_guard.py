@@ -127,3 +127,63 @@ def test_without_command_publishers_anyone_commands(ros):
         s.stop()
     d = ctl.diagnostics("/muscle")[-1]
     assert d["command_publishers"] == "" and "command_strangers" not in d
+
+
+def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros):
+    """The group node: /intruder on muscles/external_force and on a/external_force (per-muscle
+    topics) — neither is applied, the group status names both at ERROR, /bar_ctl is followed again."""
+    from muscle_ros.tools.group_probe import GroupProbe
+
+    domain = ros.domain()
+    ros.node(domain, ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b]",
+                      "-p", "per_muscle_topics:=true", "-p", "command_publishers:=[/bar_ctl]",
+                      "-p", "diagnostics_rate_hz:=5.0"], module="muscle_ros.group")
+    ctl = ros.group_probe(domain, "/g", listen=("applied_input",), name="bar_ctl")
+    ctl.wait_connected(timeout=120)
+
+    def forces(since_ns: int = 0) -> list[tuple[float, float]]:
+        return [(float(m.position[0]), float(m.position[5])) for t, m in ctl.messages("applied_input")
+                if t >= since_ns]
+
+    def group_status() -> list[dict[str, str]]:
+        return ctl.statuses("/g/muscles: muscle group")
+
+    stop = threading.Event()
+    cmd = [10.0, 10.0]
+
+    def stream() -> None:
+        while not stop.is_set():
+            ctl.publish("external_force", cmd)
+            time.sleep(0.005)
+
+    th = threading.Thread(target=stream, daemon=True)
+    th.start()
+    intruder = None
+    try:
+        _wait(lambda: (10.0, 10.0) in forces()[-50:], 30, "the group applies /bar_ctl's 10 N")
+        intruder = GroupProbe(domain, "/g", listen=(), muscle_bases=("/g/a",), muscle_listen=(), name="intruder")
+        t_in = time.time_ns()
+        end = time.monotonic() + 30
+        seen = False
+        while time.monotonic() < end and not seen:
+            intruder.publish("external_force", [99.0, 99.0])
+            intruder.probe.publish("/g/a/external_force", 99.0)
+            seen = any(d["_level"] == ERROR and "/intruder@/g/muscles/external_force" in d.get("command_strangers", "")
+                       and "/intruder@/g/a/external_force" in d.get("command_strangers", "") for d in group_status())
+            time.sleep(0.005)
+        assert seen, group_status()[-1:]
+        during = forces(t_in)
+        intruder.close()
+        intruder = None
+        t_out = time.time_ns()
+        cmd[:] = [12.0, 11.0]
+        _wait(lambda: (12.0, 11.0) in forces(t_out), 30, "after /intruder left the group follows /bar_ctl")
+    finally:
+        stop.set()
+        th.join(timeout=5)
+        if intruder is not None:
+            intruder.close()
+    assert all(99.0 not in f for f in forces()), "a tick applied the stranger's 99 N"
+    assert during and set(during) <= {(10.0, 10.0)}
+    d = [s for s in group_status() if "/intruder" in s.get("command_strangers", "")][-1]
+    assert d["_level"] == ERROR and "/intruder@" in d["_message"]
