@@ -1,0 +1,42 @@
+"""The remote publisher of tests/test_security.py, run on the other "host" (network namespace):
+for up to HOLD_S seconds publishes P_ZEW on the muscle node's external_force and watches the
+graph for the node; prints what it saw as one JSON line.  Ends early once the node has applied
+its command (seen in applied_input).
+
+usage: python stranger.py DOMAIN NAMESPACE P_ZEW HOLD_S
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from muscle_ros.tools.probe import Probe
+
+
+def main() -> int:
+    domain, ns, p_zew, hold = int(sys.argv[1]), sys.argv[2], float(sys.argv[3]), float(sys.argv[4])
+    probe = Probe(domain, bases=(ns,), listen=("applied_input",), name="remote_stranger")
+    seen_s = None
+    applied = 0
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < hold:
+            probe.publish(f"{ns}/external_force", p_zew)
+            if seen_s is None and f"{ns}/muscle" in probe.node.get_fully_qualified_node_names():
+                seen_s = time.monotonic() - t0
+            applied = sum(1 for _t, m in probe.messages("applied_input") if m.position[0] == p_zew)
+            if applied >= 20:
+                break
+            time.sleep(0.02)
+        print(json.dumps({"saw_node_after_s": seen_s, "applied_messages": applied,
+                          "outputs_received": probe.count("applied_input"),
+                          "elapsed_s": time.monotonic() - t0}), flush=True)
+    finally:
+        probe.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
