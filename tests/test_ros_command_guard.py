@@ -110,6 +110,11 @@ def test_stranger_on_a_command_topic_is_refused_reported_and_recorded(ros, tmp_p
     assert sorted(t for k, t in kinds if k == "stranger_appeared") == sorted(topics)
     assert sorted(t for k, t in kinds if k == "stranger_left") == sorted(topics)
     assert all(e.level == (Log.ERROR if e.function == "stranger_appeared" else Log.INFO) for e in events)
+    from rosbags.highlevel import AnyReader                     # an independent reader decodes them too
+    with AnyReader([bag]) as ar:
+        conns = [c for c in ar.connections if c.topic == "/events"]
+        msgs = [ar.deserialize(raw, c.msgtype).msg for c, _t, raw in ar.messages(connections=conns)]
+    assert msgs == [e.msg for e in events]
 
 
 def test_without_command_publishers_anyone_commands(ros):
