@@ -108,3 +108,20 @@ def test_command_publishers_parameter():
     for bad in ("/bar_ctl", ["bar_ctl"], ["/bar ctl"], ["/arm/"], [3], None):
         with pytest.raises(ParameterError, match="command_publishers"):
             parse_params({"command_publishers": bad})
+
+
+def test_event_message_for_the_bag():
+    pytest.importorskip("rclpy")
+    from rcl_interfaces.msg import Log
+
+    from muscle_ros.ros.command_guard import StrangerEvent
+    from muscle_ros.ros.command_watch import EVENTS, event_log, recorded_type
+
+    assert recorded_type(EVENTS) == "rcl_interfaces/msg/Log"
+    ev = StrangerEvent(EventKind.APPEARED, "/external_force", "/intruder", BAD.gid, 3.0)
+    m = event_log(ev, "muscle", 1_700_000_000_123_456_789)
+    assert (m.stamp.sec, m.stamp.nanosec, m.level, m.name, m.function) == (1_700_000_000, 123_456_789, Log.ERROR,
+                                                                           "muscle", "stranger_appeared")
+    assert m.msg == ev.text()
+    left = event_log(StrangerEvent(EventKind.LEFT, "/external_force", "/intruder", BAD.gid, 4.0), "muscle", 0)
+    assert left.level == Log.INFO and left.msg.startswith("stranger_left: node=/intruder")
