@@ -164,7 +164,7 @@ def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = ""
     got = json.loads(ctrl.stdout.strip().splitlines()[-1])
     r = BagReader(bag)
     applied = [deserialize_message(m.data, JointState).position[0] for m in r.messages(["/h/applied_input"])]
-    assert len(applied) > 1000, output            # the node ran (for the stranger's whole attempt)
+    assert applied, output
     return got, applied
 
 
@@ -176,6 +176,7 @@ def test_localhost_range_hides_the_node_from_another_host(domain_id, tmp_path):
     print("LOCALHOST:", got)
     assert got["saw_node_after_s"] is None and got["outputs_received"] == 0, got
     assert P_ZEW not in applied and set(applied) == {0.0}
+    assert len(applied) > 5000, len(applied)       # the node ran through the stranger's 15 s
 
 
 @pytest.mark.ros
