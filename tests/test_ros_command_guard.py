@@ -134,7 +134,7 @@ def test_without_command_publishers_anyone_commands(ros):
     assert d["command_publishers"] == "" and "command_strangers" not in d
 
 
-def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros):
+def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros, tmp_path):
     """The group node: /intruder on muscles/external_force and on a/external_force (per-muscle
     topics) — neither is applied, the group status names both at ERROR, /bar_ctl is followed again."""
     from muscle_ros.tools.group_probe import GroupProbe
@@ -142,7 +142,8 @@ def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros):
     domain = ros.domain()
     ros.node(domain, ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b]",
                       "-p", "per_muscle_topics:=true", "-p", "command_publishers:=[/bar_ctl]",
-                      "-p", "diagnostics_rate_hz:=5.0"], module="muscle_ros.group")
+                      "-p", "diagnostics_rate_hz:=5.0", "-p", f"record:={tmp_path / 'gbag'}"],
+             module="muscle_ros.group")
     ctl = ros.group_probe(domain, "/g", listen=("applied_input",), name="bar_ctl")
     ctl.wait_connected(timeout=120)
 
@@ -192,3 +193,59 @@ def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros):
     assert during and set(during) <= {(10.0, 10.0)}
     d = [s for s in group_status() if "/intruder" in s.get("command_strangers", "")][-1]
     assert d["_level"] == ERROR and "/intruder@" in d["_message"]
+    assert ros.close() == [0]
+    from muscle_ros.recording import BagReader
+    from rcl_interfaces.msg import Log
+
+    events = [deserialize_message(m.data, Log) for m in BagReader(tmp_path / "gbag").messages(["/g/events"])]
+    topics = {e.msg.split("topic=")[1].split()[0] for e in events if e.function == "stranger_appeared"}
+    assert {"/g/muscles/external_force", "/g/a/external_force"} <= topics
+    assert topics == {e.msg.split("topic=")[1].split()[0] for e in events if e.function == "stranger_left"}
+
+
+def test_joint_space_node_refuses_a_stranger_on_joint_states(ros):
+    """/joint_states is a command input of a joint-space muscle: a stranger's angle is not applied."""
+    from sensor_msgs.msg import JointState
+
+    from muscle_ros.model.joints import JointMuscle, MomentArm
+    from muscle_ros.tools.probe import WRITER_QOS, Probe
+
+    domain = ros.domain()
+    ros.node(domain, ["-r", "__node:=muscle", "-p", "joint:=elbow", "-p", "moment_arm:=0.02",
+                      "-p", "drive:=displacement", "-p", "command_publishers:=[/bar_ctl]",
+                      "-p", "diagnostics_rate_hz:=5.0"])
+    ctl = ros.probe(domain, name="bar_ctl", listen=["applied_input"])
+    x0 = JointMuscle("elbow", MomentArm((0.02,)), 0.0).x0
+    good, bad = x0(0.1), x0(0.5)
+    assert abs(good - bad) > 1e-3
+
+    def publisher(probe):
+        return probe.node.create_publisher(JointState, "/joint_states", WRITER_QOS)
+
+    def angle(pub, q: float) -> None:
+        pub.publish(JointState(name=["elbow"], position=[q]))
+
+    def x_cmds(since_ns: int = 0) -> list[float]:
+        return [float(m.position[2]) for _t, m in ctl.messages("applied_input", since_ns)]
+
+    mine = publisher(ctl)
+    _wait(lambda: (angle(mine, 0.1), any(abs(x - good) < 1e-12 for x in x_cmds()[-20:]))[1], 60,
+          "the node applies /bar_ctl's angle")
+    intruder = Probe(domain, name="intruder", diagnostics=False, listen=[])
+    try:
+        theirs = publisher(intruder)
+        t_in = time.time_ns()
+        end = time.monotonic() + 30
+        seen = False
+        while time.monotonic() < end and not seen:
+            angle(theirs, 0.5)
+            angle(mine, 0.1)
+            seen = any(d["_level"] == ERROR and "/intruder@/joint_states" in d.get("command_strangers", "")
+                       for d in ctl.diagnostics("/muscle"))
+            time.sleep(0.005)
+        assert seen
+        during = x_cmds(t_in)
+    finally:
+        intruder.close()
+    assert during and all(abs(x - good) < 1e-12 for x in during), sorted(set(during))
+    assert all(abs(x - bad) > 1e-6 for x in x_cmds())
