@@ -25,6 +25,7 @@ class HealthInputs:
     recording_error: str
     model_faults_window: int
     clock_problem: str = ""        # sim time: waiting for /clock, or paused ('' = none)
+    strangers: tuple[str, ...] = ()        # command_publishers: "<node>@<topic>" not allowed, present
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,9 @@ def assess(h: HealthInputs) -> Health:
         warns.append(f"{h.wrong_type_publishers} publisher(s) of a wrong type on input topics")
     if h.model_faults_window:
         errors.append(f"{h.model_faults_window} non-finite model outputs (model reset)")
+    if h.strangers:
+        errors.append("commands refused while a publisher not in command_publishers is on the topic: "
+                      + ", ".join(h.strangers))
     if h.recording_error:
         errors.append(f"recording failed: {h.recording_error}")
     if errors:
