@@ -10,13 +10,13 @@ import pytest
 
 from muscle_ros.model import Drive, Solver
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.params import DEFAULTS, LoopKind, TopicScope, build_chain, parse_params
+from muscle_ros.ros.params import DEFAULTS, LoopKind, RtAuto, TopicScope, build_chain, parse_params
 
 
 def test_defaults_match_the_contract_docs():
     assert DEFAULTS.form == "M1_I_A1" and DEFAULTS.solver is Solver.DES
     assert DEFAULTS.drive is Drive.FORCE and DEFAULTS.rate_hz == 1000.0
-    assert DEFAULTS.max_internal_force == 20.0 and DEFAULTS.record == ""
+    assert DEFAULTS.max_internal_force is RtAuto.AUTO and DEFAULTS.record == ""
     assert DEFAULTS.loop is LoopKind.THREAD and DEFAULTS.topic_scope is TopicScope.RELATIVE
 
 
@@ -96,6 +96,13 @@ def test_form_accepts_names_and_chain_yaml(tmp_path):
     y.write_text("name: two\nmasses: [0.001, 0.1]\nstiffness: [30000, 5000]\ncontractile: [0]\n")
     custom = build_chain(parse_params({"form": str(y)}))
     assert custom.n == 2 and custom.name == "two"
+    # max_internal_force auto (the default): the chain's own F_max; a number overrides it
+    y.write_text("name: two\nmasses: [0.001, 0.1]\nstiffness: [30000, 5000]\ncontractile: [0]\n"
+                 "max_internal_force: 25\n")
+    assert build_chain(parse_params({"form": str(y)})).max_internal_force == 25.0
+    assert build_chain(parse_params({"form": str(y), "max_internal_force": "auto"})).max_internal_force == 25.0
+    assert build_chain(parse_params({"form": str(y), "max_internal_force": 12.0})).max_internal_force == 12.0
+    assert build_chain(parse_params({"form": "M1_I_A1"})).max_internal_force == 20.0
     with pytest.raises(ParameterError, match="parameter 'form'.*M{1,2,3}"):
         build_chain(parse_params({"form": "M9_I_A1"}))
     with pytest.raises(ParameterError, match="parameter 'form'"):

@@ -55,6 +55,7 @@ class SimulationResult:
     drive: tuple[Drive, ...]     # (S,)
     phase: NDArray[np.int64]     # (S,), row 0 belongs to the first phase
     phase_names: tuple[str, ...]
+    reset: NDArray[np.bool_] | None = None   # (S,): row k > 0's step started from rest (the scenario's resets)
 
     def phase_values(self) -> list[PhaseValue]:
         out = []
@@ -80,6 +81,8 @@ class SimulationResult:
                     activation=self.activation, insertion_displacement=self.insertion_displacement,
                     drive=np.array([d is Drive.DISPLACEMENT for d in self.drive], dtype=float),
                     phase=self.phase.astype(float))
+        if self.reset is not None:
+            cols["reset"] = self.reset.astype(float)
         return cols
 
     def save(self, path: str | Path) -> Path:
@@ -137,7 +140,8 @@ def _result(name: str, solver: Solver, rate_hz: float, smp: ScenarioSamples, res
 
         shared = {"t": np.arange(smp.steps + 1) / rate_hz, "external_force": pad(smp.external_force),
                   "activation": pad(smp.activation), "insertion_displacement": pad(smp.insertion_displacement),
-                  "drive": (smp.drive[0], *smp.drive), "phase": np.concatenate([[0], smp.phase])}
+                  "drive": (smp.drive[0], *smp.drive), "phase": np.concatenate([[0], smp.phase]),
+                  "reset": np.concatenate([[False], smp.reset])}
     return SimulationResult(
         chain=name, solver=solver, rate_hz=float(rate_hz), x=res["x"], v=res["v"],
         element_force=res["element_force"], p_kurcz=res["p_kurcz"], f_origin=res["f_origin"],
@@ -190,6 +194,6 @@ def simulate_many(chains: Sequence[Chain], scenario: Scenario, solvers: Sequence
     res = run_batch_samples(bt, smp)
     first = _result(chains[0].name, parsed[0], rate_hz, smp, res[0])
     shared = {k: getattr(first, k) for k in ("t", "external_force", "activation", "insertion_displacement",
-                                             "drive", "phase")}
+                                             "drive", "phase", "reset")}
     return [first] + [_result(c.name, s, rate_hz, smp, r, shared)
                       for c, s, r in zip(chains[1:], parsed[1:], res[1:], strict=True)]

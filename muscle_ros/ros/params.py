@@ -55,7 +55,8 @@ class RtAuto(str, Enum):
     """``realtime_priority: auto``: SCHED_FIFO at AUTO_RT_PRIORITY when the process may
     (root / CAP_SYS_NICE / an RLIMIT_RTPRIO allowance), else normal scheduling (one log line).
     ``cpu_dma_latency_us: auto``: a 0 us request while the loop runs SCHED_FIFO, else none.
-    ``input_delay: auto``: AUTO_INPUT_DELAY_PERIODS tick periods."""
+    ``input_delay: auto``: AUTO_INPUT_DELAY_PERIODS tick periods.
+    ``max_internal_force: auto``: the chain's own F_max (20 N for the forms; a custom chain's YAML value)."""
 
     AUTO = "auto"
 
@@ -66,7 +67,9 @@ class NodeParams:
     solver: Solver = Solver.DES
     drive: Drive = Drive.FORCE
     rate_hz: float = 1000.0
-    max_internal_force: float = 20.0
+    # F_max [N]; auto = the chain's own (20 N for every preset form, a custom chain's
+    # max_internal_force as its YAML gives it)
+    max_internal_force: float | RtAuto = RtAuto.AUTO
     record: str = ""
     # split the recording into <record>_0.mcap, _1.mcap, ... (as rosbag2 --max-bag-duration /
     # --max-bag-size); 0 = no split.  Splitting bounds the recorder's memory (one index entry
@@ -186,7 +189,7 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name == "rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
         elif name == "max_internal_force":
-            kw[name] = _number(name, value, non_negative=True, allowed="a finite force >= 0 N")
+            kw[name] = _auto_or_number(name, value, "auto (the chain's own) or a finite force >= 0 N", 0.0, math.inf)
         elif name in ("record", "frame_id"):
             if not isinstance(value, str):
                 raise ParameterError(name, value,
@@ -251,7 +254,7 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
 
 
 def build_chain(p: NodeParams) -> Chain:
-    """The chain of ``p.form`` (preset name or chain YAML) with ``max_internal_force`` applied."""
+    """The chain of ``p.form`` (preset name or chain YAML) with ``max_internal_force`` applied (auto: the chain's)."""
     try:
         chain = load_chain(p.form)
     except ConfigError as exc:
@@ -259,4 +262,6 @@ def build_chain(p: NodeParams) -> Chain:
         raise ParameterError("form", p.form, allowed) from None
     except (OSError, ValueError) as exc:
         raise ParameterError("form", p.form, f"a form name or a readable chain YAML ({exc})") from None
+    if isinstance(p.max_internal_force, RtAuto):
+        return chain
     return chain.with_max_internal_force(p.max_internal_force)
