@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from ..model import Chain
     from .group import GroupComparison
 
-__all__ = ["BagSummary", "Comparison", "compare_bag", "load_comparison"]
+__all__ = ["BagSummary", "Comparison", "Recording", "compare_bag", "load_comparison", "read_recording"]
 
 OUTPUTS = ("applied_input", "contractile_force", "origin_force", "surface_points")
 QUANTITIES = ("p_kurcz", "f_origin", "x")
@@ -185,3 +185,32 @@ def _load(path: Path) -> Comparison:
         recorded_outputs=finite_counts(recorded, QUANTITIES), **solver_blocks(recorded, rs.sim, QUANTITIES),
         static_states=segments, max_static_rel_error_percent=worst_static(segments))
     return Comparison(summary, t, applied, recorded, rs.sim)
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A single-muscle recording as read, without re-simulation: what ``analysis.fit`` needs."""
+    chain: "Chain"
+    rate_hz: float
+    stamps: np.ndarray            # (N,) tick stamps [ns], ascending
+    applied: np.ndarray           # (N, 5): P_zew, a, x_0 command, drive, step
+    recorded: dict[str, np.ndarray]   # p_kurcz (N,), f_origin (N,), x (N, n); NaN where missing
+
+
+def read_recording(path: "str | os.PathLike[str]") -> Recording:
+    """The chain, rate, applied inputs and recorded outputs of a single-muscle bag (CompareError otherwise)."""
+    from ..model import chain_from_dict
+
+    p = Path(path)
+    try:
+        reader = BagReader(p)
+        meta = _muscle_metadata(reader, p)
+        chain: Chain = chain_from_dict(json_field(meta, "chain", p))
+        rate_hz = float(json_field(meta, "parameters", p).get("rate_hz", 1000.0))
+        topics = _output_topics(reader, p)
+        stamps, applied = _applied_rows(reader, str(topics["applied_input"]), p)
+        return Recording(chain, rate_hz, stamps, applied, _recorded_outputs(reader, topics, stamps, chain.n))
+    except CompareError:
+        raise
+    except RecordingError as exc:
+        raise CompareError(str(exc)) from None

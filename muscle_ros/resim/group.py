@@ -32,8 +32,8 @@ from .errors import CompareError
 if TYPE_CHECKING:
     from ..model import Chain
 
-__all__ = ["GroupComparison", "GroupSummary", "MuscleSummary", "QUANTITIES", "compare_group_bag", "is_group_bag",
-           "load_group_comparison"]
+__all__ = ["GroupComparison", "GroupRecording", "GroupSummary", "MuscleSummary", "QUANTITIES", "compare_group_bag",
+           "is_group_bag", "load_group_comparison", "read_group_recording"]
 
 APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "drive", "step")
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
@@ -249,3 +249,30 @@ def _load(path: Path, batched: bool) -> GroupComparison:
         max_rel_recorded_vs_resim=_worst(per_muscle, "recorded_vs_resim"),
         max_rel_des_vs_ide=_worst(per_muscle, "des_vs_ide"), per_muscle=tuple(per_muscle))
     return GroupComparison(group, tuple(setup.names), t, applied, tuple(recorded), tuple(sims))
+
+
+@dataclass(frozen=True)
+class GroupRecording:
+    """A group recording as read, without re-simulation: what ``analysis.fit`` needs."""
+    names: tuple[str, ...]
+    chains: tuple["Chain", ...]
+    rate_hz: float
+    stamps: np.ndarray                              # (N,) tick stamps [ns]
+    applied: np.ndarray                             # (N, m, 5)
+    recorded: tuple[dict[str, np.ndarray], ...]     # per muscle: QUANTITIES, NaN where missing
+
+
+def read_group_recording(path: "str | os.PathLike[str]") -> GroupRecording:
+    """Every muscle's chain, applied inputs and recorded outputs of a group bag (CompareError otherwise)."""
+    p = Path(path)
+    try:
+        reader = BagReader(p)
+        setup = _setup(reader, p)
+        topics = {r: find_topic(reader, f"muscles/{r}", _WHAT) for r in ROLES}
+        stamps, applied = _applied_rows(reader, topics["applied_input"], setup.names, p)
+        recorded = _recorded(reader, topics, stamps, setup, p)
+    except CompareError:
+        raise
+    except RecordingError as exc:
+        raise CompareError(str(exc)) from None
+    return GroupRecording(tuple(setup.names), tuple(setup.chains), setup.rate_hz, stamps, applied, tuple(recorded))
