@@ -13,7 +13,7 @@ from typing import Callable, Sequence
 __all__ = ["main", "build_parser"]
 
 # Command modules, in help order.  Each has register(subparsers) -> None.
-_MODULES = ("model_cmds", "analysis_cmds", "ros_cmds", "bag_cmds", "tools_cmds")
+_MODULES = ("model_cmds", "analysis_cmds", "fit_cmds", "ros_cmds", "bag_cmds", "tools_cmds")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,7 +19,7 @@ import math
 import time
 from dataclasses import dataclass
 from enum import Enum
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,8 +31,8 @@ from .errors import FitError
 from .params import FreeParameter, apply_values, start_values
 from .sim import predict, sensitivity
 
-__all__ = ["Jacobian", "Estimate", "SignalFit", "Fit", "fit", "whiteness", "CORRELATION_LIMIT", "MIN_SAMPLES",
-           "EXCITATION_LIMIT"]
+__all__ = ["Jacobian", "Estimate", "SignalFit", "Fit", "fit", "initial_weights", "whiteness", "CORRELATION_LIMIT",
+           "MIN_SAMPLES", "EXCITATION_LIMIT"]
 
 Array = NDArray[np.float64]
 CORRELATION_LIMIT = 0.99      # |ρ| above: the two parameters are not separately identifiable from the data
@@ -85,7 +85,7 @@ class Fit:
     estimates: tuple[Estimate, ...]
     correlation: Array               # (p, p)
     signals: tuple[SignalFit, ...]
-    weights: dict[Signal, float]     # 1/σ_s used in the final fit
+    weights: dict[Signal, float]     # 1/σ_s, σ_s = the residual RMS of signal s (floored at rounding level)
     dof: int
     cost: float                      # ½ Σ r² at the minimum (weighted)
     iterations: int                  # residual evaluations (all stages)
@@ -94,7 +94,7 @@ class Fit:
     status: str
     warnings: tuple[str, ...]
     prediction: dict[Signal, Array]  # model outputs at every observation
-    fisher: Array                    # (p, p) JᵀJ of the weighted residuals, θ in own units
+    fisher: Array                    # (p, p) JᵀJ of the residuals over σ_s, θ in own units
 
 
 def whiteness(r: Array, lags: int = LB_LAGS) -> tuple[float, float, float]:
@@ -115,6 +115,16 @@ def _masks(data: FitData, signals: Sequence[Signal]) -> dict[Signal, NDArray[np.
     return {s: m for s, m in out.items() if m.any()}
 
 
+def initial_weights(data: FitData, signals: Sequence[Signal] = tuple(Signal)) -> dict[Signal, float]:
+    """1/RMS of every informative measured signal (a signal zero throughout is left out)."""
+    w = {}
+    for s, m in _masks(data, signals).items():
+        rms = float(np.sqrt(np.mean(data.measured[s][m] ** 2)))
+        if rms > 0:
+            w[s] = 1.0 / rms
+    return w
+
+
 def _check_length(masks: dict[Signal, NDArray[np.bool_]], p: int, data: FitData) -> None:
     total = sum(int(m.sum()) for m in masks.values())
     need = max(MIN_SAMPLES, 10 * p)
@@ -124,7 +134,7 @@ def _check_length(masks: dict[Signal, NDArray[np.bool_]], p: int, data: FitData)
                        f"at least {need} for {p} free parameter(s)")
 
 
-def _stack(values: dict[Signal, Array], masks: dict[Signal, NDArray[np.bool_]], w: dict[Signal, float]) -> Array:
+def _stack(values: Mapping[Signal, Array], masks: dict[Signal, NDArray[np.bool_]], w: dict[Signal, float]) -> Array:
     return np.concatenate([values[s][m] * w[s] for s, m in masks.items()])
 
 
@@ -172,13 +182,8 @@ def fit(base: Chain, params: Sequence[FreeParameter], data: FitData, signals: Se
         raise FitError("data", f"no informative measured samples in {data.source}: measured "
                        f"{', '.join(s.value for s in data.measured) or 'nothing'}; p_kurcz counts only in "
                        "displacement drive and x0 only in force drive", "p_kurcz, x0 or f_origin where they vary")
-    w: dict[Signal, float] = {}
-    for s, m in list(masks.items()):
-        rms = float(np.sqrt(np.mean(data.measured[s][m] ** 2)))
-        if rms > 0:
-            w[s] = 1.0 / rms
-        else:
-            del masks[s]                     # a signal that is zero throughout (e.g. x0 with no input at all)
+    w = initial_weights(data, signals)
+    masks = {s: m for s, m in masks.items() if s in w}
     if not masks:
         raise FitError("data", "every measured signal is zero throughout", "data with some excitation")
     _check_length(masks, p, data)
@@ -208,8 +213,7 @@ def _summarise(base: Chain, params: tuple[FreeParameter, ...], data: FitData, ma
     n = len(r)
     dof = n - p
     s2 = float(r @ r) / dof
-    fisher = jw.T @ jw
-    cov = np.linalg.pinv(fisher, rcond=1e-15) * s2
+    cov = np.linalg.pinv(jw.T @ jw, rcond=1e-15) * s2
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     tq = float(stats.t.ppf(0.975, dof))
     starts = start_values(params, base)
@@ -220,6 +224,7 @@ def _summarise(base: Chain, params: tuple[FreeParameter, ...], data: FitData, ma
     corr = np.where(np.isfinite(corr), corr, 0.0)
     np.fill_diagonal(corr, 1.0)
     signal_fits = []
+    noise_w: dict[Signal, float] = {}         # 1/σ_s from the residuals: what --design assumes
     for s, m in masks.items():
         res = sen.values[s][m] - data.measured[s][m]
         data_rms = float(np.sqrt(np.mean(data.measured[s][m] ** 2)))
@@ -227,9 +232,11 @@ def _summarise(base: Chain, params: tuple[FreeParameter, ...], data: FitData, ma
         lag1, q, pval = whiteness(res)
         rounding = rms <= ROUNDING * data_rms
         signal_fits.append(SignalFit(s, int(m.sum()), data_rms, rms, lag1, q, pval, rounding or pval >= 0.01, rounding))
+        noise_w[s] = 1.0 / max(rms, ROUNDING * data_rms)
+    jn = np.vstack([sen.jacobian[s][m] * noise_w[s] for s, m in masks.items()])
     warnings = _warnings(params, estimates, corr, signal_fits, sol)
-    return Fit(base, chain, params, estimates, corr, tuple(signal_fits), dict(w), dof, float(sol.cost), evals,
-               jacobian, seconds, str(sol.message), tuple(warnings), sen.values, fisher)
+    return Fit(base, chain, params, estimates, corr, tuple(signal_fits), noise_w, dof, float(sol.cost), evals,
+               jacobian, seconds, str(sol.message), tuple(warnings), sen.values, jn.T @ jn)
 
 
 def _warnings(params: Sequence[FreeParameter], estimates: Sequence[Estimate], corr: Array,
