@@ -87,6 +87,7 @@ def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None
                    help="also say which exertion of config/scenarios would make the parameters identifiable")
     p.add_argument("--plot", help="PNG of data vs fit with residuals")
     p.add_argument("--json", action="store_true", help="the report as JSON")
-    p.add_argument("--jacobian", choices=["sensitivity", "fd"], default="sensitivity", help="sensitivity (exact, default) or fd (finite differences)")
+    p.add_argument("--jacobian", choices=["sensitivity", "fd"], default="sensitivity",
+                   help="sensitivity (exact, default) or fd (finite differences)")
     p.add_argument("--name", help="the fitted chain's name (default: the start form's name + _fit)")
     p.set_defaults(func=cmd_fit)
