@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from muscle_ros.analysis.fit import (FitError, Jacobian, Signal, apply_values, design, fit, from_steps, parse_free, predict,
-                                     sensitivity, start_values)
+from muscle_ros.analysis.fit import (FitError, Jacobian, Signal, apply_values, design, fit, from_steps, parse_free,
+                                     predict, sensitivity, start_values)
 from muscle_ros.analysis.fit.data import _expand
 from muscle_ros.model import Drive, Scenario, form, simulate
 from muscle_ros.resim import resimulate

@@ -41,7 +41,8 @@ def cmd_fit(ns: argparse.Namespace) -> int:
         result = F.fit(base, params, data, signals, F.Jacobian(ns.jacobian), name=ns.name or f"{base.name}_fit")
     except F.FitError as exc:
         if ns.design and exc.what == "--free":      # not excited: still say which exertion would excite it
-            d = F.design(base, params, F.start_values(params, base), data, F.initial_weights(data, signals))
+            d = F.design(base, params, F.start_values(params, base), data, F.initial_weights(data, signals),
+                         noise_known=False)
             print(f"muscle-ros: error: {exc}\n  design: {d.summary(params)}", file=sys.stderr)
             return 2
         return _fail(exc)

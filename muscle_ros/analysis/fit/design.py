@@ -54,6 +54,7 @@ class Design:
     data: Identifiability
     rows: tuple[DesignRow, ...]
     recommended: str | None             # the exertion to add (None: none separates them)
+    noise_known: bool = True            # weights are 1/σ from a fit (else the standard errors mean nothing)
 
     def summary(self, params: Sequence[FreeParameter]) -> str:
         """One paragraph: what the data leave open and what to measure next."""
@@ -70,9 +71,11 @@ class Design:
             return head + " No exertion of config/scenarios separates them with the measured signals."
         row = next(r for r in self.rows if r.scenario == self.recommended)
         verb = "Adding" if not self.data.identifiable else "To narrow them further, add"
-        return (f"{head} {verb} the exertion '{row.scenario}' ({row.duration_s:g} s, config/scenarios/"
-                f"{row.scenario}.yaml): with it the largest correlation would be {row.combined.max_correlation:.3f} "
-                "and the standard errors " +
+        text = (f"{head} {verb} the exertion '{row.scenario}' ({row.duration_s:g} s, config/scenarios/"
+                f"{row.scenario}.yaml): with it the largest correlation would be {row.combined.max_correlation:.3f}")
+        if not self.noise_known:
+            return text + "."
+        return (text + " and the standard errors " +
                 ", ".join(f"{p.name} {100 * s:.3g} %" for p, s in zip(params, row.combined.relative_se, strict=True))
                 + " of the values.")
 
@@ -122,8 +125,11 @@ def _scenario_data(scenario: Scenario, rate_hz: float, signals: Sequence[Signal]
 
 
 def design(base: Chain, params: Sequence[FreeParameter], values: Sequence[float], data: FitData,
-           weights: Mapping[Signal, float], scenarios: Sequence[str] | None = None) -> Design:
-    """Identifiability of ``params`` from ``data`` and from each scenario, alone and added to the data."""
+           weights: Mapping[Signal, float], scenarios: Sequence[str] | None = None, noise_known: bool = True) -> Design:
+    """Identifiability of ``params`` from ``data`` and from each scenario, alone and added to the data.
+
+    ``weights``: 1/σ per signal (``Fit.weights``); ``noise_known=False`` for any other scale (the
+    correlations still hold, the standard errors are then left out of the summary)."""
     names = [p.name for p in params]
     f_data, col_data = _information(base, params, values, data, weights)
     ident_data = identifiability(f_data, values, names, col_data)
@@ -139,4 +145,4 @@ def design(base: Chain, params: Sequence[FreeParameter], values: Sequence[float]
         # per unit of experiment time: SE x sqrt(duration) (a repeated exertion shrinks SE as 1/sqrt(time))
         recommended = min(good, key=lambda r: (max(r.combined.relative_se) * np.sqrt(r.duration_s),
                                                r.duration_s)).scenario
-    return Design(ident_data, tuple(rows), recommended)
+    return Design(ident_data, tuple(rows), recommended, noise_known)
