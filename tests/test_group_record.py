@@ -115,6 +115,29 @@ def test_compare_group_bag_every_muscle_exact(recorded):
                       for mu in s["per_muscle"]}))
 
 
+def test_fit_one_muscle_of_the_group_bag(recorded, tmp_path, capsys):
+    """`fit BAG --muscle c` from a start chain 0.8 x as stiff with F_max 15 N: back to M2_I_C3's values."""
+    import yaml
+
+    from muscle_ros.cli import main
+    from muscle_ros.model import form
+
+    base = form("M2_I_C3")
+    start = tmp_path / "start.yaml"
+    start.write_text(yaml.safe_dump({"masses": list(base.masses), "stiffness": [0.8 * k for k in base.stiffness],
+                                     "max_internal_force": 15.0}))
+    assert main(["fit", str(recorded), "--free", "max_internal_force,stiffness"]) == 2
+    err = capsys.readouterr().err
+    assert "--muscle: the group bag" in err and "a, b, c, d" in err
+    assert main(["fit", str(recorded), "--muscle", "c", "--form", str(start), "--free",
+                 "max_internal_force,stiffness", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["data"]["kind"] == "group bag" and rep["data"]["muscle"] == "c"
+    est = {p["name"]: p["value"] for p in rep["parameters"]}
+    assert est["max_internal_force"] == pytest.approx(20.0, rel=1e-6)
+    assert est["stiffness"] == pytest.approx(1.0 / 0.8, rel=1e-6)
+
+
 def test_compare_cli_json_text_and_plot(recorded, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     png = tmp_path / "group.png"
