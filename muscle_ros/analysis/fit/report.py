@@ -52,6 +52,7 @@ def to_json(fit: Fit, data: FitData, design: Design | None = None, out: str | No
                        "rounding_level": s.rounding_level} for s in fit.signals],
         "dof": fit.dof,
         "evaluations": fit.iterations,
+        "jacobian_evaluations": fit.jacobian_evaluations,
         "seconds": fit.seconds,
         "optimizer": fit.status,
         "warnings": list(fit.warnings),
@@ -67,7 +68,8 @@ def to_json(fit: Fit, data: FitData, design: Design | None = None, out: str | No
 def to_text(fit: Fit, data: FitData, design: Design | None = None, out: str | None = None) -> str:
     lines = [f"fit of {data.source} ({data.kind}{', muscle ' + data.muscle if data.muscle else ''}): "
              f"{data.steps} steps at {data.rate_hz:g} Hz ({data.duration_s:g} s, {int(data.reset.sum())} resets); "
-             f"start {fit.base.name}, DES, {fit.jacobian.value} Jacobian, {fit.iterations} evaluations, "
+             f"start {fit.base.name}, DES, {fit.jacobian.value} Jacobian, {fit.iterations} simulations + "
+             f"{fit.jacobian_evaluations} Jacobians, "
              f"{fit.seconds:.2f} s",
              "",
              f"  {'parameter':<20} {'start':>12} {'value':>16} {'std error':>11} {'rel':>9}   95 % interval"]

@@ -89,6 +89,7 @@ class Fit:
     dof: int
     cost: float                      # ½ Σ r² at the minimum (weighted)
     iterations: int                  # residual evaluations (all stages)
+    jacobian_evaluations: int        # Jacobians (sensitivity passes, or p extra residuals each for fd)
     jacobian: Jacobian
     seconds: float
     status: str
@@ -190,7 +191,7 @@ def fit(base: Chain, params: Sequence[FreeParameter], data: FitData, signals: Se
     _excitation(base, params, data, masks, w)
     x = np.ones(p)
     sol = _solve(base, params, data, masks, w, x, jacobian)
-    evals = int(sol.nfev)
+    evals, jevals = int(sol.nfev), int(sol.njev or 0)
     if len(masks) > 1:                       # re-weight by each signal's own noise estimate
         pred = predict(apply_values(base, params, sol.x * np.asarray(start_values(params, base))), data)
         for s, m in masks.items():
@@ -198,11 +199,12 @@ def fit(base: Chain, params: Sequence[FreeParameter], data: FitData, signals: Se
             w[s] = 1.0 / max(sig, ROUNDING * (1.0 / w[s]))
         sol = _solve(base, params, data, masks, w, sol.x, jacobian)
         evals += int(sol.nfev)
-    return _summarise(base, params, data, masks, w, sol, jacobian, evals, time.perf_counter() - t0, name)
+        jevals += int(sol.njev or 0)
+    return _summarise(base, params, data, masks, w, sol, jacobian, (evals, jevals), time.perf_counter() - t0, name)
 
 
 def _summarise(base: Chain, params: tuple[FreeParameter, ...], data: FitData, masks: dict[Signal, NDArray[np.bool_]],
-               w: dict[Signal, float], sol: optimize.OptimizeResult, jacobian: Jacobian, evals: int,
+               w: dict[Signal, float], sol: optimize.OptimizeResult, jacobian: Jacobian, evals: tuple[int, int],
                seconds: float, name: str | None) -> Fit:
     p = len(params)
     values = np.asarray(sol.x) * np.asarray(start_values(params, base))
@@ -235,8 +237,8 @@ def _summarise(base: Chain, params: tuple[FreeParameter, ...], data: FitData, ma
         noise_w[s] = 1.0 / max(rms, ROUNDING * data_rms)
     jn = np.vstack([sen.jacobian[s][m] * noise_w[s] for s, m in masks.items()])
     warnings = _warnings(params, estimates, corr, signal_fits, sol)
-    return Fit(base, chain, params, estimates, corr, tuple(signal_fits), noise_w, dof, float(sol.cost), evals,
-               jacobian, seconds, str(sol.message), tuple(warnings), sen.values, jn.T @ jn)
+    return Fit(base, chain, params, estimates, corr, tuple(signal_fits), noise_w, dof, float(sol.cost), evals[0],
+               evals[1], jacobian, seconds, str(sol.message), tuple(warnings), sen.values, jn.T @ jn)
 
 
 def _warnings(params: Sequence[FreeParameter], estimates: Sequence[Estimate], corr: Array,
