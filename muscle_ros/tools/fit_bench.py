@@ -54,7 +54,8 @@ def run() -> dict[str, Any]:
         t0 = time.perf_counter()
         f = fit(base, params, data, jacobian=jac)
         out[jac.value] = {"seconds": time.perf_counter() - t0, "evaluations": f.iterations,
-                          "jacobians": f.jacobian_evaluations, "estimates": {e.name: [e.value, e.se] for e in f.estimates}}
+                          "jacobians": f.jacobian_evaluations,
+                          "estimates": {e.name: [e.value, e.se] for e in f.estimates}}
     v0 = start_values(params, base)
     t0 = time.perf_counter()
     sen = sensitivity(base, params, v0, data)
