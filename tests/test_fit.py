@@ -181,5 +181,6 @@ def test_95_percent_intervals_cover_the_truth_in_95_percent_of_seeded_fits():
         z.append((np.array([e.value for e in f.estimates]) - truth) / np.array([e.se for e in f.estimates]))
     coverage = covered / trials
     spread = np.std(np.array(z), axis=0)
+    print(f"coverage {coverage}, std of (estimate - truth)/SE {spread}")
     assert np.all((coverage >= 0.88) & (coverage <= 0.99)), coverage       # binomial 95 % band for 120 trials
     assert np.all((spread > 0.85) & (spread < 1.15)), spread              # SEs neither too small nor too large

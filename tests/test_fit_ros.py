@@ -46,6 +46,7 @@ def test_live_bag_fitted_back_from_the_default_form(ros, tmp_path, capsys):
     rep = json.loads(capsys.readouterr().out)
     assert rep["start_form"] == "M1_I_A1" and rep["data"]["kind"] == "bag" and rep["data"]["steps"] > 1000
     est = {p["name"]: p["value"] for p in rep["parameters"]}
+    print(f"live bag: {rep['data']['steps']} steps, estimates {est}, {rep['seconds']:.2f} s")
     assert est["max_internal_force"] == pytest.approx(25.0, rel=1e-3)
     assert est["stiffness"] == pytest.approx(1.3, rel=1e-3)
     # the fitted chain re-simulates the bag's outputs to the recording's own noise level (none: rounding)
