@@ -106,8 +106,9 @@ def _rows(mask: NDArray[np.bool_], word: str = "row") -> str:
 def from_steps(source: str, kind: str, rate_hz: float, drive: NDArray[np.int8], external_force: Array,
                activation: Array, insertion_displacement: Array, reset: NDArray[np.bool_],
                observed: NDArray[np.intp], measured: Mapping[Signal, Array], chain: Chain | None = None,
-               muscle: str = "") -> FitData:
-    """A FitData after checking the inputs (FitError naming the column and rows)."""
+               muscle: str = "", t: Array | None = None) -> FitData:
+    """A FitData after checking the inputs (FitError naming the column and rows); ``t`` defaults to
+    the end of each observed step, counted from rest."""
     inputs = {"external_force": external_force, "activation": activation,
               "insertion_displacement": insertion_displacement}
     for name, col in inputs.items():
@@ -120,10 +121,10 @@ def from_steps(source: str, kind: str, rate_hz: float, drive: NDArray[np.int8], 
     measured = {s: np.asarray(v, float) for s, v in measured.items()}
     if not measured:
         raise FitError("data", "no measured column", f"at least one of {', '.join(MEASURED_COLUMNS)}")
-    t = (observed + 1) / rate_hz
+    times = (observed + 1) / rate_hz if t is None else np.asarray(t, float)
     return FitData(source, kind, float(rate_hz), drive.astype(np.int8), external_force.astype(float),
                    activation.astype(float), insertion_displacement.astype(float), reset.astype(bool),
-                   observed.astype(np.intp), t, measured, chain, muscle)
+                   observed.astype(np.intp), times, measured, chain, muscle)
 
 
 # -- CSV ---------------------------------------------------------------------------------------
@@ -200,6 +201,9 @@ def from_csv(path: "str | os.PathLike[str]") -> FitData:
     if not h > 0 or np.max(np.abs(dt - h)) > 1e-6 * h:
         raise FitError("t", f"not a uniform increasing grid (steps {dt.min():.6g} .. {dt.max():.6g} s)",
                        "one sample per step of a fixed rate (resample the data)")
+    rate = 1.0 / h
+    if abs(rate - round(rate)) <= 1e-9 * rate:      # the grid's rate as written (t = k/rate rounds in the file)
+        rate = float(round(rate))
     drive = _drive_column(cols)
     rows = len(t)
     zeros = np.zeros(rows)
@@ -208,8 +212,8 @@ def from_csv(path: "str | os.PathLike[str]") -> FitData:
         raise FitError("data", f"no measured column in {p} (columns: {', '.join(cols)})",
                        f"at least one of {', '.join(MEASURED_COLUMNS)}")
     reset = cols["reset"] != 0 if "reset" in cols else np.zeros(rows, bool)
-    return from_steps(str(p), "csv", 1.0 / h, drive, cols.get("external_force", zeros), cols["activation"],
-                      cols.get("insertion_displacement", zeros), reset, np.arange(rows), measured)
+    return from_steps(str(p), "csv", rate, drive, cols.get("external_force", zeros), cols["activation"],
+                      cols.get("insertion_displacement", zeros), reset, np.arange(rows), measured, t=t)
 
 
 # -- bags --------------------------------------------------------------------------------------
