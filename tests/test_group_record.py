@@ -207,3 +207,27 @@ def test_replay_topic_selection_and_namespace_of_a_group_bag(recorded):
         target_names(r, ["/diagnostics"], "/h")
     with pytest.raises(RecordingError, match="namespace='h' is invalid"):
         ReplayOptions(namespace="h")
+
+
+def test_group_splits_its_recording_by_duration(ros, domain_id, tmp_path):
+    """record_max_duration_s reaches the group's bag writer as the single node's: a 2 s limit over
+    7 s leaves >= 3 complete MCAP files, read by rosbags, re-simulated exactly across the files."""
+    from muscle_ros.recording import BagReader
+    from muscle_ros.resim.bag import compare_bag
+    from test_recording_support import read_all_rosbags
+
+    bag = tmp_path / "split"
+    node = ros.node(domain_id, [*_args("/gs", bag), "-p", "record_max_duration_s:=2.0"], module=GROUP)
+    probe = ros.group_probe(domain_id, "/gs", listen=("state",))
+    probe.wait_connected(timeout=120.0)
+    end = time.monotonic() + 7.0
+    while time.monotonic() < end:
+        probe.publish("activation", [0.5, 0.5, 0.5, 0.5])
+        time.sleep(0.01)
+    (rc,) = ros.close()
+    assert rc == 0, node.output
+    r = BagReader(bag)
+    assert r.complete and len(r.mcap_paths) >= 3, r.mcap_paths
+    assert len(read_all_rosbags(bag)) == r.message_count
+    s = compare_bag(bag).to_json()
+    assert s["max_rel_recorded_vs_resim"] <= 1e-12

@@ -169,7 +169,8 @@ class MuscleGroupNode(TickingNode, Node):
         self.recorder: RecordSink | None = None
         if p.record:
             resolved = {t.name: self.resolve_topic_name(t.ros_name(private)) for t in self.contract.topics}
-            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self)
+            self.recorder = RecordSink(p.record, self.contract, resolved, self._metadata(), node=self,
+                                       max_duration_s=p.record_max_duration_s, max_size_mb=p.record_max_size_mb)
 
         # -- who may command (command_publishers; empty: anyone) ------------------------------
         entries = [(t.name, sub, t.type) for t, sub in zip(self.contract.inputs(), self.subs, strict=True)]
