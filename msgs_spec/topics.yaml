@@ -103,7 +103,7 @@ topics:
     qos: output
     rate_hz: 1.0
     fields:
-      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, <input>.skewed, clock, solver, form, drive, record; and, as an event when /clock jumps back, a status '<node fqn>: clock' (keys event = clock_jump_back, from_ns, to_ns, jump_s)"}
+      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, <input>.skewed, clock, solver, form, drive, record; and events as statuses '<node fqn>: event' (hardware_id and key kind = reset | parameters | clock_jump_back; keys request_time_ns, apply_time_ns and the event's own: the changed parameters; from_ns, to_ns, jump_s for a /clock jump)"}
 services:
   - name: ~/reset
     type: std_srvs/srv/Trigger
@@ -207,7 +207,7 @@ group:
       qos: output
       rate_hz: 1.0
       fields:
-        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped, model_faults, stale_inputs); and, as an event when /clock jumps back, a status '<node fqn>: clock' (keys event = clock_jump_back, from_ns, to_ns, jump_s)"}
+        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped, model_faults, stale_inputs); and events as statuses '<node fqn>: event' (hardware_id and key kind = reset | parameters | clock_jump_back; keys request_time_ns, apply_time_ns and the event's own: the changed parameters; from_ns, to_ns, jump_s for a /clock jump)"}
   services:
     - name: ~/reset
       type: std_srvs/srv/Trigger

@@ -256,7 +256,7 @@ def test_sim_time_nodes_wait_for_clock_and_record_backward_jumps(rclpy_ctx):
             ev = sent[-1]
             assert (ev.header.stamp.sec, ev.header.stamp.nanosec) == (40, 0)
             st = ev.status[0]
-            assert st.name.endswith(": clock") and st.level == b"\x01"
+            assert st.name.endswith(": event") and st.hardware_id == "clock_jump_back" and st.level == b"\x01"
             kv = {k.key: k.value for k in st.values}
             assert kv["event"] == "clock_jump_back" and int(kv["to_ns"]) == 40 * S
             assert int(kv["from_ns"]) == 100 * S + 50_000_000

@@ -168,7 +168,7 @@ def test_clock_jumping_back_resets_the_grid_and_is_recorded(ros, domain_id, tmp_
     assert rc in (0, -signal.SIGINT), node.output
     assert "/clock jumped back by" in node.output, node.output
     assert "ahead of the node's clock" in node.output and "wall (system) time" in node.output, node.output
-    events = _statuses(out, f"{ns}/muscle: clock")
+    events = _statuses(out, f"{ns}/muscle: event")
     assert events and events[0]["event"] == "clock_jump_back", events
     ev = events[0]
     # back into the bag's span (the node sees the latest /clock it has time to take, best effort, depth 1)

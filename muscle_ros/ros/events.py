@@ -1,4 +1,5 @@
-"""Events as the bag and every ROS tool see them: a reset, a drive change or new limits.
+"""Events as the bag and every ROS tool see them: a reset, a drive change, new limits, a
+/clock that jumped back (``ticking``), a stranger on a command topic (``command_watch``).
 
 Each event goes on the commands' timeline (``timeline.Timeline``: applied at its receive time
 + input_delay) and is published and recorded as
@@ -39,12 +40,13 @@ class EventKey(str, Enum):
 
 
 def event_array(node_fqn: str, kind: str, message: str, request_ns: int, apply_ns: int,
-                values: Mapping[str, object] = {}) -> Any:
-    """A DiagnosticArray with the one OK status ``<node_fqn>: event``, stamped ``request_ns``."""
+                values: Mapping[str, object] = {}, level: int = 0) -> Any:
+    """A DiagnosticArray with the one status ``<node_fqn>: event`` (``level``: OK; a clock jump
+    is WARN), stamped ``request_ns``."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     st = DiagnosticStatus()
-    st.level = DiagnosticStatus.OK
+    st.level = bytes([level])
     st.name = node_fqn + EVENT_SUFFIX
     st.message = message
     st.hardware_id = kind

@@ -196,19 +196,15 @@ class TickingNode:
         self._record_clock_event(jump)          # every jump is an event, the log line at most once a second
 
     def _record_clock_event(self, jump: ClockJump) -> None:
-        """The event, published and recorded on /diagnostics: a DiagnosticArray stamped with the
-        new time holding one status ``<node>: clock`` (WARN) with keys event, from_ns, to_ns, jump_s."""
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
-        from .diagnostics import Health, build_status
-
+        """The event, published and recorded on /diagnostics like every event (``events``): the
+        status ``<node>: event`` (WARN) stamped with the new time, kind clock_jump_back, keys
+        from_ns, to_ns, jump_s."""
         node: Any = self
-        arr = DiagnosticArray()
-        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(jump.after_ns, 1_000_000_000)
-        health = Health(DiagnosticStatus.WARN, f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s: tick grid reset")
-        arr.status = [build_status(f"{node.get_fully_qualified_name()}: clock", "clock", health,
-                                   {"event": "clock_jump_back", "from_ns": jump.before_ns, "to_ns": jump.after_ns,
-                                    "jump_s": jump.delta_ns / 1e9})]
+        arr = event_array(node.get_fully_qualified_name(), "clock_jump_back",
+                          f"/clock jumped back by {-jump.delta_ns / 1e9:.6f} s: tick grid reset",
+                          jump.after_ns, jump.after_ns,
+                          {"event": "clock_jump_back", "from_ns": jump.before_ns, "to_ns": jump.after_ns,
+                           "jump_s": jump.delta_ns / 1e9}, level=1)
         topic, pub = node._diagnostics_out()
         self._publish_diagnostics_array(topic, pub, arr)
 
