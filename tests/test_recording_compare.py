@@ -10,6 +10,8 @@ import pytest
 
 from muscle_ros.model import Drive, form, make_stepper
 from muscle_ros.recording import BagWriter
+from muscle_ros.recording.node_record import METADATA_NAME, NodeRecord
+from muscle_ros.ros.contract import load_contract
 from muscle_ros.resim.bag import BagSummary, compare_bag, load_comparison
 from muscle_ros.resim.plots import plot_bag_comparison
 from muscle_ros.resim.errors import CompareError
@@ -47,9 +49,11 @@ def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at
         w.add_topic(ns + name, "geometry_msgs/msg/WrenchStamped")
     for name in ("surface_points", "applied_input"):
         w.add_topic(ns + name, "sensor_msgs/msg/JointState")
-    w.add_metadata("muscle_ros", {
-        "node": "/m1", "parameters": json.dumps({"form": chain.name, "solver": solver, "rate_hz": RATE}),
-        "chain": json.dumps(chain.to_dict()), "model": json.dumps(st.description, default=str)})
+    # the metadata as the node writes it (NodeRecord), so a change of its keys reaches this bag too
+    w.add_metadata(METADATA_NAME, NodeRecord(node="/m1", parameters={"form": chain.name, "solver": solver,
+                                                                     "rate_hz": RATE},
+                                             chain=chain.to_dict(), model=dict(st.description),
+                                             contract_version=load_contract().version).to_record())
     names = ["external_force", "activation", "insertion_displacement", "drive", "step"]
     n_steps = int(seconds * RATE)
     x_start = 0.0

@@ -18,10 +18,11 @@ import pytest
 
 from muscle_ros.recording import BagWriter
 
-from test_recording_support import float64_cdr, joint_state_cdr
+from test_recording_support import float64_cdr, joint_state_cdr, wrench_cdr
 
 T0 = 1_700_000_000_000_000_000
-TOPICS = (("/m/contractile_force", "std_msgs/msg/Float64"), ("/m/origin_force", "std_msgs/msg/Float64"),
+TOPICS = (("/m/contractile_force", "geometry_msgs/msg/WrenchStamped"),
+          ("/m/origin_force", "geometry_msgs/msg/WrenchStamped"),
           ("/m/surface_points", "sensor_msgs/msg/JointState"), ("/m/applied_input", "sensor_msgs/msg/JointState"),
           ("/m/activation", "std_msgs/msg/Float64"))
 
@@ -48,14 +49,15 @@ def soak(path: Path, batches: int, **kw) -> tuple[list[int], int, int]:
         w.add_topic(name, msgtype)
     w.add_metadata("muscle_ros", {"form": "M3_II_B2"})
     joints = [joint_state_cdr(i, 6) for i in range(64)]
+    wrenches = [wrench_cdr(i, -i * 1e-3) for i in range(64)]     # as the node publishes the forces
     samples = []
     tick = 0
     for b in range(batches):
         for _ in range(10):   # 10 ticks of 1 ms log time
             tick += 1
             t = T0 + tick * 1_000_000
-            w.write("/m/contractile_force", float64_cdr(tick * 1e-3), t, t)
-            w.write("/m/origin_force", float64_cdr(-tick * 1e-3), t, t)
+            w.write("/m/contractile_force", wrenches[tick % 64], t, t)
+            w.write("/m/origin_force", wrenches[(tick + 3) % 64], t, t)
             w.write("/m/surface_points", joints[tick % 64], t, t)
             w.write("/m/applied_input", joints[(tick + 7) % 64], t, t)
             if tick % 10 == 0:
@@ -78,6 +80,12 @@ def test_writer_memory_stays_bounded(tmp_path):
         # One file: the mcap library keeps an index record per chunk until the file is finished;
         # packed, that is ~130-170 B per chunk (as ChunkIndex objects it was ~750 B).
         samples, chunks, files = soak(tmp_path / "one", 120)
+        # every message reads back as the type its topic declares (WrenchStamped forces, as the node)
+        from test_recording_support import read_all_rosbags
+
+        msgs = read_all_rosbags(tmp_path / "one")
+        assert {t for t, _, _ in msgs} == {name for name, _ in TOPICS}
+        assert all(m.wrench.force.x <= 0.0 for t, _, m in msgs if t.endswith("_force"))
         grown = samples[-1] - samples[2]
         chunks_between = chunks * (len(samples) - 3) / len(samples)
         assert files == 1 and chunks > 40

@@ -26,6 +26,17 @@ def joint_state_cdr(i: int, n: int = 5) -> bytes:
     return bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
 
 
+def wrench_cdr(i: int, force_x: float) -> bytes:
+    """A geometry_msgs/msg/WrenchStamped as the node publishes contractile/origin force."""
+    cls = TS.types["geometry_msgs/msg/WrenchStamped"]
+    hdr = TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=i, nanosec=7),
+                                          frame_id="muscle")
+    v3 = TS.types["geometry_msgs/msg/Vector3"]
+    msg = cls(header=hdr, wrench=TS.types["geometry_msgs/msg/Wrench"](force=v3(x=force_x, y=0.0, z=0.0),
+                                                                      torque=v3(x=0.0, y=0.0, z=0.0)))
+    return bytes(TS.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
+
+
 def read_all_rosbags(bag: Path) -> list[tuple[str, int, object]]:
     from rosbags.highlevel import AnyReader
 

@@ -69,9 +69,9 @@ def test_bad_reporter_settings_are_rejected():
         OverloadReporter(1000.0, report_every_s=0.0)
 
 
-def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger():
-    """rclpy refuses one call site logging at two severities; an overload that starts and then
-    clears logs WARN and INFO through the same reporter."""
+def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger(capfd):
+    """rclpy refuses one call site logging at two severities (it raises); an overload that starts
+    and then clears logs WARN and INFO through the same reporter, and nothing for no line."""
     pytest.importorskip("rclpy")
     from rclpy.logging import get_logger
 
@@ -82,6 +82,9 @@ def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger():
         log_overload_line(logger, OverloadLine("loop overloaded: test", cleared=False))
         log_overload_line(logger, OverloadLine("loop overload cleared: test", cleared=True))
         log_overload_line(logger, None)
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if "overload_severity_test" in ln]
+    assert [ln.split()[0] for ln in lines] == ["[WARN]", "[INFO]"] * 2, lines
+    assert [ln.split(": ", 1)[1] for ln in lines] == ["loop overloaded: test", "loop overload cleared: test"] * 2
 
 
 def test_saturation_guard_drops_and_retakes_realtime_priority():
