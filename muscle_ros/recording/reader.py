@@ -25,7 +25,7 @@ from .errors import BagFormatError
 from .qos import parse_qos
 from .scan import ScanResult, scan_mcap
 
-__all__ = ["BagReader", "BagMessage", "TopicInfo", "find_mcap", "find_bag_files"]
+__all__ = ["BagReader", "BagMessage", "TopicInfo", "find_bag_files"]
 
 
 @dataclass(frozen=True)
@@ -80,12 +80,6 @@ def find_bag_files(path: Path) -> tuple[list[Path], Path | None]:
             raise BagFormatError(f"{path}: expected a bag directory or a .mcap file")
         return [path], None
     raise BagFormatError(f"bag {path} does not exist")
-
-
-def find_mcap(path: Path) -> tuple[Path, Path | None]:
-    """(the first .mcap file, the bag directory or None) for a directory or .mcap path."""
-    files, bag_dir = find_bag_files(path)
-    return files[0], bag_dir
 
 
 @dataclass

@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
-from ..model import Chain, Drive, Solver
+from ..model import Chain
 from .errors import ParameterError
 from .params import DEFAULTS, NodeParams, build_chain, parse_params
 
@@ -39,11 +39,8 @@ __all__ = [
     "GroupParams",
     "MuscleSpec",
     "build_chains",
-    "drives",
     "group_defaults",
     "parse_group",
-    "single",
-    "solvers",
 ]
 
 # what a single node has per muscle (everything else is a property of the loop / process)
@@ -162,16 +159,3 @@ def build_chains(g: GroupParams) -> tuple[Chain, ...]:
         except ParameterError as exc:
             raise _prefixed(exc, s.name) from None
     return tuple(chains)
-
-
-def solvers(g: GroupParams) -> tuple[Solver, ...]:
-    return tuple(s.params.solver for s in g.muscles)
-
-
-def drives(g: GroupParams) -> tuple[Drive, ...]:
-    return tuple(s.params.drive for s in g.muscles)
-
-
-def single(params: NodeParams, name: str = "muscle") -> GroupParams:
-    """The group of one muscle with ``params`` (the single node as a group)."""
-    return GroupParams(replace(params), (MuscleSpec(name, params),), False)
