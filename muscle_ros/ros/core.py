@@ -137,6 +137,7 @@ class MuscleCore:
         self.received[i] += 1
         if not math.isfinite(value):
             self.rejected_nonfinite[i] += 1
+            self._hold_at(i, time_ns)
             return Verdict.REJECTED_NONFINITE
         verdict = Verdict.ACCEPTED
         if channel is Channel.ACTIVATION:
@@ -148,6 +149,7 @@ class MuscleCore:
             limit = self.force_limit if channel is Channel.EXTERNAL_FORCE else self.displacement_limit
             if abs(value) > limit:
                 self.rejected_range[i] += 1
+                self._hold_at(i, time_ns)
                 return Verdict.REJECTED_RANGE
         self.held[i] = float(value)
         self.last_rx_ns[i] = now_ns
@@ -157,6 +159,12 @@ class MuscleCore:
         else:
             timed.push(time_ns, float(value))
         return verdict
+
+    def _hold_at(self, i: int, time_ns: int | None) -> None:
+        """A rejected sample: the last accepted value repeats at its time (the group's rule for
+        a rejected entry of an array command, so both cores follow the same path)."""
+        if time_ns is not None and self.timed[i].delay_ns:
+            self.timed[i].push(time_ns, self.held[i])
 
     def offer_angle(self, q: float, now_ns: int, time_ns: int | None = None) -> Verdict:
         """Validate one joint angle [rad] (joint space): its x_0(q) is the displacement input."""

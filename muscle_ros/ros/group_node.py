@@ -57,7 +57,7 @@ from .group_params import (
 )
 from .group_topics import PerMuscleTopics
 from .loop import runs_in_thread
-from .params import NodeParams, TopicScope, parse_params
+from .params import RUNTIME_SETTABLE, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
 from .preserialized import PreSerialized
 from .record_sink import RecordSink
@@ -69,7 +69,7 @@ from .ticking import TickingNode
 __all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
 GROUP_DIAGNOSTICS = "diagnostics"          # the role of the group's diagnostics output (timer, not per tick)
-GROUP_RUNTIME_SETTABLE = frozenset({"drive", "force_limit", "displacement_limit"})   # as <muscle>.<key>
+GROUP_RUNTIME_SETTABLE = RUNTIME_SETTABLE       # as <muscle>.<key>: the single node's run-time keys
 
 
 class MuscleGroupNode(TickingNode, Node):
@@ -326,6 +326,7 @@ class MuscleGroupNode(TickingNode, Node):
                 self.get_logger().info(f"{core.names[i]}: drive -> {new.drive.value} (state carries over)")
             if (new.force_limit, new.displacement_limit) != (old.force_limit, old.displacement_limit):
                 core.request_limits(i, new.force_limit, new.displacement_limit, now)
+            core.stale_timeout_s[i] = new.stale_timeout_s      # a monitoring threshold: at once
         self.gparams = replace(self.gparams, muscles=tuple(
             replace(s, params=news[i]) if i in news else s for i, s in enumerate(self.gparams.muscles)))
         changes = {prm.name: prm.value for prm in params}
