@@ -46,8 +46,8 @@ def _run(single: MuscleCore, group: GroupCore, events: dict[int, list[tuple[str,
     for k in range(n):
         t = T0 + k * MS - 250_000
         for ch, v in ((Channel.EXTERNAL_FORCE, k / 10), (Channel.ACTIVATION, 1.0),
-                      (Channel.INSERTION_DISPLACEMENT, k * 1e-6 if k != 15 else float("nan"))):
-            # (sample 15 of x_0 is rejected: both cores repeat the last accepted value at its time)
+                      (Channel.INSERTION_DISPLACEMENT, k * 1e-6 if k != 36 else float("nan"))):
+            # (sample 36 of x_0, in displacement drive, is rejected: both cores repeat the last accepted value at its time)
             single.offer(ch, v, t, t)
             group.offer(ch, [v], t, t)
         for what, arg in events.get(k, []):
