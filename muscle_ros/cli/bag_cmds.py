@@ -101,19 +101,22 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     stop = StopRequest()
     try:
         opts = ReplayOptions(rate=ns.rate, loop=ns.loop, topics=tuple(ns.topics) if ns.topics else None,
-                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace)
+                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace,
+                             require_subscribers=ns.require_subscribers)
     except RecordingError as exc:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
     rclpy, node, _executor = _init_ros(ns, "muscle_ros_player")
     try:
-        stats = replay_bag(node, ns.bag, opts, should_stop=stop, log=lambda s: print(s, flush=True))
+        stats = replay_bag(node, ns.bag, opts, should_stop=stop, log=lambda s: print(s, flush=True),
+                           warn=lambda s: print(s, file=sys.stderr, flush=True))
     except RecordingError as exc:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
     finally:
         _close_ros(node)
-    out = {"published": stats.published, "loops": stats.loops, "clock_messages": stats.clock_messages,
+    out = {"published": stats.published, "unmatched": list(stats.unmatched), "loops": stats.loops,
+           "clock_messages": stats.clock_messages,
            "max_lateness_ms": round(stats.max_lateness_s * 1e3, 3), "wall_duration_s": round(stats.wall_duration_s, 3)}
     print(json.dumps(out), flush=True)
     return 0
@@ -160,6 +163,8 @@ def register(sub: Any) -> None:
                    help="wait up to S seconds for subscribers before starting (default 2)")
     p.add_argument("--namespace", default=None, metavar="NS",
                    help="publish the recorded node's topics under namespace NS instead (e.g. /arm2)")
+    p.add_argument("--require-subscribers", action="store_true",
+                   help="exit 2 (nothing replayed) when a topic has no subscriber after --wait")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("recover", help="rebuild a complete, indexed bag after a crash")

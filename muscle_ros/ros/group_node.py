@@ -51,8 +51,10 @@ from .group_params import (
     GroupParams,
     build_chains,
     group_defaults,
+    muscles_without_section,
     parse_group,
 )
+from .param_hints import PARAMS_FILES, muscle_defaults_note, params_file_note
 from .group_topics import PerMuscleTopics
 from .loop import runs_in_thread
 from .params import NodeParams, TopicScope, parse_params
@@ -85,6 +87,8 @@ class MuscleGroupNode(TickingNode, Node):
         for name, value in group_defaults().items():
             if not self.has_parameter(name) and name != "muscles":     # muscles has no default
                 self.declare_parameter(name, value, dyn)
+        if self.has_parameter("muscles"):     # else configure's error names the params file's sections
+            self._warn_unmatched_params_file()
         if self.configure_at_init:
             self.configure()
 
@@ -94,7 +98,7 @@ class MuscleGroupNode(TickingNode, Node):
         dyn = ParameterDescriptor(dynamic_typing=True)
         # (rclpy's annotation says values; it returns the Parameter objects)
         raw = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}  # type: ignore[union-attr]
-        self.gparams: GroupParams = parse_group(raw)                   # ParameterError -> exit 2
+        self.gparams: GroupParams = self._parse_group(raw)             # ParameterError -> exit 2
         g = self.gparams
         for s in g.muscles:                                            # every muscle's effective keys
             ros = s.params.as_ros()
@@ -176,6 +180,24 @@ class MuscleGroupNode(TickingNode, Node):
             f"loop {self.loop.kind.value}"
             + (", per-muscle topics" if g.per_muscle_topics else "")
             + (f", recording to {p.record}" if p.record else ""))
+
+    def _parse_group(self, raw: dict[str, Any]) -> GroupParams:
+        """parse_group; a missing ``muscles`` names the params files' sections when none is for
+        this node; muscles without entries of their own: one log line with the values they run on."""
+        try:
+            g = parse_group(raw)
+        except ParameterError as exc:
+            note = params_file_note(PARAMS_FILES.get(), self.get_fully_qualified_name())
+            if exc.name == "muscles" and exc.value is None and note:
+                raise ParameterError(exc.name, exc.value, f"{exc.allowed}; {note}") from None
+            raise
+        bare = muscles_without_section(raw, g.names)
+        if bare:
+            ros = g.node.as_ros()
+            joint_keys = ("joint", "moment_arm", "joint_ref")
+            shown = {k: ros[k] for k in PER_MUSCLE_KEYS if k not in joint_keys or ros["joint"]}
+            self.get_logger().info(muscle_defaults_note(bare, g.m, shown))
+        return g
 
     def _build_messages(self, names: list[str]) -> dict[str, PreSerialized]:
         """The per-tick messages, serialized once (each tick patches the stamp and the numbers in

@@ -28,7 +28,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from ..model import Chain, Drive, Solver
-from .errors import ParameterError
+from .errors import ParameterError, UnknownParameter
+from .param_hints import ROS_STANDARD, closest, is_ros_standard
 from .params import DEFAULTS, NodeParams, build_chain, parse_params
 
 __all__ = [
@@ -41,6 +42,7 @@ __all__ = [
     "build_chains",
     "drives",
     "group_defaults",
+    "muscles_without_section",
     "parse_group",
     "single",
     "solvers",
@@ -52,9 +54,6 @@ PER_MUSCLE_KEYS = ("form", "solver", "drive", "max_internal_force", "force_limit
 GROUP_ONLY_KEYS = ("muscles", "per_muscle_topics")
 GROUP_NODE_KEYS = tuple(k for k in DEFAULTS.as_ros() if k not in PER_MUSCLE_KEYS)   # one value per group
 GROUP_KEYS = tuple(DEFAULTS.as_ros()) + GROUP_ONLY_KEYS
-# parameters every rclpy node has (or may have) that are not ours
-ROS_STANDARD = frozenset({"use_sim_time", "start_type_description_service"})
-_ROS_PREFIXES = ("qos_overrides.",)
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -123,7 +122,7 @@ def parse_group(raw: Mapping[str, Any]) -> GroupParams:
     per: dict[str, dict[str, Any]] = {n: {} for n in names}
     per_muscle_topics = False
     for key, value in raw.items():
-        if key in ROS_STANDARD or key.startswith(_ROS_PREFIXES) or key == "muscles":
+        if is_ros_standard(key) or key == "muscles":
             continue
         if key == "per_muscle_topics":
             if not isinstance(value, bool):
@@ -132,16 +131,19 @@ def parse_group(raw: Mapping[str, Any]) -> GroupParams:
         elif "." in key:
             muscle, sub = key.split(".", 1)
             if muscle not in per:
-                raise ParameterError(key, value, f"a muscle of 'muscles' ({', '.join(names)}) "
-                                                 f"followed by .{'|.'.join(PER_MUSCLE_KEYS)}")
+                raise UnknownParameter(key, value, f"a muscle of 'muscles' ({', '.join(names)}) "
+                                                   f"followed by .{'|.'.join(PER_MUSCLE_KEYS)}",
+                                       tuple(f"{m}.{sub}" for m in closest(muscle, names)))
             if sub not in PER_MUSCLE_KEYS:
-                raise ParameterError(key, value, f"per-muscle keys {', '.join(PER_MUSCLE_KEYS)}")
+                group_key = " (a group-level key: one value for the whole group)" if sub in GROUP_KEYS else ""
+                raise UnknownParameter(key, value, f"per-muscle keys {', '.join(PER_MUSCLE_KEYS)}{group_key}",
+                                       tuple(f"{muscle}.{k}" for k in closest(sub, PER_MUSCLE_KEYS)))
             per[muscle][sub] = value
         elif key in DEFAULTS.as_ros():
             group_raw[key] = value
         else:
-            raise ParameterError(key, value, "a group parameter (" + ", ".join(GROUP_KEYS)
-                                 + ") or <muscle>.<key> with a muscle of 'muscles'")
+            raise UnknownParameter(key, value, "a group parameter (" + ", ".join(GROUP_KEYS)
+                                   + ") or <muscle>.<key> with a muscle of 'muscles'", closest(key, GROUP_KEYS))
     node = parse_params(group_raw)
     muscles = []
     for n in names:
@@ -151,6 +153,12 @@ def parse_group(raw: Mapping[str, Any]) -> GroupParams:
             raise _prefixed(exc, n) from None
         muscles.append(MuscleSpec(n, p))
     return GroupParams(node, tuple(muscles), per_muscle_topics)
+
+
+def muscles_without_section(raw: Mapping[str, Any], names: Sequence[str]) -> tuple[str, ...]:
+    """The muscles of ``names`` for which ``raw`` has no ``<muscle>.<key>`` entry (they run on the group values)."""
+    have = {key.split(".", 1)[0] for key in raw if "." in key}
+    return tuple(n for n in names if n not in have)
 
 
 def build_chains(g: GroupParams) -> tuple[Chain, ...]:

@@ -70,6 +70,7 @@ class MuscleNode(TickingNode, Node):
         dyn = ParameterDescriptor(dynamic_typing=True)
         for name, value in DEFAULTS.as_ros().items():
             self.declare_parameter(name, value, dyn)
+        self._check_given_parameters(DEFAULTS.as_ros())       # UnknownParameter -> exit 2
         if self.configure_at_init:
             self.configure()
 

@@ -39,6 +39,7 @@ class ReplayOptions:
     clock_hz: float | None = None
     wait_s: float = 2.0   # wait up to this long for every publisher to be matched before starting
     namespace: str | None = None   # publish the recorded node's namespace's topics under this one
+    require_subscribers: bool = False   # refuse (RecordingError) when a topic has no subscriber after wait_s
 
     def __post_init__(self) -> None:
         ns = self.namespace
@@ -60,6 +61,7 @@ class ReplayStats:
     clock_messages: int = 0
     max_lateness_s: float = 0.0
     wall_duration_s: float = 0.0
+    unmatched: tuple[str, ...] = ()     # topics (as published) that had no subscriber when replay started
 
 
 def default_topics(reader: BagReader) -> list[str]:
@@ -95,10 +97,14 @@ def target_names(reader: BagReader, topics: Sequence[str], namespace: str | None
 
 def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
                should_stop: Callable[[], bool] = lambda: False,
-               log: Callable[[str], None] | None = None) -> ReplayStats:
+               log: Callable[[str], None] | None = None,
+               warn: Callable[[str], None] | None = None) -> ReplayStats:
+    """Publish the bag; ``log`` / ``warn`` receive the progress and warning lines (default: the node's
+    logger).  Raises RecordingError (also: no subscriber with ``require_subscribers``)."""
     from rosgraph_msgs.msg import Clock
 
     say = log or (lambda s: node.get_logger().info(s))
+    warning = warn or (lambda s: node.get_logger().warning(s))
     reader = BagReader(bag)
     topics = list(options.topics) if options.topics else default_topics(reader)
     unknown = [t for t in topics if t not in reader.topics]
@@ -126,9 +132,19 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
             time.sleep(0.25)
             break
         time.sleep(0.02)
+    unmatched = tuple(names[t] for t, p in pubs.items() if p.get_subscription_count() == 0)
+    if unmatched and not should_stop():
+        import os
+
+        problem = (f"no subscriber on {', '.join(unmatched)} after waiting {options.wait_s:g} s "
+                   f"(ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0') or '0'}): is the node running, "
+                   "in this namespace (--namespace) and domain?")
+        if options.require_subscribers:
+            raise RecordingError(problem + " Nothing replayed (--require-subscribers).")
+        warning("WARNING: " + problem + " Replaying anyway; nothing may receive it.")
 
     messages = list(reader.messages(topics))
-    stats = ReplayStats(published={t: 0 for t in topics})
+    stats = ReplayStats(published={t: 0 for t in topics}, unmatched=unmatched)
     if not messages:
         say(f"{bag}: no messages on {topics}")
         return stats

@@ -18,6 +18,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..shutdown import SPIN_TIMEOUT_S, StopRequest
 from .errors import ContractError, ParameterError, RecordingUnavailable
+from .param_hints import PARAMS_FILES, params_files
 
 __all__ = ["EXIT_BAD_PARAM", "MANAGED_FLAG", "MAX_DOMAIN_ID", "domain_id_error", "managed_flag", "release_context",
            "run_node"]
@@ -45,6 +46,7 @@ def run_node(plain: NodeFactory, managed: NodeFactory, args: Sequence[str] | Non
         stop.restore()
         print(f"muscle_ros {label}: {bad_domain}", file=sys.stderr)
         return EXIT_BAD_PARAM
+    PARAMS_FILES.set(params_files(argv))      # for the nodes' params-file hints (param_hints)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node: Any = None
     executor: Any = None

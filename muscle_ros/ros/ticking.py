@@ -10,6 +10,7 @@ managed node (``managed``) calls ``start()`` / ``pause()`` on activate / deactiv
 from __future__ import annotations
 
 import gc
+import os
 import time
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -19,6 +20,7 @@ from rclpy.serialization import deserialize_message
 
 from .loop import executor_for, make_loop
 from .overload import OverloadReporter, startup_rate_check
+from .param_hints import PARAMS_FILES, params_file_note, unknown_parameter
 from .params import GcMode, LoopKind
 
 if TYPE_CHECKING:
@@ -26,9 +28,10 @@ if TYPE_CHECKING:
     from .params import NodeParams
     from .record_sink import RecordSink
 
-__all__ = ["MAX_TAKE", "TickingNode"]
+__all__ = ["GRAPH_CHECK_PERIOD_S", "MAX_TAKE", "TickingNode"]
 
 MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
+GRAPH_CHECK_PERIOD_S = 1.0    # how often the graph is searched for a second node of this name
 
 
 class TickingNode:
@@ -41,6 +44,8 @@ class TickingNode:
         diag_timer: Any
         recorder: RecordSink | None
         _overload: OverloadReporter
+        _same_name_seen: int
+        _wrong_types_logged: frozenset[tuple[str, str]]
 
         subs: list[Any]
         _sub_types: list[str]
@@ -49,6 +54,26 @@ class TickingNode:
         def get_logger(self) -> Any: ...
         def get_clock(self) -> Any: ...
         def get_parameter(self, name: str) -> Any: ...
+
+    def _check_given_parameters(self, known: Any) -> None:
+        """Refuse a parameter given on the command line or in a params file that this node does not
+        have (rclpy ignores undeclared overrides): UnknownParameter naming the closest known names.
+        Warn when a params file was given but none of its sections is for this node."""
+        node: Any = self                  # the host rclpy Node
+        # rclpy keeps every override addressed to this node (-p and params-file sections matching
+        # its name) in Node._parameter_overrides (rclpy/node.py, Node.__init__: humble .. rolling)
+        given = {name: prm.value for name, prm in getattr(node, "_parameter_overrides", {}).items()}
+        bad = unknown_parameter(given, known)
+        if bad is not None:
+            raise bad
+        self._warn_unmatched_params_file()
+
+    def _warn_unmatched_params_file(self) -> None:
+        """A warning when params files were given but none of their sections is for this node."""
+        node: Any = self                  # the host rclpy Node
+        note = params_file_note(PARAMS_FILES.get(), node.get_fully_qualified_name())
+        if note:
+            self.get_logger().warning(note + "; running on the parameters given with -p and the defaults")
 
     def _setup_loop(self, p: NodeParams) -> None:
         """End of configure: the tick loop, the overload reporter, the diagnostics timer, the
@@ -60,6 +85,9 @@ class TickingNode:
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = node.create_timer(1.0 / p.diagnostics_rate_hz, node._publish_diagnostics, clock=steady)
         node.add_on_set_parameters_callback(node._on_set_parameters)
+        self._same_name_seen = 1
+        self._wrong_types_logged: frozenset[tuple[str, str]] = frozenset()
+        self.name_timer = node.create_timer(GRAPH_CHECK_PERIOD_S, self._check_same_name, clock=steady)
         self.configured = True
         warning = startup_rate_check(p.rate_hz, node._tick_cost_ns())
         if warning:
@@ -97,16 +125,42 @@ class TickingNode:
                 cb(got[0], info["received_timestamp"] or time.time_ns(), info["publication_sequence_number"])
 
     def _wrong_type_publishers(self) -> int:
-        """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``)."""
+        """Publishers on our input topics whose type is not the subscription's (``subs``/``_sub_types``);
+        a new set of them is logged once (a warning naming topic, node and both types)."""
         node: Any = self                  # the host rclpy Node
-        n = 0
+        wrong: list[tuple[str, str, str]] = []
         for sub, typ in zip(self.subs, self._sub_types, strict=True):
             try:
                 infos = node.get_publishers_info_by_topic(sub.topic_name)
             except Exception:  # graph queries can fail during shutdown
                 return 0
-            n += sum(1 for i in infos if i.topic_type != typ)
-        return n
+            wrong += [(sub.topic_name, f"{i.node_namespace.rstrip('/')}/{i.node_name}", i.topic_type)
+                      for i in infos if i.topic_type != typ]
+        seen = frozenset((t, who) for t, who, _typ in wrong)
+        if seen - self._wrong_types_logged:
+            expected = dict(zip((s.topic_name for s in self.subs), self._sub_types, strict=True))
+            self.get_logger().warning(
+                "publisher of the wrong type on an input topic, its messages never arrive: "
+                + "; ".join(f"{t}: {who} publishes {typ}, this node takes {expected[t]}" for t, who, typ in wrong))
+        self._wrong_types_logged = seen
+        return len(wrong)
+
+    def _check_same_name(self) -> None:
+        """Warn (once per new count) when the graph holds more than one node with this node's fully
+        qualified name, as ``ros2 node list`` shows them: their topics, services and parameters collide."""
+        node: Any = self                  # the host rclpy Node
+        try:
+            graph = node.get_node_names_and_namespaces()
+        except Exception:  # graph queries can fail during shutdown
+            return
+        fqn = node.get_fully_qualified_name()
+        n = sum(1 for name, ns in graph if f"{ns.rstrip('/')}/{name}" == fqn)
+        if n > self._same_name_seen:
+            domain = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+            self.get_logger().warning(
+                f"{n} nodes named {fqn} in the graph (ROS_DOMAIN_ID={domain}): their topics, services and "
+                "parameters collide; give each its own name or namespace (-r __node:=NAME, -r __ns:=/NS)")
+        self._same_name_seen = max(n, 1)
 
     def _publish_diagnostics_array(self, topic: str, pub: Any, arr: Any) -> None:
         """Publish one DiagnosticArray on msgs_spec ``topic`` and record it."""
