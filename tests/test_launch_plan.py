@@ -44,6 +44,7 @@ def _write(tmp_path: Path, text: str) -> Path:
     ("a:\n  ros__parameters:\n    solver: rk4\n", "section 'a'.*'solver'.*des, ide"),
     ("a:\n  ros__parameters:\n    rate_hz: -1\n", "'rate_hz'"),
     ("a:\n  ros__parameters:\n    colour: red\n", "unknown parameter 'colour'"),
+    ("a:\n  ros__parameters:\n    sovler: ide\n", "unknown parameter 'sovler'; did you mean 'solver'"),
     ("a:\n  params: {}\n", "ros__parameters"),
     ("/x/*:\n  ros__parameters: {}\n", "wildcard"),
     ("a b:\n  ros__parameters: {}\n", "valid ROS name"),

@@ -26,6 +26,7 @@ from typing import Any, Mapping, Sequence, TextIO
 import yaml
 
 from .errors import LaunchError, ParameterError
+from .param_hints import closest
 from .params import DEFAULTS, parse_params
 
 __all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLES",
@@ -138,7 +139,9 @@ def plan_launch(params_file: str | Path, ros_args: Sequence[str] = (), one_proce
         effective = {**shared, **params}
         unknown = sorted(set(effective) - known)
         if unknown:
-            raise LaunchError(f"{path}: section {key!r}: unknown parameter {unknown[0]!r} "
+            near = closest(unknown[0], known)
+            hint = f"; did you mean {' or '.join(repr(n) for n in near)}?" if near else ""
+            raise LaunchError(f"{path}: section {key!r}: unknown parameter {unknown[0]!r}{hint} "
                               f"(allowed: {', '.join(sorted(known))})")
         try:
             parse_params({k: v for k, v in effective.items() if k != "use_sim_time"})
