@@ -63,11 +63,14 @@ def _cmd_record(ns: argparse.Namespace) -> int:
         print(f"muscle-ros record: {exc}", file=sys.stderr)
         return 2
     rclpy, node, executor = _init_ros(ns, "muscle_ros_recorder")
+    from ..ros.record_meta import ParameterFetch
     from ..ros.recorder import TopicRecorder
 
     code = 0
+    fetch = None
     try:
-        rec = TopicRecorder(node, writer, ns.topics)
+        fetch = ParameterFetch(node, writer, log=lambda s: print(s, flush=True))
+        rec = TopicRecorder(node, writer, ns.topics, on_topic=fetch.offer)
         print(f"recording {len(ns.topics)} topic(s) to {ns.output} ({_domain_note()}); Ctrl-C to stop", flush=True)
         t_end = time.monotonic() + ns.duration if ns.duration else None
         while not stop() and (t_end is None or time.monotonic() < t_end):
@@ -90,8 +93,29 @@ def _cmd_record(ns: argparse.Namespace) -> int:
         print(f"  {t} [{st.topics[t]}]: {n} messages")
     for t in st.waiting_for:
         print(f"  {t}: never appeared in the graph (nothing recorded)")
+    if fetch is not None:
+        print(_compare_note(fetch, st.topics), flush=True)
     print(f"bag: {ns.output}", flush=True)
     return code
+
+
+def _compare_note(fetch: Any, recorded: dict[str, str]) -> str:
+    """What ``muscle-ros compare`` can do with the bag just recorded."""
+    from ..recording.node_record import GroupRecord
+    from ..resim.needs import needed_topics
+
+    record = fetch.record
+    if record is None:
+        return ("compare: no muscle node publishes the recorded topics (or its parameters could not be "
+                "fetched), so the bag has no muscle_ros metadata; `muscle-ros compare` needs a muscle node's "
+                "recording")
+    missing = [t for t in needed_topics(record.node, record.parameters, isinstance(record, GroupRecord))[:1]
+               if t not in recorded]
+    if missing:
+        return (f"compare: the bag describes {record.node}, but `muscle-ros compare` needs {', '.join(missing)} "
+                f"(the inputs every tick used); record it too: muscle-ros record -o BAG "
+                f"{' '.join(sorted(set(recorded) | set(missing)))}")
+    return f"compare: ready (muscle-ros compare BAG re-simulates {record.node})"
 
 
 def _cmd_replay(ns: argparse.Namespace) -> int:

@@ -36,6 +36,7 @@ class MetaKey(StrEnum):
     RATE_HZ = "rate_hz"                            # JSON number (group)
     CONTRACT_SECTION = "contract_section"          # the msgs_spec section (group)
     CONTRACT_VERSION = "contract_version"          # msgs_spec version
+    SOURCE = "source"                              # who wrote the record when not the node (muscle-ros record)
 
 
 def _plain(record: Mapping[MetaKey, str]) -> dict[str, str]:

@@ -24,6 +24,7 @@ from ..recording.errors import RecordingError
 from ..recording.reader import BagReader
 from .core import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
 from .errors import CompareError
+from .needs import COMPARED_OUTPUTS, missing_applied_input, missing_metadata
 
 if TYPE_CHECKING:
     from ..model import Chain
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
 
 __all__ = ["BagSummary", "Comparison", "compare_bag", "load_comparison"]
 
-OUTPUTS = ("applied_input", "contractile_force", "origin_force", "surface_points")
+OUTPUTS = COMPARED_OUTPUTS
 QUANTITIES = ("p_kurcz", "f_origin", "x")
 Metrics = dict[str, float]          # max_abs, max_rel (core.metrics)
 
@@ -102,18 +103,18 @@ def _muscle_metadata(reader: BagReader, path: Path) -> dict[str, str]:
     """The bag's ``muscle_ros`` metadata record, which must be a single muscle's."""
     meta = reader.metadata.get("muscle_ros")
     if meta is None:
-        raise CompareError(f"{path}: no 'muscle_ros' metadata record; not a muscle node recording "
-                           f"(metadata records: {sorted(reader.metadata)})")
+        raise CompareError(missing_metadata(path, reader))
     if meta.get("kind") == "group":
         raise CompareError(f"{path}: a muscle group recording; use muscle_ros.resim.group")
     return meta
 
 
-def _output_topics(reader: BagReader, path: Path) -> dict[str, str | None]:
+def _output_topics(reader: BagReader, path: Path, meta: dict[str, str]) -> dict[str, str | None]:
     """The node's output topics in the bag by contract name (applied_input required)."""
     topics = {name: find_topic(reader, name) for name in OUTPUTS}
     if topics["applied_input"] is None:
-        raise CompareError(f"{path}: no applied_input topic; topics are {sorted(reader.topics)}")
+        raise CompareError(missing_applied_input(path, reader, meta.get("node", ""),
+                                                 json_field(meta, "parameters", path), group=False))
     return topics
 
 
@@ -172,7 +173,7 @@ def _load(path: Path) -> Comparison:
     chain: Chain = chain_from_dict(json_field(meta, "chain", path))
     params = json_field(meta, "parameters", path)
     rate_hz = float(params.get("rate_hz", 1000.0))
-    topics = _output_topics(reader, path)
+    topics = _output_topics(reader, path, meta)
     stamps, applied = _applied_rows(reader, str(topics["applied_input"]), path)
     recorded = _recorded_outputs(reader, topics, stamps, chain.n)
     rs = resimulate(chain, rate_hz, applied)

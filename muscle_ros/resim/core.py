@@ -182,11 +182,19 @@ def json_field(meta: dict[str, str], key: str, path: Path) -> Any:
 
 
 def stamp_values(reader: BagReader, topic: str | None, extract: Callable[[dict[str, Any]], Any]) -> dict[int, Any]:
-    """Decoded values of ``topic`` by publish time (the tick's stamp for the node's outputs)."""
+    """Decoded values of ``topic`` by the tick's stamp: the header stamp (every output of a tick
+    carries it), else the publish time (the node's own recording writes the stamp there too;
+    ``muscle-ros record`` writes the DDS source time, which differs between topics)."""
     if topic is None:
         return {}
     msgtype = reader.topics[topic].msgtype
-    return {m.publish_time: extract(decode_cdr(m.data, msgtype)) for m in reader.messages([topic])}
+    out = {}
+    for m in reader.messages([topic]):
+        d = decode_cdr(m.data, msgtype)
+        st = d.get("header", {}).get("stamp") if isinstance(d, dict) else None
+        key = int(st["sec"]) * 1_000_000_000 + int(st["nanosec"]) if st else m.publish_time
+        out[key] = extract(d)
+    return out
 
 
 def find_topic(reader: BagReader, suffix: str, what: str = "one muscle per bag expected") -> str | None:

@@ -28,6 +28,7 @@ from .bag import Metrics, finite_counts, solver_blocks, worst_static
 from .core import Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values, \
     static_segments
 from .errors import CompareError
+from .needs import missing_applied_input
 
 if TYPE_CHECKING:
     from ..model import Chain
@@ -155,7 +156,9 @@ def _setup(reader: BagReader, path: Path) -> _Setup:
 def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Tick stamps (ns, ascending) and every muscle's applied inputs (N x m x 5)."""
     if topic is None:
-        raise CompareError(f"{path}: no muscles/applied_input topic; topics are {sorted(reader.topics)}")
+        meta = reader.metadata.get(METADATA_NAME) or {}
+        raise CompareError(missing_applied_input(path, reader, meta.get(MetaKey.NODE, ""),
+                                                 json_field(meta, MetaKey.PARAMETERS, path), group=True))
     raw = stamp_values(reader, topic, lambda d: (d["name"], d["position"]))
     if not raw:
         raise CompareError(f"{path}: muscles/applied_input has no messages")

@@ -55,6 +55,7 @@ from .group_params import (
     parse_group,
 )
 from .param_hints import PARAMS_FILES, muscle_defaults_note, params_file_note
+from .record_meta import group_record
 from .group_topics import PerMuscleTopics
 from .loop import runs_in_thread
 from .params import NodeParams, TopicScope, parse_params
@@ -348,13 +349,7 @@ class MuscleGroupNode(TickingNode, Node):
 
     def _metadata(self) -> GroupRecord:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""
-        g = self.gparams
-        muscles = [{"name": s.name, "chain": c.to_dict(), "solver": s.params.solver.value,
-                    "drive": s.params.drive.value, "parameters": s.params.as_ros()}
-                   for s, c in zip(g.muscles, self.chains, strict=False)]
-        return GroupRecord(node=self.get_fully_qualified_name(), parameters=g.as_ros(), muscles=muscles,
-                           applied_columns=APPLIED_NAMES, rate_hz=g.node.rate_hz,
-                           contract_version=self.contract.version)
+        return group_record(self.get_fully_qualified_name(), self.gparams, self.chains, self.contract.version)
 
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:

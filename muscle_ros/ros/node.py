@@ -47,6 +47,7 @@ from .loop import runs_in_thread
 from .overload import LoopWindow, log_overload_line
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
+from .record_meta import node_record
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
 from .runner import run_node
@@ -341,9 +342,8 @@ class MuscleNode(TickingNode, Node):
         self._publish_diagnostics_array(DIAGNOSTICS, self.pubs[DIAGNOSTICS], arr)
 
     def _metadata(self) -> NodeRecord:
-        return NodeRecord(node=self.get_fully_qualified_name(), parameters=self.params.as_ros(),
-                          chain=self.chain.to_dict(), model=dict(self.core.stepper.description),
-                          contract_version=self.contract.version)
+        return node_record(self.get_fully_qualified_name(), self.params, self.chain,
+                           dict(self.core.stepper.description), self.contract.version)
 
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:

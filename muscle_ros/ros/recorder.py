@@ -32,7 +32,10 @@ class TopicRecorder:
     """Subscribes to ``topics`` as they appear in the graph and writes them to ``writer``."""
 
     def __init__(self, node: Any, writer: BagWriter, topics: Sequence[str],
-                 discovery_period_s: float = 0.2, log: Callable[[str], None] | None = None) -> None:
+                 discovery_period_s: float = 0.2, log: Callable[[str], None] | None = None,
+                 on_topic: Callable[[str], None] | None = None) -> None:
+        """``on_topic(topic)`` is called when a topic starts being recorded (and on every discovery
+        round for the topics recorded, so publishers that join later are seen)."""
         self.node = node
         self.writer = writer
         self._wanted = [self._resolve(t) for t in topics]
@@ -42,6 +45,7 @@ class TopicRecorder:
         self.received: dict[str, int] = {}
         self.error: RecordingError | None = None
         self._log = log or (lambda s: node.get_logger().info(s))
+        self._on_topic = on_topic
         self._timer = node.create_timer(discovery_period_s, self.discover)
         self.discover()
 
@@ -52,6 +56,9 @@ class TopicRecorder:
 
     def discover(self) -> None:
         self._downgrade_if_needed()
+        if self._on_topic is not None:
+            for topic in self._subs:
+                self._on_topic(topic)
         missing = [t for t in self._wanted if t not in self._subs]
         if not missing:
             return
