@@ -15,9 +15,36 @@ from .model.compare import FormComparison
 from .model.simulate import SimulationResult
 from .model.types import Drive
 
-__all__ = ["plot_simulation", "plot_static_errors", "mark_phases"]
+__all__ = ["plot_simulation", "plot_static_errors", "mark_phases", "Gaps"]
 
 _FLOOR = 1e-16
+
+
+class Gaps:
+    """Where a sampled series has no samples: a NaN is put between two samples further apart than
+    ``factor`` sample periods (``period``; default the median spacing), so a plotted line breaks
+    there instead of drawing a straight ramp through ticks that were skipped or not recorded.
+
+        g = Gaps(t, 1 / rate_hz)
+        ax.plot(g.t, g(y))            # y: (N,) or (N, k), rows at the times t
+    """
+
+    def __init__(self, t: np.ndarray, period: float | None = None, factor: float = 1.5) -> None:
+        t = np.asarray(t, dtype=float)
+        dt = np.diff(t)
+        p = float(period) if period else (float(np.median(dt)) if dt.size else 0.0)
+        self.after = np.flatnonzero(dt > factor * p) + 1 if dt.size and p > 0 else np.zeros(0, dtype=np.int64)
+        self.t = self(t)
+
+    @property
+    def count(self) -> int:
+        """How many gaps there are."""
+        return int(self.after.size)
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        """``y`` (rows at the sample times) with a NaN row at every gap."""
+        y = np.asarray(y, dtype=float)
+        return np.insert(y, self.after, np.nan, axis=0) if self.after.size else y
 
 
 def mark_phases(ax: "plt.Axes", t: np.ndarray, phase: np.ndarray, names: Sequence[str], label: bool) -> None:

@@ -37,7 +37,8 @@ def _joints(stamp: int, names, pos, vel=(), eff=()) -> bytes:
     return bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
 
 
-def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at=None):
+def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at=None, skip=()):
+    """``skip``: ticks the node skipped (no model step, nothing published; the stamps keep the grid)."""
     chain = form("M2_I_A1")
     st = make_stepper(chain, solver, RATE)
     w = BagWriter(path)
@@ -55,6 +56,8 @@ def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at
     x_start = 0.0
     for k in range(n_steps):
         t = k / RATE
+        if k in skip:
+            continue
         if reset_at is not None and k == reset_at:
             st.reset()
         if t < 0.8:   # eccentric then concentric in force drive
@@ -126,3 +129,46 @@ def test_compare_rejects_non_muscle_bag(tmp_path):
         compare_bag(bag)
     with pytest.raises(ValueError, match="does not exist"):
         compare_bag(tmp_path / "nope")
+
+
+def test_compare_plots_break_their_lines_at_skipped_ticks(tmp_path):
+    """355 skipped ticks while the muscle lengthens (force drive, eccentric phase): every line of the
+    plot has a NaN in the gap and no point inside it (no straight ramp through ticks that do not exist)."""
+    from muscle_ros.resim.plots import bag_comparison_figure
+
+    bag = tmp_path / "gap"
+    skipped = range(45, 400)
+    make_node_like_bag(bag, seconds=1.6, skip=skipped)
+    cmp = load_comparison(bag)
+    t_before, t_after = (skipped.start - 1) / RATE, skipped.stop / RATE       # the recorded ticks around it
+    fig = bag_comparison_figure(cmp)
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if len(ln.get_xdata()) > 100]
+    assert len(lines) == 2 * cmp.summary.n_points + 4 + 3, [ln.get_label() for ln in lines]   # x, forces, |DES-IDE|
+    for ln in lines:
+        x, y = np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float)
+        k = int(np.searchsorted(x[np.isfinite(x)], t_before + 1e-9))
+        assert np.isnan(x).sum() == 1 and np.isnan(y).sum() >= 1, ln.get_label()
+        gap = np.flatnonzero(np.isnan(x))[0]
+        assert x[gap - 1] == pytest.approx(t_before, abs=1e-9) and x[gap + 1] == pytest.approx(t_after, abs=1e-9)
+        assert np.isnan(y[gap]) and k == gap, ln.get_label()
+        inside = x[np.isfinite(x)]
+        assert not np.any((inside > t_before + 1e-9) & (inside < t_after - 1e-9)), ln.get_label()
+    p_des = next(ln for ln in lines if ln.get_label() == "P_kurcz DES")
+    assert "355" not in fig.axes[0].get_title() and "1 gaps" in fig.axes[0].get_title()
+    y = np.asarray(p_des.get_ydata(), float)
+    assert np.nanmax(np.abs(y)) < 25.0           # a 20 N muscle
+    png = tmp_path / "gap.png"
+    fig.savefig(png, dpi=110)
+    assert png.stat().st_size > 20_000
+
+
+def test_gaps_are_found_by_the_sample_period():
+    from muscle_ros.plots import Gaps
+
+    t = np.array([0.0, 0.001, 0.002, 0.010, 0.011])
+    g = Gaps(t, 0.001)
+    assert g.count == 1 and np.isnan(g.t[3]) and list(g.t[[0, 1, 2, 4, 5]]) == list(t)
+    y = np.arange(10.0).reshape(5, 2)
+    assert g(y).shape == (6, 2) and np.isnan(g(y)[3]).all()
+    assert Gaps(t[:3], 0.001).count == 0 and Gaps(t).count == 1      # median spacing by default
+    assert Gaps(np.array([0.0])).count == 0

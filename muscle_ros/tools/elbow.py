@@ -251,6 +251,13 @@ def _wait_fresh(received: Any, newer_than_ns: int, timeout_s: float = 10.0) -> N
         time.sleep(0.0005)
 
 
+def _tick_time_ns(d: Any, log_time: int) -> int:
+    """A decoded message's header stamp in ns, or ``log_time`` if it has none (or it is unset)."""
+    st = d.get("header", {}).get("stamp") if isinstance(d, dict) else None
+    ns = int(st["sec"]) * 1_000_000_000 + int(st["nanosec"]) if st else 0
+    return ns or log_time
+
+
 def plot_closed_loop(bag: Path, png: Path) -> Path:
     """Angle and target, activations, muscle tensions (−P_kurcz) and joint torques from the bag."""
     import matplotlib
@@ -259,6 +266,7 @@ def plot_closed_loop(bag: Path, png: Path) -> Path:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from ..plots import Gaps
     from ..recording import BagReader
     from ..recording.cdr_decode import decode_cdr
 
@@ -269,14 +277,20 @@ def plot_closed_loop(bag: Path, png: Path) -> Path:
         series.setdefault(m.topic, []).append((m.log_time, d))
     t0 = min(v[0][0] for v in series.values())
 
-    def ts(topic: str, f: Any) -> tuple[Any, Any]:
+    def ts(topic: str, f: Any, gaps: bool = True) -> tuple[Any, Any]:
+        """Time and values of ``topic``; ``gaps``: NaN where samples are missing (Gaps: > 1.5 median spacings)."""
         rows = series.get(topic, [])
-        return np.array([(t - t0) / 1e9 for t, _ in rows]), np.array([f(d) for _, d in rows])
+        # the header stamp where there is one (the tick's time on the node's grid), else the log time
+        t, y = np.array([(_tick_time_ns(d, t) - t0) / 1e9 for t, d in rows]), np.array([f(d) for _, d in rows])
+        if not gaps or len(t) < 2:
+            return t, y
+        g = Gaps(t)
+        return g.t, g(y)
 
     fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
     t, q = ts("/joint_states", lambda d: d["position"][0])
     ax[0].plot(t, q, label="elbow angle q")
-    t, qt = ts(f"{_NS}/target_angle", lambda d: d["data"])
+    t, qt = ts(f"{_NS}/target_angle", lambda d: d["data"], gaps=False)      # commands: a step plot
     ax[0].step(t, qt, where="post", label="target", ls="--")
     ax[0].set_ylabel("angle [rad]")
     ax[0].legend()
@@ -284,7 +298,7 @@ def plot_closed_loop(bag: Path, png: Path) -> Path:
     names = [str(n) for n in (state[0][1]["name"] if state else [])]
     for i, name in enumerate(names):
         colour = f"C{(0, 3, 2, 4)[i % 4]}"
-        t, a = ts(f"{_NS}/muscles/activation", lambda d, i=i: d["data"][i])
+        t, a = ts(f"{_NS}/muscles/activation", lambda d, i=i: d["data"][i], gaps=False)
         ax[1].step(t, a, where="post", color=colour, label=name)
         t, f = ts(f"{_NS}/muscles/state", lambda d, i=i: -d["effort"][i])
         ax[2].plot(t, f, color=colour, label=f"{name} tension F_t = −P_kurcz")
