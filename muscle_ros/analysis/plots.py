@@ -14,7 +14,7 @@ import numpy as np
 from ..model.simulate import SimulationResult
 from ..plots import mark_phases
 from .eigen import RatioRow, Table4
-from .precision import FormErrors, Variant
+from .precision import FormErrors, Variant, stable_percent
 from .study import StudyData
 from .transition import Transition
 
@@ -102,7 +102,8 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
             for mod in _MODS:
                 of_mod = by_model[model].get(mod)
                 vr = of_mod.variants.get(variant) if of_mod else None
-                vals.append(np.nan if vr is None else (top if vr.diverges else max(vr.max_error_percent, _FLOOR)))
+                vals.append(np.nan if vr is None else
+                            (top if vr.diverges else max(stable_percent(vr.max_error_percent, variant), _FLOOR)))
                 div.append(bool(vr and vr.diverges))
             xs = np.arange(len(_MODS)) + (k - 1) * width
             bars = ax.bar(xs, vals, width, color=f"C{[2, 0, 3][k]}", label=variant.label)
@@ -127,7 +128,8 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
     axes[-1, 0].set_xticks(np.arange(len(_MODS)), _MODS)
     fig.suptitle("Static error |DES − IDE|/|DES| [%], worst phase of the complex exertion\nred: the study's "
                  "statement (LARGE error / DIV = divergent / MIS = convergent, not coinciding); hatched 'div': our "
-                 "run diverges (bar drawn at 1e12)", fontsize=10)
+                 "run diverges (bar drawn at 1e12); bars at 1e-11 (ours) and 1e-5 (as written): float64 rounding "
+                 "below that bound", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.9))
     fig.savefig(path, dpi=100)
     plt.close(fig)

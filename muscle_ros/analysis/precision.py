@@ -28,7 +28,8 @@ from ..model.simulate import SimulationResult, simulate
 from ..model.types import Solver
 
 __all__ = ["Variant", "VariantResult", "FormErrors", "ClusterError", "ide_variant_stepper", "form_errors",
-           "all_form_errors", "cluster_root_error", "static_cancellation_percent"]
+           "all_form_errors", "cluster_root_error", "static_cancellation_percent", "ROUNDING_PERCENT",
+           "stable_percent", "stable_percent_text"]
 
 
 class Variant(str, Enum):
@@ -48,6 +49,33 @@ class Variant(str, Enum):
     def label(self) -> str:
         return {Variant.OURS: "50-digit, by parts (ours)", Variant.NAIVE: "50-digit, as written",
                 Variant.DOUBLE: "float64 roots/residues, as written (study)"}[self]
+
+
+#: A static error [%] below this bound is float64 rounding of the stepping, and its value depends on
+#: the BLAS kernel (OpenBLAS picks one per CPU at run time: OPENBLAS_CORETYPE=Haswell instead of the
+#: kernel chosen on the test machine's AMD EPYC moved M1_I_A1 "as written" from 7.5e-09 to 8.0e-08 %,
+#: "ours" of every form within 1e-13 … 2e-12 %, the worst "as written" from 1.6e-06 to 1.4e-06 %).  The
+#: report gives the bound for such a value, and the others to one significant digit (the float64-roots
+#: errors of M2 carry that rounding too: 4.3e-08 / 4.0e-08 % for M2_I_C2), so its bytes do not depend on
+#: the kernel; the measured values stay in the summary (``Reproduction.summary``).
+ROUNDING_PERCENT = {Variant.OURS: 1e-11, Variant.NAIVE: 1e-5, Variant.DOUBLE: 0.0}
+
+
+def stable_percent(value: float, variant: Variant) -> float:
+    """What the report shows of a static error: ROUNDING_PERCENT[variant] below it, else one significant digit."""
+    bound = ROUNDING_PERCENT[variant]
+    if abs(value) < bound:
+        return bound
+    return float(f"{abs(value):.0e}")
+
+
+def stable_percent_text(value: float, variant: Variant, diverges: bool = False) -> str:
+    """``stable_percent`` as text: 'diverges', '< 1e-11' (a rounding-level value) or '3e-10'."""
+    if diverges:
+        return "diverges"
+    if abs(value) < ROUNDING_PERCENT[variant]:
+        return f"< {ROUNDING_PERCENT[variant]:.0e}"
+    return f"{abs(value):.0e}"
 
 
 def ide_variant_stepper(chain: Chain, variant: Variant, rate_hz: float = 1000.0) -> Stepper:

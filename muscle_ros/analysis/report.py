@@ -19,7 +19,7 @@ from ..model.types import Solver
 from . import plots
 from .eigen import RatioRow, Table4, table_3, table_4
 from .precision import (ClusterError, FormErrors, Variant, all_form_errors, cluster_root_error,
-                        ide_variant_stepper, static_cancellation_percent)
+                        ide_variant_stepper, stable_percent_text, static_cancellation_percent)
 from .study import StudyData, load_study
 from .transition import TIMES, Transition, isometric_start
 
@@ -44,10 +44,6 @@ def _c(z: complex) -> str:
 
 def _e(v: float) -> str:
     return f"{v:.1e}"
-
-
-def _pct(v: float, diverges: bool = False) -> str:
-    return "diverges" if diverges else f"{abs(v):.1e}"
 
 
 def _runs(names: Sequence[str], scenario: str, rate_hz: float) -> list[tuple[str, SimulationResult, SimulationResult]]:
@@ -105,8 +101,8 @@ def _errors_md(errors: Sequence[FormErrors], study: StudyData) -> list[str]:
         model = "_".join(fe.form.split("_")[:2])
         outcome = study.outcomes[model].outcome(fe.form.split("_")[2]) if model in study.outcomes else ""
         o, nv, d = (fe.variants[v] for v in Variant)
-        lines.append(f"| {fe.form} | {outcome} | {_pct(o.max_error_percent, o.diverges)} | "
-                     f"{_pct(nv.max_error_percent, nv.diverges)} | {_pct(d.max_error_percent, d.diverges)} | "
+        cells = [stable_percent_text(r.max_error_percent, r.variant, r.diverges) for r in (o, nv, d)]
+        lines.append(f"| {fe.form} | {outcome} | {' | '.join(cells)} | "
                      f"{fe.static_stiffness:.6g} | {d.static_stiffness:.6g} |")
     return lines
 

@@ -10,13 +10,25 @@ from ..model.chain import form
 from ..model.des import des_eigenvalues
 from ..model.geometry import isometric_force
 from .eigen import RatioRow, Table4, mode_roots
-from .precision import ClusterError, FormErrors, Variant
+from .precision import ROUNDING_PERCENT, ClusterError, FormErrors, Variant, stable_percent_text
 from .study import StudyData
 from .transition import Transition
 
 __all__ = ["render"]
 
 _LARGE = 10.0       # [%] a "large" static error of the float64 derivation (or divergence)
+# LAPACK eigenvalues vs the symmetric mode roots: rounding (3e-12 or 4e-12 depending on the BLAS kernel)
+EIGEN_ROUNDING = 1e-11
+
+
+def _bound(value: float, bound: float) -> str:
+    """'< bound' for a rounding-level value (its digits depend on the BLAS kernel), else the value."""
+    return f"< {bound:.0e}" if abs(value) < bound else f"{value:.0e}"
+
+
+def _worst(worst: dict[str, float], variant: Variant) -> str:
+    """The worst static error of ``variant`` at the digits that do not depend on the BLAS kernel."""
+    return stable_percent_text(worst[variant.value], variant)
 
 
 def _fig(name: str, caption: str) -> list[str]:
@@ -72,7 +84,7 @@ def _table4_text(t4: Table4, study: StudyData) -> list[str]:
         f"{(t4.des.ours[~fast_d].real.max() - t4.des.ours[~fast_d].real.min()):.4f} and "
         f"{(t4.ide.ours[~fast_i].real.max() - t4.ide.ours[~fast_i].real.min()):.4f} s⁻¹. Our DES eigenvalues "
         "(LAPACK, float64, balanced) agree with the mode roots computed from the symmetric problem to "
-        f"{eig_vs_modes:.0e} relative; the IDE exponents are 50-digit roots.",
+        f"{_bound(eig_vs_modes, EIGEN_ROUNDING)} relative; the IDE exponents are 50-digit roots.",
         "",
         "**Where such values come from.** The last column takes the exact characteristic polynomial "
         "(det(M s² + L s + K) for the DES, det Z with x_0 clamped for the IDE; sympy, rationals), rounds its "
@@ -151,9 +163,10 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         "of each phase; the table gives the worst phase):",
         "",
         f"* **ours** — 50-digit roots and residues, x_0 memory kernel integrated by parts: worst "
-        f"{worst['ours']:.1e} % over {len(errors)} forms.",
+        f"{_worst(worst, Variant.OURS)} % over {len(errors)} forms.",
         f"* **50-digit, as written** — the same coefficients rounded to float64, the equation stepped as the study "
-        f"writes it (A_0 x_0 + Σ B_i ∫e^{{s_i(t−τ)}}x_0 dτ formed in float64): worst {worst['naive']:.1e} %. The "
+        f"writes it (A_0 x_0 + Σ B_i ∫e^{{s_i(t−τ)}}x_0 dτ formed in float64): worst "
+        f"{_worst(worst, Variant.NAIVE)} %. The "
         f"cancellation alone — the static stiffness A_0 − Σ B_i/s_i formed in float64 from those coefficients — is "
         f"off by at most {max(cancel.values()):.1e} % ({max(cancel, key=cancel.__getitem__)}); the rest of the "
         "as-written "
@@ -167,7 +180,8 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         d = row["double"]
         conv = d["max_error_percent_converging"]
         lo = d["min_error_percent_converging"]
-        rng = f"errors {lo:.1e} … {conv:.1e} % for the others" if conv is not None else "no converging form"
+        rng = (f"errors {stable_percent_text(lo, Variant.DOUBLE)} … {stable_percent_text(conv, Variant.DOUBLE)} % "
+               "for the others" if conv is not None else "no converging form")
         lines.append(f"  * {model}: {len(d['diverging'])} of {row['forms']} diverge ({_list(d['diverging'])}); {rng}; "
                      f"large (diverging or > {_LARGE:g} %): {len(large[model])} of {row['forms']}.")
     verdict = ("reproduces the study's *pattern* — M2 fine, every M3 form divergent or far off, M1 mixed —"
@@ -198,7 +212,13 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
     lines += [
         "",
         "The cure is the 50-digit roots and residues; integrating by parts then only takes the last float64 "
-        f"rounding out of the statics (worst {worst['naive']:.0e} % → {worst['ours']:.0e} %).",
+        f"rounding out of the statics (worst {_worst(worst, Variant.NAIVE)} % → {_worst(worst, Variant.OURS)} %).",
+        "",
+        f"Static errors below {ROUNDING_PERCENT[Variant.OURS]:.0e} % (ours) and "
+        f"{ROUNDING_PERCENT[Variant.NAIVE]:.0e} % "
+        "(as written) are float64 rounding of the stepping: their values change with the BLAS kernel (OpenBLAS "
+        "chooses one per CPU), so the report gives the bound; the other errors are given to one significant "
+        "digit, which holds across the kernels tried (`OPENBLAS_CORETYPE` Haswell, Sandybridge and the default).",
         "",
     ]
     return lines
@@ -227,7 +247,8 @@ def _m2_range(by_model: dict[str, Any]) -> str:
     vals = [by_model[m]["double"][k] for m in ("M2_I", "M2_II") if m in by_model
             for k in ("min_error_percent_converging", "max_error_percent_converging")]
     vals = [v for v in vals if v is not None]
-    return f"{min(vals):.0e} … {max(vals):.0e} %" if vals else "not run"
+    return (f"{stable_percent_text(min(vals), Variant.DOUBLE)} … {stable_percent_text(max(vals), Variant.DOUBLE)} %"
+            if vals else "not run")
 
 
 def _transition_text(trs: Sequence[Transition], trs_double: Sequence[Transition], study: StudyData) -> list[str]:
@@ -310,7 +331,8 @@ def render(*, t4: Table4, rows: Sequence[RatioRow], errors: Sequence[FormErrors]
         "geometry); the study's slow complex pairs are impossible for L = 0.1K and are rounding artefacts.",
         f"* **Table 3** — in range over the DES eigenvalues: {summary['table_3']['des_in_range']}/{len(rows)}; over "
         f"the IDE exponents: {summary['table_3']['ide_in_range']}/{len(rows)}.",
-        f"* **Figs 9–12** — our IDE agrees with the DES to {summary['static_errors']['worst_percent']['ours']:.0e} %; "
+        "* **Figs 9–12** — our IDE agrees with the DES to "
+        f"{_worst(summary['static_errors']['worst_percent'], Variant.OURS)} %; "
         + ("float64 roots/residues reproduce the study's pattern of failures (M2 fine, every M3 form divergent or "
            "far off, M1 mixed), not its form-by-form detail; "
            if all(_pattern(errors)[1]) else "float64 roots/residues only partly reproduce the study's pattern; ")

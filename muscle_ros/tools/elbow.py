@@ -251,7 +251,7 @@ def _wait_fresh(received: Any, newer_than_ns: int, timeout_s: float = 10.0) -> N
         time.sleep(0.0005)
 
 
-def _tick_time_ns(d: Any, log_time: int) -> int:
+def _tick_time_ns(d: Any, log_time: float) -> float:
     """A decoded message's header stamp in ns, or ``log_time`` if it has none (or it is unset)."""
     st = d.get("header", {}).get("stamp") if isinstance(d, dict) else None
     ns = int(st["sec"]) * 1_000_000_000 + int(st["nanosec"]) if st else 0
