@@ -14,7 +14,7 @@ import numpy as np
 from ..model.simulate import SimulationResult
 from ..plots import mark_phases
 from .eigen import RatioRow, Table4
-from .precision import FormErrors, Variant, stable_percent
+from .precision import FormErrors, Variant, is_rounding, stable_percent
 from .study import StudyData
 from .transition import Transition
 
@@ -98,20 +98,26 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
     for ax, model in zip(axes[:, 0], models, strict=True):
         outcome = study.outcomes.get(model)
         for k, variant in enumerate(Variant):
-            vals, div = [], []
+            vals, div, bound = [], [], []
             for mod in _MODS:
                 of_mod = by_model[model].get(mod)
                 vr = of_mod.variants.get(variant) if of_mod else None
                 vals.append(np.nan if vr is None else
-                            (top if vr.diverges else max(stable_percent(vr.max_error_percent, variant), _FLOOR)))
+                            (top if vr.diverges else max(stable_percent(vr.max_error_percent, variant, model), _FLOOR)))
                 div.append(bool(vr and vr.diverges))
+                bound.append(bool(vr and not vr.diverges and is_rounding(vr.max_error_percent, variant, model)))
             xs = np.arange(len(_MODS)) + (k - 1) * width
-            bars = ax.bar(xs, vals, width, color=f"C{[2, 0, 3][k]}", label=variant.label)
-            for b, d in zip(bars, div, strict=True):
+            colour = f"C{[2, 0, 3][k]}"
+            bars = ax.bar(xs, vals, width, color=colour, label=variant.label)
+            for b, d, at_bound in zip(bars, div, bound, strict=True):
                 if d:
                     b.set_hatch("//")
                     ax.text(b.get_x() + width / 2, 1e8, "div", rotation=90, ha="center", va="center", fontsize=7,
                             color="white")
+                elif at_bound:               # an upper bound, not a value: drawn hollow
+                    b.set_facecolor("white")
+                    b.set_edgecolor(colour)
+                    b.set_hatch("..")
         if outcome is not None:
             for i, mod in enumerate(_MODS):
                 label = outcome.outcome(mod)
@@ -124,13 +130,13 @@ def plot_static_errors(errors: Sequence[FormErrors], study: StudyData, path: Pat
         ax.set_ylabel(f"{model}\nmax |err| [%]")
         ax.grid(True, axis="y", alpha=0.3)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=9, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 0.935))
+    fig.legend(handles, labels, fontsize=9, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 0.925))
     axes[-1, 0].set_xticks(np.arange(len(_MODS)), _MODS)
     fig.suptitle("Static error |DES − IDE|/|DES| [%], worst phase of the complex exertion\nred: the study's "
                  "statement (LARGE error / DIV = divergent / MIS = convergent, not coinciding); hatched 'div': our "
-                 "run diverges (bar drawn at 1e12); bars at 1e-11 (ours) and 1e-5 (as written): float64 rounding "
-                 "below that bound", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.9))
+                 "run diverges (bar drawn at 1e12)\nhollow dotted bars: upper bounds — the value is float64 "
+                 "rounding below it and depends on the BLAS kernel", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.89))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

@@ -29,7 +29,7 @@ from ..model.types import Solver
 
 __all__ = ["Variant", "VariantResult", "FormErrors", "ClusterError", "ide_variant_stepper", "form_errors",
            "all_form_errors", "cluster_root_error", "static_cancellation_percent", "ROUNDING_PERCENT",
-           "stable_percent", "stable_percent_text"]
+           "is_rounding", "rounding_percent", "stable_percent", "stable_percent_text"]
 
 
 class Variant(str, Enum):
@@ -51,31 +51,46 @@ class Variant(str, Enum):
                 Variant.DOUBLE: "float64 roots/residues, as written (study)"}[self]
 
 
-#: A static error [%] below this bound is float64 rounding of the stepping, and its value depends on
-#: the BLAS kernel (OpenBLAS picks one per CPU at run time: OPENBLAS_CORETYPE=Haswell instead of the
-#: kernel chosen on the test machine's AMD EPYC moved M1_I_A1 "as written" from 7.5e-09 to 8.0e-08 %,
-#: "ours" of every form within 1e-13 … 2e-12 %, the worst "as written" from 1.6e-06 to 1.4e-06 %).  The
-#: report gives the bound for such a value, and the others to one significant digit (the float64-roots
-#: errors of M2 carry that rounding too: 4.3e-08 / 4.0e-08 % for M2_I_C2), so its bytes do not depend on
-#: the kernel; the measured values stay in the summary (``Reproduction.summary``).
-ROUNDING_PERCENT = {Variant.OURS: 1e-11, Variant.NAIVE: 1e-5, Variant.DOUBLE: 0.0}
+#: A static error [%] below its bound is float64 rounding of the stepping, and its value depends on the
+#: BLAS kernel (OpenBLAS picks one per CPU at run time: OPENBLAS_CORETYPE=Haswell instead of the kernel
+#: chosen on the test machine's AMD EPYC moved M1_I_A1 "as written" from 7.5e-09 to 8.0e-08 %, "ours" of
+#: every form within 1e-13 … 2e-12 %, the worst "as written" from 1.6e-06 to 1.4e-06 %).  The report gives
+#: the bound for such a value and the others to one significant digit (the float64-roots errors of M2
+#: carry some of that rounding too: 4.3e-08 / 4.0e-08 % for M2_I_C2), so its bytes do not depend on the
+#: kernel; the measured values stay in ``Reproduction.summary``.  "As written" is bounded per model
+#: (the largest value seen over three kernels: M1 1.7e-07, M2 1.3e-08, M3 1.6e-06 %, each ~6x below).
+ROUNDING_PERCENT = {Variant.OURS: 1e-11, Variant.NAIVE: 1e-5, Variant.DOUBLE: 0.0}     # over all forms
+_NAIVE_BY_MODEL = {"M1": 1e-6, "M2": 1e-7, "M3": 1e-5}
 
 
-def stable_percent(value: float, variant: Variant) -> float:
-    """What the report shows of a static error: ROUNDING_PERCENT[variant] below it, else one significant digit."""
-    bound = ROUNDING_PERCENT[variant]
+def rounding_percent(variant: Variant, form_name: str = "") -> float:
+    """The rounding bound of ``variant``'s static error for ``form_name`` ('' = any form)."""
+    if variant is Variant.NAIVE and form_name:
+        return _NAIVE_BY_MODEL.get(form_name.split("_")[0], ROUNDING_PERCENT[variant])
+    return ROUNDING_PERCENT[variant]
+
+
+def stable_percent(value: float, variant: Variant, form_name: str = "") -> float:
+    """What the report shows of a static error: its rounding bound below it, else one significant digit."""
+    bound = rounding_percent(variant, form_name)
     if abs(value) < bound:
         return bound
     return float(f"{abs(value):.0e}")
 
 
-def stable_percent_text(value: float, variant: Variant, diverges: bool = False) -> str:
+def stable_percent_text(value: float, variant: Variant, diverges: bool = False, form_name: str = "") -> str:
     """``stable_percent`` as text: 'diverges', '< 1e-11' (a rounding-level value) or '3e-10'."""
     if diverges:
         return "diverges"
-    if abs(value) < ROUNDING_PERCENT[variant]:
-        return f"< {ROUNDING_PERCENT[variant]:.0e}"
+    bound = rounding_percent(variant, form_name)
+    if abs(value) < bound:
+        return f"< {bound:.0e}"
     return f"{abs(value):.0e}"
+
+
+def is_rounding(value: float, variant: Variant, form_name: str = "") -> bool:
+    """Whether ``value`` is below its rounding bound (the report shows the bound)."""
+    return abs(value) < rounding_percent(variant, form_name)
 
 
 def ide_variant_stepper(chain: Chain, variant: Variant, rate_hz: float = 1000.0) -> Stepper:

@@ -19,11 +19,12 @@ from ..model.types import Solver
 from . import plots
 from .eigen import RatioRow, Table4, table_3, table_4
 from .precision import (ClusterError, FormErrors, Variant, all_form_errors, cluster_root_error,
-                        ide_variant_stepper, stable_percent_text, static_cancellation_percent)
+                        ROUNDING_PERCENT, ide_variant_stepper, stable_percent, stable_percent_text,
+                        static_cancellation_percent)
 from .study import StudyData, load_study
 from .transition import TIMES, Transition, isometric_start
 
-__all__ = ["Reproduction", "reproduce", "FIGURE_DIR_NAME"]
+__all__ = ["Reproduction", "reproduce", "FIGURE_DIR_NAME", "SUMMARY_DIGITS", "stable_summary"]
 
 FIGURE_DIR_NAME = "reproduction"
 _A1 = ("M1_I_A1", "M2_I_A1", "M3_I_A1", "M1_II_A1", "M2_II_A1", "M3_II_A1")
@@ -101,7 +102,7 @@ def _errors_md(errors: Sequence[FormErrors], study: StudyData) -> list[str]:
         model = "_".join(fe.form.split("_")[:2])
         outcome = study.outcomes[model].outcome(fe.form.split("_")[2]) if model in study.outcomes else ""
         o, nv, d = (fe.variants[v] for v in Variant)
-        cells = [stable_percent_text(r.max_error_percent, r.variant, r.diverges) for r in (o, nv, d)]
+        cells = [stable_percent_text(r.max_error_percent, r.variant, r.diverges, fe.form) for r in (o, nv, d)]
         lines.append(f"| {fe.form} | {outcome} | {' | '.join(cells)} | "
                      f"{fe.static_stiffness:.6g} | {d.static_stiffness:.6g} |")
     return lines
@@ -164,8 +165,37 @@ def reproduce(out_dir: str | Path, names: Sequence[str] | None = None, rate_hz: 
     md = _markdown(t4, rows, errors, cancel, clusters, trs, trs_double, study, summary, names, rate_hz, iso, step)
     report = out / "reproduction.md"
     report.write_text(md)
-    (figdir / "summary.json").write_text(json.dumps(summary, indent=2))
+    (figdir / "summary.json").write_text(json.dumps(stable_summary(summary), indent=2))
     return Reproduction(report, tuple(figs), summary)
+
+
+SUMMARY_DIGITS = 6      # significant digits of summary.json's numbers (the last ones depend on the BLAS kernel)
+
+
+def stable_summary(summary: dict[str, Any]) -> dict[str, Any]:
+    """The summary as docs/reproduction/summary.json holds it: static errors as the report gives them
+    (precision.stable_percent: the bound for a rounding-level value, else one significant digit), every
+    other number to SUMMARY_DIGITS significant digits, so the file's bytes do not depend on the BLAS kernel."""
+    def digits(x: Any) -> Any:
+        if isinstance(x, bool) or not isinstance(x, float):
+            return [digits(v) for v in x] if isinstance(x, list) else (
+                {k: digits(v) for k, v in x.items()} if isinstance(x, dict) else x)
+        return float(f"{x:.{SUMMARY_DIGITS}g}")
+
+    out = digits(summary)
+    errors = out["static_errors"]
+    raw = summary["static_errors"]
+    for v in Variant:
+        errors["worst_percent"][v.value] = stable_percent(raw["worst_percent"][v.value], v)
+        for model, row in raw["by_model"].items():
+            for key in ("max_error_percent_converging", "min_error_percent_converging"):
+                if row[v.value][key] is not None:
+                    errors["by_model"][model][v.value][key] = stable_percent(row[v.value][key], v, model)
+    out["note"] = (f"static errors of ours / as written below {ROUNDING_PERCENT[Variant.OURS]:g} / "
+                   f"{ROUNDING_PERCENT[Variant.NAIVE]:g} % (M1 1e-06, M2 1e-07) are given as that bound (float64 "
+                   "rounding), the "
+                   f"others to one significant digit; all other numbers to {SUMMARY_DIGITS} significant digits")
+    return out
 
 
 def _summary(t4: Table4, rows: Sequence[RatioRow], errors: Sequence[FormErrors], cancel: dict[str, float],

@@ -10,7 +10,7 @@ from ..model.chain import form
 from ..model.des import des_eigenvalues
 from ..model.geometry import isometric_force
 from .eigen import RatioRow, Table4, mode_roots
-from .precision import ROUNDING_PERCENT, ClusterError, FormErrors, Variant, stable_percent_text
+from .precision import ROUNDING_PERCENT, ClusterError, FormErrors, Variant, rounding_percent, stable_percent_text
 from .study import StudyData
 from .transition import Transition
 
@@ -215,7 +215,8 @@ def _errors_text(errors: Sequence[FormErrors], summary: dict[str, Any], clusters
         f"rounding out of the statics (worst {_worst(worst, Variant.NAIVE)} % → {_worst(worst, Variant.OURS)} %).",
         "",
         f"Static errors below {ROUNDING_PERCENT[Variant.OURS]:.0e} % (ours) and "
-        f"{ROUNDING_PERCENT[Variant.NAIVE]:.0e} % "
+        f"{rounding_percent(Variant.NAIVE, 'M1')}, {rounding_percent(Variant.NAIVE, 'M2')}, "
+        f"{rounding_percent(Variant.NAIVE, 'M3')} % for M1, M2, M3 "
         "(as written) are float64 rounding of the stepping: their values change with the BLAS kernel (OpenBLAS "
         "chooses one per CPU), so the report gives the bound; the other errors are given to one significant "
         "digit, which holds across the kernels tried (`OPENBLAS_CORETYPE` Haswell, Sandybridge and the default).",
