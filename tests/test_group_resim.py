@@ -96,3 +96,41 @@ def test_group_bag_errors_name_the_problem(tmp_path, capsys):
         compare_bag(_group_bag(tmp_path / "empty", ["a"], with_applied=False))
     assert main(["compare", str(tmp_path / "bad_layout")]) == 2
     assert "applied_input_layout" in capsys.readouterr().err
+
+
+def test_group_plot_breaks_its_lines_at_skipped_ticks(tmp_path):
+    """80 ticks skipped by the group (stamps jump, steps consecutive): every line of the group plot has
+    a NaN between the ticks around the gap and no point inside it."""
+    import json
+
+    from muscle_ros.recording import BagWriter
+    from muscle_ros.resim.group import load_group_comparison
+    from muscle_ros.resim.plots import group_comparison_figure
+    from test_recording_compare import _joints
+
+    ch = form("M1_I_A1")
+    path = tmp_path / "gap"
+    w = BagWriter(path)
+    w.add_topic("/g/muscles/applied_input", "sensor_msgs/msg/JointState")
+    cols = ["external_force", "activation", "insertion_displacement", "drive", "step"]
+    w.add_metadata("muscle_ros", {
+        "node": "/g/muscles", "kind": "group", "rate_hz": "1000.0",
+        "muscles": json.dumps([{"name": "a", "chain": ch.to_dict(), "solver": "des", "drive": "force"}]),
+        "applied_input_layout": json.dumps({"rows": ["a"], "columns": cols})})
+    t0, step = 1_700_000_000_000_000_000, 0
+    for k in range(300):
+        if 100 <= k < 180:
+            continue                          # skipped ticks: nothing published, the model does not step
+        step += 1
+        t = t0 + k * 10**6
+        w.write("/g/muscles/applied_input", _joints(t, [f"a/{f}" for f in cols], [5.0, 0.5, 0.0, 0.0, step]), t, t)
+    w.close()
+    fig = group_comparison_figure(load_group_comparison(path))
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if len(ln.get_xdata()) > 100]
+    assert len(lines) == 3
+    for ln in lines:
+        x = np.asarray(ln.get_xdata(), float)
+        gap = np.flatnonzero(np.isnan(x))
+        assert len(gap) == 1 and np.isnan(np.asarray(ln.get_ydata(), float)[gap[0]])
+        assert x[gap[0] - 1] == pytest.approx(0.099) and x[gap[0] + 1] == pytest.approx(0.180)
+    assert "1 gaps" in fig.axes[0].get_title()
