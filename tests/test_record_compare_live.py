@@ -67,6 +67,8 @@ def test_record_then_compare_on_a_live_node_and_group(ros, domain_id, tmp_path):
     assert "muscle group /rg/muscles: its parameters are in the bag's muscle_ros metadata" in results["group"].stdout
     assert "compare: ready" in results["single"].stdout and "compare: ready" in results["group"].stdout
     assert "needs /rc/applied_input" in results["no_applied"].stdout, results["no_applied"].stdout
+    assert "note: `muscle-ros compare` also needs /rc/applied_input" in results["no_applied"].stdout
+    assert "note:" not in results["single"].stdout and "note:" not in results["group"].stdout
     meta = BagReader(bags["single"]).metadata["muscle_ros"]
     assert json.loads(meta["parameters"])["solver"] == "ide" and json.loads(meta["chain"])["name"] == "M1_I_A1"
     assert meta["node"] == "/rc/muscle" and "muscle-ros record" in meta["source"]

@@ -69,7 +69,8 @@ def _cmd_record(ns: argparse.Namespace) -> int:
     code = 0
     fetch = None
     try:
-        fetch = ParameterFetch(node, writer, log=lambda s: print(s, flush=True))
+        fetch = ParameterFetch(node, writer, log=lambda s: print(s, flush=True),
+                               wanted=[node.resolve_topic_name(t) for t in ns.topics if t])
         rec = TopicRecorder(node, writer, ns.topics, on_topic=fetch.offer)
         print(f"recording {len(ns.topics)} topic(s) to {ns.output} ({_domain_note()}); Ctrl-C to stop", flush=True)
         t_end = time.monotonic() + ns.duration if ns.duration else None
@@ -102,7 +103,7 @@ def _cmd_record(ns: argparse.Namespace) -> int:
 def _compare_note(fetch: Any, recorded: dict[str, str]) -> str:
     """What ``muscle-ros compare`` can do with the bag just recorded."""
     from ..recording.node_record import GroupRecord
-    from ..resim.needs import needed_topics
+    from ..recording.needs import needed_topics
 
     record = fetch.record
     if record is None:

@@ -24,7 +24,7 @@ from ..recording.errors import RecordingError
 from ..recording.reader import BagReader
 from .core import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
 from .errors import CompareError
-from .needs import COMPARED_OUTPUTS, missing_applied_input, missing_metadata
+from ..recording.needs import COMPARED_OUTPUTS, missing_applied_input, missing_metadata
 
 if TYPE_CHECKING:
     from ..model import Chain

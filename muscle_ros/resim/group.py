@@ -28,7 +28,7 @@ from .bag import Metrics, finite_counts, solver_blocks, worst_static
 from .core import Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values, \
     static_segments
 from .errors import CompareError
-from .needs import missing_applied_input
+from ..recording.needs import missing_applied_input
 
 if TYPE_CHECKING:
     from ..model import Chain

@@ -19,6 +19,7 @@ from typing import Any
 from ..model import Chain, make_stepper
 from ..recording import BagWriter
 from ..recording.node_record import METADATA_NAME, GroupRecord, MetaKey, NodeRecord
+from ..recording.needs import needed_topics
 from .contract import APPLIED_NAMES, load_contract, load_group_contract
 from .errors import ParameterError
 from .group_params import GroupParams, build_chains, parse_group
@@ -71,8 +72,11 @@ class _Ask:
 class ParameterFetch:
     """Fetches the parameters of the muscle node behind the recorded topics; writes its record."""
 
-    def __init__(self, node: Any, writer: BagWriter, log: Callable[[str], None], period_s: float = 0.1) -> None:
+    def __init__(self, node: Any, writer: BagWriter, log: Callable[[str], None], period_s: float = 0.1,
+                 wanted: Sequence[str] = ()) -> None:
+        """``wanted``: the topics being recorded (resolved), to say at once when compare's applied_input is not."""
         self.node = node
+        self.wanted = tuple(wanted)
         self.writer = writer
         self._log = log
         self._asks: dict[str, _Ask] = {}
@@ -142,6 +146,10 @@ class ParameterFetch:
         self.record = record
         kind = "muscle group" if isinstance(record, GroupRecord) else "muscle node"
         self._log(f"{kind} {ask.fqn}: its parameters are in the bag's muscle_ros metadata")
+        applied = needed_topics(record.node, record.parameters, isinstance(record, GroupRecord))[0]
+        if self.wanted and applied not in self.wanted:
+            self._log(f"note: `muscle-ros compare` also needs {applied} (the inputs every tick used), which is not "
+                      "among the recorded topics; add it to re-simulate this bag")
 
     def close(self) -> None:
         self._timer.cancel()

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..recording.reader import BagReader
+from .reader import BagReader
 
 __all__ = ["COMPARED_OUTPUTS", "GROUP_COMPARED_OUTPUTS", "needed_topics", "missing_applied_input",
            "missing_metadata"]
