@@ -63,11 +63,15 @@ def _cmd_record(ns: argparse.Namespace) -> int:
         print(f"muscle-ros record: {exc}", file=sys.stderr)
         return 2
     rclpy, node, executor = _init_ros(ns, "muscle_ros_recorder")
+    from ..ros.record_meta import ParameterFetch
     from ..ros.recorder import TopicRecorder
 
     code = 0
+    fetch = None
     try:
-        rec = TopicRecorder(node, writer, ns.topics)
+        fetch = ParameterFetch(node, writer, log=lambda s: print(s, flush=True),
+                               wanted=[node.resolve_topic_name(t) for t in ns.topics if t])
+        rec = TopicRecorder(node, writer, ns.topics, on_topic=fetch.offer)
         print(f"recording {len(ns.topics)} topic(s) to {ns.output} ({_domain_note()}); Ctrl-C to stop", flush=True)
         t_end = time.monotonic() + ns.duration if ns.duration else None
         while not stop() and (t_end is None or time.monotonic() < t_end):
@@ -90,8 +94,29 @@ def _cmd_record(ns: argparse.Namespace) -> int:
         print(f"  {t} [{st.topics[t]}]: {n} messages")
     for t in st.waiting_for:
         print(f"  {t}: never appeared in the graph (nothing recorded)")
+    if fetch is not None:
+        print(_compare_note(fetch, st.topics), flush=True)
     print(f"bag: {ns.output}", flush=True)
     return code
+
+
+def _compare_note(fetch: Any, recorded: dict[str, str]) -> str:
+    """What ``muscle-ros compare`` can do with the bag just recorded."""
+    from ..recording.node_record import GroupRecord
+    from ..recording.needs import needed_topics
+
+    record = fetch.record
+    if record is None:
+        return ("compare: no muscle node publishes the recorded topics (or its parameters could not be "
+                "fetched), so the bag has no muscle_ros metadata; `muscle-ros compare` needs a muscle node's "
+                "recording")
+    missing = [t for t in needed_topics(record.node, record.parameters, isinstance(record, GroupRecord))[:1]
+               if t not in recorded]
+    if missing:
+        return (f"compare: the bag describes {record.node}, but `muscle-ros compare` needs {', '.join(missing)} "
+                f"(the inputs every tick used); record it too: muscle-ros record -o BAG "
+                f"{' '.join(sorted(set(recorded) | set(missing)))}")
+    return f"compare: ready (muscle-ros compare BAG re-simulates {record.node})"
 
 
 def _cmd_replay(ns: argparse.Namespace) -> int:
@@ -101,19 +126,22 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     stop = StopRequest()
     try:
         opts = ReplayOptions(rate=ns.rate, loop=ns.loop, topics=tuple(ns.topics) if ns.topics else None,
-                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace, events=not ns.no_events)
+                             clock_hz=ns.clock, wait_s=ns.wait, namespace=ns.namespace, events=not ns.no_events,
+                             require_subscribers=ns.require_subscribers)
     except RecordingError as exc:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
     rclpy, node, _executor = _init_ros(ns, "muscle_ros_player")
     try:
-        stats = replay_bag(node, ns.bag, opts, should_stop=stop, log=lambda s: print(s, flush=True))
+        stats = replay_bag(node, ns.bag, opts, should_stop=stop, log=lambda s: print(s, flush=True),
+                           warn=lambda s: print(s, file=sys.stderr, flush=True))
     except RecordingError as exc:
         print(f"muscle-ros replay: {exc}", file=sys.stderr)
         return 2
     finally:
         _close_ros(node)
-    out = {"published": stats.published, "events": stats.events, "loops": stats.loops,
+    out = {"published": stats.published, "unmatched": list(stats.unmatched), "events": stats.events,
+           "loops": stats.loops,
            "clock_messages": stats.clock_messages,
            "max_lateness_ms": round(stats.max_lateness_s * 1e3, 3), "wall_duration_s": round(stats.wall_duration_s, 3)}
     print(json.dumps(out), flush=True)
@@ -164,6 +192,8 @@ def register(sub: Any) -> None:
     p.add_argument("--no-events", action="store_true",
                    help="do not re-issue the recorded resets and parameter changes (default: they are, "
                         "at their recorded times, with the default topics)")
+    p.add_argument("--require-subscribers", action="store_true",
+                   help="exit 2 (nothing replayed) when a topic has no subscriber after --wait")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("recover", help="rebuild a complete, indexed bag after a crash")

@@ -47,6 +47,7 @@ from .errors import ContractError, ParameterError
 from .loop import runs_in_thread
 from .polled import PolledGroup
 from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
+from .record_meta import node_record
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
 from .runner import run_node
@@ -70,6 +71,7 @@ class MuscleNode(TickingNode, Node):
         dyn = ParameterDescriptor(dynamic_typing=True)
         for name, value in DEFAULTS.as_ros().items():
             self.declare_parameter(name, value, dyn)
+        self._check_given_parameters(DEFAULTS.as_ros())       # UnknownParameter -> exit 2
         if self.configure_at_init:
             self.configure()
 
@@ -371,9 +373,8 @@ class MuscleNode(TickingNode, Node):
         return DIAGNOSTICS, self.pubs[DIAGNOSTICS]
 
     def _metadata(self) -> NodeRecord:
-        return NodeRecord(node=self.get_fully_qualified_name(), parameters=self.params.as_ros(),
-                          chain=self.chain.to_dict(), model=dict(self.core.stepper.description),
-                          contract_version=self.contract.version)
+        return node_record(self.get_fully_qualified_name(), self.params, self.chain,
+                           dict(self.core.stepper.description), self.contract.version)
 
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:
