@@ -22,7 +22,8 @@ import numpy as np
 
 from ..recording.errors import RecordingError
 from ..recording.reader import BagReader
-from .core import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
+from .core import Metrics, clean, finite_counts, find_topic, json_field, resimulate, solver_blocks, \
+    stamp_values, static_segments, worst_static
 from .errors import CompareError
 from ..recording.needs import COMPARED_OUTPUTS, missing_applied_input, missing_metadata
 
@@ -34,7 +35,6 @@ __all__ = ["BagSummary", "Comparison", "Recording", "compare_bag", "load_compari
 
 OUTPUTS = COMPARED_OUTPUTS
 QUANTITIES = ("p_kurcz", "f_origin", "x")
-Metrics = dict[str, float]          # max_abs, max_rel (core.metrics)
 
 
 @dataclass(frozen=True)
@@ -143,26 +143,6 @@ def _recorded_outputs(reader: BagReader, topics: dict[str, str | None], stamps: 
         "f_origin": np.array([fo.get(s, np.nan) for s in stamps], float),
         "x": np.array([xs.get(s, nan_x) if len(xs.get(s, nan_x)) == n else nan_x for s in stamps], float),
     }
-
-
-def finite_counts(recorded: dict[str, np.ndarray], quantities: tuple[str, ...]) -> dict[str, int]:
-    """Per quantity: the ticks with a finite recorded value (all points finite for vectors)."""
-    return {q: int(np.isfinite(recorded[q]).all(axis=-1).sum() if recorded[q].ndim > 1
-                   else np.isfinite(recorded[q]).sum()) for q in quantities}
-
-
-def solver_blocks(recorded: dict[str, np.ndarray], sim: dict[str, dict[str, np.ndarray]],
-                  quantities: tuple[str, ...]) -> dict[str, dict[str, Metrics]]:
-    """des_vs_recorded, ide_vs_recorded and des_vs_ide: quantity -> metrics."""
-    def block(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Metrics]:
-        return {q: metrics(a[q], b[q]) for q in quantities}
-
-    return {"des_vs_recorded": block(recorded, sim["des"]), "ide_vs_recorded": block(recorded, sim["ide"]),
-            "des_vs_ide": block(sim["des"], sim["ide"])}
-
-
-def worst_static(segments: list[dict[str, Any]]) -> float:
-    return max((abs(v) for s in segments for v in s["rel_error_percent"].values()), default=0.0)
 
 
 def _load(path: Path) -> Comparison:

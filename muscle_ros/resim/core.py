@@ -27,8 +27,9 @@ from ..recording.node_record import json_value
 from .errors import CompareError
 from ..recording.reader import BagReader
 
-__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "resimulate_group", "static_segments", "metrics",
-           "clean", "json_field", "stamp_values", "find_topic"]
+__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Metrics", "Resimulation", "resimulate", "resimulate_group", "static_segments",
+           "metrics", "clean", "json_field", "stamp_values", "find_topic", "finite_counts", "solver_blocks",
+           "worst_static"]
 
 MIN_SEGMENT_S = 0.2
 SOLVERS = ("des", "ide")
@@ -202,3 +203,26 @@ def find_topic(reader: BagReader, suffix: str, what: str = "one muscle per bag e
     if len(found) > 1:
         raise CompareError(f"{reader.path}: several {suffix} topics {found}; {what}")
     return found[0] if found else None
+
+
+Metrics = dict[str, float]          # max_abs, max_rel (metrics)
+
+
+def finite_counts(recorded: dict[str, np.ndarray], quantities: tuple[str, ...]) -> dict[str, int]:
+    """Per quantity: the ticks with a finite recorded value (all points finite for vectors)."""
+    return {q: int(np.isfinite(recorded[q]).all(axis=-1).sum() if recorded[q].ndim > 1
+                   else np.isfinite(recorded[q]).sum()) for q in quantities}
+
+
+def solver_blocks(recorded: dict[str, np.ndarray], sim: dict[str, dict[str, np.ndarray]],
+                  quantities: tuple[str, ...]) -> dict[str, dict[str, Metrics]]:
+    """des_vs_recorded, ide_vs_recorded and des_vs_ide: quantity -> metrics."""
+    def block(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Metrics]:
+        return {q: metrics(a[q], b[q]) for q in quantities}
+
+    return {"des_vs_recorded": block(recorded, sim["des"]), "ide_vs_recorded": block(recorded, sim["ide"]),
+            "des_vs_ide": block(sim["des"], sim["ide"])}
+
+
+def worst_static(segments: list[dict[str, Any]]) -> float:
+    return max((abs(v) for s in segments for v in s["rel_error_percent"].values()), default=0.0)

@@ -24,9 +24,8 @@ import numpy as np
 from ..recording.errors import RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.reader import BagReader
-from .bag import Metrics, finite_counts, solver_blocks, worst_static
-from .core import Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values, \
-    static_segments
+from .core import Metrics, Resimulation, clean, finite_counts, find_topic, json_field, metrics, resimulate, \
+    resimulate_group, solver_blocks, stamp_values, static_segments, worst_static
 from .errors import CompareError
 from ..recording.needs import missing_applied_input
 

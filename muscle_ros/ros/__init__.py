@@ -28,7 +28,7 @@ def __getattr__(name: str) -> Any:
 
         return getattr(node, name)
     if name == "ManagedMuscleNode":
-        from . import managed
+        from . import node
 
-        return managed.ManagedMuscleNode
+        return node.managed_node_class()
     raise AttributeError(name)

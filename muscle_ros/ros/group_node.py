@@ -396,9 +396,15 @@ class MuscleGroupNode(TickingNode, Node):
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleGroupNode:
-    from .managed import ManagedMuscleGroupNode      # rclpy.lifecycle only when asked for
+    return managed_group_class()(on_loop_fail=on_loop_fail)
 
-    return ManagedMuscleGroupNode(on_loop_fail=on_loop_fail)
+
+@functools.cache
+def managed_group_class() -> type[MuscleGroupNode]:
+    """MuscleGroupNode as a lifecycle node (``--managed``), built on first use."""
+    from .managed import managed                 # rclpy.lifecycle only when asked for
+
+    return managed(MuscleGroupNode)
 
 
 def main(args: Sequence[str] | None = None, stop: StopRequest | None = None) -> int:

@@ -28,7 +28,7 @@ flag and its ``_on_set_parameters`` callback, and ``start()``, ``pause()``, ``st
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, ClassVar
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, TypeVar, cast
 
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle.managed_entity import ManagedEntity
@@ -39,10 +39,8 @@ if TYPE_CHECKING:                      # for the checker a managed node is a Nod
     from rclpy.node import Node as _NodeBase
 else:
     _NodeBase = object
-from .group_node import MuscleGroupNode
-from .node import MuscleNode
 
-__all__ = ["ManagedMixin", "ManagedMuscleGroupNode", "ManagedMuscleNode"]
+__all__ = ["ManagedMixin", "managed"]
 
 
 @dataclass(frozen=True)
@@ -154,9 +152,14 @@ class ManagedMixin(LifecycleNodeMixin, _NodeBase):
             delattr(self, name)
 
 
-class ManagedMuscleNode(ManagedMixin, MuscleNode):
-    """The muscle node as an rclpy lifecycle (managed) node (``muscle-ros node --managed``)."""
+N = TypeVar("N")
 
 
-class ManagedMuscleGroupNode(ManagedMixin, MuscleGroupNode):
-    """The group node as an rclpy lifecycle (managed) node (``muscle-ros group --managed``)."""
+def managed(node_class: type[N]) -> type[N]:
+    """``node_class`` (MuscleNode, MuscleGroupNode) as an rclpy lifecycle (managed) node, the
+    way rclpy's LifecycleNode is ``LifecycleNodeMixin`` + ``Node``: the node modules call this
+    only when ``--managed`` is asked for, so a plain node never imports rclpy.lifecycle and this
+    module imports no node."""
+    doc = f"The {node_class.__name__} as an rclpy lifecycle (managed) node."
+    return cast("type[N]", type(f"Managed{node_class.__name__}", (ManagedMixin, node_class),
+                                {"__doc__": doc, "__module__": node_class.__module__}))

@@ -392,9 +392,15 @@ class MuscleNode(TickingNode, Node):
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleNode:
-    from .managed import ManagedMuscleNode       # rclpy.lifecycle only when asked for
+    return managed_node_class()(on_loop_fail=on_loop_fail)
 
-    return ManagedMuscleNode(on_loop_fail=on_loop_fail)
+
+@functools.cache
+def managed_node_class() -> type[MuscleNode]:
+    """MuscleNode as a lifecycle node (``--managed``), built on first use."""
+    from .managed import managed                 # rclpy.lifecycle only when asked for
+
+    return managed(MuscleNode)
 
 
 def main(args: Sequence[str] | None = None, stop: StopRequest | None = None) -> int:

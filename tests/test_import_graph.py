@@ -1,0 +1,100 @@
+"""The package's import graph has no circle: every import between its modules, at module level
+or inside a function (a lazy import is still a dependency), except those under
+``if TYPE_CHECKING:`` and a package ``__init__``'s re-exports of its own submodules."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import muscle_ros
+
+ROOT = Path(muscle_ros.__file__).parent
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in ROOT.rglob("*.py"):
+        parts = list(p.relative_to(ROOT.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    mods = _modules()
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    for m, p in mods.items():
+        tree = ast.parse(p.read_text(encoding="utf-8"))
+        base = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
+        typing_only = {id(n) for node in ast.walk(tree)
+                       if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+                       for n in ast.walk(node)}
+        for node in ast.walk(tree):
+            if id(node) in typing_only:
+                continue
+            targets: list[str] = []
+            if isinstance(node, ast.ImportFrom):
+                mod = (".".join(base[:len(base) - node.level + 1] + ([node.module] if node.module else []))
+                       if node.level else node.module or "")
+                targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in mods else mod for a in node.names]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            for t in targets:
+                while t and t not in mods:
+                    t = t.rpartition(".")[0]
+                if t and t != m and not t.startswith(m + "."):
+                    edges[m].add(t)
+    return edges
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(edges[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle():
+    edges = import_graph()
+    assert len(edges) > 100
+    assert cycles(edges) == []
+    # the lifecycle mixin knows no node (rclpy's LifecycleNodeMixin); the nodes build their
+    # managed classes from it when asked
+    assert not edges["muscle_ros.ros.managed"] & {"muscle_ros.ros.node", "muscle_ros.ros.group_node"}
+
+
+def test_the_cycle_finder_finds_a_circle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+    edges = import_graph()
+    assert "muscle_ros.ros.managed" in edges["muscle_ros.ros.node"]          # a lazy import counts
