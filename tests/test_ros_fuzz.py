@@ -57,6 +57,9 @@ def test_fuzzed_inputs_are_rejected_or_clamped_and_outputs_stay_finite(ros, doma
     time.sleep(2.5)
     assert node.alive(), node.output
     wrong.wait(timeout=10)
+    # what arrived so far is what is checked (the node goes on publishing 1 kHz; decoding a list
+    # that keeps growing took minutes on a loaded machine)
+    probe.stop_receiving()
 
     applied = probe.messages("/f/applied_input")
     assert applied and applied[-1][1].position[0] == 7.5 and applied[-1][1].position[1] == 0.25
