@@ -68,9 +68,13 @@ def test_bench_quick_json(capsys) -> None:
     data = json.loads(capsys.readouterr().out)
     sizes = {(r["form"], r["solver"]) for r in data["step_costs"]}
     assert len(sizes) == 6 and all(r["us_per_step"] > 0 for r in data["step_costs"])
-    assert {r["method"] for r in data["ivp"]["solve_ivp"]} == {"LSODA"}
+    assert {(r["method"], r["rtol"]) for r in data["ivp"]["solve_ivp"]} == {("BDF", 1e-8), ("LSODA", 1e-10),
+                                                                             ("LSODA", 1e-12)}
     assert all(r["max_rel_error"] < 1e-6 for r in data["ivp"]["solve_ivp"])
     assert data["ivp"]["exact"]["max_rel_error"] < 1e-12
+    # the offline run with history against the node's step per tick, on the same inputs
+    hc = data["history"]
+    assert hc["muscles"] == 108 and all(hc[k] > 0 for k in ("step_per_tick_us", "run_history_us", "simulate_many_us"))
 
 
 def test_simulate_several_forms_is_one_batch_equal_to_single_runs(tmp_path, capsys) -> None:

@@ -141,3 +141,51 @@ def test_batched_compare_equals_per_form_compare() -> None:
         assert abs(c.max_rel_dynamic_error - single.max_rel_dynamic_error) <= 2e-12
         # the batched all-forms difference is the per-pair function's number exactly
         assert c.max_rel_dynamic_error == max_relative_difference(c.des, c.ide)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(group=st.lists(muscles, min_size=1, max_size=6), seed=st.integers(0, 2**32 - 1))
+def test_run_history_equals_step_and_copy(group, seed) -> None:
+    """``run`` writes every step's outputs into its history row: bitwise ``step`` + a copy of ``outputs``."""
+    rng = np.random.default_rng(seed)
+    a_ = BatchStepper([make_stepper(chain, solver, 1000.0) for chain, solver in group])
+    b_ = BatchStepper([make_stepper(chain, solver, 1000.0) for chain, solver in group])
+    m, steps = a_.m, 120
+    drive = (rng.random((steps, m)) < 0.4).astype(np.int8)
+    drive[:40] = drive[0]                                   # long stretches of one pattern, then changes
+    f, act = rng.normal(0.0, 5.0, (steps, m)), rng.random((steps, m))
+    xc = np.cumsum(rng.normal(0.0, 1e-5, (steps, m)), axis=0)
+    reset = rng.random(steps) < 0.03
+    expected = np.empty((steps, a_.outputs.size))
+    for k in range(steps):
+        if reset[k]:
+            a_.reset()
+        a_.step(f[k], act[k], xc[k], drive[k])
+        expected[k] = a_.outputs
+    got = b_.run(f, act, xc, drive, reset)
+    assert got.shape == expected.shape and np.array_equal(got, expected)
+    assert np.array_equal(b_.outputs, a_.outputs) and np.array_equal(b_.steps, a_.steps)
+    for i in range(m):                                      # the state carries on as after the steps
+        assert np.array_equal(b_.state(i), a_.state(i))
+    a_.step(f[0], act[0], xc[0], drive[0])
+    b_.step(f[0], act[0], xc[0], drive[0])
+    assert np.array_equal(b_.outputs, a_.outputs)
+
+
+def test_run_broadcasts_rows_and_rejects_bad_input() -> None:
+    chains = [form("M1_I_A1"), form("M2_II_B3")]
+    one = BatchStepper.build(chains, ["des", "ide"], 1000.0)
+    two = BatchStepper.build(chains, ["des", "ide"], 1000.0)
+    col = np.linspace(0.0, 10.0, 30)[:, None]
+    out = np.full((30, one.outputs.size), np.nan)
+    assert one.run(col, np.full((30, 1), 0.5), np.zeros((30, 1)), np.zeros((30, 1), np.int8), out=out) is out
+    full = two.run(np.repeat(col, 2, axis=1), np.full((30, 2), 0.5), np.zeros((30, 2)), np.zeros((30, 2), np.int8))
+    assert np.array_equal(out, full) and np.all(np.abs(full[:, one.m * 3:one.m * 4]) < 100.0)   # f_origin, N
+    with pytest.raises(ConfigError, match="inputs"):
+        one.run(np.zeros(30), np.zeros(30), np.zeros(30), np.zeros(30, np.int8))
+    with pytest.raises(ConfigError, match="drive"):
+        one.run(col, col, col, np.full((30, 2), 2, np.int8))
+    with pytest.raises(ConfigError, match="out"):
+        one.run(col, col, col, np.zeros((30, 2), np.int8), out=np.zeros((30, 3)))
+    with pytest.raises(ConfigError, match="reset"):
+        one.run(col, col, col, np.zeros((30, 2), np.int8), reset=np.zeros(29, bool))

@@ -275,7 +275,7 @@ def cmd_bench(ns: argparse.Namespace) -> int:
     if ns.json:
         print(json.dumps(result, indent=2))
         return 0
-    print("Step cost (best of 5, GC paused), µs per step:")
+    print("Step cost (best of 5, GC paused), CPU µs per step:")
     print(f"  {'form':<9} {'n':>2} {'solver':<6} {'drive':<13} {'states':>6} {'µs/step':>8}"
           f" {'model-only muscles/core @1kHz':>30}")
     for r in result["step_costs"]:
@@ -307,6 +307,10 @@ def cmd_bench(ns: argparse.Namespace) -> int:
     print(f"\ncompare all ({oc['forms']} forms x DES/IDE = {oc['muscles']} muscles, "
           f"{oc['samples']} samples, one batch):"
           f" {oc['seconds']:.3f} s (set-up {oc['setup_seconds']:.3f} s, stepping {oc['simulate_seconds']:.3f} s)")
+    hc = result["history"]
+    print(f"offline vs online, {hc['muscles']} muscles through {hc['scenario']} ({hc['samples']} samples),"
+          f" CPU µs per muscle-step, best of the runs: one step per tick (the node) {hc['step_per_tick_us']:.3f},"
+          f" run with history {hc['run_history_us']:.3f}, simulate_many {hc['simulate_many_us']:.3f}")
     return 0
 
 

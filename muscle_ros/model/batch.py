@@ -229,6 +229,79 @@ class BatchStepper:
         self._p = 1 - p
         np.add(self.steps, self._one, self.steps)
 
+    def run(self, external_force: Array, activation: Array, insertion_displacement: Array,
+            drive: NDArray[np.int8], reset: NDArray[np.bool_] | None = None, out: Array | None = None) -> Array:
+        """``step`` once per row of (S, m) inputs (rows broadcast), the outputs of step k in ``out[k]``.
+
+        Bitwise the same as S calls of ``step`` each followed by a copy of ``outputs``
+        (and ``reset()`` before step k where ``reset[k]``), without that per-step copy:
+        the gather of every step writes straight into its history row, the inputs are
+        checked once for the whole run, the drive pattern is compared only where a row
+        differs from the one before, and displaced muscles' P_zew := 0 is folded into
+        the force input.  ``out``: (S, outputs.size) float64, C-contiguous (a new array
+        if None); returned.  ``outputs`` and ``steps`` end as after the last ``step``.
+        """
+        m = self.m
+        xc = np.asarray(insertion_displacement, dtype=np.float64)
+        try:
+            if xc.ndim != 2:
+                raise ValueError
+            steps = xc.shape[0]
+            xc = np.broadcast_to(xc, (steps, m))
+            f = np.broadcast_to(np.asarray(external_force, dtype=np.float64), (steps, m))
+            a = np.broadcast_to(np.asarray(activation, dtype=np.float64), (steps, m))
+            d = np.broadcast_to(np.asarray(drive).astype(np.int8, copy=False), (steps, m))
+        except ValueError:
+            raise ConfigError("inputs", "shapes " + ", ".join(str(np.shape(v)) for v in (
+                external_force, activation, insertion_displacement, drive)),
+                f"(S, {m}) arrays (rows broadcast to {m} muscles)") from None
+        rs = np.zeros(steps, dtype=bool) if reset is None else np.asarray(reset, dtype=bool)
+        if rs.shape != (steps,):
+            raise ConfigError("reset", f"shape {rs.shape}", f"one flag per step, shape ({steps},)")
+        size = self._t.size
+        if out is None:
+            out = np.empty((steps, size))
+        elif out.shape != (steps, size) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ConfigError("out", f"{out.dtype} array of shape {out.shape}",
+                              f"a C-contiguous float64 array of shape ({steps}, {size})")
+        if steps == 0:
+            return out
+        bad = np.flatnonzero((d != 0) & (d != 1))
+        if bad.size:
+            k, i = divmod(int(bad[0]), m)
+            raise ConfigError(f"drive[{k}, {i}]", f"code {int(d[k, i])}", "0 (force), 1 (displacement)")
+        # P_zew := 0 in displacement drive, written with the force (one fancy setitem per step)
+        fa = np.concatenate([np.where(d == 1, 0.0, f), a], axis=1)
+        i_fa = np.concatenate([self._i_f, self._i_a])
+        change = np.ones(steps, dtype=bool)
+        change[1:] = np.any(d[1:] != d[:-1], axis=1)
+        change[0] = d[0].tobytes() != self._pattern
+        matmul, gather, rate = np.matmul, self._gather, self._rate
+        last_reset = -1
+        for k in range(steps):
+            if rs[k]:
+                self.reset()
+                last_reset = k
+            if change[k]:
+                self._set_pattern(np.ascontiguousarray(d[k]))
+            p = self._p
+            x, r = self._buf[p], self._buf[1 - p]
+            x[i_fa] = fa[k]
+            if not self._all_force:
+                xk = xc[k]
+                v = np.subtract(xk[self._disp_idx], x[self._ix0_disp])
+                np.multiply(v, rate, v)
+                x[self._iv0_disp] = v
+            for maps, xv, rv in self._groups[p]:
+                matmul(maps, xv, out=rv)
+            if not self._all_force:
+                r[self._x0_dst] = xk[self._x0_src]
+            r.take(gather, None, out[k], "wrap")
+            self._p = 1 - p
+        self._t[:] = out[-1]
+        self.steps += steps - max(last_reset, 0)          # reset() zeroed the count before step last_reset
+        return out
+
     @property
     def time(self) -> Array:
         """Model time of every muscle [s], steps · dt as in Stepper (a new array)."""

@@ -151,17 +151,12 @@ def _result(name: str, solver: Solver, rate_hz: float, smp: ScenarioSamples, res
 def run_batch_samples(batch: BatchStepper, smp: ScenarioSamples) -> list[dict[str, Array]]:
     """Step every muscle of ``batch`` through the same samples; per-muscle stacked outputs (row 0 at rest)."""
     m, steps = batch.m, smp.steps
-    out = np.zeros((steps + 1, batch.outputs.size))           # row 0: rest
-    ones = np.ones(m)
-    f, a, x = (np.outer(col, ones) for col in (smp.external_force, smp.activation, smp.insertion_displacement))
+    out = np.empty((steps + 1, batch.outputs.size))
+    out[0] = 0.0                                               # row 0: rest
     codes = np.array([DRIVE_CODES[d] for d in smp.drive], dtype=np.int8)
-    drive = np.repeat(codes[:, None], m, axis=1)
-    step, reset, res = batch.step, smp.reset, batch.outputs
-    for k in range(steps):
-        if reset[k]:
-            batch.reset()
-        step(f[k], a[k], x[k], drive[k])
-        out[k + 1] = res
+    # one input per step for every muscle (rows broadcast); the batch writes each step's outputs into its row
+    batch.run(smp.external_force[:, None], smp.activation[:, None], smp.insertion_displacement[:, None],
+              codes[:, None], smp.reset, out[1:])
     # Per-muscle columns as views of the one history array (no copies: copying
     # 540 strided column blocks of a 5000 x 2000 array cost more than the stepping).
     total = int(batch.offsets[-1])

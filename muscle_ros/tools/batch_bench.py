@@ -10,8 +10,10 @@
   floor of any kernel that reads them once per step.
 * ``offline_compare``: ``compare all`` (54 forms, DES and IDE, complex
   exertion) with its set-up/stepping split.
-* ``batched_vs_ivp``: seconds per form of the batched offline run against
-  solve_ivp per form on the same force-drive scenario.
+* ``batched_seconds_per_form``: CPU seconds per form of the batched offline run
+  (set against solve_ivp per form on the same force-drive scenario by ``model_bench``).
+* ``history_cost``: µs per muscle-step offline (history recorded) against the
+  node's one ``step`` per tick on the same inputs.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from ..model.chain import form, form_names
 from ..model.scenario import Scenario
 from ..model.types import Solver
 
-__all__ = ["batch_costs", "offline_compare", "batched_group", "batched_seconds_per_form"]
+__all__ = ["batch_costs", "offline_compare", "batched_group", "batched_seconds_per_form", "history_cost"]
 
 
 def batched_group(m: int, rate_hz: float = 1000.0) -> tuple[BatchStepper, np.ndarray]:
@@ -41,15 +43,15 @@ def batched_group(m: int, rate_hz: float = 1000.0) -> tuple[BatchStepper, np.nda
 
 
 def _runs(fn: Callable[[], None], calls: int, runs: int) -> list[float]:
-    """Seconds per call of ``runs`` timed runs of ``calls`` calls each (GC paused)."""
+    """CPU seconds per call of ``runs`` timed runs of ``calls`` calls each (GC paused)."""
     out = []
     gc.disable()
     try:
         for _ in range(runs):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(calls):
                 fn()
-            out.append((time.perf_counter() - t0) / calls)
+            out.append((time.process_time() - t0) / calls)
     finally:
         gc.enable()
     return out
@@ -151,19 +153,70 @@ def offline_compare(runs: int = 3) -> dict[str, Any]:
 
 
 def batched_seconds_per_form(scenario: str = "eccentric_concentric", rate_hz: float = 1000.0,
-                             runs: int = 3) -> dict[str, float]:
-    """DES of all 54 forms through one batch on ``scenario``: seconds per form (stepping, and with set-up)."""
+                             runs: int = 5) -> dict[str, float]:
+    """DES of all 54 forms through one batch on ``scenario``: CPU seconds per form (best of ``runs``
+    calls of ``simulate_many``, results included; and with the batch's set-up)."""
     from ..model.simulate import simulate_many
 
     sc = Scenario.load(scenario)
     chains = [form(n) for n in form_names()]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     batch = BatchStepper.build(chains, [Solver.DES] * len(chains), rate_hz)
-    setup = time.perf_counter() - t0
+    setup = time.process_time() - t0
     best = float("inf")
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         simulate_many(chains, sc, [Solver.DES] * len(chains), rate_hz, batch=batch)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return {"forms": len(chains), "seconds_per_form": best / len(chains),
             "seconds_per_form_with_setup": (best + setup) / len(chains)}
+
+
+def history_cost(scenario: str = "complex", rate_hz: float = 1000.0, runs: int = 5) -> dict[str, Any]:
+    """CPU µs per muscle-step of the 54 forms x DES/IDE (``compare all``'s batch) through ``scenario``:
+    ``simulate_many`` (history and results), ``BatchStepper.run`` (history only) and the node's way,
+    one ``BatchStepper.step`` per tick on the same inputs (no history); best of ``runs``, taking turns."""
+    from ..model.batch import DRIVE_CODES
+    from ..model.simulate import simulate_many
+
+    sc = Scenario.load(scenario)
+    names = form_names()
+    chains = [form(n) for n in names for _ in Solver]
+    solvers = [s for _ in names for s in Solver]
+    batch = BatchStepper.build(chains, solvers, rate_hz)
+    m, smp = batch.m, sc.sample(rate_hz)
+    codes = np.array([DRIVE_CODES[d] for d in smp.drive], dtype=np.int8)
+    ones = np.ones(m)
+    f, a, x = (np.outer(c, ones) for c in (smp.external_force, smp.activation, smp.insertion_displacement))
+    d = np.repeat(codes[:, None], m, axis=1)
+    hist = np.empty((smp.steps, batch.outputs.size))
+
+    def node() -> None:
+        batch.reset()
+        step = batch.step
+        for k in range(smp.steps):
+            if smp.reset[k]:
+                batch.reset()
+            step(f[k], a[k], x[k], d[k])
+
+    def run() -> None:
+        batch.reset()
+        batch.run(f, a, x, d, smp.reset, hist)
+
+    def many() -> None:
+        simulate_many(chains, sc, solvers, rate_hz, batch=batch)
+
+    fns = {"step_per_tick": node, "run_history": run, "simulate_many": many}
+    best = dict.fromkeys(fns, float("inf"))
+    gc.disable()
+    try:
+        for _ in range(runs):
+            for name, fn in fns.items():
+                t0 = time.process_time()
+                fn()
+                best[name] = min(best[name], time.process_time() - t0)
+    finally:
+        gc.enable()
+    per = m * smp.steps
+    return {"scenario": sc.name, "muscles": m, "samples": smp.steps,
+            **{f"{k}_us": v / per * 1e6 for k, v in best.items()}}

@@ -22,17 +22,17 @@ __all__ = ["step_costs", "ivp_comparison", "run_benchmark"]
 
 
 def _time_steps(stepper: Any, steps: int, drive: Drive) -> float:
-    """Best of 5 runs, µs per step, GC paused as in the node's loop."""
+    """Best of 5 runs, µs (CPU time) per step, GC paused as in the node's loop."""
     best = float("inf")
     step = stepper.step
     gc.disable()
     try:
         for _ in range(5):
             stepper.reset()
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for k in range(steps):
                 step(10.0, 0.5, -1e-6 * k, drive)
-            best = min(best, time.perf_counter() - t0)
+            best = min(best, time.process_time() - t0)
     finally:
         gc.enable()
     return best / steps * 1e6
@@ -53,7 +53,7 @@ def step_costs(forms: tuple[str, ...] = ("M2_I_A1", "M1_I_A1", "M3_I_A1"), steps
 # (method, rtol, atol): every method at a tight tolerance, and LSODA (the
 # fastest here) pushed to the tightest tolerances where it still converges.
 IVP_RUNS: tuple[tuple[str, float, float], ...] = (
-    ("BDF", 1e-10, 1e-14), ("Radau", 1e-10, 1e-14),
+    ("BDF", 1e-8, 1e-14), ("BDF", 1e-10, 1e-14), ("Radau", 1e-10, 1e-14),
     ("LSODA", 1e-10, 1e-14), ("LSODA", 1e-12, 1e-16), ("LSODA", 1e-13, 1e-18))
 
 
@@ -84,6 +84,8 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
 
     Accuracy of both is measured against a 30-digit reference (mpmath matrix
     exponential and stepping) at the sample times, as max |Δx| / max |x| over all points.
+    Times are CPU seconds of this process (``time.process_time``: the machine is shared,
+    wall time counts the other processes too); the exact stepper's is the best of 5 calls.
     """
     chain = form(name)
     sc = Scenario.load(scenario)
@@ -93,14 +95,14 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
     a, b = model.a, model.b
     n = chain.n
 
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     stepper = make_stepper(chain, Solver.DES, rate_hz)
-    t_setup = time.perf_counter() - t0
+    t_setup = time.process_time() - t0
     t_exact = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
+    for _ in range(5):
+        t0 = time.process_time()
         exact = simulate(chain, sc, Solver.DES, rate_hz, stepper=stepper)
-        t_exact = min(t_exact, time.perf_counter() - t0)
+        t_exact = min(t_exact, time.process_time() - t0)
     plan = [(np.array([ph.external_force, ph.activation]), int(round(ph.duration * rate_hz))) for ph in sc.phases]
     reference = _reference(a, b, plan, rate_hz, n)
     scale = float(np.max(np.abs(reference)))
@@ -112,7 +114,7 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
         z = np.zeros(2 * n)
         xs = [z[:n].copy()]
         t_start = 0.0
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         nfev = 0
         for ph in sc.phases:
             u = np.array([ph.external_force, ph.activation])
@@ -125,7 +127,7 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
             xs.extend(sol.y[:n].T)
             z = sol.y[:, -1]
             t_start = float(t_eval[-1])
-        seconds = time.perf_counter() - t0
+        seconds = time.process_time() - t0
         err = float(np.max(np.abs(np.asarray(xs) - reference))) / scale
         result["solve_ivp"].append({"method": method, "rtol": rtol, "atol": atol, "seconds": seconds,
                                     "ratio_to_exact": seconds / t_exact, "max_rel_error": err, "nfev": nfev})
@@ -133,16 +135,17 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
 
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
-    from .batch_bench import batch_costs, batched_seconds_per_form, offline_compare
+    from .batch_bench import batch_costs, batched_seconds_per_form, history_cost, offline_compare
 
-    runs = IVP_RUNS[2:4] if quick else IVP_RUNS
+    runs = (IVP_RUNS[0], *IVP_RUNS[3:5]) if quick else IVP_RUNS
     ivp = ivp_comparison(runs=runs)
     # The batch steps all 54 forms at once: its cost per form against solve_ivp per form.
-    per_form = batched_seconds_per_form(ivp["scenario"], ivp["rate_hz"], runs=1 if quick else 3)
+    per_form = batched_seconds_per_form(ivp["scenario"], ivp["rate_hz"], runs=2 if quick else 5)
     ivp["batched"] = per_form
     for r in ivp["solve_ivp"]:
         r["ratio_to_batched"] = r["seconds"] / per_form["seconds_per_form"]
     return {"step_costs": step_costs(steps=2000 if quick else 20000), "ivp": ivp,
             "batch": batch_costs(sizes=(1, 10, 100) if quick else (1, 10, 100, 500), steps=200 if quick else 2000,
                                  runs=5 if quick else 9, layouts=not quick),
-            "offline_compare": offline_compare(runs=1 if quick else 3)}
+            "offline_compare": offline_compare(runs=1 if quick else 3),
+            "history": history_cost(runs=2 if quick else 5, scenario="eccentric_concentric" if quick else "complex")}
