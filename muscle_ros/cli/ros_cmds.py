@@ -49,15 +49,17 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
     if ns.group:
-        from ..tools.group_bench import format_group_table, group_figures_json, run_group_bench
+        from ..tools.group_bench import format_group_spread, format_group_table, group_figures_json, run_group_bench
 
         cfg = BenchConfig(duration_s=ns.duration, rate_hz=ns.rate, loop=loops[0], gc_mode=GcMode(ns.gc),
                           realtime_priority=prio(ns.rt_priority), client_rt_priority=prio(ns.client_rt_priority),
                           cpu_dma_latency_us=prio(ns.cpu_dma_latency), input_rate_hz=ns.input_rate,
                           domain_id=ns.domain if ns.domain is not None
                           else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
-        gfigs = run_group_bench(cfg, ns.group)
+        gfigs = run_group_bench(cfg, ns.group, runs=ns.runs)
         print(format_group_table(gfigs), flush=True)
+        if ns.runs > 1:
+            print("\nspread over the runs, min / median / max:\n" + format_group_spread(gfigs), flush=True)
         if ns.json:
             with open(ns.json, "w") as fh:
                 fh.write(group_figures_json(gfigs))
@@ -88,6 +90,16 @@ def _sizes_arg(v: str) -> tuple[int, ...]:
     if not sizes or any(n < 1 for n in sizes):
         raise argparse.ArgumentTypeError(f"invalid group sizes {v!r} (allowed: comma-separated integers >= 1)")
     return sizes
+
+
+def _runs_arg(v: str) -> int:
+    try:
+        n = int(v)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"invalid run count {v!r} (allowed: an integer >= 1)")
+    return n
 
 
 def _cmd_soak(ns: argparse.Namespace) -> int:
@@ -175,6 +187,8 @@ def register(sub: Any) -> None:
                    help="measure each node from its own client process (one controller per muscle)")
     p.add_argument("--attach", default="", metavar="FQN",
                    help="measure an already running node FQN (private topics) instead of starting nodes")
+    p.add_argument("--runs", type=_runs_arg, default=1,
+                   help="with --group: measurements per size, each with a fresh group (>= 3 for a spread)")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
     p.set_defaults(func=_cmd_bench)
 

@@ -9,8 +9,16 @@ activations whose first entry is unique per message, listens to
 - node-side period error p99: the group's own whole-run figure and its worst second (/diagnostics);
 - CPU: the group process's utime + stime over the window (/proc/<pid>/stat, all threads)
   as a fraction of one core;
-- latency: from sending an input to receiving the first applied_input that used it, in periods.
+- latency: from sending an input to receiving the first applied_input that used it, in periods;
+- whether the client kept up: the client never converts a message (at 700 muscles an
+  applied_input is ~100 kB): its receive thread reads the stamp, muscle 0's activation and
+  its step index from the CDR bytes (``tools.cdr``) and drops the bytes.  The node skips no
+  step without skipping its tick, so the step indices say how many messages the node
+  published between the first and the last received (``node_published``) against how many
+  arrived (``client_received``); with the receive lag (arrival - stamp) not growing over the
+  window and the client's own CPU time, that is ``client_kept_up``.
 
+``runs`` > 1 starts a fresh group per run and adds the spread (min / median / max) per size.
 Figures on a shared machine are noisy; the benchmark belongs on an otherwise idle one.
 """
 
@@ -18,6 +26,8 @@ from __future__ import annotations
 
 import json
 import os
+import resource
+import statistics
 import sys
 import tempfile
 import time
@@ -29,11 +39,14 @@ from typing import Any
 import numpy as np
 
 from .bench import BenchConfig, _prio_yaml, lift_client
+from .cdr import CdrError, JointStateLayout, stamp_ns
 from .process import NodeProcess
 from .window import first_seen, percentile, stream_window
 
 __all__ = [
+    "AppliedInputSampler",
     "GroupFigures",
+    "format_group_spread",
     "format_group_table",
     "group_args",
     "group_figures_json",
@@ -63,6 +76,39 @@ class GroupFigures:
     latency_max_periods: float
     node_rt_priority: int
     client_rt_priority: int
+    run: int = 1
+    node_published: int = 0           # step indices of muscle 0 from the first to the last received
+    client_received: int = 0          # distinct step indices received
+    client_cpu_fraction: float = float("nan")   # this client process (all threads), of one core
+    receive_lag_p99_periods: float = float("nan")      # arrival - stamp
+    receive_lag_growth_periods: float = float("nan")   # median lag, last tenth of the window - first tenth
+    client_kept_up: bool = False      # nothing lost and the lag did not grow by 2 periods or more
+
+
+class AppliedInputSampler:
+    """Receive time, stamp, muscle 0's activation and step index of each group applied_input,
+    read from the serialized bytes in the receive thread (no message object is built)."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[int, int, float, float]] = []     # (recv ns, stamp ns, activation, step)
+        self.undecodable = 0
+        self._layout: JointStateLayout | None = None
+
+    def __call__(self, data: bytes) -> None:
+        t = time.time_ns()
+        lay = self._layout
+        try:
+            if lay is None or not lay.fits(data):
+                lay = self._layout = JointStateLayout.of(data)
+            self.rows.append((t, stamp_ns(data), lay.position(data, 1), lay.position(data, 4)))
+        except (CdrError, IndexError):
+            self.undecodable += 1
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def clear(self) -> None:
+        self.rows = []
 
 
 def group_args(cfg: BenchConfig, m: int, namespace: str = "/bench") -> list[str]:
@@ -91,34 +137,42 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr) -> list[GroupFigures]:
+def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr, runs: int = 1) -> list[GroupFigures]:
+    """``runs`` measurements per size, each with a fresh group process."""
     tmp = Path(tempfile.mkdtemp(prefix="muscle_group_bench_"))
     out = []
     prio = lift_client(cfg, log)
     for m in sizes:
-        proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
-                           log_path=tmp / f"group{m}.log")
-        try:
-            out.append(_measure(cfg, m, proc.pid, prio))
-        finally:
-            proc.stop(timeout=20)
-        print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
+        for run in range(1, runs + 1):
+            proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
+                               log_path=tmp / f"group{m}_{run}.log")
+            try:
+                out.append(_measure(cfg, m, proc.pid, prio, run))
+            finally:
+                proc.stop(timeout=20)
+            print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
     return out
 
 
-def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigures:
+def _client_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1) -> GroupFigures:
     from .group_probe import GroupProbe
 
-    probe = GroupProbe(cfg.domain_id, "/bench", listen=("applied_input",), name="group_bench")
+    sampler = AppliedInputSampler()
+    probe = GroupProbe(cfg.domain_id, "/bench", listen=(), name="group_bench", samplers={"applied_input": sampler})
     try:
         probe.wait_connected(timeout=600.0)            # IDE coefficients may be derived at start-up
         time.sleep(2.0)
-        probe.received["applied_input"].clear()
+        sampler.clear()
         probe.probe.clear()
         period = 1.0 / cfg.rate_hz
         sent: list[tuple[float, int]] = []
         values = np.full(m, 0.5)
-        cpu: list[tuple[float, float]] = [(process_cpu_seconds(pid), time.monotonic())]
+        cpu: list[tuple[float, float, float]] = [(process_cpu_seconds(pid), time.monotonic(), _client_cpu())]
 
         def send(k: int) -> None:
             values[0] = k * 1e-7
@@ -126,17 +180,24 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
 
         win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=probe.stop_receiving,
                             after_s=1.2,             # the next diagnostics
-                            at_last_send=lambda: cpu.append((process_cpu_seconds(pid), time.monotonic())))
-        (cpu0, wall0), (cpu1, wall1) = cpu
+                            at_last_send=lambda: cpu.append((process_cpu_seconds(pid), time.monotonic(),
+                                                             _client_cpu())))
+        (cpu0, wall0, ccpu0), (cpu1, wall1, ccpu1) = cpu
         t_start, t_end = win.t_start_ns, win.t_end_ns
-        rows = [(r, msg) for r, msg in probe.messages("applied_input") if t_start <= r <= t_end]
-        stamps = np.array([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for _, x in rows],
-                          dtype=np.int64)
+        kept = [r for r in sampler.rows if t_start <= r[0] <= t_end]
+        recv = np.array([r[0] for r in kept], dtype=np.int64)          # ns: int64 (float64 would round them)
+        stamps = np.array([r[1] for r in kept], dtype=np.int64)
+        rows = np.array([r[2:] for r in kept], dtype=np.float64).reshape(-1, 2)     # activation, step
         uniq = np.unique(stamps)
         p_ns = 1e9 * period
         grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0
-        seen = first_seen([x.position[1] for _, x in rows])
-        lat = np.array([(rows[seen[v]][0] - t) / p_ns for v, t in sent if v in seen])
+        seen = first_seen(rows[:, 0].tolist())
+        lat = np.array([(recv[seen[v]] - t) / p_ns for v, t in sent if v in seen])
+        steps = np.unique(rows[:, 1])
+        published = int(steps[-1] - steps[0]) + 1 if steps.size else 0
+        lag = (recv - stamps) / p_ns
+        tenth = max(1, lag.size // 10)
+        growth = float(np.median(lag[-tenth:]) - np.median(lag[:tenth])) if lag.size else float("nan")
         diags = [d for d in probe.statuses("/bench/muscles: muscle group")]
         jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]])
         stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
@@ -152,21 +213,51 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int) -> GroupFigur
             cpu_fraction=(cpu1 - cpu0) / (wall1 - wall0), inputs_sent=len(sent), inputs_seen=int(lat.size),
             latency_p50_periods=percentile(lat, 50), latency_p99_periods=percentile(lat, 99),
             latency_max_periods=float(lat.max()) if lat.size else float("nan"),
-            node_rt_priority=int(last.get("realtime_priority", -1)), client_rt_priority=client_prio)
+            node_rt_priority=int(last.get("realtime_priority", -1)), client_rt_priority=client_prio,
+            run=run, node_published=published, client_received=int(steps.size),
+            client_cpu_fraction=(ccpu1 - ccpu0) / (wall1 - wall0), receive_lag_p99_periods=percentile(lag, 99),
+            receive_lag_growth_periods=growth,
+            client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
+            and growth < 2.0)
     finally:
         probe.close()
 
 
 def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str:
-    head = ("| muscles | points | published | node p99 period error (run / worst s) | step p99 worst | "
-            "CPU (one core) | latency p50 / p99 / max | overruns / skipped | rt node/client |\n"
-            "|---|---|---|---|---|---|---|---|---|")
-    rows = [f"| {f.muscles} | {f.points} | {f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
+    head = ("| muscles | run | points | published | node p99 period error (run / worst s) | step p99 worst | "
+            "CPU (one core) | latency p50 / p99 / max | overruns / skipped | rt node/client | "
+            "client: received / node published, CPU, lag p99 (growth), kept up |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|")
+    rows = [f"| {f.muscles} | {f.run} | {f.points} | {f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
             f"{f.node_period_error_p99_ms_run:.3f} / {f.node_period_error_p99_ms_worst_second:.3f} ms | "
             f"{f.node_step_time_p99_us_worst_second:.0f} us | {100 * f.cpu_fraction:.0f}% | "
             f"{f.latency_p50_periods:.2f} / {f.latency_p99_periods:.2f} / {f.latency_max_periods:.2f} periods | "
-            f"{f.node_overruns} / {f.node_skipped} | {f.node_rt_priority}/{f.client_rt_priority} |" for f in figs]
+            f"{f.node_overruns} / {f.node_skipped} | {f.node_rt_priority}/{f.client_rt_priority} | "
+            f"{f.client_received}/{f.node_published}, {100 * f.client_cpu_fraction:.0f}%, "
+            f"{f.receive_lag_p99_periods:.2f} ({f.receive_lag_growth_periods:+.2f}) periods, "
+            f"{'yes' if f.client_kept_up else 'NO'} |" for f in figs]
     return "\n".join(([head] if header else []) + rows)
+
+
+_SPREAD: tuple[tuple[str, str, float], ...] = (
+    ("published %", "published_percent", 1.0), ("node p99 period error ms", "node_period_error_p99_ms_run", 1.0),
+    ("CPU %", "cpu_fraction", 100.0), ("latency p99 periods", "latency_p99_periods", 1.0),
+    ("client CPU %", "client_cpu_fraction", 100.0))
+
+
+def format_group_spread(figs: Sequence[GroupFigures]) -> str:
+    """Per size: min / median / max over the runs of the main figures, and in how many runs the client kept up."""
+    head = ("| muscles | runs | " + " | ".join(name for name, _, _ in _SPREAD) + " | client kept up |\n"
+            + "|---" * (len(_SPREAD) + 3) + "|")
+    rows = []
+    for m in dict.fromkeys(f.muscles for f in figs):
+        fs = [f for f in figs if f.muscles == m]
+        cells = []
+        for _, key, scale in _SPREAD:
+            v = [scale * float(getattr(f, key)) for f in fs]
+            cells.append(f"{min(v):.2f} / {statistics.median(v):.2f} / {max(v):.2f}")
+        rows.append(f"| {m} | {len(fs)} | " + " | ".join(cells) + f" | {sum(f.client_kept_up for f in fs)}/{len(fs)} |")
+    return "\n".join([head, *rows])
 
 
 def group_figures_json(figs: Sequence[GroupFigures]) -> str:

@@ -8,21 +8,31 @@ group topics of msgs_spec (``group:`` section) under ``base``.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
-from typing import Any
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, Protocol
 
 from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_group_contract, message_class, role
 from .probe import WRITER_QOS, Probe, RawListener, Received
 
-__all__ = ["GroupProbe"]
+__all__ = ["GroupProbe", "RawSampler"]
+
+
+class RawSampler(Protocol):
+    """Takes the serialized bytes of each message of one topic (in the receive thread)."""
+
+    def __call__(self, data: bytes) -> None: ...
+
+    def __len__(self) -> int: ...
 
 
 class GroupProbe:
     def __init__(self, domain_id: int, base: str, listen: Iterable[str] = ("state", "applied_input"),
                  muscle_bases: Iterable[str] = (), muscle_listen: Iterable[str] = ("applied_input",),
-                 name: str = "group_probe") -> None:
+                 name: str = "group_probe", samplers: Mapping[str, "RawSampler"] | None = None) -> None:
+        """``samplers``: output roles whose serialized messages go to a callable (e.g. one that reads
+        a few fields from the bytes) instead of being stored; ``len(sampler)`` is what it received."""
         self.probe = Probe(domain_id, bases=tuple(muscle_bases), listen=tuple(muscle_listen), name=name)
         self.node = self.probe.node
         self.base = base.rstrip("/")
@@ -36,9 +46,13 @@ class GroupProbe:
                                                             WRITER_QOS)
         wanted = set(listen)
         self.received: dict[str, list[Received]] = {}
+        self.samplers = dict(samplers or {})
         self.listener = RawListener(self.node, self.probe.context, name="group-probe-rx")
         for t in self.contract.outputs():
             r = role(t)
+            if r in self.samplers and t.relative:
+                self.listener.add_sink(message_class(t.type), f"{self.base}/{t.name}", self.samplers[r])
+                continue
             if r not in wanted or not t.relative:
                 continue
             self.received[r] = []
@@ -61,7 +75,7 @@ class GroupProbe:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             ok = all(p.get_subscription_count() > 0 for p in self.pubs.values())
-            ok = ok and all(self.received.values())
+            ok = ok and all(self.received.values()) and all(len(x) > 0 for x in self.samplers.values())
             if ok:
                 try:
                     self.probe.wait_connected(timeout=max(0.1, end - time.monotonic()))

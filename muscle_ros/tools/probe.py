@@ -79,7 +79,10 @@ class RawListener:
 
     def add(self, msg_type: Any, topic: str, store: list[Received]) -> Any:
         """Subscribe to ``topic``; its messages go to ``store``.  Before ``start``."""
-        cb = _recorder(store)
+        return self.add_sink(msg_type, topic, _recorder(store))
+
+    def add_sink(self, msg_type: Any, topic: str, cb: Callable[[bytes], None]) -> Any:
+        """Subscribe to ``topic``; ``cb`` gets the serialized bytes of each message.  Before ``start``."""
         sub = self._node.create_subscription(msg_type, topic, cb, READER_QOS, raw=True, callback_group=self._group)
         self.subscriptions.append(sub)
         self._sinks.append((sub, cb))

@@ -1,0 +1,92 @@
+"""The group benchmark's client: fields read from CDR bytes (against rclpy's serializer), the
+spread table, and a short run over real DDS (the client keeps up at a small size)."""
+
+from __future__ import annotations
+
+import io
+import struct
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rclpy.serialization import serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from muscle_ros.tools.cdr import CdrError, JointStateLayout, stamp_ns  # noqa: E402
+from muscle_ros.tools.group_bench import AppliedInputSampler, GroupFigures, format_group_spread  # noqa: E402
+
+
+def _joint_state(sec: int, nsec: int, frame: str, names: list[str], pos: list[float],
+                 vel: list[float] = (), eff: list[float] = ()) -> bytes:
+    msg = JointState(name=names, position=pos, velocity=list(vel), effort=list(eff))
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = sec, nsec, frame
+    return serialize_message(msg)
+
+
+@pytest.mark.parametrize("frame", ["", "a", "base_link", "xyz"])
+@pytest.mark.parametrize("names", [[], ["x"], ["m0/external_force", "m0/activation", "ab"],
+                                   [f"m{i}/x{i % 7}" for i in range(37)]])
+def test_stamp_and_position_from_cdr_equal_rclpy(frame, names) -> None:
+    rng = np.random.default_rng(len(frame) * 100 + len(names))
+    pos = rng.normal(size=max(len(names), 5)).tolist()
+    for sec, nsec in [(0, 0), (1_766_000_000, 999_999_999), (-5, 7), (2**31 - 1, 123)]:
+        data = _joint_state(sec, nsec, frame, names, pos, vel=pos[:2], eff=pos[:3])
+        assert stamp_ns(data) == sec * 1_000_000_000 + nsec
+        lay = JointStateLayout.of(data)
+        assert lay.count == len(pos) and lay.fits(data)
+        assert [lay.position(data, j) for j in range(len(pos))] == pos        # bitwise: float64 both ways
+        with pytest.raises(IndexError):
+            lay.position(data, len(pos))
+
+
+def test_layout_is_refound_when_the_message_changes_and_garbage_is_refused() -> None:
+    a = _joint_state(1, 2, "", ["a", "b"], [1.0, 2.0, 3.0])
+    b = _joint_state(1, 2, "", ["a", "bbbbbb"], [1.0, 2.0, 3.0])      # "bb" would pad to the same layout
+    c = _joint_state(1, 2, "", ["a", "b"], [1.0, 2.0])
+    lay = JointStateLayout.of(a)
+    assert not lay.fits(b) and not lay.fits(c)
+    assert JointStateLayout.of(b).position(b, 2) == 3.0
+    for bad in (b"", b"\x00\x01\x00\x00" + b"\x00" * 4, b"\x07\x07\x00\x00" + a[4:], a[:30]):
+        with pytest.raises(CdrError):
+            JointStateLayout.of(bad)
+    # the sampler reads muscle 0's activation (position[1]) and step (position[4]); counts what it cannot read
+    s = AppliedInputSampler()
+    s(_joint_state(3, 4, "", [f"m0/{k}" for k in "fadxs"], [9.0, 0.25, 0.0, 1.0, 17.0]))
+    s(b"\x00\x01\x00\x00" + struct.pack("<iI", 1, 1))
+    assert len(s) == 1 and s.rows[0][1:] == (3_000_000_004, 0.25, 17.0) and s.undecodable == 1
+
+
+def _fig(m: int, run: int, published: float, kept: bool) -> GroupFigures:
+    nan = float("nan")
+    return GroupFigures(m, 5 * m, 1.0, 1000, 990, published, 0.1, 0.2, 100.0, 0, 0, 0.3, 10, 10, 1.0, 2.0, 3.0,
+                        -1, -1, run=run, client_cpu_fraction=0.2, client_kept_up=kept,
+                        receive_lag_p99_periods=nan)
+
+
+def test_spread_table_per_size() -> None:
+    figs = [_fig(10, 1, 99.0, True), _fig(10, 2, 97.0, True), _fig(10, 3, 98.0, False), _fig(700, 1, 90.0, True)]
+    text = format_group_spread(figs)
+    row10 = next(line for line in io.StringIO(text) if line.startswith("| 10 |"))
+    assert "97.00 / 98.00 / 99.00" in row10 and row10.rstrip().endswith("| 2/3 |")
+    assert any(line.startswith("| 700 | 1 |") for line in io.StringIO(text))
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_group_bench_short_run_client_counts_what_the_node_published(domain_id) -> None:
+    from muscle_ros.tools.bench import BenchConfig
+    from muscle_ros.tools.group_bench import format_group_table, run_group_bench
+
+    cfg = BenchConfig(duration_s=1.5, input_rate_hz=200.0, domain_id=domain_id)
+    figs = run_group_bench(cfg, [4], log=io.StringIO(), runs=2)
+    assert [f.run for f in figs] == [1, 2]
+    for f in figs:
+        assert f.points > 0 and f.node_published > 500          # ~1.7 s at 1 kHz, whatever the load
+        assert f.client_received <= f.node_published
+        # reliable QoS, a 1000-deep reader, 4 muscles: nothing is lost between node and client
+        assert f.client_received == f.node_published, format_group_table([f])
+        assert 0.0 < f.client_cpu_fraction < 2.0 and f.inputs_seen > 0
+        assert f.received_ticks <= f.grid_ticks
+    assert "| 4 | 2 |" in format_group_spread(figs)
