@@ -56,7 +56,7 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
                           cpu_dma_latency_us=prio(ns.cpu_dma_latency), input_rate_hz=ns.input_rate,
                           domain_id=ns.domain if ns.domain is not None
                           else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
-        gfigs = run_group_bench(cfg, ns.group, runs=ns.runs)
+        gfigs = run_group_bench(cfg, ns.group, runs=ns.runs, all_inputs=ns.all_inputs)
         print(format_group_table(gfigs), flush=True)
         if ns.runs > 1:
             print("\nspread over the runs, min / median / max:\n" + format_group_spread(gfigs), flush=True)
@@ -189,6 +189,8 @@ def register(sub: Any) -> None:
                    help="measure an already running node FQN (private topics) instead of starting nodes")
     p.add_argument("--runs", type=_runs_arg, default=1,
                    help="with --group: measurements per size, each with a fresh group (>= 3 for a spread)")
+    p.add_argument("--all-inputs", action="store_true",
+                   help="with --group: send external_force and insertion_displacement arrays with each activation")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
     p.set_defaults(func=_cmd_bench)
 

@@ -9,6 +9,8 @@ activations whose first entry is unique per message, listens to
 - node-side period error p99: the group's own whole-run figure and its worst second (/diagnostics);
 - CPU: the group process's utime + stime over the window (/proc/<pid>/stat, all threads)
   as a fraction of one core;
+- inputs: an activation array per send (``input_rate_hz``), with ``all_inputs`` also
+  external_force and insertion_displacement arrays;
 - latency: from sending an input to receiving the first applied_input that used it, in periods;
 - whether the client kept up: the client never converts a message (at 700 muscles an
   applied_input is ~100 kB): its receive thread reads the stamp, muscle 0's activation and
@@ -137,8 +139,10 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr, runs: int = 1) -> list[GroupFigures]:
-    """``runs`` measurements per size, each with a fresh group process."""
+def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr, runs: int = 1,
+                    all_inputs: bool = False) -> list[GroupFigures]:
+    """``runs`` measurements per size, each with a fresh group process; ``all_inputs``: every send
+    also carries external_force and insertion_displacement arrays (zeros), as a full controller."""
     tmp = Path(tempfile.mkdtemp(prefix="muscle_group_bench_"))
     out = []
     prio = lift_client(cfg, log)
@@ -147,7 +151,7 @@ def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stder
             proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
                                log_path=tmp / f"group{m}_{run}.log")
             try:
-                out.append(_measure(cfg, m, proc.pid, prio, run))
+                out.append(_measure(cfg, m, proc.pid, prio, run, all_inputs))
             finally:
                 proc.stop(timeout=20)
             print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
@@ -159,7 +163,8 @@ def _client_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1) -> GroupFigures:
+def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
+             all_inputs: bool = False) -> GroupFigures:
     from .group_probe import GroupProbe
 
     sampler = AppliedInputSampler()
@@ -174,8 +179,13 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1)
         values = np.full(m, 0.5)
         cpu: list[tuple[float, float, float]] = [(process_cpu_seconds(pid), time.monotonic(), _client_cpu())]
 
+        zeros = np.zeros(m).tolist()
+
         def send(k: int) -> None:
             values[0] = k * 1e-7
+            if all_inputs:
+                probe.publish("external_force", zeros)
+                probe.publish("insertion_displacement", zeros)
             sent.append((values[0], probe.publish("activation", values.tolist())))
 
         win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=probe.stop_receiving,
