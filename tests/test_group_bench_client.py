@@ -90,3 +90,16 @@ def test_group_bench_short_run_client_counts_what_the_node_published(domain_id) 
         assert 0.0 < f.client_cpu_fraction < 2.0 and f.inputs_seen > 0
         assert f.received_ticks <= f.grid_ticks
     assert "| 4 | 2 |" in format_group_spread(figs)
+
+
+def test_tick_phases_times_every_phase_of_a_small_group() -> None:
+    from muscle_ros.tools.tick_phases import phase_costs
+
+    r = phase_costs(5, ticks=20, runs=2)
+    assert r["muscles"] == 5 and r["points"] > 5
+    assert set(r["us"]) == {"inputs: deserialize x3", "inputs: offer x3", "step", "outputs", "recording"}
+    assert all(0.0 < v["best"] <= v["median"] for v in r["us"].values())
+    # the pre-serialized outputs hold 8-byte doubles: 3 per point for surface_points, 5 per muscle applied
+    assert r["surface_points bytes"] > 3 * 8 * r["points"] and r["applied_input bytes"] > 5 * 8 * 5
+    quiet = phase_costs(5, ticks=20, runs=1, record=False)
+    assert quiet["us"]["recording"]["best"] < r["us"]["recording"]["best"]

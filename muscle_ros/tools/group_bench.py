@@ -17,8 +17,9 @@ activations whose first entry is unique per message, listens to
   its step index from the CDR bytes (``tools.cdr``) and drops the bytes.  The node skips no
   step without skipping its tick, so the step indices say how many messages the node
   published between the first and the last received (``node_published``) against how many
-  arrived (``client_received``); with the receive lag (arrival - stamp) not growing over the
-  window and the client's own CPU time, that is ``client_kept_up``.
+  arrived (``client_received``); nothing lost, with the receive lag (arrival - stamp) below
+  ``KEPT_UP_LAG_PERIODS`` and not growing over the window, is ``client_kept_up`` (the client's
+  own CPU time is reported beside it).
 
 ``runs`` > 1 starts a fresh group per run and adds the spread (min / median / max) per size.
 Figures on a shared machine are noisy; the benchmark belongs on an otherwise idle one.
@@ -84,7 +85,13 @@ class GroupFigures:
     client_cpu_fraction: float = float("nan")   # this client process (all threads), of one core
     receive_lag_p99_periods: float = float("nan")      # arrival - stamp
     receive_lag_growth_periods: float = float("nan")   # median lag, last tenth of the window - first tenth
-    client_kept_up: bool = False      # nothing lost and the lag did not grow by 2 periods or more
+    client_kept_up: bool = False      # nothing lost, lag p99 < KEPT_UP_LAG_PERIODS, not growing by 2 periods
+
+
+#: a receive lag (arrival - stamp) p99 beyond this many periods counts as not keeping up: a reader
+#: with a stable backlog is behind even when it loses nothing (and a reliable writer whose
+#: history is full then blocks the node)
+KEPT_UP_LAG_PERIODS = 100.0
 
 
 class AppliedInputSampler:
@@ -179,14 +186,14 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
         values = np.full(m, 0.5)
         cpu: list[tuple[float, float, float]] = [(process_cpu_seconds(pid), time.monotonic(), _client_cpu())]
 
-        zeros = np.zeros(m).tolist()
+        zeros = np.zeros(m)
 
         def send(k: int) -> None:
             values[0] = k * 1e-7
             if all_inputs:
                 probe.publish("external_force", zeros)
                 probe.publish("insertion_displacement", zeros)
-            sent.append((values[0], probe.publish("activation", values.tolist())))
+            sent.append((float(values[0]), probe.publish("activation", values)))
 
         win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=probe.stop_receiving,
                             after_s=1.2,             # the next diagnostics
@@ -228,7 +235,7 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
             client_cpu_fraction=(ccpu1 - ccpu0) / (wall1 - wall0), receive_lag_p99_periods=percentile(lag, 99),
             receive_lag_growth_periods=growth,
             client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
-            and growth < 2.0)
+            and growth < 2.0 and percentile(lag, 99) < KEPT_UP_LAG_PERIODS)
     finally:
         probe.close()
 
