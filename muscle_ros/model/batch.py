@@ -38,6 +38,9 @@ masked ``copyto`` per group only when a muscle's drive changes (compare the
 drive codes' bytes each step, ~0.2 us).  Displacement drive as in Stepper:
 v0 := (x_cmd - x0)·rate before the product, x0 := x_cmd (state and published
 x0) after it, P_zew := 0 (written every step: 0 for displaced muscles).
+Offline (``run``): the same operations per step for (S, m) inputs, the gather writing
+straight into row k of a preallocated history, so a recorded run costs what the node's
+step costs (docs/performance.md).
 """
 
 from __future__ import annotations

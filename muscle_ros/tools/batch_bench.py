@@ -126,7 +126,7 @@ def batch_costs(sizes: tuple[int, ...] = (1, 10, 100, 500), steps: int = 2000, r
 
 
 def offline_compare(runs: int = 3) -> dict[str, Any]:
-    """``compare all`` (54 forms x DES/IDE, complex exertion, cached IDE coefficients)."""
+    """``compare all`` (54 forms x DES/IDE, complex exertion, cached IDE coefficients), CPU seconds."""
     from ..model.compare import compare_forms
     from ..model.ide_coefficients import ide_coefficients
     from ..model.simulate import simulate_many
@@ -137,17 +137,17 @@ def offline_compare(runs: int = 3) -> dict[str, Any]:
         ide_coefficients(form(name))           # warm the cache (the target assumes cached coefficients)
     total = [float("inf")]
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         compare_forms(names, sc)
-        total.append(time.perf_counter() - t0)
+        total.append(time.process_time() - t0)
     chains = [form(n) for n in names for _ in Solver]
     solvers = [s for _ in names for s in Solver]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     batch = BatchStepper.build(chains, solvers, 1000.0)
-    setup = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    setup = time.process_time() - t0
+    t0 = time.process_time()
     simulate_many(chains, sc, solvers, batch=batch)
-    stepping = time.perf_counter() - t0
+    stepping = time.process_time() - t0
     return {"forms": len(names), "muscles": len(chains), "samples": round(sc.duration * 1000),
             "seconds": min(total), "setup_seconds": setup, "simulate_seconds": stepping}
 
