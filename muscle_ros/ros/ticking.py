@@ -30,6 +30,8 @@ if TYPE_CHECKING:
     from .params import NodeParams
     from .record_sink import RecordSink
 
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"     # what the graph shows for a node not yet discovered
+
 __all__ = ["GRAPH_CHECK_PERIOD_S", "MAX_TAKE", "WAITING_LOG_EVERY_S", "TickingNode"]
 
 MAX_TAKE = 64          # input messages taken per topic and tick at most (the reader keeps 10)
@@ -248,12 +250,15 @@ class TickingNode:
                 return 0
             wrong += [(sub.topic_name, f"{i.node_namespace.rstrip('/')}/{i.node_name}", i.topic_type)
                       for i in infos if i.topic_type != typ]
-        seen = frozenset((t, who) for t, who, _typ in wrong)
+        # logged once its node is named: discovery can list a publisher before its node's name
+        # (rmw's _NODE_NAME_UNKNOWN_), which would log the same publisher twice
+        named = [w for w in wrong if not w[1].endswith(_UNKNOWN_NODE)]
+        seen = frozenset((t, who) for t, who, _typ in named)
         if seen - self._wrong_types_logged:
             expected = dict(zip((s.topic_name for s in self.subs), self._sub_types, strict=True))
             self.get_logger().warning(
                 "publisher of the wrong type on an input topic, its messages never arrive: "
-                + "; ".join(f"{t}: {who} publishes {typ}, this node takes {expected[t]}" for t, who, typ in wrong))
+                + "; ".join(f"{t}: {who} publishes {typ}, this node takes {expected[t]}" for t, who, typ in named))
         self._wrong_types_logged = seen
         return len(wrong)
 
