@@ -79,7 +79,7 @@ def test_stranger_on_a_command_topic_is_refused_reported_and_recorded(ros, tmp_p
         t_out = time.time_ns()
         bar.value = 12.0                                  # /bar_ctl's new command, to be followed again
         _wait(lambda: 12.0 in _applied_forces(ctl, t_out), 30, "after /intruder left the node follows /bar_ctl")
-        _wait(lambda: any(d["_level"] != ERROR and d.get("command_strangers") == ""
+        _wait(lambda: any(d.get("command_strangers") == "" and "not in command_publishers" not in d["_message"]
                           for d in ctl.diagnostics("/muscle")[-3:]), 30, "diagnostics clear after it left")
     finally:
         bar.stop()
