@@ -305,7 +305,8 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
     skipped = samples.steps - run.steps_sent
     if skipped > 0:
         print(f"WARNING: the controller (this process) fell behind and skipped {skipped} of {samples.steps} "
-              "samples to stay in real time (a loaded machine); the node held or interpolated across them")
+              "samples to stay in real time (its sleeps overshot: a loaded machine, or a Python timer's "
+              "jitter); the node held or interpolated across them")
     for line in check.warnings + check.problems:
         print(f"WARNING: {line}")
     print(f"bag:        {bag}")

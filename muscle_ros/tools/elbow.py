@@ -31,6 +31,8 @@ from .. import CONFIG_DIR
 from ..model.plant import ElbowPlant, PlantState
 from ..ros.timing import Scheduler
 
+from .rt import fifo
+
 __all__ = ["CONFIG_FILE", "ClosedLoopConfig", "load_config", "plot_closed_loop", "run_closed_loop"]
 
 CONFIG_FILE = CONFIG_DIR / "elbow_closed_loop.yaml"
@@ -114,116 +116,108 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1"}
     procs = [_start_group(cfg, out, env)]
     outputs = ("joint_torques", "moment", "state")          # roles of the group topics recorded
-    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
-        try:       # this thread (and the DDS threads the probe starts) below the nodes' 20
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        except (OSError, AttributeError):
-            pass
-        probe = GroupProbe(domain, _NS, listen=outputs, name="elbow_plant")
-        topic_of = {t.name.rsplit("/", 1)[-1]: f"{_NS}/{t.name}" for t in probe.contract.outputs() if t.relative}
-        try:
-            js_pub = probe.node.create_publisher(JointState, "/joint_states", 10)
-            end = time.monotonic() + 90
-            state = PlantState(cfg.initial_angle, 0.0)
-            msg = JointState()
-            msg.name = [_JOINT]
-            period_ns = int(round(1e9 / cfg.rate_hz))
-            print(f"waiting for the muscle group {_NS}/{_GROUP_NODE} ...", file=log, flush=True)
-            while js_pub.get_subscription_count() < 1 or probe.pubs["activation"].get_subscription_count() < 1 \
-                    or not all(probe.received[r] for r in outputs):
-                if time.monotonic() > end:
-                    raise RuntimeError("the muscle group node did not come up within 90 s")
-                msg.position, msg.velocity = [state.q], [0.0]
-                js_pub.publish(msg)
-                time.sleep(0.01)
-            sent_js: list[tuple[int, float, float]] = []
-            sent_a: list[tuple[int, list[float]]] = []
-            torques = probe.received["joint_torques"]
-            targets: list[tuple[int, float]] = []
-            ctrl_every = max(1, int(round(cfg.rate_hz / cfg.controller_rate_hz)))
-            n_ticks = int(round(cfg.duration_s * cfg.rate_hz))
-            sys_off = time.time_ns() - time.monotonic_ns()
-            t0 = time.monotonic_ns() + 20_000_000
-            late_max = 0
-            integral = 0.0
-            h = 1.0 / cfg.rate_hz
-            print(f"closed loop for {cfg.duration_s:g} s at {cfg.rate_hz:g} Hz ...", file=log, flush=True)
-            sched = Scheduler(cfg.rate_hz, t0, max_catch_up=10)
-            max_age_ns, stale_pauses = int(cfg.torque_max_age_ms * 1e6), 0
-            while sched.next_index < n_ticks:
-                wait = sched.next_deadline() - time.monotonic_ns()
-                if wait > 0:
-                    time.sleep(wait * 1e-9)
-                d = sched.due(time.monotonic_ns())
-                for k in range(d.first_index, min(d.first_index + d.run, n_ticks)):
-                    due = sched.deadline(k)
-                    torque = deserialize_message(torques[-1].data, JointState)
-                    if _stamp_ns(torque) < due + sys_off - max_age_ns:
-                        # The muscles' torque is older than the plant's time by more than the loop
-                        # tolerates (a delay of ~20-30 ms in this loop makes it unstable): a loaded
-                        # machine starved the group node or this receiver.  A simulated plant waits
-                        # (as a lockstep simulator would) instead of integrating a stale torque.
-                        _wait_fresh(torques, due + sys_off - max_age_ns)
-                        stale_pauses += 1
-                        sched.next_index = k
-                        sched.resume_at(time.monotonic_ns())
-                        break
-                    late_max = max(late_max, time.monotonic_ns() - due)
-                    tau = torque.effort[0]                                           # Σ τ on the elbow
-                    state = cfg.plant.step(state, tau, h)
-                    stamp = due + period_ns + sys_off        # the plant state is for the end of the step
-                    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-                    msg.position, msg.velocity = [state.q], [state.q_dot]
+        with fifo():       # this thread (and the DDS threads the probe starts) below the nodes' 20
+            probe = GroupProbe(domain, _NS, listen=outputs, name="elbow_plant")
+            topic_of = {t.name.rsplit("/", 1)[-1]: f"{_NS}/{t.name}" for t in probe.contract.outputs() if t.relative}
+            try:
+                js_pub = probe.node.create_publisher(JointState, "/joint_states", 10)
+                end = time.monotonic() + 90
+                state = PlantState(cfg.initial_angle, 0.0)
+                msg = JointState()
+                msg.name = [_JOINT]
+                period_ns = int(round(1e9 / cfg.rate_hz))
+                print(f"waiting for the muscle group {_NS}/{_GROUP_NODE} ...", file=log, flush=True)
+                while js_pub.get_subscription_count() < 1 or probe.pubs["activation"].get_subscription_count() < 1 \
+                        or not all(probe.received[r] for r in outputs):
+                    if time.monotonic() > end:
+                        raise RuntimeError("the muscle group node did not come up within 90 s")
+                    msg.position, msg.velocity = [state.q], [0.0]
                     js_pub.publish(msg)
-                    sent_js.append((stamp, state.q, state.q_dot))
-                    if k % ctrl_every == 0:
-                        t = k * h
-                        q_t = cfg.target(t)
-                        integral += (q_t - state.q) / cfg.controller_rate_hz
-                        u = cfg.kp * (q_t - state.q) + cfg.ki * integral - cfg.kd * state.q_dot
-                        now = time.time_ns()
-                        targets.append((now, q_t))
-                        acts = [min(1.0, max(0.0, cfg.cocontraction + (u if m.moment_arm > 0 else -u)))
-                                for m in cfg.muscles]
-                        probe.publish("activation", acts)
-                        sent_a.append((now, acts))
-            time.sleep(0.3)
-            probe.stop_receiving()
-            w = BagWriter(bag)
-            w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
-            w.add_topic(f"{_NS}/target_angle", "std_msgs/msg/Float64")
-            act_topic = f"{_NS}/muscles/activation"
-            w.add_topic(act_topic, "std_msgs/msg/Float64MultiArray")
-            for r in outputs:
-                w.add_topic(topic_of[r], "sensor_msgs/msg/JointState")
-            w.add_metadata("muscle_ros_closed_loop", {"config": json.dumps(yaml.safe_load(CONFIG_FILE.read_text())),
-                                                      "plant_late_max_ms": f"{late_max / 1e6:.3f}",
-                                                      "stale_torque_pauses": str(stale_pauses)})
-            rows: list[tuple[int, str, bytes]] = []    # the writer wants log times in order
-            for stamp, q, qd in sent_js:
-                m = JointState()
-                m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-                m.name, m.position, m.velocity = [_JOINT], [q], [qd]
-                rows.append((stamp, "/joint_states", serialize_cdr(m)))
-            rows += [(t, f"{_NS}/target_angle", serialize_cdr(Float64(data=q_t))) for t, q_t in targets]
-            rows += [(t, act_topic, serialize_cdr(Float64MultiArray(data=a))) for t, a in sent_a]
-            for r in outputs:
-                rows += [(x.recv_ns, topic_of[r], x.data) for x in probe.received[r] if x.recv_ns >= sys_off + t0]
-            rows.sort(key=lambda row: row[0])
-            for t, topic, data in rows:
-                w.write(topic, data, t, t)
-            w.close()
-            print(f"plant ticks {len(sent_js)} of {n_ticks} ({sched.skipped} skipped: the plant paused), "
-                  f"plant late max {late_max / 1e6:.2f} ms, {stale_pauses} pauses for a stale torque; bag {bag}",
-                  file=log, flush=True)
-        finally:
-            probe.close()
+                    time.sleep(0.01)
+                sent_js: list[tuple[int, float, float]] = []
+                sent_a: list[tuple[int, list[float]]] = []
+                torques = probe.received["joint_torques"]
+                targets: list[tuple[int, float]] = []
+                ctrl_every = max(1, int(round(cfg.rate_hz / cfg.controller_rate_hz)))
+                n_ticks = int(round(cfg.duration_s * cfg.rate_hz))
+                sys_off = time.time_ns() - time.monotonic_ns()
+                t0 = time.monotonic_ns() + 20_000_000
+                late_max = 0
+                integral = 0.0
+                h = 1.0 / cfg.rate_hz
+                print(f"closed loop for {cfg.duration_s:g} s at {cfg.rate_hz:g} Hz ...", file=log, flush=True)
+                sched = Scheduler(cfg.rate_hz, t0, max_catch_up=10)
+                max_age_ns, stale_pauses = int(cfg.torque_max_age_ms * 1e6), 0
+                while sched.next_index < n_ticks:
+                    wait = sched.next_deadline() - time.monotonic_ns()
+                    if wait > 0:
+                        time.sleep(wait * 1e-9)
+                    d = sched.due(time.monotonic_ns())
+                    for k in range(d.first_index, min(d.first_index + d.run, n_ticks)):
+                        due = sched.deadline(k)
+                        torque = deserialize_message(torques[-1].data, JointState)
+                        if _stamp_ns(torque) < due + sys_off - max_age_ns:
+                            # The muscles' torque is older than the plant's time by more than the loop
+                            # tolerates (a delay of ~20-30 ms in this loop makes it unstable): a loaded
+                            # machine starved the group node or this receiver.  A simulated plant waits
+                            # (as a lockstep simulator would) instead of integrating a stale torque.
+                            _wait_fresh(torques, due + sys_off - max_age_ns)
+                            stale_pauses += 1
+                            sched.next_index = k
+                            sched.resume_at(time.monotonic_ns())
+                            break
+                        late_max = max(late_max, time.monotonic_ns() - due)
+                        tau = torque.effort[0]                                           # Σ τ on the elbow
+                        state = cfg.plant.step(state, tau, h)
+                        stamp = due + period_ns + sys_off        # the plant state is for the end of the step
+                        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+                        msg.position, msg.velocity = [state.q], [state.q_dot]
+                        js_pub.publish(msg)
+                        sent_js.append((stamp, state.q, state.q_dot))
+                        if k % ctrl_every == 0:
+                            t = k * h
+                            q_t = cfg.target(t)
+                            integral += (q_t - state.q) / cfg.controller_rate_hz
+                            u = cfg.kp * (q_t - state.q) + cfg.ki * integral - cfg.kd * state.q_dot
+                            now = time.time_ns()
+                            targets.append((now, q_t))
+                            acts = [min(1.0, max(0.0, cfg.cocontraction + (u if m.moment_arm > 0 else -u)))
+                                    for m in cfg.muscles]
+                            probe.publish("activation", acts)
+                            sent_a.append((now, acts))
+                time.sleep(0.3)
+                probe.stop_receiving()
+                w = BagWriter(bag)
+                w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+                w.add_topic(f"{_NS}/target_angle", "std_msgs/msg/Float64")
+                act_topic = f"{_NS}/muscles/activation"
+                w.add_topic(act_topic, "std_msgs/msg/Float64MultiArray")
+                for r in outputs:
+                    w.add_topic(topic_of[r], "sensor_msgs/msg/JointState")
+                w.add_metadata("muscle_ros_closed_loop", {"config": json.dumps(yaml.safe_load(CONFIG_FILE.read_text())),
+                                                          "plant_late_max_ms": f"{late_max / 1e6:.3f}",
+                                                          "stale_torque_pauses": str(stale_pauses)})
+                rows: list[tuple[int, str, bytes]] = []    # the writer wants log times in order
+                for stamp, q, qd in sent_js:
+                    m = JointState()
+                    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+                    m.name, m.position, m.velocity = [_JOINT], [q], [qd]
+                    rows.append((stamp, "/joint_states", serialize_cdr(m)))
+                rows += [(t, f"{_NS}/target_angle", serialize_cdr(Float64(data=q_t))) for t, q_t in targets]
+                rows += [(t, act_topic, serialize_cdr(Float64MultiArray(data=a))) for t, a in sent_a]
+                for r in outputs:
+                    rows += [(x.recv_ns, topic_of[r], x.data) for x in probe.received[r] if x.recv_ns >= sys_off + t0]
+                rows.sort(key=lambda row: row[0])
+                for t, topic, data in rows:
+                    w.write(topic, data, t, t)
+                w.close()
+                print(f"plant ticks {len(sent_js)} of {n_ticks} ({sched.skipped} skipped: the plant paused), "
+                      f"plant late max {late_max / 1e6:.2f} ms, {stale_pauses} pauses for a stale torque; bag {bag}",
+                      file=log, flush=True)
+            finally:
+                probe.close()
     finally:
-        try:
-            os.sched_setscheduler(0, policy, param)     # the caller's scheduling back
-        except OSError:
-            pass
         for p in procs:
             p.send_signal(signal.SIGINT)
         for p in procs:

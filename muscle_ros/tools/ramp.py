@@ -15,7 +15,6 @@ the ramp start to its end (and to the end of the hold), late and underrun counts
 
 from __future__ import annotations
 
-import os
 import sys
 import tempfile
 import time
@@ -26,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from .process import NodeProcess
+
+from .rt import fifo
 
 __all__ = ["RampConfig", "RampResult", "analyse_bag", "format_result", "run_ramp"]
 
@@ -77,15 +78,6 @@ def _set_slack() -> None:
         pass
 
 
-def _lift(prio: int) -> None:
-    if prio <= 0:
-        return
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-    except (OSError, AttributeError):
-        pass
-
-
 def run_ramp(cfg: RampConfig, out_dir: Path | None = None, log: Any = sys.stderr) -> RampResult:
     """Start the node, stream the ramp from this process, stop the node, analyse its bag."""
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="muscle_ramp_"))
@@ -103,10 +95,13 @@ def run_ramp(cfg: RampConfig, out_dir: Path | None = None, log: Any = sys.stderr
 
 
 def _stream(cfg: RampConfig) -> tuple[int, float]:
+    with fifo(cfg.client_rt_priority):
+        return _stream_lifted(cfg)
+
+
+def _stream_lifted(cfg: RampConfig) -> tuple[int, float]:
     from .probe import Probe
 
-    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-    _lift(cfg.client_rt_priority)
     _set_slack()
     probe = Probe(cfg.domain_id, bases=(_NS,), listen=(), diagnostics=False, name="ramp_controller",
                   fast_receive=False)
@@ -146,10 +141,6 @@ def _stream(cfg: RampConfig) -> tuple[int, float]:
         return n_total, worst / 1e6
     finally:
         probe.close()
-        try:
-            os.sched_setscheduler(0, policy, param)
-        except OSError:
-            pass
 
 
 def _diag_counts(bag: Path) -> tuple[int, int]:
