@@ -78,6 +78,17 @@ topics:
       position: {meaning: "displacement x_j of point j", unit: m}
       velocity: {meaning: "velocity of point j", unit: m/s}
       effort: {meaning: "force transmitted by element j, K_j(x_j - x_{j+1}) + L_j(v_j - v_{j+1}) - P_j", unit: N}
+  - name: lengths
+    direction: out
+    type: sensor_msgs/msg/JointState
+    qos: output
+    when: geometry
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      name: {meaning: "musculotendon, belly, tendon (tendon = both tendon ends together); only for a chain with geometry metadata (every preset form; a custom chain without metadata has no lengths topic)"}
+      position: {meaning: "length of the part: musculotendon L_mt - x_0, belly L_b + x_{n-1} - x_1 (elements 1..n-2), tendon L_t + x_1 - x_0 - x_{n-1} (elements 0 and n-1); rest lengths from the chain's geometry (the study's: L_mt 0.328 m, L_b 0.211986 m)", unit: m}
+      velocity: {meaning: "lengthening speed of the part (> 0 = lengthening)", unit: m/s}
+      effort: {meaning: "force the part carries, < 0 = tension as every force of this contract: musculotendon P_kurcz (the insertion force), belly the mean element force of elements 1..n-2, tendon the mean of elements 0 and n-1; all equal P_kurcz in a static state", unit: N}
   - name: applied_input
     direction: out
     type: sensor_msgs/msg/JointState
@@ -172,6 +183,17 @@ group:
         position: {meaning: "displacement x_j of point j", unit: m}
         velocity: {meaning: "velocity of point j", unit: m/s}
         effort: {meaning: "force transmitted by element j (as surface_points of a single node)", unit: N}
+    - name: muscles/lengths
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      when: geometry
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "<muscle>/musculotendon, <muscle>/belly, <muscle>/tendon, muscle-major, for the muscles whose chain has geometry (in configured order; a muscle without geometry metadata is left out)"}
+        position: {meaning: "length of the part, as lengths of a single node", unit: m}
+        velocity: {meaning: "lengthening speed of the part", unit: m/s}
+        effort: {meaning: "force the part carries (< 0 = tension), as lengths of a single node", unit: N}
     - name: muscles/applied_input
       direction: out
       type: sensor_msgs/msg/JointState

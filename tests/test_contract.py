@@ -64,6 +64,11 @@ def test_contract_shape_and_qos():
                                             "insertion_displacement_stamped"]
     joint = load_contract().for_node(joint_space=True)
     assert {t.name for t in joint.topics} - {t.name for t in c.topics} == {"/joint_states", "joint_torques"}
+    bare = load_contract().for_node(geometry=False)       # a chain without geometry metadata
+    assert {t.name for t in c.topics} - {t.name for t in bare.topics} == {"lengths"}
+    group = load_group_contract()
+    assert ({t.name for t in group.for_node().topics} - {t.name for t in group.for_node(geometry=False).topics}
+            == {"muscles/lengths"})
     assert all(t.qos.reliability is Reliability.BEST_EFFORT for t in c.inputs())
     assert all(t.qos.reliability is Reliability.RELIABLE for t in c.outputs())
     assert c.topic("applied_input").joint_names == ("external_force", "activation", "insertion_displacement",

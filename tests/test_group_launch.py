@@ -68,7 +68,8 @@ def test_group_section_of_msgs_spec():
         {"joint_states", "joint_torques", "moment"}                    # when: joint_space
     c = full.for_node()
     assert [role(t) for t in c.inputs()] == ["external_force", "activation", "insertion_displacement"]
-    assert {role(t) for t in c.outputs()} == {"state", "origin_force", "surface_points", "applied_input", "diagnostics"}
+    assert {role(t) for t in c.outputs()} == {"state", "origin_force", "surface_points", "lengths", "applied_input",
+                                             "diagnostics"}
     assert all(t.type == "std_msgs/msg/Float64MultiArray" and t.qos.reliability is Reliability.BEST_EFFORT
                for t in c.inputs())
     assert all(t.qos.reliability is Reliability.RELIABLE for t in c.outputs())

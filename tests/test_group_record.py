@@ -91,6 +91,7 @@ def test_compare_group_bag_every_muscle_exact(recorded):
     assert [mu["drive"] for mu in s["per_muscle"]] == DRIVES
     for mu in s["per_muscle"]:
         assert mu["recorded_outputs"]["p_kurcz"] >= 0.95 * s["steps"], mu["recorded_outputs"]
+        assert "lengths" in mu["recorded_vs_resim"]          # every preset has geometry
         for q, v in mu["recorded_vs_resim"].items():
             assert v["max_rel"] <= 1e-12, (mu["name"], q, v)
         for q in ("x0", "p_kurcz", "f_origin", "x", "element_force"):

@@ -34,6 +34,7 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts["/rec/external_force"] >= 55 and counts["/rec/activation"] >= 110
         assert counts["/rec/applied_input"] == counts["/rec/surface_points"] == counts["/rec/contractile_force"]
+        assert counts["/rec/lengths"] == counts["/rec/applied_input"]
         assert counts["/rec/applied_input"] > 1000 and counts["/diagnostics"] >= 1
         applied, points = {}, {}
         acts = []
@@ -54,6 +55,12 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
         pz, a, x, drv, _ = applied[s]
         st.step(pz, a, x, Drive.FORCE if drv == 0.0 else Drive.DISPLACEMENT)
         assert np.array_equal(points[s], st.x)
+    # compare re-simulates the lengths too: the recording's bits
+    from muscle_ros.resim.bag import compare_bag
+
+    r = compare_bag(bag).to_json()
+    assert r["recorded_outputs"]["lengths"] == len(stamps)
+    assert r["des_vs_recorded"]["lengths"]["max_abs"] == 0.0
 
 
 def test_unwritable_record_path_stops_start_up(ros, domain_id, tmp_path):

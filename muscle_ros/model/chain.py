@@ -131,6 +131,7 @@ class Chain:
             "contractile": list(self.contractile),
             "weights": [str(w) for w in self.weights_exact],
             "max_internal_force": self.max_internal_force,
+            **({"metadata": dict(self.metadata)} if self.metadata else {}),
         }
 
 
@@ -146,13 +147,15 @@ def chain_from_dict(d: Mapping[str, Any], name: str | None = None) -> Chain:
     ``damping_factor`` (default 0.1 s), ``contractile`` (element indices, or
     ``belly`` = 1..n-2, ``all_but_origin`` = 0..n-2; default belly),
     ``weights`` (default: mass-proportional, as in the study),
-    ``max_internal_force`` (default 20 N), ``name``.
+    ``max_internal_force`` (default 20 N), ``name``, ``metadata`` (optional: the geometry
+    ``belly_length``, ``musculotendon_length``, ``tendon_diameter`` [m] as the presets carry it,
+    which gives the chain its ``lengths`` output; see model.lengths).
     A mapping with only ``form: NAME`` gives that preset.
     """
     if not isinstance(d, Mapping):
         raise ConfigError("chain", f"{type(d).__name__}", "a mapping with masses and stiffness, or form")
     known = {"name", "form", "masses", "stiffness", "damping_factor", "contractile", "weights",
-             "max_internal_force"}
+             "max_internal_force", "metadata"}
     unknown = sorted(set(d) - known)
     if unknown:
         raise ConfigError(unknown[0], "unknown key", ", ".join(sorted(known)))
@@ -196,7 +199,22 @@ def chain_from_dict(d: Mapping[str, Any], name: str | None = None) -> Chain:
         contractile=contractile,
         weights_exact=weights,
         max_internal_force=float(d.get("max_internal_force", 20.0)),
+        metadata=_metadata(d.get("metadata", {})),
     )
+
+
+def _metadata(meta: Any) -> dict[str, Any]:
+    """A custom chain's metadata: a mapping; its geometry (when given) is checked here."""
+    if not isinstance(meta, Mapping):
+        raise ConfigError("metadata", f"{meta!r}",
+                          "a mapping (belly_length, musculotendon_length, tendon_diameter [m])")
+    from .geometry import MuscleGeometry          # geometry imports this module
+
+    try:
+        MuscleGeometry.from_metadata(meta)
+    except (TypeError, ValueError):
+        raise ConfigError("metadata", f"{dict(meta)!r}", "lengths in m as numbers") from None
+    return dict(meta)
 
 
 def load_chain(spec: str | Path) -> Chain:

@@ -256,6 +256,7 @@ def _key(chain: Chain, precision: Precision = Precision.HIGH) -> str:
     d = chain.to_dict()
     d.pop("name")
     d.pop("max_internal_force")
+    d.pop("metadata", None)                 # geometry does not enter the dynamics
     d["version"] = _VERSION
     if precision is not Precision.HIGH:     # a float64 derivation never shares a file with the real one
         d["precision"] = precision.value

@@ -31,8 +31,9 @@ if TYPE_CHECKING:
 
 __all__ = ["BagSummary", "Comparison", "compare_bag", "load_comparison"]
 
-OUTPUTS = ("applied_input", "contractile_force", "origin_force", "surface_points")
+OUTPUTS = ("applied_input", "contractile_force", "origin_force", "surface_points", "lengths")
 QUANTITIES = ("p_kurcz", "f_origin", "x")
+LENGTHS = "lengths"     # N x 9: the parts' position, velocity, effort (a bag with a lengths topic)
 Metrics = dict[str, float]          # max_abs, max_rel (core.metrics)
 
 
@@ -137,11 +138,28 @@ def _recorded_outputs(reader: BagReader, topics: dict[str, str | None], stamps: 
     fo = stamp_values(reader, topics["origin_force"], lambda d: d["wrench"]["force"]["x"])
     xs = stamp_values(reader, topics["surface_points"], lambda d: np.asarray(d["position"], float))
     nan_x = np.full(n, np.nan)
-    return {
+    out = {
         "p_kurcz": np.array([pk.get(s, np.nan) for s in stamps], float),
         "f_origin": np.array([fo.get(s, np.nan) for s in stamps], float),
         "x": np.array([xs.get(s, nan_x) if len(xs.get(s, nan_x)) == n else nan_x for s in stamps], float),
     }
+    if topics.get(LENGTHS) is not None:       # bags from before the lengths output have none
+        ls = stamp_values(reader, topics[LENGTHS], lambda d: np.concatenate(
+            [np.asarray(d[f], float) for f in ("position", "velocity", "effort")]))
+        nan_l = np.full(9, np.nan)
+        out[LENGTHS] = np.array([ls.get(s, nan_l) if len(ls.get(s, nan_l)) == 9 else nan_l for s in stamps], float)
+    return out
+
+
+def add_lengths(chain: "Chain", sim: dict[str, dict[str, np.ndarray]], recorded: dict[str, np.ndarray]) -> bool:
+    """With a recorded lengths topic: every solver's re-simulated parts (model.lengths) into ``sim``."""
+    from ..model.lengths import has_lengths, lengths_series
+
+    if LENGTHS not in recorded or not has_lengths(chain):
+        return False
+    for q in sim.values():
+        q[LENGTHS] = lengths_series(chain, q["x"], q["v"], q["element_force"], q["p_kurcz"])
+    return True
 
 
 def finite_counts(recorded: dict[str, np.ndarray], quantities: tuple[str, ...]) -> dict[str, int]:
@@ -176,12 +194,13 @@ def _load(path: Path) -> Comparison:
     stamps, applied = _applied_rows(reader, str(topics["applied_input"]), path)
     recorded = _recorded_outputs(reader, topics, stamps, chain.n)
     rs = resimulate(chain, rate_hz, applied)
+    quantities = QUANTITIES + ((LENGTHS,) if add_lengths(chain, rs.sim, recorded) else ())
     t = (stamps - stamps[0]) / 1e9
     segments = static_segments(applied, t, rate_hz, rs.sim)
     summary = BagSummary(
         bag=str(path), node=meta.get("node", ""), form=chain.name, n_points=chain.n, rate_hz=rate_hz,
         recorded_solver=str(params.get("solver", "des")), steps=len(stamps), duration_s=float(t[-1]),
         first_step=int(round(applied[0, 4])), resets=rs.resets, missing_steps=rs.missing_steps,
-        recorded_outputs=finite_counts(recorded, QUANTITIES), **solver_blocks(recorded, rs.sim, QUANTITIES),
+        recorded_outputs=finite_counts(recorded, quantities), **solver_blocks(recorded, rs.sim, quantities),
         static_states=segments, max_static_rel_error_percent=worst_static(segments))
     return Comparison(summary, t, applied, recorded, rs.sim)

@@ -24,7 +24,7 @@ import numpy as np
 from ..recording.errors import RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.reader import BagReader
-from .bag import Metrics, finite_counts, solver_blocks, worst_static
+from .bag import LENGTHS, Metrics, add_lengths, finite_counts, solver_blocks, worst_static
 from .core import Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values, \
     static_segments
 from .errors import CompareError
@@ -37,7 +37,7 @@ __all__ = ["GroupComparison", "GroupSummary", "MuscleSummary", "QUANTITIES", "co
 
 APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "drive", "step")
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
-ROLES = ("applied_input", "state", "origin_force", "surface_points")
+ROLES = ("applied_input", "state", "origin_force", "surface_points", LENGTHS)
 _WHAT = "one muscle group per bag expected"
 
 
@@ -201,6 +201,15 @@ def _recorded(reader: BagReader, topics: dict[str, str | None], stamps: np.ndarr
         lo, hi = int(offsets[i]), int(offsets[i + 1])
         out.append({"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
                     "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]})
+    if topics.get(LENGTHS) is not None:       # muscles/lengths: the muscles with geometry (none in older bags)
+        from ..model.lengths import PART_NAMES, has_lengths
+
+        with_l = [i for i, c in enumerate(chains) if has_lengths(c)]
+        lp, lv, le = _columns(reader, topics[LENGTHS], stamps, ("position", "velocity", "effort"),
+                              [f"{names[i]}/{p}" for i in with_l for p in PART_NAMES], path)
+        for k, i in enumerate(with_l):
+            out[i][LENGTHS] = np.concatenate([lp[:, 3 * k:3 * k + 3], lv[:, 3 * k:3 * k + 3],
+                                              le[:, 3 * k:3 * k + 3]], axis=1)
     return out
 
 
@@ -213,12 +222,13 @@ def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np
     if solver not in sim:
         raise CompareError(f"{path}: muscle {mu['name']!r} has solver {solver!r}; allowed: des, ide")
     segments = static_segments(applied, t, rate_hz, sim)
+    quantities = QUANTITIES + ((LENGTHS,) if add_lengths(chain, sim, rec) else ())
     summary = MuscleSummary(
         name=mu["name"], form=chain.name, n_points=chain.n, solver=solver, drive=mu.get("drive", ""),
         first_step=int(round(applied[0, 4])), resets=rs.resets, missing_steps=rs.missing_steps,
         recorded_outputs=finite_counts(rec, ("p_kurcz", "f_origin", "x")),
-        recorded_vs_resim={q: metrics(rec[q], sim[solver][q]) for q in QUANTITIES},
-        **solver_blocks(rec, sim, QUANTITIES),
+        recorded_vs_resim={q: metrics(rec[q], sim[solver][q]) for q in quantities},
+        **solver_blocks(rec, sim, quantities),
         static_states=segments, max_static_rel_error_percent=worst_static(segments))
     return summary, sim
 

@@ -43,10 +43,12 @@ class Reliability(str, Enum):
 
 
 class TopicWhen(str, Enum):
-    """Which nodes have the topic: every node, or only a node with joint-space muscles."""
+    """Which nodes have the topic: every node, only a node with joint-space muscles, or only a
+    node with a muscle whose chain has geometry (lengths; every preset form has it)."""
 
     ALWAYS = "always"
     JOINT_SPACE = "joint_space"
+    GEOMETRY = "geometry"
 
 
 @dataclass(frozen=True)
@@ -135,9 +137,11 @@ class Contract:
                                 f"{[t.name for t in found]} (topics: {', '.join(t.name for t in self.topics)})")
         return found[0]
 
-    def for_node(self, joint_space: bool = False) -> "Contract":
-        """The topics a node has: all ``always`` ones, plus the joint-space ones if it has joints."""
-        keep = {TopicWhen.ALWAYS} | ({TopicWhen.JOINT_SPACE} if joint_space else set())
+    def for_node(self, joint_space: bool = False, geometry: bool = True) -> "Contract":
+        """The topics a node has: all ``always`` ones, plus the joint-space ones if it has joints and
+        the geometry ones (``lengths``) if a muscle has geometry (the default: every preset does)."""
+        keep = ({TopicWhen.ALWAYS} | ({TopicWhen.JOINT_SPACE} if joint_space else set())
+                | ({TopicWhen.GEOMETRY} if geometry else set()))
         return Contract(self.version, tuple(t for t in self.topics if t.when in keep), self.services)
 
 

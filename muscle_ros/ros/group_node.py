@@ -54,6 +54,7 @@ from .group_params import (
     parse_group,
 )
 from .group_topics import PerMuscleTopics
+from .lengths_topics import any_lengths, group_lengths
 from .loop import runs_in_thread
 from .params import NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
@@ -108,7 +109,8 @@ class MuscleGroupNode(TickingNode, Node):
             self.core = GroupCore(g, self.chains)
         except ConfigError as exc:                                     # e.g. a model the batch refuses
             raise ParameterError(exc.field, str(exc), exc.allowed or "a valid model") from None
-        self.contract = self.contract.for_node(joint_space=self.core.joints is not None)
+        self.contract = self.contract.for_node(joint_space=self.core.joints is not None,
+                                               geometry=any_lengths(self.chains, g.names))
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -205,6 +207,7 @@ class MuscleGroupNode(TickingNode, Node):
         ser = (PreSerialized(self._state, pv), PreSerialized(self._origin, ("effort",)),
                PreSerialized(self._points, pv), PreSerialized(self._applied, ("position",)))
         mv = float_view
+        self._copies: tuple[tuple[Any, Any], ...]
         self._copies = ((ser[0].views["position"], mv(b.x0)), (ser[0].views["velocity"], mv(b.v0)),
                         (ser[0].views["effort"], mv(b.p_kurcz)), (ser[1].views["effort"], mv(b.f_origin)),
                         (ser[2].views["position"], mv(b.surface_x)), (ser[2].views["velocity"], mv(b.surface_v)),
@@ -215,6 +218,11 @@ class MuscleGroupNode(TickingNode, Node):
             joint_ser, joint_copies = joint_outputs(self.core.joints, self.frame_id)
             out.update(joint_ser)
             self._copies += joint_copies
+        gl = group_lengths(self.chains, b, names, self.frame_id)
+        self.lengths = None if gl is None else gl[0]
+        if gl is not None:                          # the parts' lengths of the muscles with geometry
+            out["lengths"] = gl[1]
+            self._copies += gl[2]
         return out
 
     # -- inputs ---------------------------------------------------------------------------------
@@ -257,6 +265,8 @@ class MuscleGroupNode(TickingNode, Node):
         if self._queue:
             self._drain_queue()
         self.core.step(stamp_ns)
+        if self.lengths is not None:
+            self.lengths.update()
         sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
         for ps in self._ser:
             ps.set_stamp(sec, nanosec)

@@ -52,15 +52,19 @@ class PerMuscleTopics:
         items = []
         # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
         # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
-        single = contract.for_node()
+        lengths = getattr(node, "lengths", None)      # the group's PartLengths (muscles with geometry) or None
+        single = contract.for_node(geometry=lengths is not None)
         inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs())
         handled = {"contractile_force": WrenchStamped, "origin_force": WrenchStamped, "surface_points": JointState,
                    APPLIED_INPUT: JointState}
+        if lengths is not None:
+            handled["lengths"] = JointState
         require_outputs(single, handled, {DIAGNOSTICS: DiagnosticArray},          # /diagnostics: the group's
                         "group node's per-muscle topics")
         if single.topic(APPLIED_INPUT).joint_names != APPLIED_NAMES:
             raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names: the group node writes {list(APPLIED_NAMES)}")
-        outputs = tuple(single.topic(o) for o in handled)
+        outputs = tuple(single.topic(o) for o in handled if o != "lengths")
+        with_lengths = {} if lengths is None else {m: k for k, m in enumerate(lengths.muscles)}
         sx, sv, sf = float_view(b.surface_x), float_view(b.surface_v), float_view(b.surface_f)
         for i, name in enumerate(names):
             base = f"~/{name}" if private else name
@@ -74,9 +78,21 @@ class PerMuscleTopics:
             pts.position, pts.velocity, pts.effort = [0.0] * (hi - lo), [0.0] * (hi - lo), [0.0] * (hi - lo)
             ap.name = list(APPLIED_NAMES)
             ap.position = [0.0] * len(APPLIED_NAMES)
+            copies: tuple[tuple[Any, Any], ...]
             copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
                       (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
-            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap), strict=True))))
+            publish = tuple(zip(pubs, (wk, wo, pts, ap), strict=True))
+            if i in with_lengths:                 # this muscle's three parts of the group's lengths
+                lt = single.topic("lengths")
+                lm = JointState()
+                lm.header.frame_id, lm.header.stamp = name, node._stamp
+                lm.name = ["musculotendon", "belly", "tendon"]
+                lm.position, lm.velocity, lm.effort = [0.0] * 3, [0.0] * 3, [0.0] * 3
+                k = 3 * with_lengths[i]
+                copies += tuple((memoryview(getattr(lm, f)), float_view(getattr(lengths, f))[k:k + 3])
+                                for f in ("position", "velocity", "effort"))
+                publish += ((node.create_publisher(JointState, f"{base}/{lt.name}", lt.qos.to_rclpy()), lm),)
+            items.append((wk.wrench.force, wo.wrench.force, copies, publish))
             for t, channel, stamped in inputs:
                 cls = PointStamped if stamped else Float64
                 self.subs.append(node.create_subscription(cls, f"{base}/{t.name}",

@@ -38,6 +38,7 @@ from .contract import (
     message_class,
     require_outputs,
 )
+from .lengths_topics import lengths_copies, lengths_message, single_lengths
 from .node_inputs import input_kind, joint_state_callback
 from .timed import Dejitter
 from .core import Channel, MuscleCore, Verdict
@@ -81,7 +82,11 @@ class MuscleNode(TickingNode, Node):
         p = self.params
         self.chain = build_chain(p)                             # ParameterError (form)
         self.core = MuscleCore(p, self.chain)
-        self.contract = self.contract.for_node(joint_space=self.core.joint is not None)
+        self.lengths = single_lengths(self.chain, self.core.stepper)    # None: a chain without geometry
+        if self.lengths is None:
+            self.get_logger().info(f"{self.chain.name} has no geometry metadata: no lengths output")
+        self.contract = self.contract.for_node(joint_space=self.core.joint is not None,
+                                               geometry=self.lengths is not None)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -162,6 +167,8 @@ class MuscleNode(TickingNode, Node):
             jm.effort = [0.0]
             self._joint_msg = jm
             msgs["joint_torques"] = jm
+        if self.lengths is not None:                 # the parts' lengths (model.lengths)
+            msgs["lengths"] = self._lengths_msg = lengths_message(self.lengths)
         for msg in msgs.values():
             msg.header.frame_id = self.frame_id
             msg.header.stamp = self._stamp
@@ -178,10 +185,12 @@ class MuscleNode(TickingNode, Node):
         out = float_view(self.core.stepper.out)
         self._out = out
         self._i_pk, self._i_fo = 3 * n, 3 * n + 1
-        self._copies = ((memoryview(self._points.position), out[0:n]),
+        self._copies: tuple[tuple[Any, Any], ...] = ((memoryview(self._points.position), out[0:n]),
                         (memoryview(self._points.velocity), out[n:2 * n]),
                         (memoryview(self._points.effort), out[2 * n:3 * n]),
                         (memoryview(self._applied.position), float_view(self.core.applied)))
+        if self.lengths is not None:
+            self._copies += lengths_copies(self._lengths_msg, self.lengths)
         return msgs
 
     # -- inputs -----------------------------------------------------------------------
@@ -222,6 +231,8 @@ class MuscleNode(TickingNode, Node):
         if self._polled:
             self._take_inputs()
         self.core.step(stamp_ns)
+        if self.lengths is not None:
+            self.lengths.update()
         stamp = self._stamp
         stamp.sec = stamp_ns // 1_000_000_000
         stamp.nanosec = stamp_ns % 1_000_000_000

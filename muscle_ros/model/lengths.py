@@ -1,0 +1,143 @@
+"""Lengths of a muscle's parts, per tick: musculotendon, belly, tendon (the ``lengths`` outputs).
+
+The split of the study's geometry over the elements is ``geometry.element_rest_lengths``:
+the tendon length L_t = L_mt - L_b shared by the first and last element, the belly
+length L_b by the inner elements 1..n-2.  With displacements x_j positive towards the
+origin (x_n = 0) the parts' lengths are
+
+    musculotendon  L_mt - x_0
+    belly          L_b + (x_{n-1} - x_1)                 (elements 1..n-2)
+    tendon         L_t + (x_1 - x_0) - x_{n-1}           (elements 0 and n-1, both ends together)
+
+their lengthening speeds the same combinations of the velocities (> 0 = lengthening), and
+the force each part carries (the contract's sign: < 0 = tension):
+
+    musculotendon  P_kurcz, the force at the insertion (contractile_force)
+    belly          the mean of the element forces of elements 1..n-2
+    tendon         the mean of the element forces of elements 0 and n-1
+
+In a static state all three equal P_kurcz (every element carries it).  A chain without
+geometry metadata (a custom chain YAML without ``metadata``) has no lengths: ``has_lengths``
+is False and the nodes do not publish ``lengths`` for it (docs/contract.md).
+
+``PartLengths`` computes the parts of m muscles at once from a ``BatchStepper``'s output
+arrays (or a single ``Stepper``'s ``out``: the same code with m = 1, so a single node and a
+group give the same bits), writing into arrays it owns, muscle-major
+(``<muscle>/musculotendon, belly, tendon``).  Pure numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .chain import Chain
+from .errors import ConfigError
+from .geometry import MuscleGeometry, geometry_of
+
+__all__ = ["PART_NAMES", "PartLengths", "has_lengths", "lengths_geometry", "lengths_series"]
+
+PART_NAMES = ("musculotendon", "belly", "tendon")
+
+Array = NDArray[np.float64]
+
+
+def lengths_geometry(chain: Chain) -> MuscleGeometry | None:
+    """The geometry the lengths of ``chain`` come from; None when it has none.
+
+    A chain with geometry but fewer than 3 points (no belly between two tendon ends) is a
+    ConfigError: its metadata promise lengths the chain cannot split."""
+    geometry = geometry_of(chain)
+    if geometry is not None and chain.n < 3:
+        raise ConfigError("metadata", f"geometry given for a chain of {chain.n} points",
+                          "at least 3 points (two tendon ends and a belly), or no geometry metadata")
+    return geometry
+
+
+def has_lengths(chain: Chain) -> bool:
+    return lengths_geometry(chain) is not None
+
+
+class PartLengths:
+    """The three parts' length, lengthening speed and force of the muscles ``select``.
+
+    ``x``, ``v``, ``f``: displacement, velocity and element force of every point of every
+    muscle, concatenated (a BatchStepper's ``surface_x/v/f``; a Stepper's ``out[0:n]`` ...);
+    ``p_kurcz``: one per muscle; ``offsets``: where each muscle's points start (m + 1).
+    The arrays are read at every ``update()`` (views stay bound)."""
+
+    def __init__(self, chains: Sequence[Chain], offsets: Sequence[int] | NDArray[np.intp], x: Array, v: Array,
+                 f: Array, p_kurcz: Array, select: Sequence[int] | None = None) -> None:
+        off = np.asarray(offsets, dtype=np.intp)
+        if len(off) != len(chains) + 1:
+            raise ValueError(f"{len(off)} offsets for {len(chains)} chains")
+        idx = [i for i in range(len(chains)) if has_lengths(chains[i])] if select is None else list(select)
+        geoms = [lengths_geometry(chains[i]) for i in idx]
+        if any(g is None for g in geoms):
+            raise ConfigError("metadata", "a selected chain has no geometry", "chains with geometry metadata")
+        self.muscles = tuple(idx)                           # the muscles with lengths, in order
+        sel = np.asarray(idx, dtype=np.intp)
+        self._x, self._v, self._f, self._pk = x, v, f, p_kurcz
+        self._sel = sel
+        self._i0 = off[sel]                                 # insertion point
+        self._i1 = off[sel] + 1                             # first belly point
+        self._il = off[sel + 1] - 1                         # last point (joined to the origin)
+        # belly element forces f[i1 : il] summed with one reduceat: segments [i1, il) and [il, next i1)
+        self._belly_at = np.ravel(np.column_stack([self._i1, self._il]))
+        self._n_belly = (off[sel + 1] - off[sel] - 2).astype(np.float64)
+        self._l_mt = np.array([g.musculotendon_length for g in geoms if g is not None])
+        self._l_b = np.array([g.belly_length for g in geoms if g is not None])
+        self._l_t = self._l_mt - self._l_b
+        k = len(idx)
+        self.position = np.zeros(3 * k)
+        self.velocity = np.zeros(3 * k)
+        self.effort = np.zeros(3 * k)
+        self._pos = self.position.reshape(k, 3)
+        self._vel = self.velocity.reshape(k, 3)
+        self._eff = self.effort.reshape(k, 3)
+
+    @property
+    def count(self) -> int:
+        return len(self.muscles)
+
+    def names(self, muscle_names: Sequence[str] | None = None) -> list[str]:
+        """``musculotendon, belly, tendon`` (one muscle, no names) or ``<muscle>/<part>`` muscle-major."""
+        if muscle_names is None:
+            return list(PART_NAMES)
+        return [f"{muscle_names[i]}/{p}" for i in self.muscles for p in PART_NAMES]
+
+    def update(self) -> None:
+        """Recompute from the bound arrays (after every step)."""
+        if not self.muscles:
+            return
+        x, v, f = self._x, self._v, self._f
+        i0, i1, il = self._i0, self._i1, self._il
+        pos, vel, eff = self._pos, self._vel, self._eff
+        x0, x1, xl = x[i0], x[i1], x[il]
+        v0, v1, vl = v[i0], v[i1], v[il]
+        pos[:, 0] = self._l_mt - x0
+        pos[:, 1] = self._l_b + (xl - x1)
+        pos[:, 2] = self._l_t + (x1 - x0) - xl
+        vel[:, 0] = -v0
+        vel[:, 1] = vl - v1
+        vel[:, 2] = (v1 - v0) - vl
+        eff[:, 0] = self._pk[self._sel]
+        eff[:, 1] = np.add.reduceat(f, self._belly_at)[0::2] / self._n_belly
+        eff[:, 2] = (f[i0] + f[il]) / 2.0
+
+
+def lengths_series(chain: Chain, x: Array, v: Array, f: Array, p_kurcz: Array) -> Array:
+    """The parts of one muscle over N samples (x, v, f: N x n; p_kurcz: N): N x 9 =
+    [position (3), velocity (3), effort (3)] per sample, by the very ``PartLengths.update`` a node
+    runs (so a re-simulation reproduces a recording's bits)."""
+    n = chain.n
+    buf = np.zeros(3 * n + 1)
+    pl = PartLengths([chain], [0, n], buf[0:n], buf[n:2 * n], buf[2 * n:3 * n], buf[3 * n:], [0])
+    out = np.empty((len(p_kurcz), 9))
+    for k in range(len(p_kurcz)):
+        buf[0:n], buf[n:2 * n], buf[2 * n:3 * n], buf[3 * n] = x[k], v[k], f[k], p_kurcz[k]
+        pl.update()
+        out[k, 0:3], out[k, 3:6], out[k, 6:9] = pl.position, pl.velocity, pl.effort
+    return out
