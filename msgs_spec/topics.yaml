@@ -45,6 +45,12 @@ topics:
     fields:
       header.stamp: {meaning: "the time the command is for (ROS clock); applied at stamp + input_delay, linearly interpolated between samples (hold_insertion_displacement); an unset (zero) stamp means the receive time", unit: s}
       point.x: {meaning: "imposed insertion displacement x_0 (displacement drive); the same input as insertion_displacement", unit: m}
+  - name: excitation
+    direction: in
+    type: std_msgs/msg/Float64
+    qos: input
+    fields:
+      data: {meaning: "excitation u driving the activation dynamics (activation_dynamics first_order; rejected and counted with none, as activation is with first_order); values outside [0, 1] are clamped; timed as every input (receive time, de-jittered, + input_delay, hold_excitation)", unit: "1", range: [0.0, 1.0]}
   - name: /joint_states
     direction: in
     type: sensor_msgs/msg/JointState
@@ -93,11 +99,11 @@ topics:
     direction: out
     type: sensor_msgs/msg/JointState
     qos: output
-    joint_names: [external_force, activation, insertion_displacement, drive, step]
+    joint_names: [external_force, activation, insertion_displacement, drive, step, excitation]
     fields:
       header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
-      name: {meaning: "external_force, activation, insertion_displacement, drive, step"}
-      position: {meaning: "the values the step used: P_zew [N], a (clamped) [1], x_0 command [m], drive (0 = force, 1 = displacement), model step index since start or the last reset (1 = first step from rest)"}
+      name: {meaning: "external_force, activation, insertion_displacement, drive, step, excitation"}
+      position: {meaning: "the values the step used: P_zew [N], a (clamped; with activation_dynamics first_order the activation the dynamics gave) [1], x_0 command [m], drive (0 = force, 1 = displacement), model step index since start or the last reset (1 = first step from rest), the excitation u the dynamics used [1] (0 with activation_dynamics none; bags from before it have the first five only)"}
   - name: joint_torques
     direction: out
     type: sensor_msgs/msg/JointState
@@ -146,6 +152,12 @@ group:
       qos: input
       fields:
         data: {meaning: "imposed x_0 per muscle at the end of the next step (displacement drive; ignored in force drive and for joint-space muscles)", unit: m}
+    - name: muscles/excitation
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "excitation u per muscle (muscles with activation_dynamics first_order; an entry for a muscle with none is rejected and counted); entries outside [0, 1] are clamped", unit: "1", range: [0.0, 1.0]}
     - name: /joint_states
       direction: in
       type: sensor_msgs/msg/JointState
@@ -198,10 +210,10 @@ group:
       direction: out
       type: sensor_msgs/msg/JointState
       qos: output
-      joint_names: [external_force, activation, insertion_displacement, drive, step]
+      joint_names: [external_force, activation, insertion_displacement, drive, step, excitation]
       fields:
         header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
-        name: {meaning: "<muscle>/<joint_name>, muscle-major (m x 5)"}
+        name: {meaning: "<muscle>/<joint_name>, muscle-major (m x 6; bags from before excitation: m x 5)"}
         position: {meaning: "per muscle the values its step used, as applied_input of a single node"}
     - name: joint_torques
       direction: out

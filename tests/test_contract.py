@@ -61,7 +61,7 @@ def test_msgs_spec_fields_exist_on_the_message_types():
 def test_contract_shape_and_qos():
     c = load_contract().for_node()
     assert [t.name for t in c.inputs()] == ["external_force", "activation", "insertion_displacement",
-                                            "insertion_displacement_stamped"]
+                                            "insertion_displacement_stamped", "excitation"]
     joint = load_contract().for_node(joint_space=True)
     assert {t.name for t in joint.topics} - {t.name for t in c.topics} == {"/joint_states", "joint_torques"}
     bare = load_contract().for_node(geometry=False)       # a chain without geometry metadata
@@ -72,7 +72,7 @@ def test_contract_shape_and_qos():
     assert all(t.qos.reliability is Reliability.BEST_EFFORT for t in c.inputs())
     assert all(t.qos.reliability is Reliability.RELIABLE for t in c.outputs())
     assert c.topic("applied_input").joint_names == ("external_force", "activation", "insertion_displacement",
-                                                     "drive", "step")
+                                                     "drive", "step", "excitation")
     assert c.topic("/diagnostics").rate_hz == 1.0
     assert [s.name for s in c.services] == ["~/reset"]
 

@@ -134,3 +134,21 @@ def test_the_check_can_fail():
     with pytest.raises(AssertionError, match="array"):
         _check_fields("sensor_msgs/msg/JointState", ".position")
     assert MESSAGE_PATH.match("/contractile_force.wrench.force.x")
+
+
+def test_layouts_plot_activation_at_its_applied_input_column_and_the_lengths():
+    """applied_input is muscle-major in the group (<muscle>/<joint_name>): an activation plot must pick
+    the activation column of each muscle; both layouts plot the lengths."""
+    data = yaml.safe_load((REPO / "msgs_spec" / "topics.yaml").read_text())
+    names = next(t["joint_names"] for t in data["topics"] if t["name"] == "applied_input")
+    for layout, prefix in (("muscle_node", "/"), ("muscle_group_arm", "/arm/muscles/")):
+        cfg = json.loads((LAYOUTS / f"{layout}.json").read_text())["configById"]
+        values = [p["value"] for c in cfg.values() for p in c.get("paths", [])]
+        assert any(v.startswith(f"{prefix}lengths.position[") for v in values), layout
+        act = next(c for k, c in cfg.items() if k.startswith("Plot!act"))
+        idx = [int(m.group(1)) for p in act["paths"]
+               if (m := re.search(r"applied_input\.position\[(\d+)\]", p["value"]))]
+        assert idx and idx[0] % len(names) == names.index("activation"), (layout, idx)
+        if layout == "muscle_group_arm":
+            assert [i // len(names) for i in idx] == list(range(ARM_MUSCLES))
+            assert all(i % len(names) == names.index("activation") for i in idx), idx

@@ -89,6 +89,8 @@ def test_one_muscle_group_equals_the_single_node_core(seed):
     rng = np.random.default_rng(seed)
     name = "M1_II_A1" if seed else "M2_II_B1"          # IDE on a form other tests derive too
     raw = {"form": name, "solver": "ide" if seed else "des", "force_limit": 100.0, "displacement_limit": 0.1}
+    if seed:        # excitation -> first-order activation dynamics with a shape: the same bits in both cores
+        raw |= {"activation_dynamics": "first_order", "activation_shape_factor": -1.5}
     single = MuscleCore(parse_params(raw), form(name))
     group = _core({"muscles": ["m"], **raw})
     for k in range(400):
@@ -109,9 +111,11 @@ def test_one_muscle_group_equals_the_single_node_core(seed):
         np.testing.assert_allclose(group.out(0), out, rtol=1e-14, atol=1e-14 * (np.abs(out).max() + 1e-300))
         assert group.applied[0].tolist() == single.applied.tolist()
     assert group.received[:, 0].tolist() == single.received
-    assert group.rejected()[:, 0].tolist() == [a + b + c for a, b, c in
+    assert group.rejected()[:, 0].tolist() == [a + b + c + d for a, b, c, d in
                                                zip(single.rejected_nonfinite, single.rejected_range,
-                                                   single.rejected_malformed, strict=False)]
+                                                   single.rejected_malformed, single.rejected_mode, strict=True)]
+    refused = Channel.ACTIVATION if seed else Channel.EXCITATION       # the input the dynamics mode refuses
+    assert single.rejected_mode[refused.value] > 0 and sum(single.rejected_mode) == single.rejected_mode[refused.value]
     assert group.clamped[:, 0].tolist() == single.clamped and group.resets == single.resets == 1
 
 
@@ -139,7 +143,7 @@ def test_mixed_group_equals_independent_steppers_with_per_muscle_drive_and_reset
             out = st.step(e[i] if force else 0.0, a[i], 0.0 if force else x[i], drives[i])
             np.testing.assert_allclose(c.out(i), out, rtol=1e-14, atol=1e-14 * (np.abs(out).max() + 1e-300))
             assert c.applied[i].tolist() == [e[i] if force else 0.0, a[i], 0.0 if force else x[i],
-                                             0.0 if force else 1.0, float(st.steps)]
+                                             0.0 if force else 1.0, float(st.steps), 0.0]
     b = c.batch
     assert b.steps.tolist() == [300, 100, 300, 100]
     np.testing.assert_array_equal(b.p_kurcz, [c.out(i)[3 * int(b.n[i])] for i in range(4)])

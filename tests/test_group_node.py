@@ -100,7 +100,7 @@ def test_statics_of_mixed_muscles_and_exact_resimulation(group):
     x_cmd = [0.0, 0.0, -0.004, 0.0]
     hold(probe, {"external_force": p_zew, "activation": act, "insertion_displacement": x_cmd}, 3.0)
     state = {_stamp(m): m for _t, m in probe.messages("state")}
-    applied = sorted(((_stamp(m), np.array(m.position).reshape(4, 5)) for _t, m in probe.messages("applied_input")),
+    applied = sorted(((_stamp(m), np.array(m.position).reshape(4, 6)) for _t, m in probe.messages("applied_input")),
                      key=lambda r: r[0])
     first = max(i for i, (_s, a) in enumerate(applied) if np.all(a[:, 4] == 1.0))      # the reset
     rows = applied[first:]
@@ -215,7 +215,7 @@ def test_graph_matches_the_group_contract_and_drive_is_settable_per_muscle(group
     assert not ro.results[0].successful and "read-only" in ro.results[0].reason
     end = time.monotonic() + 5
     while time.monotonic() < end:
-        rows = [np.array(m.position).reshape(4, 5) for _t, m in probe.messages("applied_input")[-20:]]
+        rows = [np.array(m.position).reshape(4, 6) for _t, m in probe.messages("applied_input")[-20:]]
         if rows and rows[-1][0, 3] == 1.0 and rows[-1][1, 3] == 0.0:
             break
         time.sleep(0.05)

@@ -106,7 +106,7 @@ def test_compare_group_bag_every_muscle_exact(recorded):
             for q, arr in batched.sim[i][solver].items():
                 assert np.array_equal(arr, single.sim[i][solver][q]), (MUSCLES[i], solver, q)
     # the inputs the muscles applied are the controller's, in order
-    ap = _applied(recorded).reshape(-1, 4, 5)
+    ap = _applied(recorded).reshape(-1, 4, 6)
     seq = _distinct([tuple(r) for r in ap[:, :, 1]])
     assert [list(r) for r in seq if any(r)] == [list(map(float, a)) for a in ACTS]
     # a recording of mixed forces/displacements: the drives' columns are as configured
@@ -149,8 +149,8 @@ def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_pat
     time.sleep(0.3)
     (rc,) = ros.close()
     assert rc == 0, node.output
-    src = _applied(recorded).reshape(-1, 4, 5)
-    again = _applied(out).reshape(-1, 4, 5)
+    src = _applied(recorded).reshape(-1, 4, 6)
+    again = _applied(out).reshape(-1, 4, 6)
     # external_force, activation, insertion_displacement: the same sequence of held values (the
     # displacement is interpolated between commands - first-order hold - so compare the plateaus)
     for col in (0, 1, 2):

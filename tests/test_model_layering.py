@@ -8,7 +8,8 @@ import pytest
 
 @pytest.mark.parametrize("module", ["muscle_ros.model", "muscle_ros.model.ide", "muscle_ros.tools.model_bench",
                                     "muscle_ros.plots", "muscle_ros.cli.model_cmds", "muscle_ros.analysis",
-                                    "muscle_ros.cli.analysis_cmds", "muscle_ros.resim"])
+                                    "muscle_ros.cli.analysis_cmds", "muscle_ros.resim",
+                                    "muscle_ros.signals"])
 def test_no_rclpy(module: str) -> None:
     code = (f"import sys, {module}; from muscle_ros.model import form, make_stepper; "
             "make_stepper(form('M2_I_A1'), 'ide').step(1.0, 0.5); "

@@ -86,14 +86,14 @@ def test_live_bag_opens_in_three_independent_readers(checker, ros, tmp_path):
     from muscle_ros.ros.contract import load_contract
 
     recorded = len(load_contract().for_node(joint_space=False).topics)   # every topic the node has, in one bag
-    assert out["profile"] == "ros2" and out["schemas_parsed"] == out["channels"] == recorded == 10
+    assert out["profile"] == "ros2" and out["schemas_parsed"] == out["channels"] == recorded == 11
     assert out["decoded"] == out["messages"] == out["summary_messages"]
     assert out["rosbag2_metadata"] == {"present": True, "bare": True, "version": 9, "keys": ["serialized_metadata"]}
     topics = out["topics"]
     n = 3   # M2_II_B2: points x0..x2
     assert topics["/fox/surface_points"]["joint_state"] == {"names_min": n, "names_max": n,
                                                             "array_length_mismatches": 0}
-    assert topics["/fox/applied_input"]["joint_state"]["names_min"] == 5
+    assert topics["/fox/applied_input"]["joint_state"]["names_min"] == 6
     assert topics["/fox/lengths"]["joint_state"] == {"names_min": 3, "names_max": 3, "array_length_mismatches": 0}
     assert all(t["trailing_bytes"] == 0 and t["decode_errors"] == 0 for t in topics.values())
     assert topics["/fox/external_force"]["decoded"] >= 35 and topics["/diagnostics"]["decoded"] >= 1

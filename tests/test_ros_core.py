@@ -119,7 +119,7 @@ def test_step_equals_the_model_stepper_and_drive_reset_are_applied_at_ticks():
     out = c.step()
     ref.step(0.0, 0.0, -0.01, Drive.DISPLACEMENT)
     assert np.array_equal(out, ref.out)
-    assert list(c.applied) == [0.0, 0.0, -0.01, 1.0, 6.0]
+    assert list(c.applied) == [0.0, 0.0, -0.01, 1.0, 6.0, 0.0]
     c.request_reset()
     c.step()
     assert c.applied[4] == 1.0 and c.resets == 1

@@ -103,7 +103,7 @@ def _bag_steps(bag: Path, muscles: int = 1) -> tuple[np.ndarray, np.ndarray]:
         conns = [c for c in reader.connections if c.topic.endswith("/applied_input")]
         for _conn, _t, raw in reader.messages(connections=conns):
             m = deserialize_message(raw, JointState)
-            steps.append(np.asarray(m.position).reshape(muscles, 5)[:, 4] if muscles > 1 else m.position[4])
+            steps.append(np.asarray(m.position).reshape(muscles, 6)[:, 4] if muscles > 1 else m.position[4])
             stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
     return np.array(steps), np.array(stamps)
 

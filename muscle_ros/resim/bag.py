@@ -22,7 +22,7 @@ import numpy as np
 
 from ..recording.errors import RecordingError
 from ..recording.reader import BagReader
-from .core import clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
+from .core import activation_check, clean, find_topic, json_field, metrics, resimulate, static_segments, stamp_values
 from .errors import CompareError
 
 if TYPE_CHECKING:
@@ -58,6 +58,9 @@ class BagSummary:
     des_vs_ide: dict[str, Metrics]
     static_states: list[dict[str, Any]]       # core.static_segments
     max_static_rel_error_percent: float
+    # first_order activation dynamics: the recorded activation against the dynamics re-run on the
+    # recorded excitation (core.activation_check); None without dynamics or excitation column
+    activation: dict[str, Any] | None = None
 
     def vs_recorded(self, solver: str) -> dict[str, Metrics]:
         """The re-simulation with ``solver`` against the recording."""
@@ -71,7 +74,7 @@ class BagSummary:
 class Comparison:
     summary: BagSummary
     t: np.ndarray                 # s since the first recorded step
-    applied: np.ndarray           # (N, 5): P_zew, a, x_0 command, drive, step
+    applied: np.ndarray           # (N, 5 or 6): P_zew, a, x_0 command, drive, step[, excitation]
     recorded: dict[str, np.ndarray]   # p_kurcz (N,), f_origin (N,), x (N, n); NaN where missing
     sim: dict[str, dict[str, np.ndarray]]  # solver -> p_kurcz, f_origin, x
 
@@ -202,5 +205,6 @@ def _load(path: Path) -> Comparison:
         recorded_solver=str(params.get("solver", "des")), steps=len(stamps), duration_s=float(t[-1]),
         first_step=int(round(applied[0, 4])), resets=rs.resets, missing_steps=rs.missing_steps,
         recorded_outputs=finite_counts(recorded, quantities), **solver_blocks(recorded, rs.sim, quantities),
-        static_states=segments, max_static_rel_error_percent=worst_static(segments))
+        static_states=segments, max_static_rel_error_percent=worst_static(segments),
+        activation=activation_check(params, rate_hz, applied))
     return Comparison(summary, t, applied, recorded, rs.sim)

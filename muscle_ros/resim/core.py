@@ -27,7 +27,8 @@ from ..recording.node_record import json_value
 from .errors import CompareError
 from ..recording.reader import BagReader
 
-__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "resimulate", "resimulate_group", "static_segments", "metrics",
+__all__ = ["MIN_SEGMENT_S", "SOLVERS", "Resimulation", "activation_check", "resimulate", "resimulate_activation",
+           "resimulate_group", "static_segments", "metrics",
            "clean", "json_field", "stamp_values", "find_topic"]
 
 MIN_SEGMENT_S = 0.2
@@ -74,6 +75,49 @@ def resimulate(chain: Any, rate_hz: float, applied: np.ndarray) -> Resimulation:
             out["element_force"][k] = st.element_force
         prev = step_i
     return Resimulation(sim, resets, gaps)
+
+
+def resimulate_activation(params: Any, rate_hz: float, excitation: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """The activation a first_order muscle's dynamics (``params``: signals.ActivationParams) gives
+    for recorded excitations ``excitation`` (N,) at the step indices ``steps`` (N,): a step index
+    that does not increase is a reset (back to a = 0), one that jumps holds the row's u over the
+    steps not recorded, as ``resimulate`` does for the model.  The same ``ActivationDynamics`` the
+    node runs, so an exact recording is reproduced bit for bit."""
+    from ..signals.activation import ActivationDynamics
+
+    dyn = ActivationDynamics([params], rate_hz)
+    out = np.empty(len(excitation))
+    u = np.zeros(1)
+    prev = 0
+    for k in range(len(excitation)):
+        step_i = int(round(float(steps[k])))
+        if k and step_i <= prev:
+            dyn.reset()
+            prev = 0
+        missing = step_i - prev - 1 if k else 0
+        u[0] = excitation[k]
+        for _ in range(max(missing, 0) + 1):
+            dyn.step(u)
+        out[k] = dyn.activation[0]
+        prev = step_i
+    return out
+
+
+def activation_check(parameters: dict[str, Any], rate_hz: float, applied: np.ndarray) -> dict[str, Any] | None:
+    """For a muscle with activation_dynamics first_order and an excitation column (applied_input's
+    sixth): the recorded activation against ``resimulate_activation`` of the recorded excitation
+    (``metrics``; 0 on an exact recording).  None otherwise (no dynamics, or a bag from before them)."""
+    from ..signals.activation import ActivationKind, ActivationParams
+
+    kind = str(parameters.get("activation_dynamics", ActivationKind.NONE.value))
+    if kind != ActivationKind.FIRST_ORDER.value or applied.shape[1] < 6:
+        return None
+    ap = ActivationParams(ActivationKind.FIRST_ORDER,
+                          float(parameters.get("activation_time_constant", 0.010)),
+                          float(parameters.get("deactivation_time_constant", 0.040)),
+                          float(parameters.get("activation_shape_factor", 0.0)))
+    a = resimulate_activation(ap, rate_hz, applied[:, 5], applied[:, 4])
+    return {"activation_dynamics": kind, "activation_vs_excitation": metrics(applied[:, 1], a)}
 
 
 def resimulate_group(chains: Sequence[Any], rate_hz: float, applied: np.ndarray) -> list[Resimulation]:

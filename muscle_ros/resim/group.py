@@ -25,8 +25,18 @@ from ..recording.errors import RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.reader import BagReader
 from .bag import LENGTHS, Metrics, add_lengths, finite_counts, solver_blocks, worst_static
-from .core import Resimulation, clean, find_topic, json_field, metrics, resimulate, resimulate_group, stamp_values, \
-    static_segments
+from .core import (
+    Resimulation,
+    activation_check,
+    clean,
+    find_topic,
+    json_field,
+    metrics,
+    resimulate,
+    resimulate_group,
+    stamp_values,
+    static_segments,
+)
 from .errors import CompareError
 
 if TYPE_CHECKING:
@@ -58,6 +68,7 @@ class MuscleSummary:
     des_vs_ide: dict[str, Metrics]
     static_states: list[dict[str, Any]]
     max_static_rel_error_percent: float
+    activation: dict[str, Any] | None = None   # core.activation_check: first_order muscles of a bag with excitation
 
 
 @dataclass(frozen=True)
@@ -146,7 +157,8 @@ def _setup(reader: BagReader, path: Path) -> _Setup:
     layout = json_field(meta, MetaKey.APPLIED_INPUT_LAYOUT, path)
     rate_hz = float(json_field(meta, MetaKey.RATE_HZ, path))
     names = [str(mu["name"]) for mu in muscles]
-    if list(layout.get("rows", [])) != names or tuple(layout.get("columns", ())) != APPLIED_FIELDS:
+    columns = tuple(layout.get("columns", ()))
+    if list(layout.get("rows", [])) != names or columns[:len(APPLIED_FIELDS)] != APPLIED_FIELDS:
         raise CompareError(f"{path}: applied_input_layout {layout} does not match the muscles {names} "
                            f"x {list(APPLIED_FIELDS)}")
     return _Setup(meta, muscles, names, [chain_from_dict(mu["chain"]) for mu in muscles], rate_hz)
@@ -160,9 +172,13 @@ def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: 
     if not raw:
         raise CompareError(f"{path}: muscles/applied_input has no messages")
     stamps = np.array(sorted(raw), dtype=np.int64)
-    want = [f"{nm}/{f}" for nm in names for f in APPLIED_FIELDS]
-    idx = _rows(list(raw[int(stamps[0])][0]), want, "muscles/applied_input", path)
-    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), len(names), 5)
+    first = list(raw[int(stamps[0])][0])
+    # the five model columns, and the excitation where the bag has it (bags from before it: five)
+    fields = APPLIED_FIELDS + (("excitation",) if f"{names[0]}/excitation" in first else ())
+    want = [f"{nm}/{f}" for nm in names for f in fields]
+    idx = _rows(first, want, "muscles/applied_input", path)
+    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), len(names),
+                                                                                            len(fields))
     return stamps, applied
 
 
@@ -229,7 +245,8 @@ def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np
         recorded_outputs=finite_counts(rec, ("p_kurcz", "f_origin", "x")),
         recorded_vs_resim={q: metrics(rec[q], sim[solver][q]) for q in quantities},
         **solver_blocks(rec, sim, quantities),
-        static_states=segments, max_static_rel_error_percent=worst_static(segments))
+        static_states=segments, max_static_rel_error_percent=worst_static(segments),
+        activation=activation_check(dict(mu.get("parameters", {})), rate_hz, applied))
     return summary, sim
 
 

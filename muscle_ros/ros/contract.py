@@ -287,6 +287,6 @@ GROUP_OUTPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.for_node().p
 """The outputs every group node publishes each tick (joint-space ones not included)."""
 GROUP_OUTPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.for_node().per_tick_outputs())
 
-if APPLIED_NAMES[:len(INPUT_TOPICS)] != INPUT_TOPICS or GROUP_INPUT_ROLES != INPUT_TOPICS:
-    raise ContractError(f"msgs_spec: {APPLIED_INPUT}.joint_names {list(APPLIED_NAMES)} must start with the Float64 "
-                        f"inputs {list(INPUT_TOPICS)}, and the group inputs {list(GROUP_INPUT_ROLES)} be the same")
+if not set(INPUT_TOPICS) <= set(APPLIED_NAMES) or GROUP_INPUT_ROLES != INPUT_TOPICS:
+    raise ContractError(f"msgs_spec: {APPLIED_INPUT}.joint_names {list(APPLIED_NAMES)} must name every Float64 "
+                        f"input {list(INPUT_TOPICS)}, and the group inputs {list(GROUP_INPUT_ROLES)} be the same")

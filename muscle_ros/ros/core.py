@@ -22,9 +22,10 @@ from .buffers import float_view
 from .contract import APPLIED_NAMES, INPUT_TOPICS
 from .errors import ContractError
 from .params import NodeParams
+from .signal_params import activation_dynamics
 from .timed import ChannelTiming, TimedChannel
 
-__all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES"]
+__all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES", "APPLIED_LAYOUT", "APPLIED_EXCITATION"]
 
 
 
@@ -34,6 +35,7 @@ class Channel(int, Enum):
     EXTERNAL_FORCE = 0
     ACTIVATION = 1
     INSERTION_DISPLACEMENT = 2
+    EXCITATION = 3                       # drives the activation dynamics (activation_dynamics first_order)
 
     @property
     def topic(self) -> str:
@@ -48,24 +50,30 @@ class Channel(int, Enum):
         return cls(INPUT_TOPICS.index(name))
 
 
-_APPLIED_TAIL = ("drive", "step")      # what a step writes into applied after its inputs
+_APPLIED_TAIL = ("drive", "step")      # what a step writes into applied after its first three inputs
+# applied_input: the three model inputs, drive code, step index, then the later inputs (excitation), so a
+# bag from before them has the first five columns of today's
+APPLIED_LAYOUT = (*INPUT_TOPICS[:3], *_APPLIED_TAIL, *INPUT_TOPICS[3:])
+APPLIED_EXCITATION = APPLIED_LAYOUT.index("excitation") if "excitation" in APPLIED_LAYOUT else -1
+_NCH = len(INPUT_TOPICS)
 
 if len(INPUT_TOPICS) != len(Channel):
     raise ContractError(f"msgs_spec: {len(INPUT_TOPICS)} Float64 inputs {list(INPUT_TOPICS)}; "
                         f"the model has {len(Channel)} ({', '.join(c.name.lower() for c in Channel)})")
-if APPLIED_NAMES != INPUT_TOPICS + _APPLIED_TAIL:
+if APPLIED_NAMES != APPLIED_LAYOUT or APPLIED_EXCITATION != 5:
     raise ContractError(f"msgs_spec applied_input.joint_names {list(APPLIED_NAMES)}: the step writes "
-                        f"{list(INPUT_TOPICS + _APPLIED_TAIL)}")
+                        f"{list(APPLIED_LAYOUT)}")
 
 
 class Verdict(str, Enum):
     ACCEPTED = "accepted"
-    CLAMPED = "clamped"                  # activation outside [0, 1], applied clamped
+    CLAMPED = "clamped"                  # activation or excitation outside [0, 1], applied clamped
     REJECTED_NONFINITE = "non_finite"    # NaN or +-Inf, not applied
     REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
     REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
     REJECTED_MISSING = "missing_joint"   # a JointState without the muscle's joint
     REJECTED_LENGTH = "wrong_length"     # an array command whose length is not the muscle count
+    REJECTED_MODE = "wrong_dynamics"     # activation with activation_dynamics first_order, excitation with none
 
 
 @dataclass(frozen=True)
@@ -75,10 +83,11 @@ class InputCounters:
     rejected_range: int
     rejected_malformed: int
     clamped: int
+    rejected_mode: int = 0
 
     @property
     def rejected(self) -> int:
-        return self.rejected_nonfinite + self.rejected_range + self.rejected_malformed
+        return self.rejected_nonfinite + self.rejected_range + self.rejected_malformed + self.rejected_mode
 
 
 class MuscleCore:
@@ -92,13 +101,18 @@ class MuscleCore:
         self.drive: Drive = params.drive
         self.force_limit = params.force_limit
         self.displacement_limit = params.displacement_limit
-        self.held = [0.0, 0.0, 0.0]                  # latest accepted value per Channel
-        self.last_rx_ns = [0, 0, 0]                  # monotonic ns of the last accepted value, 0 = never
-        self.received = [0, 0, 0]
-        self.rejected_nonfinite = [0, 0, 0]
-        self.rejected_range = [0, 0, 0]
-        self.rejected_malformed = [0, 0, 0]
-        self.clamped = [0, 0, 0]
+        self.held = [0.0] * _NCH                     # latest accepted value per Channel
+        self.last_rx_ns = [0] * _NCH                 # monotonic ns of the last accepted value, 0 = never
+        self.received = [0] * _NCH
+        self.rejected_nonfinite = [0] * _NCH
+        self.rejected_range = [0] * _NCH
+        self.rejected_malformed = [0] * _NCH
+        self.rejected_mode = [0] * _NCH              # the input the activation dynamics mode does not take
+        self.clamped = [0] * _NCH
+        # activation dynamics (first_order): excitation -> a; the activation input is then refused
+        self.dynamics = activation_dynamics(params)
+        self.refused = Channel.ACTIVATION if self.dynamics is not None else Channel.EXCITATION
+        self._u = np.zeros(1)
         # one jitter buffer per Channel: samples applied at their time + input_delay
         delay_ns = int(round(params.input_delay_s() * 1e9))
         self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns, 0.0) for c in Channel]
@@ -126,11 +140,14 @@ class MuscleCore:
         after ``time_ns + input_delay``.  Without ``time_ns`` it is used by the next tick."""
         i = channel.value
         self.received[i] += 1
+        if channel is self.refused:
+            self.rejected_mode[i] += 1
+            return Verdict.REJECTED_MODE
         if not math.isfinite(value):
             self.rejected_nonfinite[i] += 1
             return Verdict.REJECTED_NONFINITE
         verdict = Verdict.ACCEPTED
-        if channel is Channel.ACTIVATION:
+        if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
             if value < 0.0 or value > 1.0:
                 value = 0.0 if value < 0.0 else 1.0
                 self.clamped[i] += 1
@@ -184,7 +201,7 @@ class MuscleCore:
     def counters(self, channel: Channel) -> InputCounters:
         i = channel.value
         return InputCounters(self.received[i], self.rejected_nonfinite[i], self.rejected_range[i],
-                             self.rejected_malformed[i], self.clamped[i])
+                             self.rejected_malformed[i], self.clamped[i], self.rejected_mode[i])
 
     def timing(self, channel: Channel) -> ChannelTiming:
         return self.timed[channel.value].counters()
@@ -194,16 +211,17 @@ class MuscleCore:
 
     def total_rejected(self) -> int:
         return (sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
-                + self.missing_joint)
+                + sum(self.rejected_mode) + self.missing_joint)
 
     def total_clamped(self) -> int:
         return sum(self.clamped)
 
     def relevant_channels(self) -> tuple[Channel, ...]:
         """The inputs the current drive uses."""
+        act = Channel.EXCITATION if self.dynamics is not None else Channel.ACTIVATION
         if self.drive is Drive.FORCE:
-            return (Channel.EXTERNAL_FORCE, Channel.ACTIVATION)
-        return (Channel.ACTIVATION, Channel.INSERTION_DISPLACEMENT)
+            return (Channel.EXTERNAL_FORCE, act)
+        return (act, Channel.INSERTION_DISPLACEMENT)
 
     def stale_channels(self, now_ns: int, timeout_s: float) -> tuple[Channel, ...]:
         """Relevant inputs received at least once but not refreshed within ``timeout_s``."""
@@ -230,6 +248,8 @@ class MuscleCore:
         if self._reset_pending:
             self._reset_pending = False
             self.stepper.reset()
+            if self.dynamics is not None:
+                self.dynamics.reset()
             self.resets += 1
         pending = self._drive_pending
         if pending is not None:
@@ -243,17 +263,20 @@ class MuscleCore:
             if joint is not None:
                 self.q = self.angle.value
         else:
-            t0, t1, t2 = self.timed
-            if joint is None:
-                held = (t0.at(tick_ns), t1.at(tick_ns), t2.at(tick_ns))
-            else:
+            held = [t.at(tick_ns) for t in self.timed]
+            if joint is not None:
                 self.q = q = self.angle.at(tick_ns)
-                held = (t0.at(tick_ns), t1.at(tick_ns), joint.x0(q))
+                held[2] = joint.x0(q)
         drive = self.drive
         if drive is Drive.FORCE:
             p_zew, a, x_cmd = held[0], held[1], 0.0
         else:
             p_zew, a, x_cmd = 0.0, held[1], held[2]
+        u = 0.0
+        dyn = self.dynamics
+        if dyn is not None:                          # a from the excitation, exactly over the tick
+            self._u[0] = u = held[3]
+            a = float(dyn.step(self._u)[0])
         out = st.step(p_zew, a, x_cmd, drive)
         # a NaN or Inf anywhere makes the sum non-finite (an overflowing sum of finite values
         # would too, which bounded inputs cannot produce); 5x cheaper than isfinite().all()
@@ -269,4 +292,5 @@ class MuscleCore:
         ap[2] = x_cmd
         ap[3] = 0.0 if drive is Drive.FORCE else 1.0
         ap[4] = float(st.steps)
+        ap[5] = u
         return out

@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 
 from ..model import Chain, Drive
 from .contract import JOINT_STATES
-from .core import APPLIED_NAMES, Channel, Verdict
+from ..signals.activation import ActivationDynamics
+from .core import APPLIED_EXCITATION, APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
 from .timed import ChannelTiming, TimedChannel
@@ -70,6 +71,13 @@ class GroupCore:
         self.rejected_length = np.zeros((_NCH, m), dtype=np.int64)     # a wrong-length array message
         self.rejected_malformed = np.zeros((_NCH, m), dtype=np.int64)  # bytes that do not deserialize
         self.clamped = np.zeros((_NCH, m), dtype=np.int64)
+        self.rejected_mode = np.zeros((_NCH, m), dtype=np.int64)       # the input a muscle's dynamics mode refuses
+        # activation dynamics: muscles with first_order take excitation (activation refused), the others
+        # activation (excitation refused); None when no muscle has dynamics
+        self.dynamic = np.array([p.activation_params().dynamic for p in mp], dtype=bool)
+        self.dynamics = (ActivationDynamics([p.activation_params() for p in mp], params.node.rate_hz)
+                         if self.dynamic.any() else None)
+        self._refused = {Channel.ACTIVATION: self.dynamic, Channel.EXCITATION: ~self.dynamic}
         self.messages = np.zeros(_NCH, dtype=np.int64)                 # array messages received
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
@@ -92,12 +100,13 @@ class GroupCore:
         self._ok = np.zeros(m, dtype=bool)
         self._bad = np.zeros(m, dtype=bool)
         self._val = np.zeros(m)
-        # applied inputs of the last step, muscle-major (m x 5, each row = the single node's applied_input);
+        # applied inputs of the last step, muscle-major (m x 6, each row = the single node's applied_input);
         # its columns are the very arrays the batch step reads
         self.applied = np.zeros((m, len(APPLIED_NAMES)))
         self._cols = tuple(self.applied[:, k] for k in range(len(APPLIED_NAMES)))
         np.copyto(self._cols[3], self.drive)
         self._check = _output_span(batch)
+        self._held_rows = tuple(self.held[c] for c in range(_NCH))      # views (held is updated in place)
 
     # -- inputs (the thread that runs the ticks) ---------------------------------------------
     def offer(self, channel: Channel, values: Any, now_ns: int, time_ns: int | None = None) -> Verdict:
@@ -121,15 +130,23 @@ class GroupCore:
         self.received[c] += 1
         ok, bad, val = self._ok, self._bad, self._val
         np.isfinite(v, out=ok)
-        np.logical_not(ok, out=bad)
         verdict = Verdict.ACCEPTED
+        refused = self._refused.get(channel)
+        if refused is not None and refused.any():      # activation for first_order muscles, excitation for none
+            self.rejected_mode[c] += refused
+            ok &= ~refused
+            verdict = Verdict.REJECTED_MODE
+            self._problem(channel, v, refused, "refused by the muscle's activation_dynamics (counted, said once)")
+        np.logical_not(ok, out=bad)
+        if refused is not None:
+            bad &= ~refused
         if bad.any():
             self.rejected_nonfinite[c] += bad
             verdict = Verdict.REJECTED_NONFINITE
             self._problem(channel, v, bad, "not finite")
         np.copyto(val, v)
         with np.errstate(invalid="ignore"):
-            if channel is Channel.ACTIVATION:
+            if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
                 clamp = ok & ((v < 0.0) | (v > 1.0))
                 if clamp.any():
                     self.clamped[c] += clamp
@@ -160,11 +177,15 @@ class GroupCore:
         """One value for muscle ``i`` (a per-muscle topic); the single node's rules."""
         c = channel.value
         self.received[c, i] += 1
+        refused = self._refused.get(channel)
+        if refused is not None and refused[i]:
+            self.rejected_mode[c, i] += 1
+            return Verdict.REJECTED_MODE
         if not math.isfinite(value):
             self.rejected_nonfinite[c, i] += 1
             return Verdict.REJECTED_NONFINITE
         verdict = Verdict.ACCEPTED
-        if channel is Channel.ACTIVATION:
+        if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
             if value < 0.0 or value > 1.0:
                 value = 0.0 if value < 0.0 else 1.0
                 self.clamped[c, i] += 1
@@ -230,8 +251,9 @@ class GroupCore:
 
     # -- counters ----------------------------------------------------------------------------
     def rejected(self) -> NDArray[np.int64]:
-        """Rejected entries per Channel and muscle (3 x m)."""
-        out = self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+        """Rejected entries per Channel and muscle (channels x m)."""
+        out = (self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
+               + self.rejected_mode)
         out[Channel.INSERTION_DISPLACEMENT.value] += self.missing_joint
         return out
 
@@ -246,6 +268,8 @@ class GroupCore:
         relevant = np.ones((_NCH, self.m), dtype=bool)
         relevant[Channel.EXTERNAL_FORCE.value] = self.drive == 0
         relevant[Channel.INSERTION_DISPLACEMENT.value] = self.drive == 1
+        relevant[Channel.ACTIVATION.value] = ~self.dynamic
+        relevant[Channel.EXCITATION.value] = self.dynamic
         limit = (self.stale_timeout_s * 1e9).astype(np.int64)
         return (relevant & (self.last_rx_ns > 0) & (limit > 0)[None, :]
                 & (now_ns - self.last_rx_ns > limit[None, :]))
@@ -283,6 +307,8 @@ class GroupCore:
         if reset is not None:
             self._reset_pending = None
             b.reset(None if reset.all() else reset)
+            if self.dynamics is not None:
+                self.dynamics.reset(None if reset.all() else reset)
             self.resets += 1
         pending = self._drive_pending
         if pending:
@@ -295,14 +321,22 @@ class GroupCore:
         cols = self._cols
         ext, act, xcmd = cols[0], cols[1], cols[2]
         timed = self.timed
+        vals: Sequence[NDArray[np.float64]]
         if timed is not None and tick_ns is not None:
-            f_in, a_in, x_in = (t.at(tick_ns) for t in timed)     # the commanded paths at the tick
+            vals = [t.at(tick_ns) for t in timed]                 # the commanded paths at the tick
         else:
-            f_in, a_in, x_in = self.held
+            vals = self._held_rows
+        f_in, a_in, x_in = vals[0], vals[1], vals[2]
         # force drive uses P_zew (x_0 command 0); displacement drive the x_0 command (P_zew 0)
         ext.fill(0.0)
         np.copyto(ext, f_in, where=self._is_force)
         np.copyto(act, a_in)
+        dyn = self.dynamics
+        if dyn is not None:               # first_order muscles: a from their excitation, exactly over the tick
+            u_in = vals[Channel.EXCITATION.value]
+            np.copyto(act, dyn.step(u_in, passthrough=a_in))
+            cols[APPLIED_EXCITATION].fill(0.0)
+            np.copyto(cols[APPLIED_EXCITATION], u_in, where=self.dynamic)
         xcmd.fill(0.0)
         np.copyto(xcmd, x_in, where=self._is_disp)
         jn = self.joints

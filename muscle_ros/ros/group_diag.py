@@ -114,6 +114,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             "stale_inputs": len(st_i),
             "stale_topics": ",".join(st_i),
             "model_faults": int(core.model_faults[i]),
+            "activation_dynamics": s.params.activation_dynamics.value,
         }
         for c in Channel:
             k = c.value
@@ -123,6 +124,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             v[f"{c.topic}.rejected_range"] = int(core.rejected_range[k, i])
             v[f"{c.topic}.rejected_length"] = int(core.rejected_length[k, i])
             v[f"{c.topic}.clamped"] = int(core.clamped[k, i])
+            v[f"{c.topic}.rejected_dynamics"] = int(core.rejected_mode[k, i])
         if i in col:
             k = col[i]
             v["joint"] = jn.joints[int(jn.joint_of[k])]

@@ -235,6 +235,7 @@ class MuscleGroupNode(TickingNode, Node):
         dejitter = Dejitter() if self.params.dejitter else None
 
         malformed = functools.partial(core.malformed, channel)
+        mode_logged: list[bool] = []
 
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
@@ -243,7 +244,11 @@ class MuscleGroupNode(TickingNode, Node):
                 return
             t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
             verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now, t_ns)
-            if verdict is not Verdict.ACCEPTED:
+            if verdict is Verdict.REJECTED_MODE:
+                if not mode_logged:                  # said once; every entry is counted per muscle
+                    mode_logged.append(True)
+                    log.warning(f"{core.last_problem} ({verdict.value})")
+            elif verdict is not Verdict.ACCEPTED:
                 log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)
 
         return callback

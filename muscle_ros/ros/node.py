@@ -51,6 +51,7 @@ from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_ch
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
 from .runner import run_node
+from .signal_params import wrong_dynamics_text
 from .ticking import TickingNode
 
 __all__ = ["MuscleNode", "main"]
@@ -201,6 +202,7 @@ class MuscleNode(TickingNode, Node):
         cls = PointStamped if stamped else Float64
 
         malformed = functools.partial(core.malformed, channel)
+        mode_logged: list[bool] = []
 
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
@@ -217,7 +219,11 @@ class MuscleNode(TickingNode, Node):
             verdict = core.offer(channel, value, now, t_ns)
             if verdict is Verdict.ACCEPTED:
                 return
-            if verdict is Verdict.CLAMPED:
+            if verdict is Verdict.REJECTED_MODE:
+                if not mode_logged:                  # said once; every one is counted (<topic>.rejected)
+                    mode_logged.append(True)
+                    log.warning(wrong_dynamics_text(topic, self.params))
+            elif verdict is Verdict.CLAMPED:
                 log.warning(f"{topic}: {value!r} outside [0, 1], clamped", throttle_duration_sec=1.0)
             else:
                 log.warning(f"{topic}: {value!r} rejected ({verdict.value}); holding the last valid value",
@@ -320,6 +326,7 @@ class MuscleNode(TickingNode, Node):
             "solver": self.params.solver.value,
             "form": self.chain.name,
             "drive": core.drive.value,
+            "activation_dynamics": self.params.activation_dynamics.value,
             "loop": loop.kind.value,
             "realtime_priority": loop.realtime_priority,
             "cpu_dma_latency_us": loop.cpu_latency_us,

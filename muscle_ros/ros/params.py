@@ -13,6 +13,7 @@ from typing import Any, Mapping
 
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from ..model.joints import JointMuscle, MomentArm
+from ..signals.activation import ActivationKind, ActivationParams
 from .errors import ParameterError
 from .timed import Hold
 
@@ -95,6 +96,7 @@ class NodeParams:
     hold_external_force: Hold = Hold.ZOH
     hold_activation: Hold = Hold.ZOH
     hold_insertion_displacement: Hold = Hold.FOH
+    hold_excitation: Hold = Hold.ZOH
     dejitter: bool = True               # unstamped inputs: place samples on the sender's estimated grid
     # joint space: the muscle's joint in /joint_states (empty = none), its moment arm r(q) [m]
     # (coefficients c_0, c_1, ... of r = sum c_i q^i; one value = constant) and the angle
@@ -102,6 +104,16 @@ class NodeParams:
     joint: str = ""
     moment_arm: tuple[float, ...] = (0.0,)
     joint_ref: float = 0.0
+    # activation dynamics (signals.activation): none = the activation input is a; first_order =
+    # the excitation input drives a (OpenSim's first-order dynamics, CEINMS's shape factor A)
+    activation_dynamics: ActivationKind = ActivationKind.NONE
+    activation_time_constant: float = 0.010
+    deactivation_time_constant: float = 0.040
+    activation_shape_factor: float = 0.0
+
+    def activation_params(self) -> ActivationParams:
+        return ActivationParams(self.activation_dynamics, self.activation_time_constant,
+                                self.deactivation_time_constant, self.activation_shape_factor)
 
     def joint_muscle(self) -> JointMuscle | None:
         """The joint-space mapping, or None without a joint."""
@@ -220,7 +232,18 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name == "input_delay":
             kw[name] = _auto_or_number(name, value, "auto or a delay >= 0 s (0 = apply each input at the next tick)",
                                        0.0, 10.0, too_high=", at most 10 s")
-        elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement"):
+        elif name == "activation_dynamics":
+            kw[name] = _enum(ActivationKind, name, value)
+        elif name in ("activation_time_constant", "deactivation_time_constant"):
+            kw[name] = _number(name, value, positive=True, allowed="a finite time constant > 0 s")
+            if kw[name] > 10.0:
+                raise ParameterError(name, value, "a finite time constant > 0 s, at most 10 s")
+        elif name == "activation_shape_factor":
+            v = _number(name, value, allowed="a finite shape factor A in [-20, 20] (0 = linear)")
+            if abs(v) > 20.0:
+                raise ParameterError(name, value, "a finite shape factor A in [-20, 20] (0 = linear)")
+            kw[name] = v
+        elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement", "hold_excitation"):
             kw[name] = _enum(Hold, name, value)
         elif name == "dejitter":
             if isinstance(value, bool):
