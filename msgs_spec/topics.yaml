@@ -51,6 +51,12 @@ topics:
     qos: input
     fields:
       data: {meaning: "excitation u driving the activation dynamics (activation_dynamics first_order; rejected and counted with none, as activation is with first_order); values outside [0, 1] are clamped; timed as every input (receive time, de-jittered, + input_delay, hold_excitation)", unit: "1", range: [0.0, 1.0]}
+  - name: emg
+    direction: in
+    type: std_msgs/msg/Float64MultiArray
+    qos: input
+    fields:
+      data: {meaning: "one block of raw EMG samples of the muscle's channel at emg_rate_hz, the last sample at the message's time (receive time, de-jittered); high-pass emg_highpass_hz, full-wave rectified, low-pass emg_lowpass_hz envelope / emg_max, clipped to [0, 1] = the excitation, applied emg_delay_s (+ input_delay) after each sample (excitation_source emg with activation_dynamics first_order; refused and counted otherwise); a lost block (sequence gap) or a NaN/Inf sample restarts the filters from rest, counted", unit: "the amplifier's (emg_max's)"}
   - name: /joint_states
     direction: in
     type: sensor_msgs/msg/JointState
@@ -158,6 +164,12 @@ group:
       qos: input
       fields:
         data: {meaning: "excitation u per muscle (muscles with activation_dynamics first_order; an entry for a muscle with none is rejected and counted); entries outside [0, 1] are clamped", unit: "1", range: [0.0, 1.0]}
+    - name: muscles/emg
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "one block of raw EMG per muscle, muscle-major in the order of 'muscles': data[i*B + j] = muscle i, sample j (B = len(data)/m samples at emg_rate_hz, the last at the message's time; layout not needed); per muscle as emg of a single node (its emg_max); a muscle that does not take EMG ignores its channel (counted)", unit: "the amplifier's (emg_max's)"}
     - name: /joint_states
       direction: in
       type: sensor_msgs/msg/JointState

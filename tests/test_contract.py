@@ -61,7 +61,7 @@ def test_msgs_spec_fields_exist_on_the_message_types():
 def test_contract_shape_and_qos():
     c = load_contract().for_node()
     assert [t.name for t in c.inputs()] == ["external_force", "activation", "insertion_displacement",
-                                            "insertion_displacement_stamped", "excitation"]
+                                            "insertion_displacement_stamped", "excitation", "emg"]
     joint = load_contract().for_node(joint_space=True)
     assert {t.name for t in joint.topics} - {t.name for t in c.topics} == {"/joint_states", "joint_torques"}
     bare = load_contract().for_node(geometry=False)       # a chain without geometry metadata

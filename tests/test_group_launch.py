@@ -67,7 +67,8 @@ def test_group_section_of_msgs_spec():
     assert {role(t) for t in full.topics} - {role(t) for t in full.for_node().topics} == \
         {"joint_states", "joint_torques", "moment"}                    # when: joint_space
     c = full.for_node()
-    assert [role(t) for t in c.inputs()] == ["external_force", "activation", "insertion_displacement", "excitation"]
+    assert [role(t) for t in c.inputs()] == ["external_force", "activation", "insertion_displacement", "excitation",
+                                             "emg"]
     assert {role(t) for t in c.outputs()} == {"state", "origin_force", "surface_points", "lengths", "applied_input",
                                              "diagnostics"}
     assert all(t.type == "std_msgs/msg/Float64MultiArray" and t.qos.reliability is Reliability.BEST_EFFORT

@@ -24,7 +24,7 @@ __all__ = [
     "Direction", "Reliability", "TopicWhen", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
     "load_contract", "CONTRACT_FILE", "message_class", "contract_from_dict",
     "load_group_contract", "role", "require_outputs",
-    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS",
+    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS", "EMG",
     "INPUT_TOPICS", "OUTPUT_TOPICS", "APPLIED_NAMES",
     "GROUP_INPUT_ROLES", "GROUP_INPUT_TOPICS", "GROUP_OUTPUT_ROLES", "GROUP_OUTPUT_TOPICS",
 ]
@@ -279,10 +279,11 @@ JOINT_STATES: str = next(t.name for t in _SINGLE.inputs() if t.when is TopicWhen
 """The joint-space input (angles in; x_0(q) to the displacement channel)."""
 DIAGNOSTICS: str = _SINGLE.periodic_outputs()[0].name
 """The diagnostics output (published on the diagnostics timer, not per tick)."""
+EMG = "emg"                              # the raw EMG input (role): blocks into the envelope, not a channel
 STAMPED_SUFFIX = "_stamped"              # a PointStamped input <input>_stamped feeds the channel <input>
-GROUP_INPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.inputs() if t.relative)
-"""The group node's array inputs (``muscles/<input>``)."""
-GROUP_INPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.inputs() if t.relative)
+GROUP_INPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.inputs() if t.relative and role(t) != EMG)
+"""The group node's array command inputs (``muscles/<input>``; the EMG blocks are not commands)."""
+GROUP_INPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.inputs() if t.relative and role(t) != EMG)
 GROUP_OUTPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.for_node().per_tick_outputs())
 """The outputs every group node publishes each tick (joint-space ones not included)."""
 GROUP_OUTPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.for_node().per_tick_outputs())

@@ -111,7 +111,10 @@ class MuscleCore:
         self.clamped = [0] * _NCH
         # activation dynamics (first_order): excitation -> a; the activation input is then refused
         self.dynamics = activation_dynamics(params)
-        self.refused = Channel.ACTIVATION if self.dynamics is not None else Channel.EXCITATION
+        # (and with excitation_source emg the excitation topic: the EMG chain feeds the channel, offer_series)
+        self.refused: frozenset[Channel] = frozenset(
+            ({Channel.ACTIVATION} | ({Channel.EXCITATION} if params.takes_emg else set()))
+            if self.dynamics is not None else {Channel.EXCITATION})
         self._u = np.zeros(1)
         # one jitter buffer per Channel: samples applied at their time + input_delay
         delay_ns = int(round(params.input_delay_s() * 1e9))
@@ -140,7 +143,7 @@ class MuscleCore:
         after ``time_ns + input_delay``.  Without ``time_ns`` it is used by the next tick."""
         i = channel.value
         self.received[i] += 1
-        if channel is self.refused:
+        if channel in self.refused:
             self.rejected_mode[i] += 1
             return Verdict.REJECTED_MODE
         if not math.isfinite(value):
@@ -165,6 +168,17 @@ class MuscleCore:
         else:
             timed.push(time_ns, float(value))
         return verdict
+
+    def offer_series(self, channel: Channel, times_ns: Sequence[int], values: Sequence[float], now_ns: int) -> None:
+        """Samples made ahead of the core, already valid (the EMG chain's excitation, in [0, 1]):
+        each applied at its time + input_delay, as a timed input's."""
+        i = channel.value
+        timed = self.timed[i]
+        for t, v in zip(times_ns, values, strict=True):
+            timed.push(int(t), float(v))
+        if len(values):
+            self.held[i] = float(values[-1])
+            self.last_rx_ns[i] = now_ns
 
     def offer_angle(self, q: float, now_ns: int, time_ns: int | None = None) -> Verdict:
         """Validate one joint angle [rad] (joint space): its x_0(q) is the displacement input."""

@@ -77,7 +77,9 @@ class GroupCore:
         self.dynamic = np.array([p.activation_params().dynamic for p in mp], dtype=bool)
         self.dynamics = (ActivationDynamics([p.activation_params() for p in mp], params.node.rate_hz)
                          if self.dynamic.any() else None)
-        self._refused = {Channel.ACTIVATION: self.dynamic, Channel.EXCITATION: ~self.dynamic}
+        # muscles taking EMG (excitation_source emg, first_order): their excitation topic entries are refused
+        self.takes_emg = self.dynamic & (params.node.excitation_source.value == "emg")
+        self._refused = {Channel.ACTIVATION: self.dynamic, Channel.EXCITATION: ~self.dynamic | self.takes_emg}
         self.messages = np.zeros(_NCH, dtype=np.int64)                 # array messages received
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
@@ -204,6 +206,23 @@ class GroupCore:
             sample[i] = float(value)
             self.timed[c].push_now(sample)
         return verdict
+
+    def offer_series(self, channel: Channel, times_ns: Sequence[int], values: NDArray[np.float64],
+                     accepted: NDArray[np.bool_], now_ns: int) -> None:
+        """Samples made ahead of the core for the ``accepted`` muscles (values: m x B, the EMG chain's
+        excitation, in [0, 1]); each sample time applies to all, the others keep their held value."""
+        c = channel.value
+        if values.shape[1] == 0 or not accepted.any():
+            return
+        row = self.held[c]
+        if self.timed is not None:
+            timed = self.timed[c]
+            for j, t in enumerate(times_ns):
+                sample = row.copy()
+                np.copyto(sample, values[:, j], where=accepted)
+                timed.push(int(t), sample)
+        np.copyto(row, values[:, -1], where=accepted)
+        self.last_rx_ns[c][accepted] = now_ns
 
     def malformed(self, channel: Channel, i: int | None = None) -> Verdict:
         """Undecodable bytes: an array message (i None, counted for every muscle) or muscle i's."""

@@ -83,6 +83,11 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         if timing is not None:
             values[f"{c.topic}.late"] = timing.late
             values[f"{c.topic}.underruns"] = timing.underruns
+    emg = getattr(node, "emg", None)
+    if emg is not None:
+        from .emg_topics import emg_values
+
+        values.update(emg_values(emg))
     if jn is not None:
         values["joints"] = ",".join(jn.joints)
         values["joint_states.missing_joint"] = int(core.missing_joint.sum())

@@ -32,6 +32,7 @@ from .buffers import float_view
 from .contract import (
     APPLIED_INPUT,
     APPLIED_NAMES,
+    EMG,
     JOINT_STATES,
     Contract,
     Direction,
@@ -43,6 +44,7 @@ from .contract import (
 )
 from .core import Channel, Verdict
 from .errors import ContractError, ParameterError
+from .emg_topics import emg_callback, group_emg
 from .group_core import GroupCore
 from .group_diag import group_statuses
 from .group_joint_topics import joint_outputs, joint_states_callback
@@ -135,6 +137,7 @@ class MuscleGroupNode(TickingNode, Node):
         self.subs = []
         self._takers: list[tuple[Any, Any, Any]] = []
         self._sub_types: list[str] = []
+        self.emg = group_emg(self)
         for t in self.contract.inputs():
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
@@ -142,6 +145,8 @@ class MuscleGroupNode(TickingNode, Node):
                     raise ContractError(f"msgs_spec input {t.name}: type {t.type}, the group node takes "
                                         "sensor_msgs/msg/JointState")
                 cb = joint_states_callback(self, t.name)
+            elif role(t) == EMG:                         # raw EMG blocks, one channel per muscle
+                cb = emg_callback(self, t.name, self.emg, group=True)
             else:
                 channel = Channel.of_topic(role(t))                    # ContractError: no such input
                 if cls is not Float64MultiArray:

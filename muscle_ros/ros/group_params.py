@@ -49,7 +49,8 @@ __all__ = [
 # what a single node has per muscle (everything else is a property of the loop / process)
 PER_MUSCLE_KEYS = ("form", "solver", "drive", "max_internal_force", "force_limit", "displacement_limit",
                    "stale_timeout_s", "joint", "moment_arm", "joint_ref", "activation_dynamics",
-                   "activation_time_constant", "deactivation_time_constant", "activation_shape_factor")
+                   "activation_time_constant", "deactivation_time_constant", "activation_shape_factor",
+                   "emg_max")
 GROUP_ONLY_KEYS = ("muscles", "per_muscle_topics")
 GROUP_NODE_KEYS = tuple(k for k in DEFAULTS.as_ros() if k not in PER_MUSCLE_KEYS)   # one value per group
 GROUP_KEYS = tuple(DEFAULTS.as_ros()) + GROUP_ONLY_KEYS

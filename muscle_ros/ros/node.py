@@ -32,12 +32,14 @@ from .contract import (
     APPLIED_INPUT,
     APPLIED_NAMES,
     DIAGNOSTICS,
+    EMG,
     JOINT_STATES,
     Contract,
     load_contract,
     message_class,
     require_outputs,
 )
+from .emg_topics import emg_callback, emg_values, single_emg
 from .lengths_topics import lengths_copies, lengths_message, single_lengths
 from .node_inputs import input_kind, joint_state_callback
 from .timed import Dejitter
@@ -115,10 +117,13 @@ class MuscleNode(TickingNode, Node):
         self._takers: list[tuple[Any, Any, Any]] = []
         self._sub_types: list[str] = []
         self.dejitters = {c: Dejitter() for c in Channel}
+        self.emg = single_emg(self)
         for t in self.contract.inputs():
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
                 cb = joint_state_callback(self, t.name)
+            elif t.name == EMG:                          # raw EMG blocks -> envelope -> excitation
+                cb = emg_callback(self, t.name, self.emg, group=False)
             else:
                 channel, stamped = input_kind(t.name, cls)
                 cb = self._input_callback(channel, t.name, stamped)
@@ -341,6 +346,7 @@ class MuscleNode(TickingNode, Node):
             values["joint_angle_rad"] = core.q
             values["joint_torque_nm"] = core.torque
         values["late_inputs"] = core.total_late()
+        values.update(emg_values(self.emg))
         for c in Channel:
             cnt = core.counters(c)
             tim = core.timing(c)

@@ -14,11 +14,12 @@ from typing import Any, Mapping
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from ..model.joints import JointMuscle, MomentArm
 from ..signals.activation import ActivationKind, ActivationParams
+from ..signals.emg import EmgFilter
 from .errors import ParameterError
 from .timed import Hold
 
-__all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE",
-           "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "Hold", "parse_params", "build_chain"]
+__all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "ExcitationSource", "NodeParams", "DEFAULTS",
+           "RUNTIME_SETTABLE", "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "Hold", "parse_params", "build_chain"]
 
 AUTO_RT_PRIORITY = 20        # SCHED_FIFO priority that realtime_priority 'auto' asks for
 AUTO_INPUT_DELAY_PERIODS = 2  # input_delay 'auto' = this many tick periods (chosen by measurement)
@@ -59,6 +60,14 @@ class RtAuto(str, Enum):
     ``input_delay: auto``: AUTO_INPUT_DELAY_PERIODS tick periods."""
 
     AUTO = "auto"
+
+
+class ExcitationSource(str, Enum):
+    """Where a first_order muscle's excitation comes from: the ``excitation`` topic, or the ``emg``
+    topic's raw EMG through the envelope (signals.emg).  The other one is refused and counted."""
+
+    EXCITATION = "excitation"
+    EMG = "emg"
 
 
 @dataclass(frozen=True)
@@ -110,6 +119,22 @@ class NodeParams:
     activation_time_constant: float = 0.010
     deactivation_time_constant: float = 0.040
     activation_shape_factor: float = 0.0
+    # EMG in (excitation_source emg): raw samples at emg_rate_hz -> high-pass -> |.| -> low-pass
+    # envelope / emg_max, clipped to [0, 1] -> excitation, applied emg_delay_s after the sample
+    excitation_source: ExcitationSource = ExcitationSource.EXCITATION
+    emg_rate_hz: float = 1000.0
+    emg_highpass_hz: float = 30.0
+    emg_lowpass_hz: float = 6.0
+    emg_max: float = 1.0
+    emg_delay_s: float = 0.02
+
+    def emg_filter(self) -> EmgFilter:
+        return EmgFilter(self.emg_rate_hz, self.emg_highpass_hz, self.emg_lowpass_hz)
+
+    @property
+    def takes_emg(self) -> bool:
+        """A first_order muscle whose excitation is the EMG envelope."""
+        return self.activation_params().dynamic and self.excitation_source is ExcitationSource.EMG
 
     def activation_params(self) -> ActivationParams:
         return ActivationParams(self.activation_dynamics, self.activation_time_constant,
@@ -238,6 +263,17 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
             kw[name] = _number(name, value, positive=True, allowed="a finite time constant > 0 s")
             if kw[name] > 10.0:
                 raise ParameterError(name, value, "a finite time constant > 0 s, at most 10 s")
+        elif name == "excitation_source":
+            kw[name] = _enum(ExcitationSource, name, value)
+        elif name in ("emg_rate_hz", "emg_highpass_hz", "emg_lowpass_hz"):
+            kw[name] = _number(name, value, positive=True, allowed="a finite frequency > 0 Hz")
+        elif name == "emg_max":
+            kw[name] = _number(name, value, positive=True, allowed="the channel's maximum envelope > 0 (its unit)")
+        elif name == "emg_delay_s":
+            v = _number(name, value, non_negative=True, allowed="an electromechanical delay >= 0 s, at most 1 s")
+            if v > 1.0:
+                raise ParameterError(name, value, "an electromechanical delay >= 0 s, at most 1 s")
+            kw[name] = v
         elif name == "activation_shape_factor":
             v = _number(name, value, allowed="a finite shape factor A in [-20, 20] (0 = linear)")
             if abs(v) > 20.0:
@@ -267,6 +303,11 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS) -> NodePar
         elif name == "diagnostics_rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
     out = replace(base, **kw)
+    try:
+        out.emg_filter()
+    except ValueError as exc:
+        bad = next((k for k in ("emg_highpass_hz", "emg_lowpass_hz", "emg_rate_hz") if k in str(exc)), "emg_rate_hz")
+        raise ParameterError(bad, getattr(out, bad), str(exc).split(", not ")[0]) from None
     if out.joint and out.drive is not Drive.DISPLACEMENT:
         raise ParameterError("drive", out.drive.value, "displacement for a muscle with a joint "
                                                       f"({out.joint!r}: x_0 follows /joint_states)")

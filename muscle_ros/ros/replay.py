@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence
 from ..recording import BagReader, RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.qos import Reliability, keep_last
-from .contract import GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
+from .contract import EMG, GROUP_INPUT_TOPICS, INPUT_TOPICS, message_class
 from .qos import publisher_qos, to_rclpy
 
 __all__ = ["ReplayOptions", "ReplayStats", "replay_bag", "default_topics", "target_names", "INPUT_TOPICS"]
@@ -66,9 +66,10 @@ def default_topics(reader: BagReader) -> list[str]:
     meta = reader.metadata.get(METADATA_NAME)
     if meta is not None:
         if meta.get(MetaKey.KIND) == GROUP_KIND:
-            inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in GROUP_INPUT_TOPICS)]
+            group = (*GROUP_INPUT_TOPICS, f"muscles/{EMG}")          # the commands and the EMG blocks
+            inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in group)]
         else:
-            inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in INPUT_TOPICS]
+            inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in (*INPUT_TOPICS, EMG)]
         if inputs:
             return inputs
     return list(reader.topics)
