@@ -52,3 +52,17 @@ def test_bad_designs_are_refused():
         EmgFilter(1000.0, 30.0, 0.0)
     with pytest.raises(ValueError, match="channels x samples"):
         EmgEnvelope(EmgFilter(), 2).process(np.zeros((3, 10)))
+
+
+def test_synthetic_bursts_are_seeded_and_their_envelope_follows_the_drive():
+    from muscle_ros.signals.emg_synth import EmgBursts
+
+    gen = EmgBursts()
+    t, emg, d = gen.samples()
+    t2, emg2, _ = EmgBursts().samples()
+    assert np.array_equal(emg, emg2) and not np.array_equal(emg, EmgBursts(seed=2).samples()[1])
+    env = offline_envelope(EmgFilter(), emg)
+    rest, full = (t > 0.2) & (t < 0.45), (t > 1.0) & (t < 1.45)   # before the first burst; inside it
+    assert np.abs(env[rest]).max() < 0.05                          # the 1.5 Hz artefact is filtered out
+    assert np.mean(env[full]) == pytest.approx(np.sqrt(2 / np.pi), rel=0.1)   # E|N(0,1)| at level 1
+    assert np.concatenate(gen.blocks(20)).tolist() == emg.tolist()
