@@ -179,6 +179,9 @@ def register(sub: Any) -> None:
                    help="instead: an elbow plant and a biceps/triceps pair in a closed loop "
                         "(config/elbow_closed_loop.yaml)")
     p.add_argument("--duration", type=float, default=None, help="closed loop: seconds (default from the config)")
+    p.add_argument("--emg", action="store_true",
+                   help="instead: a synthetic, seeded EMG burst pattern drives an isometric muscle through its "
+                        "EMG envelope and activation dynamics (muscle_ros/tools/emg_demo.py)")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -212,6 +215,11 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
 
     if ns.closed_loop:
         return _cmd_closed_loop(ns)
+    if ns.emg:
+        from ..tools.emg_demo import emg_demo_command
+
+        return 2 if _domain_refused() else emg_demo_command(ns.out, ns.form, ns.rate, StopRequest(),
+                                                            tuple(getattr(ns, "ros_args", ())))
 
     from ..model import Scenario
     from ..resim.bag import load_comparison
