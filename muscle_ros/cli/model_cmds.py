@@ -124,6 +124,28 @@ def _per_form(path: str, name: str, several: bool) -> str:
     return str(p.with_name(f"{p.stem}_{Path(name).stem}{p.suffix}"))
 
 
+def _dynamics_args(ns: argparse.Namespace) -> dict[str, Any]:
+    """simulate's activation_dynamics / emg keywords from --first-order and --emg (none: {})."""
+    if not ns.first_order and not ns.emg:
+        return {}
+    from ..signals import ActivationKind, ActivationParams
+    from ..signals.emg import EmgFilter
+    from ..signals.offline import EmgProfile
+
+    out: dict[str, Any] = {"activation_dynamics": ActivationParams(ActivationKind.FIRST_ORDER)}
+    if ns.emg:
+        try:
+            raw = np.load(ns.emg) if ns.emg.endswith(".npy") else np.loadtxt(ns.emg, delimiter=",", ndmin=1)
+        except (OSError, ValueError) as exc:
+            raise ConfigError("--emg", f"{ns.emg}: {exc}", "a .npy or one-column .csv of raw EMG samples") from None
+        try:
+            design = EmgFilter(ns.emg_rate)
+        except ValueError as exc:
+            raise ConfigError("--emg-rate", f"{ns.emg_rate}", str(exc)) from None
+        out["emg"] = EmgProfile(np.ravel(raw).astype(float), design, ns.emg_max, ns.emg_delay)
+    return out
+
+
 def cmd_simulate(ns: argparse.Namespace) -> int:
     from ..model import simulate_many
 
@@ -134,8 +156,11 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
         scenario = Scenario.load(ns.scenario)
         solver = Solver.parse(ns.solver)
         t0 = time.perf_counter()
+        dyn = _dynamics_args(ns)
+        if dyn and several:
+            raise ConfigError("--first-order", "several forms", "one form with activation dynamics")
         # one form: its own Stepper; several: one batch (bitwise the same results)
-        results = ([simulate(chains[0], scenario, solver, ns.rate)] if not several
+        results = ([simulate(chains[0], scenario, solver, ns.rate, **dyn)] if not several
                    else simulate_many(chains, scenario, [solver] * len(chains), ns.rate))
         seconds = time.perf_counter() - t0
         if ns.out:
@@ -328,6 +353,13 @@ def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None
     p.add_argument("--rate", type=float, default=1000.0, help="step rate [Hz] (default 1000)")
     p.add_argument("--out", help="write samples to FILE.csv or FILE.npz")
     p.add_argument("--plot", help="write a PNG plot")
+    p.add_argument("--first-order", action="store_true",
+                   help="first-order activation dynamics (10 ms / 40 ms): the scenario's activation is the excitation")
+    p.add_argument("--emg", metavar="FILE", help="raw EMG (.npy or one-column .csv) -> envelope -> excitation "
+                                                "(implies --first-order; the scenario gives drive and load)")
+    p.add_argument("--emg-rate", type=float, default=1000.0, help="EMG sample rate [Hz] (default 1000)")
+    p.add_argument("--emg-max", type=float, default=1.0, help="envelope normalisation (default 1)")
+    p.add_argument("--emg-delay", type=float, default=0.02, help="electromechanical delay [s] (default 0.02)")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("compare", help="DES vs IDE for forms (default all), or for a recording (bag path)")

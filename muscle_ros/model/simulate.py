@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +55,7 @@ class SimulationResult:
     drive: tuple[Drive, ...]     # (S,)
     phase: NDArray[np.int64]     # (S,), row 0 belongs to the first phase
     phase_names: tuple[str, ...]
+    excitation: Array | None = None  # (S,) with activation dynamics: the u each step used (activation = its a)
 
     def phase_values(self) -> list[PhaseValue]:
         out = []
@@ -80,6 +81,8 @@ class SimulationResult:
                     activation=self.activation, insertion_displacement=self.insertion_displacement,
                     drive=np.array([d is Drive.DISPLACEMENT for d in self.drive], dtype=float),
                     phase=self.phase.astype(float))
+        if self.excitation is not None:
+            cols["excitation"] = self.excitation
         return cols
 
     def save(self, path: str | Path) -> Path:
@@ -115,17 +118,52 @@ def run_samples(stepper: Stepper, samples_drive: tuple[Drive, ...], external_for
 
 
 def simulate(chain: Chain, scenario: Scenario, solver: Solver | str = Solver.DES,
-             rate_hz: float = 1000.0, stepper: Stepper | None = None) -> SimulationResult:
-    """Simulate ``chain`` through ``scenario`` with the exact fixed-step stepper."""
+             rate_hz: float = 1000.0, stepper: Stepper | None = None, *, activation_dynamics: Any = None,
+             excitation: Any = None, emg: Any = None) -> SimulationResult:
+    """Simulate ``chain`` through ``scenario`` with the exact fixed-step stepper.
+
+    With ``activation_dynamics`` (a ``signals.ActivationParams`` of kind first_order) the muscle's
+    activation comes from an excitation through the node's activation dynamics: ``excitation``
+    (one u per step), or ``emg`` (a ``signals.offline.EmgProfile``: raw EMG through the node's
+    envelope, zero-order held at the steps after its delay), or else the scenario's activation
+    column read as the excitation.  The result's ``activation`` is then the a each step used and
+    ``excitation`` the u (see signals/offline.py)."""
     from . import make_stepper
 
     solver = Solver.parse(solver)
     st = stepper or make_stepper(chain, solver, rate_hz)
     st.reset()
     smp = scenario.sample(rate_hz)
+    u = None
+    if activation_dynamics is not None or excitation is not None or emg is not None:
+        u, act = _through_dynamics(smp, rate_hz, activation_dynamics, excitation, emg)
+        smp = replace(smp, activation=act)
     res = run_samples(st, smp.drive, smp.external_force, smp.activation, smp.insertion_displacement, smp.reset)
+    out = _result(chain.name, solver, rate_hz, smp, res)
+    return out if u is None else replace(out, excitation=np.concatenate([[0.0], u]))
 
-    return _result(chain.name, solver, rate_hz, smp, res)
+
+def _through_dynamics(smp: ScenarioSamples, rate_hz: float, params: Any, excitation: Any,
+                      emg: Any) -> tuple[Array, Array]:
+    """(u per step, a per step) of ``simulate``'s activation dynamics."""
+    from ..signals.activation import ActivationParams
+    from ..signals.offline import activation_per_step, excitation_per_step
+
+    if not isinstance(params, ActivationParams) or not params.dynamic:
+        raise ConfigError("activation_dynamics", f"{params!r}",
+                          "signals.ActivationParams(ActivationKind.FIRST_ORDER, ...) with excitation or emg")
+    if excitation is not None and emg is not None:
+        raise ConfigError("excitation", "both excitation and emg given", "one source of excitation")
+    if emg is not None:
+        u = excitation_per_step(emg, smp.steps, rate_hz)
+    elif excitation is not None:
+        u = np.asarray(excitation, dtype=np.float64)
+        if u.shape != (smp.steps,) or not np.all(np.isfinite(u)):
+            raise ConfigError("excitation", f"shape {u.shape}", f"{smp.steps} finite values, one per step")
+        u = np.clip(u, 0.0, 1.0)
+    else:
+        u = np.asarray(smp.activation, dtype=np.float64)
+    return u, activation_per_step(params, rate_hz, u, smp.reset)
 
 
 def _result(name: str, solver: Solver, rate_hz: float, smp: ScenarioSamples, res: dict[str, Array],
