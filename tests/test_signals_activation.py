@@ -64,3 +64,15 @@ def test_run_equals_stepping_and_bad_parameters_are_refused():
         ActivationParams(ActivationKind.FIRST_ORDER, 0.0)
     with pytest.raises(ValueError, match="shape_factor"):
         ActivationParams(ActivationKind.FIRST_ORDER, shape_factor=math.nan)
+
+
+def test_one_linear_muscle_scalar_path_gives_the_vector_paths_bits():
+    params = [FIRST, ActivationParams(ActivationKind.FIRST_ORDER, 0.02, 0.05), FIRST]
+    many = ActivationDynamics(params, 1000.0)
+    ones = [ActivationDynamics([p], 1000.0) for p in params]
+    assert all(o._scalar for o in ones) and not many._scalar
+    u = np.random.default_rng(5).uniform(0, 1, (500, 3))
+    for row in u:
+        got = many.step(row).copy()
+        for i, o in enumerate(ones):
+            assert o.step(row[i:i + 1])[0] == got[i]

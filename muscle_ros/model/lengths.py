@@ -29,6 +29,7 @@ group give the same bits), writing into arrays it owns, muscle-major
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,9 +85,14 @@ class PartLengths:
         self._i0 = off[sel]                                 # insertion point
         self._i1 = off[sel] + 1                             # first belly point
         self._il = off[sel + 1] - 1                         # last point (joined to the origin)
-        # belly element forces f[i1 : il] summed with one reduceat: segments [i1, il) and [il, next i1)
-        self._belly_at = np.ravel(np.column_stack([self._i1, self._il]))
-        self._n_belly = (off[sel + 1] - off[sel] - 2).astype(np.float64)
+        # belly element forces f[i1 : il] summed left to right, ((f_1 + f_2) + f_3) + ..., in both paths
+        # (numpy's reductions pair differently): column k adds f[i1 + k] where the belly has it, else 0
+        nb = off[sel + 1] - off[sel] - 2
+        self._n_belly = nb.astype(np.float64)
+        self._belly_cols = tuple((np.flatnonzero(k < nb), (self._i1 + k)[k < nb])
+                                 for k in range(1, int(nb.max()) if len(nb) else 0))
+        self._ends = np.concatenate([self._i0, self._i1, self._il])      # one gather for x, one for v
+        self._belly = np.zeros(len(idx))
         self._l_mt = np.array([g.musculotendon_length for g in geoms if g is not None])
         self._l_b = np.array([g.belly_length for g in geoms if g is not None])
         self._l_t = self._l_mt - self._l_b
@@ -97,6 +103,15 @@ class PartLengths:
         self._pos = self.position.reshape(k, 3)
         self._vel = self.velocity.reshape(k, 3)
         self._eff = self.effort.reshape(k, 3)
+        # one muscle (a single node): the same operations on Python floats, ~10x cheaper than numpy's
+        # calls on 1-element arrays and the same IEEE results
+        self._one = None
+        if k == 1:
+            views = tuple(memoryview(cast(Any, a)).cast("B").cast("d") for a in (x, v, f, p_kurcz))
+            self._one = (*views, int(self._i0[0]), int(self._i1[0]), int(self._il[0]), int(sel[0]),
+                         float(self._l_mt[0]), float(self._l_b[0]), float(self._l_t[0]), float(self._n_belly[0]))
+            self._out_views = tuple(memoryview(cast(Any, a)).cast("B").cast("d")
+                                    for a in (self.position, self.velocity, self.effort))
 
     @property
     def count(self) -> int:
@@ -112,11 +127,17 @@ class PartLengths:
         """Recompute from the bound arrays (after every step)."""
         if not self.muscles:
             return
+        one = self._one
+        if one is not None:
+            self._update_one(one)
+            return
         x, v, f = self._x, self._v, self._f
         i0, i1, il = self._i0, self._i1, self._il
         pos, vel, eff = self._pos, self._vel, self._eff
-        x0, x1, xl = x[i0], x[i1], x[il]
-        v0, v1, vl = v[i0], v[i1], v[il]
+        k = len(i0)
+        xs, vs = x[self._ends], v[self._ends]
+        x0, x1, xl = xs[:k], xs[k:2 * k], xs[2 * k:]
+        v0, v1, vl = vs[:k], vs[k:2 * k], vs[2 * k:]
         pos[:, 0] = self._l_mt - x0
         pos[:, 1] = self._l_b + (xl - x1)
         pos[:, 2] = self._l_t + (x1 - x0) - xl
@@ -124,8 +145,30 @@ class PartLengths:
         vel[:, 1] = vl - v1
         vel[:, 2] = (v1 - v0) - vl
         eff[:, 0] = self._pk[self._sel]
-        eff[:, 1] = np.add.reduceat(f, self._belly_at)[0::2] / self._n_belly
+        belly = self._belly
+        np.copyto(belly, f[i1])
+        for rows, at in self._belly_cols:         # the muscles whose belly has a k-th element
+            belly[rows] += f[at]
+        eff[:, 1] = belly / self._n_belly
         eff[:, 2] = (f[i0] + f[il]) / 2.0
+
+    def _update_one(self, one: tuple[Any, ...]) -> None:
+        x, v, f, pk, i0, i1, il, sel, l_mt, l_b, l_t, nb = one
+        pos, vel, eff = self._out_views
+        x0, x1, xl = x[i0], x[i1], x[il]
+        v0, v1, vl = v[i0], v[i1], v[il]
+        pos[0] = l_mt - x0
+        pos[1] = l_b + (xl - x1)
+        pos[2] = l_t + (x1 - x0) - xl
+        vel[0] = -v0
+        vel[1] = vl - v1
+        vel[2] = (v1 - v0) - vl
+        eff[0] = pk[sel]
+        belly = f[i1]
+        for j in range(i1 + 1, il):
+            belly += f[j]
+        eff[1] = belly / nb
+        eff[2] = (f[i0] + f[il]) / 2.0
 
 
 def lengths_series(chain: Chain, x: Array, v: Array, f: Array, p_kurcz: Array) -> Array:

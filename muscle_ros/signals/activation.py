@@ -93,10 +93,19 @@ class ActivationDynamics:
         self._decay = np.zeros(self.m)
         self._d = np.zeros(self.m)
         self._up = np.zeros(self.m, dtype=bool)
+        self._scalar = self.m == 1 and not self._shaped and bool(self.dynamic[0])
+        self._up1 = float(self.decay_up[0]) if self.m else 0.0
+        self._down1 = float(self.decay_down[0]) if self.m else 0.0
 
     def step(self, u: Array, passthrough: Array | None = None) -> Array:
         """One tick with excitation ``u`` (m,) held over it; returns ``activation`` (m,): the shaped
         new state for muscles with dynamics, ``passthrough`` (the activation input) for the others."""
+        if self._scalar and passthrough is None:      # one linear muscle: the same IEEE operations on floats
+            a0, u0 = float(self.state[0]), float(u[0])
+            a1 = u0 + (a0 - u0) * (self._up1 if u0 > a0 else self._down1)
+            self.state[0] = a1
+            self.activation[0] = a1
+            return self.activation
         a = self.state
         np.greater(u, a, out=self._up)
         np.copyto(self._decay, self.decay_down)
