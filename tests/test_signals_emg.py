@@ -29,6 +29,7 @@ def test_streamed_envelope_equals_sosfilt_over_the_whole_record(sizes):
     streamed = np.concatenate(out, axis=1)
     ref = offline_envelope(design, x)
     assert np.max(np.abs(streamed - ref)) <= 1e-12
+    assert np.array_equal(streamed, ref)            # in fact bit for bit: sosfilt's state is all there is
     # the envelope of a rectified zero-mean signal: positive on average, the low-frequency artefact gone
     assert ref[:, 500:].mean() > 0.3 and abs(np.mean(np.abs(ref[:, 500:]) - ref[:, 500:])) < 1e-3
 
