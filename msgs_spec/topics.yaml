@@ -126,7 +126,7 @@ topics:
     qos: output
     rate_hz: 1.0
     fields:
-      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, solver, form, drive, record"}
+      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, solver, form, drive, record, activation_dynamics, <input>.rejected (also the input the activation dynamics mode refuses), emg.blocks, emg.samples, emg.lost_blocks, emg.bad_samples, emg.rejected_blocks, emg.refused_blocks, emg.wrong_length"}
 services:
   - name: ~/reset
     type: std_srvs/srv/Trigger
@@ -253,7 +253,7 @@ group:
       qos: output
       rate_hz: 1.0
       fields:
-        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped, model_faults, stale_inputs)"}
+        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped/.rejected_dynamics, activation_dynamics, model_faults, stale_inputs; the group status also the emg.* counters of muscles/emg)"}
   services:
     - name: ~/reset
       type: std_srvs/srv/Trigger

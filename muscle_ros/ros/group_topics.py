@@ -28,6 +28,7 @@ from .contract import (
     APPLIED_INPUT,
     APPLIED_NAMES,
     DIAGNOSTICS,
+    EMG,
     Contract,
     message_class,
     require_outputs,
@@ -54,7 +55,8 @@ class PerMuscleTopics:
         # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
         lengths = getattr(node, "lengths", None)      # the group's PartLengths (muscles with geometry) or None
         single = contract.for_node(geometry=lengths is not None)
-        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs())
+        # (the raw EMG of a group is muscles/emg, one channel per muscle: no <muscle>/emg)
+        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs() if t.name != EMG)
         handled = {"contractile_force": WrenchStamped, "origin_force": WrenchStamped, "surface_points": JointState,
                    APPLIED_INPUT: JointState}
         if lengths is not None:
