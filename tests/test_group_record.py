@@ -175,8 +175,8 @@ def test_replay_topic_selection_and_namespace_of_a_group_bag(recorded):
 
     r = BagReader(recorded)
     topics = default_topics(r)
-    inputs = {f"/g/muscles/{t}" for t in ("external_force", "activation", "insertion_displacement", "excitation",
-                                          "emg")}
+    inputs = {f"/g/muscles/{t}" for t in ("external_force", "activation", "insertion_displacement")}
+    assert {"/g/muscles/excitation", "/g/muscles/emg"} <= set(r.topics)      # recorded, never sent: not replayed
     assert set(topics) == inputs                           # no outputs, no /diagnostics
     assert all(r.topics[t].msgtype == "std_msgs/msg/Float64MultiArray" for t in topics)
     assert target_names(r, topics, None) == {t: t for t in topics}

@@ -86,7 +86,7 @@ def test_live_bag_opens_in_three_independent_readers(checker, ros, tmp_path):
     from muscle_ros.ros.contract import load_contract
 
     recorded = len(load_contract().for_node(joint_space=False).topics)   # every topic the node has, in one bag
-    assert out["profile"] == "ros2" and out["schemas_parsed"] == out["channels"] == recorded == 11
+    assert out["profile"] == "ros2" and out["schemas_parsed"] == out["channels"] == recorded == 12
     assert out["decoded"] == out["messages"] == out["summary_messages"]
     assert out["rosbag2_metadata"] == {"present": True, "bare": True, "version": 9, "keys": ["serialized_metadata"]}
     topics = out["topics"]

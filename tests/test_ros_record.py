@@ -52,7 +52,7 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
     stamps = sorted(applied)
     assert applied[stamps[0]][4] == 1.0 and all(np.diff([applied[s][4] for s in stamps]) == 1)
     for s in stamps:
-        pz, a, x, drv, _ = applied[s]
+        pz, a, x, drv, _ = applied[s][:5]
         st.step(pz, a, x, Drive.FORCE if drv == 0.0 else Drive.DISPLACEMENT)
         assert np.array_equal(points[s], st.x)
     # compare re-simulates the lengths too: the recording's bits
@@ -172,8 +172,9 @@ def test_offered_qos_are_the_real_publishers(ros, domain_id, tmp_path):
     record = {k: v["qos"] for k, v in rosbag2_mcap_metadata(bag / "qos_0.mcap")["topics"].items()}
     expected = {"/qos/activation": [controller], "/qos/external_force": [],
                 "/qos/insertion_displacement": [], "/qos/insertion_displacement_stamped": [],
+                "/qos/excitation": [], "/qos/emg": [],
                 **{f"/qos/{n}": [own] for n in ("contractile_force", "origin_force", "surface_points",
-                                                "applied_input")}, "/diagnostics": [own]}
+                                                "lengths", "applied_input")}, "/diagnostics": [own]}
     assert meta["/qos/activation"][1] >= 10
     assert {k: v[0] for k, v in meta.items()} == expected
     assert channels == expected and record == expected

@@ -274,6 +274,8 @@ class MuscleGroupNode(TickingNode, Node):
             self._take_inputs()
         if self._queue:
             self._drain_queue()
+        if self.per_muscle is not None:
+            self.per_muscle.drain_emg()
         self.core.step(stamp_ns)
         if self.lengths is not None:
             self.lengths.update()

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import collections
 import time
+
+import numpy as np
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,7 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 from .buffers import float_view
 from .contract import (
@@ -34,6 +36,7 @@ from .contract import (
     require_outputs,
 )
 from .core import Channel
+from .emg_input import EmgInput
 from .errors import ContractError
 from .group_core import GroupCore
 from .node_inputs import input_kind
@@ -55,8 +58,14 @@ class PerMuscleTopics:
         # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
         lengths = getattr(node, "lengths", None)      # the group's PartLengths (muscles with geometry) or None
         single = contract.for_node(geometry=lengths is not None)
-        # (the raw EMG of a group is muscles/emg, one channel per muscle: no <muscle>/emg)
+        # <muscle>/emg: that muscle's raw EMG through an EMG chain of its own (drained by the tick, drain_emg)
         inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs() if t.name != EMG)
+        emg_topic = next((t for t in single.inputs() if t.name == EMG), None)
+        self._core = core
+        self._emg_queue: collections.deque[tuple[int, bytes, int, int]] = collections.deque()
+        self._emg: list[EmgInput] = []
+        g = node.gparams
+        clock = node.get_clock()
         handled = {"contractile_force": WrenchStamped, "origin_force": WrenchStamped, "surface_points": JointState,
                    APPLIED_INPUT: JointState}
         if lengths is not None:
@@ -95,6 +104,12 @@ class PerMuscleTopics:
                                 for f in ("position", "velocity", "effort"))
                 publish += ((node.create_publisher(JointState, f"{base}/{lt.name}", lt.qos.to_rclpy()), lm),)
             items.append((wk.wrench.force, wo.wrench.force, copies, publish))
+            if emg_topic is not None:
+                mp = g.muscles[i].params
+                self._emg.append(EmgInput(g.node.emg_filter(), [mp.emg_max], [mp.takes_emg], g.node.emg_delay_s))
+                self.subs.append(node.create_subscription(Float64MultiArray, f"{base}/{emg_topic.name}",
+                                                          self._emg_callback(i, clock), emg_topic.qos.to_rclpy(),
+                                                          raw=True))
             for t, channel, stamped in inputs:
                 cls = PointStamped if stamped else Float64
                 self.subs.append(node.create_subscription(cls, f"{base}/{t.name}",
@@ -114,6 +129,36 @@ class PerMuscleTopics:
             queue.append((channel, i, value, now))
 
         return cb
+
+    def _emg_callback(self, i: int, clock: Any) -> Any:
+        queue = self._emg_queue
+
+        def cb(data: bytes) -> None:                # executor thread: queued, the tick applies it
+            queue.append((i, data, clock.now().nanoseconds, time.monotonic_ns()))
+
+        return cb
+
+    def drain_emg(self) -> None:
+        """The tick thread: every queued <muscle>/emg block through that muscle's chain into the core
+        (executor callbacks carry no sequence numbers: a lost block is not detected here)."""
+        q, core = self._emg_queue, self._core
+        while q:
+            i, data, t_ns, now = q.popleft()
+            emg = self._emg[i]
+            try:
+                msg = deserialize_message(data, Float64MultiArray)
+            except Exception:  # noqa: BLE001 - undecodable bytes are a rejected block
+                emg.blocks += 1
+                emg.rejected_blocks += 1
+                continue
+            block = emg.offer(np.frombuffer(msg.data, dtype=np.float64), t_ns, None)
+            if not block.accepted.any():
+                continue
+            values = np.zeros((core.m, block.excitation.shape[1]))
+            values[i] = block.excitation[0]
+            mask = np.zeros(core.m, dtype=bool)
+            mask[i] = True
+            core.offer_series(Channel.EXCITATION, block.times_ns, values, mask, now)
 
     def publish(self, _stamp: Any) -> None:
         """Copy muscle i's outputs into its messages and publish them (the stamp is shared)."""

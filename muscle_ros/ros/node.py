@@ -191,7 +191,8 @@ class MuscleNode(TickingNode, Node):
         out = float_view(self.core.stepper.out)
         self._out = out
         self._i_pk, self._i_fo = 3 * n, 3 * n + 1
-        self._copies: tuple[tuple[Any, Any], ...] = ((memoryview(self._points.position), out[0:n]),
+        self._copies: tuple[tuple[Any, Any], ...]
+        self._copies = ((memoryview(self._points.position), out[0:n]),
                         (memoryview(self._points.velocity), out[n:2 * n]),
                         (memoryview(self._points.effort), out[2 * n:3 * n]),
                         (memoryview(self._applied.position), float_view(self.core.applied)))
