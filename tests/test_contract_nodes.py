@@ -212,3 +212,23 @@ def test_per_muscle_topics_refuse_an_extra_single_output(ctx, tmp_path, monkeypa
     monkeypatch.setattr(group_node, "load_contract", lambda: contract)
     with pytest.raises(ContractError, match="extra_out"):
         _make("group", ctx, [*GROUP, Parameter("per_muscle_topics", value=True)])
+
+
+def test_a_chain_without_geometry_has_no_lengths_and_a_group_lists_only_the_muscles_with_it(ctx, tmp_path):
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("name: bare\nmasses: [0.001, 0.1, 0.001]\nstiffness: [30000, 900, 30000]\n")
+    single = _make("single", ctx, [Parameter("form", value=str(bare))])
+    group = _make("group", ctx, [Parameter("muscles", value=["a", "b"]), Parameter("a.form", value=str(bare)),
+                                 Parameter("b.form", value="M1_I_A1")])
+    try:
+        assert single.lengths is None and "lengths" not in single.pubs
+        assert {t.name for t in single.contract.topics} == {t.name for t in load_contract().for_node(
+            geometry=False).topics}
+        single._tick(1_000_000)                       # and it still ticks
+        assert group.lengths is not None and group.lengths.muscles == (1,)
+        assert group.lengths.names(["a", "b"]) == ["b/musculotendon", "b/belly", "b/tendon"]
+        group._tick(1_000_000)
+        assert group.lengths.position[0] == 0.328 - float(group.core.batch.x0[1])
+    finally:
+        single.destroy_node()
+        group.destroy_node()
