@@ -70,9 +70,9 @@ def default_topics(reader: BagReader) -> list[str]:
             inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in group)]
         else:
             inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1] in (*INPUT_TOPICS, EMG)]
-        inputs = [t for t in inputs if reader.topics[t].message_count > 0]   # inputs never sent: nothing to replay
-        if inputs:
-            return inputs
+        sent = [t for t in inputs if reader.topics[t].message_count > 0]     # inputs never sent: nothing to replay
+        if sent or inputs:
+            return sent or inputs
     return list(reader.topics)
 
 
