@@ -45,6 +45,18 @@ topics:
     fields:
       header.stamp: {meaning: "the time the command is for (ROS clock); applied at stamp + input_delay, linearly interpolated between samples (hold_insertion_displacement); an unset (zero) stamp means the receive time", unit: s}
       point.x: {meaning: "imposed insertion displacement x_0 (displacement drive); the same input as insertion_displacement", unit: m}
+  - name: excitation
+    direction: in
+    type: std_msgs/msg/Float64
+    qos: input
+    fields:
+      data: {meaning: "excitation u driving the activation dynamics (activation_dynamics first_order; rejected and counted with none, as activation is with first_order); values outside [0, 1] are clamped; timed as every input (receive time, de-jittered, + input_delay, hold_excitation)", unit: "1", range: [0.0, 1.0]}
+  - name: emg
+    direction: in
+    type: std_msgs/msg/Float64MultiArray
+    qos: input
+    fields:
+      data: {meaning: "one block of raw EMG samples of the muscle's channel at emg_rate_hz, the last sample at the message's time (receive time, de-jittered); high-pass emg_highpass_hz, full-wave rectified, low-pass emg_lowpass_hz envelope / emg_max, clipped to [0, 1] = the excitation, applied emg_delay_s (+ input_delay) after each sample (excitation_source emg with activation_dynamics first_order; refused and counted otherwise); a lost block (sequence gap) or a NaN/Inf sample restarts the filters from rest, counted", unit: "the amplifier's (emg_max's)"}
   - name: /joint_states
     direction: in
     type: sensor_msgs/msg/JointState
@@ -78,15 +90,26 @@ topics:
       position: {meaning: "displacement x_j of point j", unit: m}
       velocity: {meaning: "velocity of point j", unit: m/s}
       effort: {meaning: "force transmitted by element j, K_j(x_j - x_{j+1}) + L_j(v_j - v_{j+1}) - P_j", unit: N}
+  - name: lengths
+    direction: out
+    type: sensor_msgs/msg/JointState
+    qos: output
+    when: geometry
+    fields:
+      header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+      name: {meaning: "musculotendon, belly, tendon (tendon = both tendon ends together); only for a chain with geometry metadata (every preset form; a custom chain without metadata has no lengths topic)"}
+      position: {meaning: "length of the part: musculotendon L_mt - x_0, belly L_b + x_{n-1} - x_1 (elements 1..n-2), tendon L_t + x_1 - x_0 - x_{n-1} (elements 0 and n-1); rest lengths from the chain's geometry (the study's: L_mt 0.328 m, L_b 0.211986 m)", unit: m}
+      velocity: {meaning: "lengthening speed of the part (> 0 = lengthening)", unit: m/s}
+      effort: {meaning: "force the part carries, < 0 = tension as every force of this contract: musculotendon P_kurcz (the insertion force), belly the mean element force of elements 1..n-2, tendon the mean of elements 0 and n-1; all equal P_kurcz in a static state", unit: N}
   - name: applied_input
     direction: out
     type: sensor_msgs/msg/JointState
     qos: output
-    joint_names: [external_force, activation, insertion_displacement, drive, step]
+    joint_names: [external_force, activation, insertion_displacement, drive, step, excitation]
     fields:
       header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
-      name: {meaning: "external_force, activation, insertion_displacement, drive, step"}
-      position: {meaning: "the values the step used: P_zew [N], a (clamped) [1], x_0 command [m], drive (0 = force, 1 = displacement), model step index since start or the last reset (1 = first step from rest)"}
+      name: {meaning: "external_force, activation, insertion_displacement, drive, step, excitation"}
+      position: {meaning: "the values the step used: P_zew [N], a (clamped; with activation_dynamics first_order the activation the dynamics gave) [1], x_0 command [m], drive (0 = force, 1 = displacement), model step index since start or the last reset (1 = first step from rest), the excitation u the dynamics used [1] (0 with activation_dynamics none; bags from before it have the first five only)"}
   - name: joint_torques
     direction: out
     type: sensor_msgs/msg/JointState
@@ -103,7 +126,7 @@ topics:
     qos: output
     rate_hz: 1.0
     fields:
-      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, <input>.skewed, clock, solver, form, drive, record; and events as statuses '<node fqn>: event' (hardware_id and key kind = reset | parameters | clock_jump_back; keys request_time_ns, apply_time_ns and the event's own: the changed parameters; from_ns, to_ns, jump_s for a /clock jump)"}
+      status: {meaning: "one DiagnosticStatus per muscle node: name '<node fqn>: muscle', hardware_id = form; keys rate_hz_achieved, period_jitter_p99_ms, step_time_p99_us, overruns, skipped_ticks, rejected_inputs, clamped_inputs, stale_inputs, <input>.skewed, clock, solver, form, drive, record, activation_dynamics, <input>.rejected (also the input the activation dynamics mode refuses), emg.blocks, emg.samples, emg.lost_blocks, emg.bad_samples, emg.rejected_blocks, emg.refused_blocks, emg.wrong_length; and events as statuses '<node fqn>: event' (hardware_id and key kind = reset | parameters | clock_jump_back; keys request_time_ns, apply_time_ns and the event's own: the changed parameters; from_ns, to_ns, jump_s for a /clock jump)"}
 services:
   - name: ~/reset
     type: std_srvs/srv/Trigger
@@ -135,6 +158,18 @@ group:
       qos: input
       fields:
         data: {meaning: "imposed x_0 per muscle at the end of the next step (displacement drive; ignored in force drive and for joint-space muscles)", unit: m}
+    - name: muscles/excitation
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "excitation u per muscle (muscles with activation_dynamics first_order; an entry for a muscle with none is rejected and counted); entries outside [0, 1] are clamped", unit: "1", range: [0.0, 1.0]}
+    - name: muscles/emg
+      direction: in
+      type: std_msgs/msg/Float64MultiArray
+      qos: input
+      fields:
+        data: {meaning: "one block of raw EMG per muscle, muscle-major in the order of 'muscles': data[i*B + j] = muscle i, sample j (B = len(data)/m samples at emg_rate_hz, the last at the message's time; layout not needed); per muscle as emg of a single node (its emg_max); a muscle that does not take EMG ignores its channel (counted)", unit: "the amplifier's (emg_max's)"}
     - name: /joint_states
       direction: in
       type: sensor_msgs/msg/JointState
@@ -172,14 +207,25 @@ group:
         position: {meaning: "displacement x_j of point j", unit: m}
         velocity: {meaning: "velocity of point j", unit: m/s}
         effort: {meaning: "force transmitted by element j (as surface_points of a single node)", unit: N}
+    - name: muscles/lengths
+      direction: out
+      type: sensor_msgs/msg/JointState
+      qos: output
+      when: geometry
+      fields:
+        header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
+        name: {meaning: "<muscle>/musculotendon, <muscle>/belly, <muscle>/tendon, muscle-major, for the muscles whose chain has geometry (in configured order; a muscle without geometry metadata is left out)"}
+        position: {meaning: "length of the part, as lengths of a single node", unit: m}
+        velocity: {meaning: "lengthening speed of the part", unit: m/s}
+        effort: {meaning: "force the part carries (< 0 = tension), as lengths of a single node", unit: N}
     - name: muscles/applied_input
       direction: out
       type: sensor_msgs/msg/JointState
       qos: output
-      joint_names: [external_force, activation, insertion_displacement, drive, step]
+      joint_names: [external_force, activation, insertion_displacement, drive, step, excitation]
       fields:
         header.stamp: {meaning: "the tick's time (ROS clock)", unit: s}
-        name: {meaning: "<muscle>/<joint_name>, muscle-major (m x 5)"}
+        name: {meaning: "<muscle>/<joint_name>, muscle-major (m x 6; bags from before excitation: m x 5)"}
         position: {meaning: "per muscle the values its step used, as applied_input of a single node"}
     - name: joint_torques
       direction: out
@@ -207,7 +253,7 @@ group:
       qos: output
       rate_hz: 1.0
       fields:
-        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped, model_faults, stale_inputs); and events as statuses '<node fqn>: event' (hardware_id and key kind = reset | parameters | clock_jump_back; keys request_time_ns, apply_time_ns and the event's own: the changed parameters; from_ns, to_ns, jump_s for a /clock jump)"}
+        status: {meaning: "one status '<node fqn>: muscle group' (loop figures, totals) and one per muscle '<namespace>/<muscle>: muscle' (hardware_id = form; solver, form, drive, <input>.received/.rejected/.rejected_length/.clamped/.rejected_dynamics, activation_dynamics, model_faults, stale_inputs; the group status also the emg.* counters of muscles/emg); and events as statuses '<node fqn>: event' (hardware_id and key kind = reset | parameters | clock_jump_back; keys request_time_ns, apply_time_ns and the event's own: the changed parameters; from_ns, to_ns, jump_s for a /clock jump)"}
   services:
     - name: ~/reset
       type: std_srvs/srv/Trigger

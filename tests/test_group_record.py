@@ -91,6 +91,7 @@ def test_compare_group_bag_every_muscle_exact(recorded):
     assert [mu["drive"] for mu in s["per_muscle"]] == DRIVES
     for mu in s["per_muscle"]:
         assert mu["recorded_outputs"]["p_kurcz"] >= 0.95 * s["steps"], mu["recorded_outputs"]
+        assert "lengths" in mu["recorded_vs_resim"]          # every preset has geometry
         for q, v in mu["recorded_vs_resim"].items():
             assert v["max_rel"] <= 1e-12, (mu["name"], q, v)
         for q in ("x0", "p_kurcz", "f_origin", "x", "element_force"):
@@ -105,7 +106,7 @@ def test_compare_group_bag_every_muscle_exact(recorded):
             for q, arr in batched.sim[i][solver].items():
                 assert np.array_equal(arr, single.sim[i][solver][q]), (MUSCLES[i], solver, q)
     # the inputs the muscles applied are the controller's, in order
-    ap = _applied(recorded).reshape(-1, 4, 5)
+    ap = _applied(recorded).reshape(-1, 4, 6)
     seq = _distinct([tuple(r) for r in ap[:, :, 1]])
     assert [list(r) for r in seq if any(r)] == [list(map(float, a)) for a in ACTS]
     # a recording of mixed forces/displacements: the drives' columns are as configured
@@ -171,8 +172,8 @@ def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_pat
     time.sleep(0.3)
     (rc,) = ros.close()
     assert rc == 0, node.output
-    src = _applied(recorded).reshape(-1, 4, 5)
-    again = _applied(out).reshape(-1, 4, 5)
+    src = _applied(recorded).reshape(-1, 4, 6)
+    again = _applied(out).reshape(-1, 4, 6)
     # external_force, activation, insertion_displacement: the same sequence of held values (the
     # displacement is interpolated between commands - first-order hold - so compare the plateaus)
     for col in (0, 1, 2):
@@ -198,6 +199,7 @@ def test_replay_topic_selection_and_namespace_of_a_group_bag(recorded):
     r = BagReader(recorded)
     topics = default_topics(r)
     inputs = {f"/g/muscles/{t}" for t in ("external_force", "activation", "insertion_displacement")}
+    assert {"/g/muscles/excitation", "/g/muscles/emg"} <= set(r.topics)      # recorded, never sent: not replayed
     assert set(topics) == inputs                           # no outputs, no /diagnostics
     assert all(r.topics[t].msgtype == "std_msgs/msg/Float64MultiArray" for t in topics)
     assert target_names(r, topics, None) == {t: t for t in topics}

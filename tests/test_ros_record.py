@@ -34,6 +34,7 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts["/rec/external_force"] >= 55 and counts["/rec/activation"] >= 110
         assert counts["/rec/applied_input"] == counts["/rec/surface_points"] == counts["/rec/contractile_force"]
+        assert counts["/rec/lengths"] == counts["/rec/applied_input"]
         assert counts["/rec/applied_input"] > 1000 and counts["/diagnostics"] >= 1
         applied, points = {}, {}
         acts = []
@@ -51,9 +52,15 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
     stamps = sorted(applied)
     assert applied[stamps[0]][4] == 1.0 and all(np.diff([applied[s][4] for s in stamps]) == 1)
     for s in stamps:
-        pz, a, x, drv, _ = applied[s]
+        pz, a, x, drv, _ = applied[s][:5]
         st.step(pz, a, x, Drive.FORCE if drv == 0.0 else Drive.DISPLACEMENT)
         assert np.array_equal(points[s], st.x)
+    # compare re-simulates the lengths too: the recording's bits
+    from muscle_ros.resim.bag import compare_bag
+
+    r = compare_bag(bag).to_json()
+    assert r["recorded_outputs"]["lengths"] == len(stamps)
+    assert r["des_vs_recorded"]["lengths"]["max_abs"] == 0.0
 
 
 def test_unwritable_record_path_stops_start_up(ros, domain_id, tmp_path):
@@ -165,8 +172,9 @@ def test_offered_qos_are_the_real_publishers(ros, domain_id, tmp_path):
     record = {k: v["qos"] for k, v in rosbag2_mcap_metadata(bag / "qos_0.mcap")["topics"].items()}
     expected = {"/qos/activation": [controller], "/qos/external_force": [],
                 "/qos/insertion_displacement": [], "/qos/insertion_displacement_stamped": [],
+                "/qos/excitation": [], "/qos/emg": [],
                 **{f"/qos/{n}": [own] for n in ("contractile_force", "origin_force", "surface_points",
-                                                "applied_input")}, "/diagnostics": [own]}
+                                                "lengths", "applied_input")}, "/diagnostics": [own]}
     assert meta["/qos/activation"][1] >= 10
     assert {k: v[0] for k, v in meta.items()} == expected
     assert channels == expected and record == expected

@@ -22,8 +22,8 @@ import numpy as np
 
 from ..recording.errors import RecordingError
 from ..recording.reader import BagReader
-from .core import Metrics, clean, finite_counts, find_topic, json_field, resimulate, solver_blocks, \
-    stamp_values, static_segments, worst_static
+from .core import LENGTHS, Metrics, activation_check, add_lengths, clean, finite_counts, find_topic, json_field, \
+    resimulate, solver_blocks, stamp_values, static_segments, worst_static
 from .errors import CompareError
 from ..recording.needs import COMPARED_OUTPUTS, missing_applied_input, missing_metadata
 
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
 __all__ = ["BagSummary", "Comparison", "Recording", "compare_bag", "load_comparison", "read_recording"]
 
-OUTPUTS = COMPARED_OUTPUTS
+OUTPUTS = (*COMPARED_OUTPUTS, LENGTHS)         # lengths: when the bag has the topic
 QUANTITIES = ("p_kurcz", "f_origin", "x")
 
 
@@ -58,6 +58,9 @@ class BagSummary:
     des_vs_ide: dict[str, Metrics]
     static_states: list[dict[str, Any]]       # core.static_segments
     max_static_rel_error_percent: float
+    # first_order activation dynamics: the recorded activation against the dynamics re-run on the
+    # recorded excitation (core.activation_check); None without dynamics or excitation column
+    activation: dict[str, Any] | None = None
 
     def vs_recorded(self, solver: str) -> dict[str, Metrics]:
         """The re-simulation with ``solver`` against the recording."""
@@ -71,7 +74,7 @@ class BagSummary:
 class Comparison:
     summary: BagSummary
     t: np.ndarray                 # s since the first recorded step
-    applied: np.ndarray           # (N, 5): P_zew, a, x_0 command, drive, step
+    applied: np.ndarray           # (N, 5 or 6): P_zew, a, x_0 command, drive, step[, excitation]
     recorded: dict[str, np.ndarray]   # p_kurcz (N,), f_origin (N,), x (N, n); NaN where missing
     sim: dict[str, dict[str, np.ndarray]]  # solver -> p_kurcz, f_origin, x
 
@@ -138,11 +141,17 @@ def _recorded_outputs(reader: BagReader, topics: dict[str, str | None], stamps: 
     fo = stamp_values(reader, topics["origin_force"], lambda d: d["wrench"]["force"]["x"])
     xs = stamp_values(reader, topics["surface_points"], lambda d: np.asarray(d["position"], float))
     nan_x = np.full(n, np.nan)
-    return {
+    out = {
         "p_kurcz": np.array([pk.get(s, np.nan) for s in stamps], float),
         "f_origin": np.array([fo.get(s, np.nan) for s in stamps], float),
         "x": np.array([xs.get(s, nan_x) if len(xs.get(s, nan_x)) == n else nan_x for s in stamps], float),
     }
+    if topics.get(LENGTHS) is not None:       # bags from before the lengths output have none
+        ls = stamp_values(reader, topics[LENGTHS], lambda d: np.concatenate(
+            [np.asarray(d[f], float) for f in ("position", "velocity", "effort")]))
+        nan_l = np.full(9, np.nan)
+        out[LENGTHS] = np.array([ls.get(s, nan_l) if len(ls.get(s, nan_l)) == 9 else nan_l for s in stamps], float)
+    return out
 
 
 def _load(path: Path) -> Comparison:
@@ -157,14 +166,16 @@ def _load(path: Path) -> Comparison:
     stamps, applied = _applied_rows(reader, str(topics["applied_input"]), path)
     recorded = _recorded_outputs(reader, topics, stamps, chain.n)
     rs = resimulate(chain, rate_hz, applied)
+    quantities = QUANTITIES + ((LENGTHS,) if add_lengths(chain, rs.sim, recorded) else ())
     t = (stamps - stamps[0]) / 1e9
     segments = static_segments(applied, t, rate_hz, rs.sim)
     summary = BagSummary(
         bag=str(path), node=meta.get("node", ""), form=chain.name, n_points=chain.n, rate_hz=rate_hz,
         recorded_solver=str(params.get("solver", "des")), steps=len(stamps), duration_s=float(t[-1]),
         first_step=int(round(applied[0, 4])), resets=rs.resets, missing_steps=rs.missing_steps,
-        recorded_outputs=finite_counts(recorded, QUANTITIES), **solver_blocks(recorded, rs.sim, QUANTITIES),
-        static_states=segments, max_static_rel_error_percent=worst_static(segments))
+        recorded_outputs=finite_counts(recorded, quantities), **solver_blocks(recorded, rs.sim, quantities),
+        static_states=segments, max_static_rel_error_percent=worst_static(segments),
+        activation=activation_check(params, rate_hz, applied))
     return Comparison(summary, t, applied, recorded, rs.sim)
 
 

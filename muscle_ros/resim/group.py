@@ -24,8 +24,24 @@ import numpy as np
 from ..recording.errors import RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.reader import BagReader
-from .core import Metrics, Resimulation, clean, finite_counts, find_topic, json_field, metrics, resimulate, \
-    resimulate_group, solver_blocks, stamp_values, static_segments, worst_static
+from .core import (
+    LENGTHS,
+    Metrics,
+    Resimulation,
+    activation_check,
+    add_lengths,
+    clean,
+    finite_counts,
+    find_topic,
+    json_field,
+    metrics,
+    resimulate,
+    resimulate_group,
+    solver_blocks,
+    stamp_values,
+    static_segments,
+    worst_static,
+)
 from .errors import CompareError
 from ..recording.needs import missing_applied_input
 
@@ -37,7 +53,7 @@ __all__ = ["GroupComparison", "GroupRecording", "GroupSummary", "MuscleSummary",
 
 APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "drive", "step")
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
-ROLES = ("applied_input", "state", "origin_force", "surface_points")
+ROLES = ("applied_input", "state", "origin_force", "surface_points", LENGTHS)
 _WHAT = "one muscle group per bag expected"
 
 
@@ -58,6 +74,7 @@ class MuscleSummary:
     des_vs_ide: dict[str, Metrics]
     static_states: list[dict[str, Any]]
     max_static_rel_error_percent: float
+    activation: dict[str, Any] | None = None   # core.activation_check: first_order muscles of a bag with excitation
 
 
 @dataclass(frozen=True)
@@ -146,7 +163,8 @@ def _setup(reader: BagReader, path: Path) -> _Setup:
     layout = json_field(meta, MetaKey.APPLIED_INPUT_LAYOUT, path)
     rate_hz = float(json_field(meta, MetaKey.RATE_HZ, path))
     names = [str(mu["name"]) for mu in muscles]
-    if list(layout.get("rows", [])) != names or tuple(layout.get("columns", ())) != APPLIED_FIELDS:
+    columns = tuple(layout.get("columns", ()))
+    if list(layout.get("rows", [])) != names or columns[:len(APPLIED_FIELDS)] != APPLIED_FIELDS:
         raise CompareError(f"{path}: applied_input_layout {layout} does not match the muscles {names} "
                            f"x {list(APPLIED_FIELDS)}")
     return _Setup(meta, muscles, names, [chain_from_dict(mu["chain"]) for mu in muscles], rate_hz)
@@ -162,9 +180,13 @@ def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: 
     if not raw:
         raise CompareError(f"{path}: muscles/applied_input has no messages")
     stamps = np.array(sorted(raw), dtype=np.int64)
-    want = [f"{nm}/{f}" for nm in names for f in APPLIED_FIELDS]
-    idx = _rows(list(raw[int(stamps[0])][0]), want, "muscles/applied_input", path)
-    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), len(names), 5)
+    first = list(raw[int(stamps[0])][0])
+    # the five model columns, and the excitation where the bag has it (bags from before it: five)
+    fields = APPLIED_FIELDS + (("excitation",) if f"{names[0]}/excitation" in first else ())
+    want = [f"{nm}/{f}" for nm in names for f in fields]
+    idx = _rows(first, want, "muscles/applied_input", path)
+    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), len(names),
+                                                                                            len(fields))
     return stamps, applied
 
 
@@ -203,6 +225,15 @@ def _recorded(reader: BagReader, topics: dict[str, str | None], stamps: np.ndarr
         lo, hi = int(offsets[i]), int(offsets[i + 1])
         out.append({"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
                     "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]})
+    if topics.get(LENGTHS) is not None:       # muscles/lengths: the muscles with geometry (none in older bags)
+        from ..model.lengths import PART_NAMES, has_lengths
+
+        with_l = [i for i, c in enumerate(chains) if has_lengths(c)]
+        lp, lv, le = _columns(reader, topics[LENGTHS], stamps, ("position", "velocity", "effort"),
+                              [f"{names[i]}/{p}" for i in with_l for p in PART_NAMES], path)
+        for k, i in enumerate(with_l):
+            out[i][LENGTHS] = np.concatenate([lp[:, 3 * k:3 * k + 3], lv[:, 3 * k:3 * k + 3],
+                                              le[:, 3 * k:3 * k + 3]], axis=1)
     return out
 
 
@@ -215,13 +246,15 @@ def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np
     if solver not in sim:
         raise CompareError(f"{path}: muscle {mu['name']!r} has solver {solver!r}; allowed: des, ide")
     segments = static_segments(applied, t, rate_hz, sim)
+    quantities = QUANTITIES + ((LENGTHS,) if add_lengths(chain, sim, rec) else ())
     summary = MuscleSummary(
         name=mu["name"], form=chain.name, n_points=chain.n, solver=solver, drive=mu.get("drive", ""),
         first_step=int(round(applied[0, 4])), resets=rs.resets, missing_steps=rs.missing_steps,
         recorded_outputs=finite_counts(rec, ("p_kurcz", "f_origin", "x")),
-        recorded_vs_resim={q: metrics(rec[q], sim[solver][q]) for q in QUANTITIES},
-        **solver_blocks(rec, sim, QUANTITIES),
-        static_states=segments, max_static_rel_error_percent=worst_static(segments))
+        recorded_vs_resim={q: metrics(rec[q], sim[solver][q]) for q in quantities},
+        **solver_blocks(rec, sim, quantities),
+        static_states=segments, max_static_rel_error_percent=worst_static(segments),
+        activation=activation_check(dict(mu.get("parameters", {})), rate_hz, applied))
     return summary, sim
 
 

@@ -24,7 +24,7 @@ __all__ = [
     "Direction", "Reliability", "TopicWhen", "QosSpec", "TopicSpec", "ServiceSpec", "Contract",
     "load_contract", "CONTRACT_FILE", "message_class", "contract_from_dict",
     "load_group_contract", "role", "require_outputs",
-    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS",
+    "FLOAT64", "APPLIED_INPUT", "JOINT_STATES", "STAMPED_SUFFIX", "DIAGNOSTICS", "EMG",
     "INPUT_TOPICS", "OUTPUT_TOPICS", "APPLIED_NAMES",
     "GROUP_INPUT_ROLES", "GROUP_INPUT_TOPICS", "GROUP_OUTPUT_ROLES", "GROUP_OUTPUT_TOPICS",
 ]
@@ -43,10 +43,12 @@ class Reliability(str, Enum):
 
 
 class TopicWhen(str, Enum):
-    """Which nodes have the topic: every node, or only a node with joint-space muscles."""
+    """Which nodes have the topic: every node, only a node with joint-space muscles, or only a
+    node with a muscle whose chain has geometry (lengths; every preset form has it)."""
 
     ALWAYS = "always"
     JOINT_SPACE = "joint_space"
+    GEOMETRY = "geometry"
 
 
 @dataclass(frozen=True)
@@ -135,9 +137,11 @@ class Contract:
                                 f"{[t.name for t in found]} (topics: {', '.join(t.name for t in self.topics)})")
         return found[0]
 
-    def for_node(self, joint_space: bool = False) -> "Contract":
-        """The topics a node has: all ``always`` ones, plus the joint-space ones if it has joints."""
-        keep = {TopicWhen.ALWAYS} | ({TopicWhen.JOINT_SPACE} if joint_space else set())
+    def for_node(self, joint_space: bool = False, geometry: bool = True) -> "Contract":
+        """The topics a node has: all ``always`` ones, plus the joint-space ones if it has joints and
+        the geometry ones (``lengths``) if a muscle has geometry (the default: every preset does)."""
+        keep = ({TopicWhen.ALWAYS} | ({TopicWhen.JOINT_SPACE} if joint_space else set())
+                | ({TopicWhen.GEOMETRY} if geometry else set()))
         return Contract(self.version, tuple(t for t in self.topics if t.when in keep), self.services)
 
 
@@ -275,14 +279,15 @@ JOINT_STATES: str = next(t.name for t in _SINGLE.inputs() if t.when is TopicWhen
 """The joint-space input (angles in; x_0(q) to the displacement channel)."""
 DIAGNOSTICS: str = _SINGLE.periodic_outputs()[0].name
 """The diagnostics output (published on the diagnostics timer, not per tick)."""
+EMG = "emg"                              # the raw EMG input (role): blocks into the envelope, not a channel
 STAMPED_SUFFIX = "_stamped"              # a PointStamped input <input>_stamped feeds the channel <input>
-GROUP_INPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.inputs() if t.relative)
-"""The group node's array inputs (``muscles/<input>``)."""
-GROUP_INPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.inputs() if t.relative)
+GROUP_INPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.inputs() if t.relative and role(t) != EMG)
+"""The group node's array command inputs (``muscles/<input>``; the EMG blocks are not commands)."""
+GROUP_INPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.inputs() if t.relative and role(t) != EMG)
 GROUP_OUTPUT_TOPICS: tuple[str, ...] = tuple(t.name for t in _GROUP.for_node().per_tick_outputs())
 """The outputs every group node publishes each tick (joint-space ones not included)."""
 GROUP_OUTPUT_ROLES: tuple[str, ...] = tuple(role(t) for t in _GROUP.for_node().per_tick_outputs())
 
-if APPLIED_NAMES[:len(INPUT_TOPICS)] != INPUT_TOPICS or GROUP_INPUT_ROLES != INPUT_TOPICS:
-    raise ContractError(f"msgs_spec: {APPLIED_INPUT}.joint_names {list(APPLIED_NAMES)} must start with the Float64 "
-                        f"inputs {list(INPUT_TOPICS)}, and the group inputs {list(GROUP_INPUT_ROLES)} be the same")
+if not set(INPUT_TOPICS) <= set(APPLIED_NAMES) or GROUP_INPUT_ROLES != INPUT_TOPICS:
+    raise ContractError(f"msgs_spec: {APPLIED_INPUT}.joint_names {list(APPLIED_NAMES)} must name every Float64 "
+                        f"input {list(INPUT_TOPICS)}, and the group inputs {list(GROUP_INPUT_ROLES)} be the same")

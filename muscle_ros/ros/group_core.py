@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 
 from ..model import Chain, Drive
 from .contract import JOINT_STATES
-from .core import APPLIED_NAMES, Channel, Verdict
+from ..signals.activation import ActivationDynamics
+from .core import APPLIED_EXCITATION, APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
 from .timed import ChannelTiming, TimedChannel
@@ -72,6 +73,15 @@ class GroupCore:
         self.rejected_malformed = np.zeros((_NCH, m), dtype=np.int64)  # bytes that do not deserialize
         self.clamped = np.zeros((_NCH, m), dtype=np.int64)
         self.rejected_skewed = np.zeros((_NCH, m), dtype=np.int64)     # stamps from another clock
+        self.rejected_mode = np.zeros((_NCH, m), dtype=np.int64)       # the input a muscle's dynamics mode refuses
+        # activation dynamics: muscles with first_order take excitation (activation refused), the others
+        # activation (excitation refused); None when no muscle has dynamics
+        self.dynamic = np.array([p.activation_params().dynamic for p in mp], dtype=bool)
+        self.dynamics = (ActivationDynamics([p.activation_params() for p in mp], params.node.rate_hz)
+                         if self.dynamic.any() else None)
+        # muscles taking EMG (excitation_source emg, first_order): their excitation topic entries are refused
+        self.takes_emg = self.dynamic & (params.node.excitation_source.value == "emg")
+        self._refused = {Channel.ACTIVATION: self.dynamic, Channel.EXCITATION: ~self.dynamic | self.takes_emg}
         self.messages = np.zeros(_NCH, dtype=np.int64)                 # array messages received
         self.messages_wrong_length = np.zeros(_NCH, dtype=np.int64)
         self.model_faults = np.zeros(m, dtype=np.int64)                # per muscle: non-finite outputs (reset)
@@ -97,7 +107,7 @@ class GroupCore:
         self._ok = np.zeros(m, dtype=bool)
         self._bad = np.zeros(m, dtype=bool)
         self._val = np.zeros(m)
-        # applied inputs of the last step, muscle-major (m x 5, each row = the single node's applied_input);
+        # applied inputs of the last step, muscle-major (m x 6, each row = the single node's applied_input);
         # its columns are the very arrays the batch step reads
         self.applied = np.zeros((m, len(APPLIED_NAMES)))
         self._cols = tuple(self.applied[:, k] for k in range(len(APPLIED_NAMES)))
@@ -106,6 +116,7 @@ class GroupCore:
         self._prev = np.zeros((_NCH, m))          # the applied P_zew, a, x_0 command of the last step
         self._lim = np.zeros((_NCH, m), dtype=bool)
         self._mag = np.zeros(m)
+        self._held_rows = tuple(self.held[c] for c in range(_NCH))      # views (held is updated in place)
 
     # -- inputs (the thread that runs the ticks) ---------------------------------------------
     def offer(self, channel: Channel, values: Any, now_ns: int, time_ns: int | None = None) -> Verdict:
@@ -129,15 +140,23 @@ class GroupCore:
         self.received[c] += 1
         ok, bad, val = self._ok, self._bad, self._val
         np.isfinite(v, out=ok)
-        np.logical_not(ok, out=bad)
         verdict = Verdict.ACCEPTED
+        refused = self._refused.get(channel)
+        if refused is not None and refused.any():      # activation for first_order muscles, excitation for none
+            self.rejected_mode[c] += refused
+            ok &= ~refused
+            verdict = Verdict.REJECTED_MODE
+            self._problem(channel, v, refused, "refused by the muscle's activation_dynamics (counted, said once)")
+        np.logical_not(ok, out=bad)
+        if refused is not None:
+            bad &= ~refused
         if bad.any():
             self.rejected_nonfinite[c] += bad
             verdict = Verdict.REJECTED_NONFINITE
             self._problem(channel, v, bad, "not finite")
         np.copyto(val, v)
         with np.errstate(invalid="ignore"):
-            if channel is Channel.ACTIVATION:
+            if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
                 clamp = ok & ((v < 0.0) | (v > 1.0))
                 if clamp.any():
                     self.clamped[c] += clamp
@@ -168,11 +187,15 @@ class GroupCore:
         """One value for muscle ``i`` (a per-muscle topic); the single node's rules."""
         c = channel.value
         self.received[c, i] += 1
+        refused = self._refused.get(channel)
+        if refused is not None and refused[i]:
+            self.rejected_mode[c, i] += 1
+            return Verdict.REJECTED_MODE
         if not math.isfinite(value):
             self.rejected_nonfinite[c, i] += 1
             return Verdict.REJECTED_NONFINITE
         verdict = Verdict.ACCEPTED
-        if channel is Channel.ACTIVATION:
+        if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
             if value < 0.0 or value > 1.0:
                 value = 0.0 if value < 0.0 else 1.0
                 self.clamped[c, i] += 1
@@ -191,6 +214,23 @@ class GroupCore:
             sample[i] = float(value)
             self.timed[c].push_now(sample)
         return verdict
+
+    def offer_series(self, channel: Channel, times_ns: Sequence[int], values: NDArray[np.float64],
+                     accepted: NDArray[np.bool_], now_ns: int) -> None:
+        """Samples made ahead of the core for the ``accepted`` muscles (values: m x B, the EMG chain's
+        excitation, in [0, 1]); each sample time applies to all, the others keep their held value."""
+        c = channel.value
+        if values.shape[1] == 0 or not accepted.any():
+            return
+        row = self.held[c]
+        if self.timed is not None:
+            timed = self.timed[c]
+            for j, t in enumerate(times_ns):
+                sample = row.copy()
+                np.copyto(sample, values[:, j], where=accepted)
+                timed.push(int(t), sample)
+        np.copyto(row, values[:, -1], where=accepted)
+        self.last_rx_ns[c][accepted] = now_ns
 
     def malformed(self, channel: Channel, i: int | None = None) -> Verdict:
         """Undecodable bytes: an array message (i None, counted for every muscle) or muscle i's."""
@@ -248,9 +288,9 @@ class GroupCore:
 
     # -- counters ----------------------------------------------------------------------------
     def rejected(self) -> NDArray[np.int64]:
-        """Rejected entries per Channel and muscle (3 x m)."""
+        """Rejected entries per Channel and muscle (channels x m)."""
         out = (self.rejected_nonfinite + self.rejected_range + self.rejected_length + self.rejected_malformed
-               + self.rejected_skewed)
+               + self.rejected_skewed + self.rejected_mode)
         out[Channel.INSERTION_DISPLACEMENT.value] += self.missing_joint
         return out
 
@@ -265,6 +305,8 @@ class GroupCore:
         relevant = np.ones((_NCH, self.m), dtype=bool)
         relevant[Channel.EXTERNAL_FORCE.value] = self.drive == 0
         relevant[Channel.INSERTION_DISPLACEMENT.value] = self.drive == 1
+        relevant[Channel.ACTIVATION.value] = ~self.dynamic
+        relevant[Channel.EXCITATION.value] = self.dynamic
         limit = (self.stale_timeout_s * 1e9).astype(np.int64)
         return (relevant & (self.last_rx_ns > 0) & (limit > 0)[None, :]
                 & (now_ns - self.last_rx_ns > limit[None, :]))
@@ -296,6 +338,8 @@ class GroupCore:
         for ev in self.timeline.due(tick_ns):
             if ev.kind is EventKind.RESET:
                 self.batch.reset(ev.payload)
+                if self.dynamics is not None:
+                    self.dynamics.reset(ev.payload)
                 self.resets += 1
             elif ev.kind is EventKind.DRIVE:
                 i, drv = ev.payload
@@ -321,14 +365,22 @@ class GroupCore:
         cols = self._cols
         ext, act, xcmd = cols[0], cols[1], cols[2]
         timed = self.timed
+        vals: Sequence[NDArray[np.float64]]
         if timed is not None and tick_ns is not None:
-            f_in, a_in, x_in = (t.at(tick_ns) for t in timed)     # the commanded paths at the tick
+            vals = [t.at(tick_ns) for t in timed]                 # the commanded paths at the tick
         else:
-            f_in, a_in, x_in = self.held
+            vals = self._held_rows
+        f_in, a_in, x_in = vals[0], vals[1], vals[2]
         # force drive uses P_zew (x_0 command 0); displacement drive the x_0 command (P_zew 0)
         ext.fill(0.0)
         np.copyto(ext, f_in, where=self._is_force)
         np.copyto(act, a_in)
+        dyn = self.dynamics
+        if dyn is not None:               # first_order muscles: a from their excitation, exactly over the tick
+            u_in = vals[Channel.EXCITATION.value]
+            np.copyto(act, dyn.step(u_in, passthrough=a_in))
+            cols[APPLIED_EXCITATION].fill(0.0)
+            np.copyto(cols[APPLIED_EXCITATION], u_in, where=self.dynamic)
         xcmd.fill(0.0)
         np.copyto(xcmd, x_in, where=self._is_disp)
         jn = self.joints

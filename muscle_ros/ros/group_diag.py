@@ -87,6 +87,11 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         if timing is not None:
             values[f"{c.topic}.late"] = timing.late
             values[f"{c.topic}.underruns"] = timing.underruns
+    emg = getattr(node, "emg", None)
+    if emg is not None:
+        from .emg_topics import emg_values
+
+        values.update(emg_values(emg))
     if jn is not None:
         values["joints"] = ",".join(jn.joints)
         values["joint_states.missing_joint"] = int(core.missing_joint.sum())
@@ -119,6 +124,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             "stale_inputs": len(st_i),
             "stale_topics": ",".join(st_i),
             "model_faults": int(core.model_faults[i]),
+            "activation_dynamics": s.params.activation_dynamics.value,
         }
         for c in Channel:
             k = c.value
@@ -129,6 +135,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             v[f"{c.topic}.rejected_length"] = int(core.rejected_length[k, i])
             v[f"{c.topic}.clamped"] = int(core.clamped[k, i])
             v[f"{c.topic}.applied_limited"] = int(core.applied_limited[k, i])
+            v[f"{c.topic}.rejected_dynamics"] = int(core.rejected_mode[k, i])
         if i in col:
             k = col[i]
             v["joint"] = jn.joints[int(jn.joint_of[k])]

@@ -33,6 +33,7 @@ from .buffers import float_view
 from .contract import (
     APPLIED_INPUT,
     APPLIED_NAMES,
+    EMG,
     JOINT_STATES,
     Contract,
     Direction,
@@ -45,6 +46,7 @@ from .contract import (
 from .core import Channel, Verdict
 from .errors import ContractError, ParameterError
 from .command_watch import watch_commands
+from .emg_topics import emg_callback, group_emg
 from .group_core import GroupCore
 from .group_diag import group_statuses
 from .group_joint_topics import joint_outputs, joint_states_callback
@@ -59,6 +61,7 @@ from .group_params import (
 from .param_hints import PARAMS_FILES, muscle_defaults_note, params_file_note
 from .record_meta import group_record
 from .group_topics import PerMuscleTopics
+from .lengths_topics import any_lengths, group_lengths
 from .loop import runs_in_thread
 from .params import RUNTIME_SETTABLE, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
@@ -118,7 +121,8 @@ class MuscleGroupNode(TickingNode, Node):
             self.core = GroupCore(g, self.chains)
         except ConfigError as exc:                                     # e.g. a model the batch refuses
             raise ParameterError(exc.field, str(exc), exc.allowed or "a valid model") from None
-        self.contract = self.contract.for_node(joint_space=self.core.joints is not None)
+        self.contract = self.contract.for_node(joint_space=self.core.joints is not None,
+                                               geometry=any_lengths(self.chains, g.names))
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -143,6 +147,7 @@ class MuscleGroupNode(TickingNode, Node):
         self.subs = []
         self._takers: list[tuple[Any, Any, Any]] = []
         self._sub_types: list[str] = []
+        self.emg = group_emg(self)
         for t in self.contract.inputs():
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
@@ -150,6 +155,8 @@ class MuscleGroupNode(TickingNode, Node):
                     raise ContractError(f"msgs_spec input {t.name}: type {t.type}, the group node takes "
                                         "sensor_msgs/msg/JointState")
                 cb = joint_states_callback(self, t.name)
+            elif role(t) == EMG:                         # raw EMG blocks, one channel per muscle
+                cb = emg_callback(self, t.name, self.emg, group=True)
             else:
                 channel = Channel.of_topic(role(t))                    # ContractError: no such input
                 if cls is not Float64MultiArray:
@@ -251,6 +258,11 @@ class MuscleGroupNode(TickingNode, Node):
             joint_ser, joint_copies = joint_outputs(self.core.joints, self.frame_id)
             out.update(joint_ser)
             self._copies += joint_copies
+        gl = group_lengths(self.chains, b, names, self.frame_id)
+        self.lengths = None if gl is None else gl[0]
+        if gl is not None:                          # the parts' lengths of the muscles with geometry
+            out["lengths"] = gl[1]
+            self._copies += gl[2]
         return out
 
     # -- inputs ---------------------------------------------------------------------------------
@@ -263,6 +275,7 @@ class MuscleGroupNode(TickingNode, Node):
         dejitter = Dejitter() if self.params.dejitter else None
 
         malformed = functools.partial(core.malformed, channel)
+        mode_logged: list[bool] = []
 
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
@@ -271,7 +284,11 @@ class MuscleGroupNode(TickingNode, Node):
                 return
             t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
             verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now, t_ns)
-            if verdict is not Verdict.ACCEPTED:
+            if verdict is Verdict.REJECTED_MODE:
+                if not mode_logged:                  # said once; every entry is counted per muscle
+                    mode_logged.append(True)
+                    log.warning(f"{core.last_problem} ({verdict.value})")
+            elif verdict is not Verdict.ACCEPTED:
                 log.warning(f"{core.last_problem} ({verdict.value})", throttle_duration_sec=1.0)
 
         return callback
@@ -292,7 +309,11 @@ class MuscleGroupNode(TickingNode, Node):
             self._take_inputs()
         if self._queue:
             self._drain_queue()
+        if self.per_muscle is not None:
+            self.per_muscle.drain_emg()
         self.core.step(stamp_ns)
+        if self.lengths is not None:
+            self.lengths.update()
         sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
         for ps in self._ser:
             ps.set_stamp(sec, nanosec)

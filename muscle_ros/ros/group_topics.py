@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import collections
 import time
+
+import numpy as np
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,18 +23,20 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 from .buffers import float_view
 from .contract import (
     APPLIED_INPUT,
     APPLIED_NAMES,
     DIAGNOSTICS,
+    EMG,
     Contract,
     message_class,
     require_outputs,
 )
 from .core import Channel
+from .emg_input import EmgInput
 from .errors import ContractError
 from .group_core import GroupCore
 from .node_inputs import input_kind
@@ -53,15 +57,26 @@ class PerMuscleTopics:
         items = []
         # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
         # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
-        single = contract.for_node()
-        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs())
+        lengths = getattr(node, "lengths", None)      # the group's PartLengths (muscles with geometry) or None
+        single = contract.for_node(geometry=lengths is not None)
+        # <muscle>/emg: that muscle's raw EMG through an EMG chain of its own (drained by the tick, drain_emg)
+        inputs = tuple((t, *input_kind(t.name, message_class(t.type))) for t in single.inputs() if t.name != EMG)
+        emg_topic = next((t for t in single.inputs() if t.name == EMG), None)
+        self._core = core
+        self._emg_queue: collections.deque[tuple[int, bytes, int, int]] = collections.deque()
+        self._emg: list[EmgInput] = []
+        g = node.gparams
+        clock = node.get_clock()
         handled = {"contractile_force": WrenchStamped, "origin_force": WrenchStamped, "surface_points": JointState,
                    APPLIED_INPUT: JointState}
+        if lengths is not None:
+            handled["lengths"] = JointState
         require_outputs(single, handled, {DIAGNOSTICS: DiagnosticArray},          # /diagnostics: the group's
                         "group node's per-muscle topics")
         if single.topic(APPLIED_INPUT).joint_names != APPLIED_NAMES:
             raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names: the group node writes {list(APPLIED_NAMES)}")
-        outputs = tuple(single.topic(o) for o in handled)
+        outputs = tuple(single.topic(o) for o in handled if o != "lengths")
+        with_lengths = {} if lengths is None else {m: k for k, m in enumerate(lengths.muscles)}
         sx, sv, sf = float_view(b.surface_x), float_view(b.surface_v), float_view(b.surface_f)
         for i, name in enumerate(names):
             base = f"~/{name}" if private else name
@@ -75,9 +90,27 @@ class PerMuscleTopics:
             pts.position, pts.velocity, pts.effort = [0.0] * (hi - lo), [0.0] * (hi - lo), [0.0] * (hi - lo)
             ap.name = list(APPLIED_NAMES)
             ap.position = [0.0] * len(APPLIED_NAMES)
+            copies: tuple[tuple[Any, Any], ...]
             copies = ((memoryview(pts.position), sx[lo:hi]), (memoryview(pts.velocity), sv[lo:hi]),
                       (memoryview(pts.effort), sf[lo:hi]), (memoryview(ap.position), memoryview(core.applied[i])))
-            items.append((wk.wrench.force, wo.wrench.force, copies, tuple(zip(pubs, (wk, wo, pts, ap), strict=True))))
+            publish = tuple(zip(pubs, (wk, wo, pts, ap), strict=True))
+            if i in with_lengths:                 # this muscle's three parts of the group's lengths
+                lt = single.topic("lengths")
+                lm = JointState()
+                lm.header.frame_id, lm.header.stamp = name, node._stamp
+                lm.name = ["musculotendon", "belly", "tendon"]
+                lm.position, lm.velocity, lm.effort = [0.0] * 3, [0.0] * 3, [0.0] * 3
+                k = 3 * with_lengths[i]
+                copies += tuple((memoryview(getattr(lm, f)), float_view(getattr(lengths, f))[k:k + 3])
+                                for f in ("position", "velocity", "effort"))
+                publish += ((node.create_publisher(JointState, f"{base}/{lt.name}", lt.qos.to_rclpy()), lm),)
+            items.append((wk.wrench.force, wo.wrench.force, copies, publish))
+            if emg_topic is not None:
+                mp = g.muscles[i].params
+                self._emg.append(EmgInput(g.node.emg_filter(), [mp.emg_max], [mp.takes_emg], g.node.emg_delay_s))
+                self.subs.append(node.create_subscription(Float64MultiArray, f"{base}/{emg_topic.name}",
+                                                          self._emg_callback(i, clock), emg_topic.qos.to_rclpy(),
+                                                          raw=True))
             for t, channel, stamped in inputs:
                 cls = PointStamped if stamped else Float64
                 key = f"{name}/{t.name}"
@@ -103,6 +136,36 @@ class PerMuscleTopics:
             queue.append((channel, i, value, now))
 
         return cb
+
+    def _emg_callback(self, i: int, clock: Any) -> Any:
+        queue = self._emg_queue
+
+        def cb(data: bytes) -> None:                # executor thread: queued, the tick applies it
+            queue.append((i, data, clock.now().nanoseconds, time.monotonic_ns()))
+
+        return cb
+
+    def drain_emg(self) -> None:
+        """The tick thread: every queued <muscle>/emg block through that muscle's chain into the core
+        (executor callbacks carry no sequence numbers: a lost block is not detected here)."""
+        q, core = self._emg_queue, self._core
+        while q:
+            i, data, t_ns, now = q.popleft()
+            emg = self._emg[i]
+            try:
+                msg = deserialize_message(data, Float64MultiArray)
+            except Exception:  # noqa: BLE001 - undecodable bytes are a rejected block
+                emg.blocks += 1
+                emg.rejected_blocks += 1
+                continue
+            block = emg.offer(np.frombuffer(msg.data, dtype=np.float64), t_ns, None)
+            if not block.accepted.any():
+                continue
+            values = np.zeros((core.m, block.excitation.shape[1]))
+            values[i] = block.excitation[0]
+            mask = np.zeros(core.m, dtype=bool)
+            mask[i] = True
+            core.offer_series(Channel.EXCITATION, block.times_ns, values, mask, now)
 
     def publish(self, _stamp: Any) -> None:
         """Copy muscle i's outputs into its messages and publish them (the stamp is shared)."""

@@ -32,12 +32,15 @@ from .contract import (
     APPLIED_INPUT,
     APPLIED_NAMES,
     DIAGNOSTICS,
+    EMG,
     JOINT_STATES,
     Contract,
     load_contract,
     message_class,
     require_outputs,
 )
+from .emg_topics import emg_callback, emg_values, single_emg
+from .lengths_topics import lengths_copies, lengths_message, single_lengths
 from .node_inputs import input_kind, joint_state_callback
 from .timed import Dejitter
 from .core import Channel, MuscleCore, Verdict
@@ -51,6 +54,7 @@ from .record_meta import node_record
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
 from .runner import run_node
+from .signal_params import wrong_dynamics_text
 from .ticking import TickingNode
 
 __all__ = ["MuscleNode", "main"]
@@ -87,7 +91,11 @@ class MuscleNode(TickingNode, Node):
             self.get_logger().info(f"joint {p.joint!r}: displacement drive (x_0 follows {JOINT_STATES})")
         self.chain = build_chain(p)                             # ParameterError (form)
         self.core = MuscleCore(p, self.chain)
-        self.contract = self.contract.for_node(joint_space=self.core.joint is not None)
+        self.lengths = single_lengths(self.chain, self.core.stepper)    # None: a chain without geometry
+        if self.lengths is None:
+            self.get_logger().info(f"{self.chain.name} has no geometry metadata: no lengths output")
+        self.contract = self.contract.for_node(joint_space=self.core.joint is not None,
+                                               geometry=self.lengths is not None)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frame_id = p.frame_id or self.get_name()
         self.recording_error_logged = False
@@ -115,10 +123,13 @@ class MuscleNode(TickingNode, Node):
         self._takers: list[tuple[Any, Any, Any]] = []
         self._sub_types: list[str] = []
         self.dejitters = {c: Dejitter() for c in Channel}
+        self.emg = single_emg(self)
         for t in self.contract.inputs():
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
                 cb = joint_state_callback(self, t.name)
+            elif t.name == EMG:                          # raw EMG blocks -> envelope -> excitation
+                cb = emg_callback(self, t.name, self.emg, group=False)
             else:
                 channel, stamped = input_kind(t.name, cls)
                 cb = self._input_callback(channel, t.name, stamped)
@@ -173,6 +184,8 @@ class MuscleNode(TickingNode, Node):
             jm.effort = [0.0]
             self._joint_msg = jm
             msgs["joint_torques"] = jm
+        if self.lengths is not None:                 # the parts' lengths (model.lengths)
+            msgs["lengths"] = self._lengths_msg = lengths_message(self.lengths)
         for msg in msgs.values():
             msg.header.frame_id = self.frame_id
             msg.header.stamp = self._stamp
@@ -189,10 +202,13 @@ class MuscleNode(TickingNode, Node):
         out = float_view(self.core.stepper.out)
         self._out = out
         self._i_pk, self._i_fo = 3 * n, 3 * n + 1
+        self._copies: tuple[tuple[Any, Any], ...]
         self._copies = ((memoryview(self._points.position), out[0:n]),
                         (memoryview(self._points.velocity), out[n:2 * n]),
                         (memoryview(self._points.effort), out[2 * n:3 * n]),
                         (memoryview(self._applied.position), float_view(self.core.applied)))
+        if self.lengths is not None:
+            self._copies += lengths_copies(self._lengths_msg, self.lengths)
         return msgs
 
     # -- inputs -----------------------------------------------------------------------
@@ -203,6 +219,7 @@ class MuscleNode(TickingNode, Node):
         cls = PointStamped if stamped else Float64
 
         malformed = functools.partial(core.malformed, channel)
+        mode_logged: list[bool] = []
 
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
@@ -225,7 +242,11 @@ class MuscleNode(TickingNode, Node):
             verdict = core.offer(channel, value, now, t_ns)
             if verdict is Verdict.ACCEPTED:
                 return
-            if verdict is Verdict.CLAMPED:
+            if verdict is Verdict.REJECTED_MODE:
+                if not mode_logged:                  # said once; every one is counted (<topic>.rejected)
+                    mode_logged.append(True)
+                    log.warning(wrong_dynamics_text(topic, self.params))
+            elif verdict is Verdict.CLAMPED:
                 log.warning(f"{topic}: {value!r} outside [0, 1], clamped", throttle_duration_sec=1.0)
             else:
                 log.warning(f"{topic}: {value!r} rejected ({verdict.value}); holding the last valid value",
@@ -239,6 +260,8 @@ class MuscleNode(TickingNode, Node):
         if self._polled:
             self._take_inputs()
         self.core.step(stamp_ns)
+        if self.lengths is not None:
+            self.lengths.update()
         stamp = self._stamp
         stamp.sec = stamp_ns // 1_000_000_000
         stamp.nanosec = stamp_ns % 1_000_000_000
@@ -334,6 +357,7 @@ class MuscleNode(TickingNode, Node):
             "solver": self.params.solver.value,
             "form": self.chain.name,
             "drive": core.drive.value,
+            "activation_dynamics": self.params.activation_dynamics.value,
             "loop": loop.kind.value,
             "realtime_priority": loop.realtime_priority,
             "cpu_dma_latency_us": loop.cpu_latency_us,
@@ -350,6 +374,7 @@ class MuscleNode(TickingNode, Node):
             values["joint_angle_rad"] = core.q
             values["joint_torque_nm"] = core.torque
         values["late_inputs"] = core.total_late()
+        values.update(emg_values(self.emg))
         for c in Channel:
             cnt = core.counters(c)
             tim = core.timing(c)

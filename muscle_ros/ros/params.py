@@ -13,13 +13,15 @@ from typing import Any, Mapping
 
 from ..model import Chain, ConfigError, Drive, Solver, load_chain
 from ..model.joints import JointMuscle, MomentArm
+from ..signals.activation import ActivationKind, ActivationParams
+from ..signals.emg import EmgFilter
 from .clocks import StampLimits
 from .errors import ParameterError
 from .timed import Hold
 
-__all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "NodeParams", "DEFAULTS", "RUNTIME_SETTABLE",
-           "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "STAMP_SKEW_INPUT_DELAYS", "STAMP_SKEW_MIN_S",
-           "STAMP_AGE_AUTO_S", "Hold", "parse_params", "build_chain"]
+__all__ = ["LoopKind", "GcMode", "TopicScope", "RtAuto", "ExcitationSource", "NodeParams", "DEFAULTS",
+           "RUNTIME_SETTABLE", "AUTO_RT_PRIORITY", "AUTO_INPUT_DELAY_PERIODS", "STAMP_SKEW_INPUT_DELAYS",
+           "STAMP_SKEW_MIN_S", "STAMP_AGE_AUTO_S", "Hold", "parse_params", "build_chain"]
 
 AUTO_RT_PRIORITY = 20        # SCHED_FIFO priority that realtime_priority 'auto' asks for
 AUTO_INPUT_DELAY_PERIODS = 2  # input_delay 'auto' = this many tick periods (chosen by measurement)
@@ -66,6 +68,14 @@ class RtAuto(str, Enum):
     AUTO = "auto"
 
 
+class ExcitationSource(str, Enum):
+    """Where a first_order muscle's excitation comes from: the ``excitation`` topic, or the ``emg``
+    topic's raw EMG through the envelope (signals.emg).  The other one is refused and counted."""
+
+    EXCITATION = "excitation"
+    EMG = "emg"
+
+
 @dataclass(frozen=True)
 class NodeParams:
     form: str = "M1_I_A1"
@@ -103,6 +113,7 @@ class NodeParams:
     hold_external_force: Hold = Hold.ZOH
     hold_activation: Hold = Hold.ZOH
     hold_insertion_displacement: Hold = Hold.FOH
+    hold_excitation: Hold = Hold.ZOH
     dejitter: bool = True               # unstamped inputs: place samples on the sender's estimated grid
     # stamped inputs: a stamp more than max_stamp_skew_s ahead of the node's clock or more than
     # max_stamp_age_s behind it is from another clock and rejected (counted <input>.skewed);
@@ -118,6 +129,32 @@ class NodeParams:
     # the node FQNs allowed to publish on the command inputs (empty = anyone); while another
     # node publishes on an input, that input is not taken (ros/command_guard.py)
     command_publishers: tuple[str, ...] = ()
+    # activation dynamics (signals.activation): none = the activation input is a; first_order =
+    # the excitation input drives a (OpenSim's first-order dynamics, CEINMS's shape factor A)
+    activation_dynamics: ActivationKind = ActivationKind.NONE
+    activation_time_constant: float = 0.010
+    deactivation_time_constant: float = 0.040
+    activation_shape_factor: float = 0.0
+    # EMG in (excitation_source emg): raw samples at emg_rate_hz -> high-pass -> |.| -> low-pass
+    # envelope / emg_max, clipped to [0, 1] -> excitation, applied emg_delay_s after the sample
+    excitation_source: ExcitationSource = ExcitationSource.EXCITATION
+    emg_rate_hz: float = 1000.0
+    emg_highpass_hz: float = 30.0
+    emg_lowpass_hz: float = 6.0
+    emg_max: float = 1.0
+    emg_delay_s: float = 0.02
+
+    def emg_filter(self) -> EmgFilter:
+        return EmgFilter(self.emg_rate_hz, self.emg_highpass_hz, self.emg_lowpass_hz)
+
+    @property
+    def takes_emg(self) -> bool:
+        """A first_order muscle whose excitation is the EMG envelope."""
+        return self.activation_params().dynamic and self.excitation_source is ExcitationSource.EMG
+
+    def activation_params(self) -> ActivationParams:
+        return ActivationParams(self.activation_dynamics, self.activation_time_constant,
+                                self.deactivation_time_constant, self.activation_shape_factor)
 
     def joint_muscle(self) -> JointMuscle | None:
         """The joint-space mapping, or None without a joint."""
@@ -267,7 +304,29 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS, drive_give
                 kw[name] = math.inf
             else:
                 kw[name] = _auto_or_number(name, value, allowed, 1e-9, math.inf)
-        elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement"):
+        elif name == "activation_dynamics":
+            kw[name] = _enum(ActivationKind, name, value)
+        elif name in ("activation_time_constant", "deactivation_time_constant"):
+            kw[name] = _number(name, value, positive=True, allowed="a finite time constant > 0 s")
+            if kw[name] > 10.0:
+                raise ParameterError(name, value, "a finite time constant > 0 s, at most 10 s")
+        elif name == "excitation_source":
+            kw[name] = _enum(ExcitationSource, name, value)
+        elif name in ("emg_rate_hz", "emg_highpass_hz", "emg_lowpass_hz"):
+            kw[name] = _number(name, value, positive=True, allowed="a finite frequency > 0 Hz")
+        elif name == "emg_max":
+            kw[name] = _number(name, value, positive=True, allowed="the channel's maximum envelope > 0 (its unit)")
+        elif name == "emg_delay_s":
+            v = _number(name, value, non_negative=True, allowed="an electromechanical delay >= 0 s, at most 1 s")
+            if v > 1.0:
+                raise ParameterError(name, value, "an electromechanical delay >= 0 s, at most 1 s")
+            kw[name] = v
+        elif name == "activation_shape_factor":
+            v = _number(name, value, allowed="a finite shape factor A in [-20, 20] (0 = linear)")
+            if abs(v) > 20.0:
+                raise ParameterError(name, value, "a finite shape factor A in [-20, 20] (0 = linear)")
+            kw[name] = v
+        elif name in ("hold_external_force", "hold_activation", "hold_insertion_displacement", "hold_excitation"):
             kw[name] = _enum(Hold, name, value)
         elif name == "dejitter":
             if isinstance(value, bool):
@@ -293,6 +352,11 @@ def parse_params(raw: Mapping[str, Any], base: NodeParams = DEFAULTS, drive_give
         elif name == "diagnostics_rate_hz":
             kw[name] = _number(name, value, positive=True, allowed="a finite rate > 0 Hz")
     out = replace(base, **kw)
+    try:
+        out.emg_filter()
+    except ValueError as exc:
+        bad = next((k for k in ("emg_highpass_hz", "emg_lowpass_hz", "emg_rate_hz") if k in str(exc)), "emg_rate_hz")
+        raise ParameterError(bad, getattr(out, bad), str(exc).split(", not ")[0]) from None
     if out.joint and out.drive is not Drive.DISPLACEMENT:
         if not ("drive" in raw if drive_given is None else drive_given):
             return replace(out, drive=Drive.DISPLACEMENT)

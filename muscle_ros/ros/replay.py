@@ -30,7 +30,7 @@ from ..recording import BagReader, RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey, json_value
 from ..recording.qos import Reliability, keep_last
 from ..recording.cdr_decode import decode_cdr
-from .contract import DIAGNOSTICS, GROUP_INPUT_TOPICS, INPUT_TOPICS, STAMPED_SUFFIX, message_class
+from .contract import DIAGNOSTICS, EMG, GROUP_INPUT_TOPICS, INPUT_TOPICS, STAMPED_SUFFIX, message_class
 from .events import EVENT_SUFFIX, PARAMETER_EVENTS
 from .qos import publisher_qos, to_rclpy
 
@@ -78,11 +78,14 @@ def default_topics(reader: BagReader) -> list[str]:
     meta = reader.metadata.get(METADATA_NAME)
     if meta is not None:
         if meta.get(MetaKey.KIND) == GROUP_KIND:
-            inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in GROUP_INPUT_TOPICS)]
+            group = (*GROUP_INPUT_TOPICS, f"muscles/{EMG}")          # the commands and the EMG blocks
+            inputs = [t for t in reader.topics if any(t == g or t.endswith("/" + g) for g in group)]
         else:
-            inputs = [t for t in reader.topics if t.rsplit("/", 1)[-1].removesuffix(STAMPED_SUFFIX) in INPUT_TOPICS]
-        if inputs:
-            return inputs
+            inputs = [t for t in reader.topics
+                      if t.rsplit("/", 1)[-1].removesuffix(STAMPED_SUFFIX) in (*INPUT_TOPICS, EMG)]
+        sent = [t for t in inputs if reader.topics[t].message_count > 0]     # inputs never sent: nothing to replay
+        if sent or inputs:
+            return sent or inputs
     return list(reader.topics)
 
 
