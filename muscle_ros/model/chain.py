@@ -208,7 +208,7 @@ def _metadata(meta: Any) -> dict[str, Any]:
     if not isinstance(meta, Mapping):
         raise ConfigError("metadata", f"{meta!r}",
                           "a mapping (belly_length, musculotendon_length, tendon_diameter [m])")
-    from .geometry import MuscleGeometry          # geometry imports this module
+    from .geometry import MuscleGeometry
 
     try:
         MuscleGeometry.from_metadata(meta)

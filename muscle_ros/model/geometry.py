@@ -23,13 +23,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .chain import Chain
 from .errors import ConfigError
+
+if TYPE_CHECKING:                      # chain.py checks a chain's geometry with this module
+    from .chain import Chain
 
 __all__ = ["MuscleGeometry", "Deformation", "geometry_of", "element_rest_lengths", "tendon_elements",
            "deformation", "isometric_force", "isometric_state"]
