@@ -15,7 +15,8 @@ from ..model import Drive, ScenarioSamples
 from .process import NodeProcess
 from .probe import Probe
 
-__all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoRun", "drive_scenario", "run_demo"]
+__all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoDir", "DemoRun", "demo_domain", "drive_scenario",
+           "node_exit_ok", "run_demo"]
 
 DEMO_NAMESPACE = "/muscle_demo"
 DEMO_NODE = "muscle"
@@ -23,8 +24,29 @@ _SETTLE_S = 0.02        # between a part's release, reset and drive switch (a re
 
 
 @dataclass(frozen=True)
-class DemoConfig:
+class DemoDir:
     out: Path                  # node.log and the bag directory go here
+
+    @property
+    def bag(self) -> Path:
+        return self.out / "bag"
+
+    @property
+    def log(self) -> Path:
+        return self.out / "node.log"
+
+
+def node_exit_ok(code: int) -> bool:
+    """A demo node's exit: 0, or stopped by the demo's SIGINT."""
+    return code in (0, -signal.SIGINT)
+
+
+def demo_domain() -> int:
+    return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+
+
+@dataclass(frozen=True)
+class DemoConfig(DemoDir):
     form: str = "M1_I_A1"
     solver: str = "des"
     rate_hz: float = 1000.0
@@ -35,14 +57,6 @@ class DemoConfig:
     # and the de-jitter would place the first sample after a gap on the old grid (up to the
     # delay early), out of step with the stamped x_0
     input_delay_s: float = 0.02
-
-    @property
-    def bag(self) -> Path:
-        return self.out / "bag"
-
-    @property
-    def log(self) -> Path:
-        return self.out / "node.log"
 
 
 @dataclass(frozen=True)
@@ -55,11 +69,7 @@ class DemoRun:
 
     @property
     def ok(self) -> bool:
-        return self.steps_sent >= 0 and self.node_exit_code in (0, -signal.SIGINT)
-
-
-def _domain() -> int:
-    return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+        return self.steps_sent >= 0 and node_exit_ok(self.node_exit_code)
 
 
 def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool],
@@ -69,12 +79,12 @@ def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool]
                  "-p", f"solver:={cfg.solver}", "-p", f"rate_hz:={cfg.rate_hz}",
                  "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={cfg.bag}",
                  "-p", f"input_delay:={cfg.input_delay_s}", "-p", "dejitter:=false"]
-    proc = NodeProcess(_domain(), node_args, log_path=cfg.log)
+    proc = NodeProcess(demo_domain(), node_args, log_path=cfg.log)
     error = ""
     skipped: list[tuple[int, int]] = []
     late_ends: list[int] = []
     try:
-        probe = Probe(_domain(), bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
+        probe = Probe(demo_domain(), bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
                       name="muscle_demo_controller", ros_args=ros_args)
         try:
             sent = drive_scenario(probe, samples, cfg.rate_hz, stop, skipped=skipped, late_ends=late_ends)

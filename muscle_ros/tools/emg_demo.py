@@ -12,8 +12,6 @@ the contractile force and the belly length (``lengths``).
 
 from __future__ import annotations
 
-import os
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..signals.emg_synth import EmgBursts
+from .demo import DemoDir, demo_domain, node_exit_ok
 from .process import NodeProcess
 from .probe import Probe
 
@@ -33,22 +32,13 @@ EMG_NODE = "muscle"
 
 
 @dataclass(frozen=True)
-class EmgDemoConfig:
-    out: Path
+class EmgDemoConfig(DemoDir):
     form: str = "M1_I_A1"
     rate_hz: float = 1000.0
     block: int = 20                     # samples per message (20 ms at 1 kHz)
     emg_max: float = 0.8                # ~ the envelope of a full-level burst (emg_synth: sqrt(2/pi))
     emg_delay_s: float = 0.03           # > the block period, so every sample is applied at its own time
     bursts: EmgBursts = field(default_factory=EmgBursts)
-
-    @property
-    def bag(self) -> Path:
-        return self.out / "bag"
-
-    @property
-    def log(self) -> Path:
-        return self.out / "node.log"
 
     def node_args(self) -> list[str]:
         return ["-r", f"__ns:={EMG_NAMESPACE}", "-r", f"__node:={EMG_NODE}", "-p", f"form:={self.form}",
@@ -66,21 +56,17 @@ class EmgDemoRun:
 
     @property
     def ok(self) -> bool:
-        return self.blocks_sent >= 0 and self.node_exit_code in (0, -signal.SIGINT)
-
-
-def _domain() -> int:
-    return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+        return self.blocks_sent >= 0 and node_exit_ok(self.node_exit_code)
 
 
 def run_emg_demo(cfg: EmgDemoConfig, stop: Callable[[], bool], ros_args: tuple[str, ...] = ()) -> EmgDemoRun:
     """Start the node, stream the EMG blocks in real time (x_0 = 0 held), stop the node."""
     from std_msgs.msg import Float64MultiArray
 
-    proc = NodeProcess(_domain(), cfg.node_args(), log_path=cfg.log)
+    proc = NodeProcess(demo_domain(), cfg.node_args(), log_path=cfg.log)
     error, sent = "", 0
     try:
-        probe = Probe(_domain(), bases=(EMG_NAMESPACE,), listen=(), diagnostics=False,
+        probe = Probe(demo_domain(), bases=(EMG_NAMESPACE,), listen=(), diagnostics=False,
                       name="emg_demo_amplifier", ros_args=ros_args)
         try:
             try:
