@@ -16,6 +16,19 @@ import pytest
 # whatever a developer's ~/.cache holds.  Set before muscle_ros is imported.
 os.environ.setdefault("MUSCLE_ROS_CACHE", tempfile.mkdtemp(prefix="muscle_ros_cache_"))
 
+@pytest.fixture(autouse=True)
+def _scheduling_restored() -> Iterator[None]:
+    """A test that leaves the test process's main thread at SCHED_FIFO (a client run in-process
+    without restoring) makes every later test's threads inherit it, and their busy waits starve
+    the nodes under test: the test that did it fails here, the policy is put back."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    yield
+    if os.sched_getscheduler(0) != policy:
+        leaked = os.sched_getscheduler(0)
+        os.sched_setscheduler(0, policy, param)
+        pytest.fail(f"the test left the test process at scheduling policy {leaked} (was {policy})")
+
+
 @pytest.fixture(scope="session")
 def ide_cache_all_forms() -> None:
     """The IDE coefficients of every form in this session's cache, derived on every core at once

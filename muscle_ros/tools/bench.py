@@ -19,6 +19,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
@@ -26,8 +28,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..ros.params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
-from ..ros.realtime import set_fifo
 from .process import NodeProcess
+from .rt import fifo
 from .window import first_seen, percentile, stream_window
 
 __all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
@@ -109,19 +111,17 @@ def client_priority(cfg: BenchConfig) -> int:
     return max(1, node - 10) if node > 0 else 0
 
 
-def lift_client(cfg: BenchConfig, log: Any = sys.stderr) -> int:
-    """Put this (client) process's calling thread on SCHED_FIFO before its DDS threads exist, so
-    they and the executor thread inherit it.  Returns the priority got (0 = normal)."""
+@contextmanager
+def client_rt(cfg: BenchConfig, log: Any = sys.stderr) -> Iterator[int]:
+    """The calling (client) thread on SCHED_FIFO inside the block, before its DDS threads exist,
+    so they and the executor thread inherit it; yields the priority got (0 = normal).  The
+    caller's scheduling comes back afterwards: a test process that ran a bench in-process must
+    not go on at SCHED_FIFO (its threads would starve the nodes of later tests)."""
     prio = client_priority(cfg)
-    if prio <= 0:
-        return 0
-    try:
-        set_fifo(0, prio)
-    except (OSError, AttributeError) as exc:
-        print(f"bench client: SCHED_FIFO {prio} not permitted ({exc}); measuring at normal priority",
-              file=log)
-        return 0
-    return prio
+    with fifo(prio) as lifted:
+        if prio > 0 and not lifted:
+            print(f"bench client: SCHED_FIFO {prio} not permitted; measuring at normal priority", file=log)
+        yield prio if lifted else 0
 
 
 def run_bench(cfg: BenchConfig, log: Any = sys.stderr) -> list[NodeFigures]:
@@ -171,14 +171,14 @@ def measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]]) -> list[NodeFigu
     from .probe import Probe
 
     n_listen = cfg.listen or len(nodes)
-    prio = lift_client(cfg)
-    probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
-                  listen_bases=[b for _, b in nodes[:n_listen]], fast_receive=True)
-    try:
-        figs = _measure(cfg, nodes, probe, n_listen, prio)
-        return [replace(f, client_rt_priority=prio, node_rt_priority=_node_prio(probe, f.node)) for f in figs]
-    finally:
-        probe.close()
+    with client_rt(cfg) as prio:
+        probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
+                      listen_bases=[b for _, b in nodes[:n_listen]], fast_receive=True)
+        try:
+            figs = _measure(cfg, nodes, probe, n_listen, prio)
+            return [replace(f, client_rt_priority=prio, node_rt_priority=_node_prio(probe, f.node)) for f in figs]
+        finally:
+            probe.close()
 
 
 def _measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], probe: Any, n_listen: int,

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .bench import BenchConfig, _prio_yaml, lift_client
+from .bench import BenchConfig, _prio_yaml, client_rt
 from .cdr import CdrError, JointStateLayout, stamp_ns
 from .process import NodeProcess
 from .window import first_seen, percentile, stream_window
@@ -152,16 +152,16 @@ def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stder
     also carries external_force and insertion_displacement arrays (zeros), as a full controller."""
     tmp = Path(tempfile.mkdtemp(prefix="muscle_group_bench_"))
     out = []
-    prio = lift_client(cfg, log)
-    for m in sizes:
-        for run in range(1, runs + 1):
-            proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
-                               log_path=tmp / f"group{m}_{run}.log")
-            try:
-                out.append(_measure(cfg, m, proc.pid, prio, run, all_inputs))
-            finally:
-                proc.stop(timeout=20)
-            print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
+    with client_rt(cfg, log) as prio:
+        for m in sizes:
+            for run in range(1, runs + 1):
+                proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
+                                   log_path=tmp / f"group{m}_{run}.log")
+                try:
+                    out.append(_measure(cfg, m, proc.pid, prio, run, all_inputs))
+                finally:
+                    proc.stop(timeout=20)
+                print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
     return out
 
 
