@@ -148,8 +148,10 @@ def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros, t
     ctl.wait_connected(timeout=120)
 
     def forces(since_ns: int = 0) -> list[tuple[float, float]]:
-        return [(float(m.position[0]), float(m.position[5])) for t, m in ctl.messages("applied_input")
-                if t >= since_ns]
+        # each muscle's external_force by its name (the layout has grown: excitation is a sixth column)
+        return [(float(m.position[list(m.name).index("a/external_force")]),
+                 float(m.position[list(m.name).index("b/external_force")]))
+                for t, m in ctl.messages("applied_input") if t >= since_ns]
 
     def group_status() -> list[dict[str, str]]:
         return ctl.statuses("/g/muscles: muscle group")
