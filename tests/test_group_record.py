@@ -168,7 +168,13 @@ def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_pat
     stats = json.loads(proc.stdout.strip().splitlines()[-1])
     assert set(stats["published"]) == {f"/g/muscles/{t}" for t in ("external_force", "activation",
                                                                     "insertion_displacement")}
-    assert min(stats["published"].values()) >= 0.9 * 8 * 10
+    # the replay publishes every recorded input message (the recording itself may lose some of the
+    # best-effort commands on a loaded machine: 71 of 80 seen in a CI dry run)
+    from muscle_ros.recording import BagReader
+
+    counts = {t: i.message_count for t, i in BagReader(recorded).topics.items() if t in stats["published"]}
+    assert stats["published"] == counts, (stats["published"], counts)
+    assert min(stats["published"].values()) >= 0.5 * 8 * 10
     time.sleep(0.3)
     (rc,) = ros.close()
     assert rc == 0, node.output
