@@ -65,7 +65,7 @@ from .lengths_topics import any_lengths, group_lengths
 from .loop import runs_in_thread
 from .params import RUNTIME_SETTABLE, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
-from .preserialized import PreSerialized
+from .preserialized import PreSerialized, TickOutputs
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
 from .runner import run_node
@@ -133,15 +133,14 @@ class MuscleGroupNode(TickingNode, Node):
         tick_msgs = self._build_messages(names)
         require_outputs(self.contract, {r: JointState for r in tick_msgs}, {GROUP_DIAGNOSTICS: DiagnosticArray},
                         "muscle group node", key=role)                              # ContractError
-        self._ser = tuple(tick_msgs.values())
 
         # -- publishers and subscriptions, from msgs_spec (group section) ------------------
         private = p.topic_scope is TopicScope.PRIVATE
         self.pubs: dict[str, Any] = {}
         for t in self.contract.outputs():
             self.pubs[role(t)] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
-        self._publish = tuple((self.pubs[r], ps) for r, ps in tick_msgs.items())
-        self._out_names = tuple(self.contract.by_role(r, Direction.OUT).name for r in tick_msgs)
+        self.outputs = TickOutputs([(self.pubs[r], ps, self.contract.by_role(r, Direction.OUT).name)
+                                    for r, ps in tick_msgs.items()], self._copies)
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
         group = PolledGroup() if self._polled else None
         self.subs = []
@@ -314,22 +313,11 @@ class MuscleGroupNode(TickingNode, Node):
         self.core.step(stamp_ns)
         if self.lengths is not None:
             self.lengths.update()
-        sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
-        for ps in self._ser:
-            ps.set_stamp(sec, nanosec)
-        for dst, src in self._copies:
-            dst[:] = src
-        rec = self.recorder
-        t = time.time_ns() if rec is not None else 0
-        for (pub, ps), name in zip(self._publish, self._out_names, strict=False):
-            data = ps.data()
-            pub.publish(data)
-            if rec is not None:
-                rec.write_raw(name, data, t, stamp_ns)
+        self.outputs.write(stamp_ns, self.recorder)
         if self.per_muscle is not None:
             stamp = self._stamp
-            stamp.sec = sec
-            stamp.nanosec = nanosec
+            stamp.sec = stamp_ns // 1_000_000_000
+            stamp.nanosec = stamp_ns % 1_000_000_000
             self.per_muscle.publish(stamp)
 
     # -- services and parameters ------------------------------------------------------------------
@@ -402,18 +390,10 @@ class MuscleGroupNode(TickingNode, Node):
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: the batch step and copying out the outputs (median of ``reps``)."""
-        times = []
-        for _ in range(reps + 3):
-            t0 = time.perf_counter_ns()
-            self.core.step()
-            for dst, src in self._copies:
-                dst[:] = src
-            for ps in self._ser:
-                ps.data()
-            times.append(time.perf_counter_ns() - t0)
+        cost = self.outputs.cost_ns(self.core.step, reps)
         self.core.batch.reset()                 # back to rest, model time 0, before the first tick
         self.core.applied[:, 4] = 0.0
-        return float(sorted(times[3:])[reps // 2])
+        return cost
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleGroupNode:

@@ -17,11 +17,11 @@ import sys
 import time
 from typing import Any, Callable, ClassVar, Sequence
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -40,7 +40,7 @@ from .contract import (
     require_outputs,
 )
 from .emg_topics import emg_callback, emg_values, single_emg
-from .lengths_topics import lengths_copies, lengths_message, single_lengths
+from .lengths_topics import lengths_message, single_lengths
 from .node_inputs import input_kind, joint_state_callback
 from .timed import Dejitter
 from .core import Channel, MuscleCore, Verdict
@@ -49,6 +49,7 @@ from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .errors import ContractError, ParameterError
 from .loop import runs_in_thread
 from .polled import PolledGroup
+from .preserialized import PreSerialized, TickOutputs
 from .params import DEFAULTS, RUNTIME_SETTABLE, NodeParams, TopicScope, build_chain, parse_params
 from .record_meta import node_record
 from .record_sink import RecordSink
@@ -110,9 +111,7 @@ class MuscleNode(TickingNode, Node):
         self.pubs: dict[str, Any] = {}
         for t in self.contract.outputs():
             self.pubs[t.name] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
-        self._rec_names: tuple[str, ...] = tuple(tick_msgs)
-        self._msgs: tuple[Any, ...] = tuple(tick_msgs.values())
-        self._publish = tuple((self.pubs[n], m) for n, m in tick_msgs.items())
+        self.outputs = self._outputs(tick_msgs)
         self.subs = []
         # With the loop thread the inputs are taken by the loop itself at the start of each tick
         # (the executor never waits on them): no executor wake-up and Python wait-set rebuild
@@ -163,53 +162,53 @@ class MuscleNode(TickingNode, Node):
             + (f", recording to {p.record}" if p.record else ""))
 
     def _build_messages(self) -> dict[str, Any]:
-        """The preallocated per-tick messages (one stamp object shared by all), keyed by the
-        msgs_spec output each is published on; and the memoryview copies that fill them."""
+        """The per-tick messages keyed by the msgs_spec output each is published on (for the
+        contract check); ``_tick_fields`` names their float64 fields that change per tick and
+        ``_tick_sources`` where each field's numbers come from.  ``_outputs`` serializes them once."""
         if self.contract.topic(APPLIED_INPUT).joint_names != APPLIED_NAMES:
             raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names "
                                 f"{list(self.contract.topic(APPLIED_INPUT).joint_names)}: the node writes "
                                 f"{list(APPLIED_NAMES)}")
-        self._wrench_k = WrenchStamped()
-        self._wrench_o = WrenchStamped()
-        self._points = JointState()
-        self._applied = JointState()
-        self._stamp = self._wrench_k.header.stamp
-        msgs: dict[str, Any] = {"contractile_force": self._wrench_k, "origin_force": self._wrench_o,
-                                "surface_points": self._points, APPLIED_INPUT: self._applied}
-        self._joint_msg: JointState | None = None
+        n = self.chain.n
+        points, applied = JointState(), JointState()
+        points.name = [f"x{j}" for j in range(n)]
+        points.position = points.velocity = points.effort = [0.0] * n
+        applied.name = list(APPLIED_NAMES)
+        applied.position = [0.0] * len(APPLIED_NAMES)
+        msgs: dict[str, Any] = {"contractile_force": WrenchStamped(), "origin_force": WrenchStamped(),
+                                "surface_points": points, APPLIED_INPUT: applied}
+        # The stepper's out vector is [x (n), v (n), element force (n), P_kurcz, F_origin],
+        # overwritten in place each step: every field is a fixed slice of it (or of core.applied)
+        out = self.core.stepper.out
+        pv = ("position", "velocity", "effort")
+        fields: dict[str, tuple[tuple[str, Any], ...]] = {
+            "contractile_force": (("wrench.force.x", out[3 * n:3 * n + 1]),),
+            "origin_force": (("wrench.force.x", out[3 * n + 1:3 * n + 2]),),
+            "surface_points": tuple((f, out[k * n:(k + 1) * n]) for k, f in enumerate(pv)),
+            APPLIED_INPUT: (("position", self.core.applied),)}
         if self.core.joint is not None:              # joint space: the muscle's moment on its joint
             jm = JointState()
             jm.name = [self.core.joint.joint]
-            jm.position = [0.0]
-            jm.effort = [0.0]
-            self._joint_msg = jm
+            jm.position, jm.effort = [0.0], [0.0]
             msgs["joint_torques"] = jm
+            self._joint_values = np.zeros(2)         # [q, torque], written by the tick
+            fields["joint_torques"] = (("position", self._joint_values[0:1]), ("effort", self._joint_values[1:2]))
         if self.lengths is not None:                 # the parts' lengths (model.lengths)
-            msgs["lengths"] = self._lengths_msg = lengths_message(self.lengths)
+            msgs["lengths"] = lengths_message(self.lengths)
+            fields["lengths"] = tuple((f, getattr(self.lengths, f)) for f in pv)
         for msg in msgs.values():
             msg.header.frame_id = self.frame_id
-            msg.header.stamp = self._stamp
-        self._points.name = [f"x{j}" for j in range(self.chain.n)]
-        self._applied.name = list(APPLIED_NAMES)
-        self._force_k = self._wrench_k.wrench.force
-        self._force_o = self._wrench_o.wrench.force
-        # The messages keep their own float64 arrays; each tick copies the stepper's output
-        # into them through memoryviews (no per-tick lists or arrays).  The stepper's out
-        # vector is [x (n), v (n), element force (n), P_kurcz, F_origin], overwritten in place.
-        n = self.chain.n
-        self._points.position = self._points.velocity = self._points.effort = [0.0] * n
-        self._applied.position = [0.0] * len(APPLIED_NAMES)
-        out = float_view(self.core.stepper.out)
-        self._out = out
-        self._i_pk, self._i_fo = 3 * n, 3 * n + 1
-        self._copies: tuple[tuple[Any, Any], ...]
-        self._copies = ((memoryview(self._points.position), out[0:n]),
-                        (memoryview(self._points.velocity), out[n:2 * n]),
-                        (memoryview(self._points.effort), out[2 * n:3 * n]),
-                        (memoryview(self._applied.position), float_view(self.core.applied)))
-        if self.lengths is not None:
-            self._copies += lengths_copies(self._lengths_msg, self.lengths)
+        self._tick_fields = fields
         return msgs
+
+    def _outputs(self, msgs: dict[str, Any]) -> TickOutputs:
+        """Each tick message serialized once (preserialized.py) with its publisher and bag topic."""
+        outputs, copies = [], []
+        for name, msg in msgs.items():
+            ps = PreSerialized(msg, [f for f, _src in self._tick_fields[name]])
+            outputs.append((self.pubs[name], ps, name))
+            copies += [(ps.views[f], float_view(src)) for f, src in self._tick_fields[name]]
+        return TickOutputs(outputs, copies)
 
     # -- inputs -----------------------------------------------------------------------
     def _input_callback(self, channel: Channel, topic: str, stamped: bool) -> Any:
@@ -259,28 +258,15 @@ class MuscleNode(TickingNode, Node):
         """Step once and publish every output with ``stamp_ns`` (ROS time)."""
         if self._polled:
             self._take_inputs()
-        self.core.step(stamp_ns)
+        core = self.core
+        core.step(stamp_ns)
         if self.lengths is not None:
             self.lengths.update()
-        stamp = self._stamp
-        stamp.sec = stamp_ns // 1_000_000_000
-        stamp.nanosec = stamp_ns % 1_000_000_000
-        out = self._out
-        self._force_k.x = out[self._i_pk]
-        self._force_o.x = out[self._i_fo]
-        for dst, src in self._copies:
-            dst[:] = src
-        jm = self._joint_msg
-        if jm is not None:
-            jm.position[0] = self.core.q
-            jm.effort[0] = self.core.torque
-        for pub, msg in self._publish:
-            pub.publish(msg)
-        rec = self.recorder
-        if rec is not None:
-            t = time.time_ns()
-            for name, msg in zip(self._rec_names, self._msgs, strict=False):
-                rec.write_msg(name, msg, t, stamp_ns)
+        if core.joint is not None:
+            jv = self._joint_values
+            jv[0] = core.q
+            jv[1] = core.torque
+        self.outputs.write(stamp_ns, self.recorder)
 
     # -- services and parameters --------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -405,15 +391,9 @@ class MuscleNode(TickingNode, Node):
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
         st = self.core.stepper
-        times = []
-        for _ in range(reps + 3):
-            t0 = time.perf_counter_ns()
-            st.step(0.0, 0.0)
-            for msg in self._msgs:
-                serialize_message(msg)
-            times.append(time.perf_counter_ns() - t0)
+        cost = self.outputs.cost_ns(lambda: st.step(0.0, 0.0), reps)
         st.reset()                              # back to rest, model time 0, before the first tick
-        return float(sorted(times[3:])[reps // 2])
+        return cost
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleNode:

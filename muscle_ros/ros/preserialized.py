@@ -15,6 +15,7 @@ appends 8 bytes of uninitialised memory, which subscribers would receive and bag
 from __future__ import annotations
 
 import struct
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -24,32 +25,49 @@ from ..recording import serialize_cdr
 
 from .buffers import float_view
 
-__all__ = ["PreSerialized"]
+__all__ = ["PreSerialized", "TickOutputs"]
 
 _STAMP = (0x5A5A5A5A, 0x3C3C3C3C)
 
 
+def _get(msg: Any, path: str) -> Any:
+    for part in path.split("."):
+        msg = getattr(msg, part)
+    return msg
+
+
+def _set(msg: Any, path: str, value: Any) -> None:
+    *head, last = path.split(".")
+    setattr(_get(msg, ".".join(head)) if head else msg, last, value)
+
+
 class PreSerialized:
-    """``msg`` (with a ``header``) serialized once; ``fields`` are its float64 sequences."""
+    """``msg`` (with a ``header``) serialized once; ``fields`` are its float64 sequences, or
+    float64 scalars named by a dotted path (``"wrench.force.x"``: a view of one item)."""
 
     def __init__(self, msg: Any, fields: Sequence[str]) -> None:
         self.fields = tuple(fields)
-        lengths = [len(getattr(msg, f)) for f in self.fields]
-        for k, (f, n) in enumerate(zip(self.fields, lengths, strict=True)):
-            setattr(msg, f, (np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)).tolist())
+        scalar = [isinstance(_get(msg, f), float) for f in self.fields]
+        lengths = [1 if sc else len(_get(msg, f)) for f, sc in zip(self.fields, scalar, strict=True)]
+
+        def sentinels(k: int, n: int) -> Any:
+            return np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)
+
+        for k, (f, n, sc) in enumerate(zip(self.fields, lengths, scalar, strict=True)):
+            _set(msg, f, float(sentinels(k, 1)[0]) if sc else sentinels(k, n).tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = _STAMP
         raw = serialize_cdr(msg)
         self.buffer = bytearray(raw)
         view = memoryview(self.buffer)
         self.views: dict[str, memoryview[float]] = {}
-        for k, (f, n) in enumerate(zip(self.fields, lengths, strict=True)):
-            pattern = (np.arange(n, dtype=np.float64) + 0.123456789 + 1.0e6 * (k + 1)).tobytes()
+        for k, (f, n, sc) in enumerate(zip(self.fields, lengths, scalar, strict=True)):
+            pattern = sentinels(k, n).tobytes()
             at = raw.find(pattern) if n else -1
             if n and (at < 0 or raw.find(pattern, at + 1) >= 0):
                 raise ValueError(f"cannot locate field {f!r} in the serialized {type(msg).__name__}")
             self.views[f] = view[at:at + 8 * n].cast("d") if n else memoryview(b"").cast("d")
             self.views[f][:] = float_view(np.zeros(n))
-            setattr(msg, f, [0.0] * n)
+            _set(msg, f, 0.0 if sc else [0.0] * n)
         self._stamp_at = raw.find(struct.pack("<iI", *_STAMP))
         if self._stamp_at < 0 or raw[:2] != b"\x00\x01":          # CDR little endian encapsulation
             raise ValueError(f"unexpected serialization of {type(msg).__name__}")
@@ -64,3 +82,44 @@ class PreSerialized:
     def data(self) -> bytes:
         """The message as it stands now (a copy: rclpy publishes ``bytes``)."""
         return bytes(self.buffer)
+
+
+class TickOutputs:
+    """The per-tick output stage of both nodes: ``(publisher, PreSerialized, bag topic)`` per
+    output and the ``(destination view, source view)`` copies that fill them.  ``write`` stamps
+    every message, copies the new numbers in, publishes the bytes and records the same bytes
+    (serialized once: neither rclpy's per-field conversion nor a second serialization for the bag)."""
+
+    def __init__(self, outputs: Sequence[tuple[Any, PreSerialized, str]],
+                 copies: Sequence[tuple[memoryview[float], memoryview[float]]]) -> None:
+        self.outputs = tuple(outputs)
+        self.copies = tuple(copies)
+
+    def fill(self, stamp_ns: int) -> None:
+        sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
+        for _pub, ps, _name in self.outputs:
+            ps.set_stamp(sec, nanosec)
+        for dst, src in self.copies:
+            dst[:] = src
+
+    def write(self, stamp_ns: int, recorder: Any) -> None:
+        """Fill, publish, and record with ``recorder`` (a RecordSink, or None)."""
+        self.fill(stamp_ns)
+        t = time.time_ns() if recorder is not None else 0
+        for pub, ps, name in self.outputs:
+            data = ps.data()
+            pub.publish(data)
+            if recorder is not None:
+                recorder.write_raw(name, data, t, stamp_ns)
+
+    def cost_ns(self, step: Any, reps: int = 15) -> float:
+        """Median time of ``step()`` plus filling and copying out every message (no DDS)."""
+        times = []
+        for _ in range(reps + 3):
+            t0 = time.perf_counter_ns()
+            step()
+            self.fill(0)
+            for _pub, ps, _name in self.outputs:
+                ps.data()
+            times.append(time.perf_counter_ns() - t0)
+        return float(sorted(times[3:])[reps // 2])
