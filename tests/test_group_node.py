@@ -365,3 +365,40 @@ def test_preserialized_origin_force_layout_is_exact_cdr():
     ps.views["effort"][:] = memoryview(np.array([-1.0, -2.0, -3.0, -4.0]))
     decoded = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(ps.data(), "sensor_msgs/msg/JointState")
     assert decoded.effort.tolist() == [-1.0, -2.0, -3.0, -4.0] and list(decoded.name) == msg.name
+
+
+@pytest.mark.parametrize("typ, field, stamped", [("geometry_msgs/msg/WrenchStamped", "wrench.force.x", True),
+                                                 ("geometry_msgs/msg/PointStamped", "point.x", True),
+                                                 ("std_msgs/msg/Float64", "data", False)])
+def test_preserialized_scalar_fields_single_node_and_sender_messages(typ, field, stamped):
+    """The single node's WrenchStamped outputs and a sender's Float64 / PointStamped inputs: a
+    scalar field by its dotted path, the stamp (if any) patched, every other field as serialized."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.typesys import Stores, get_typestore
+
+    from muscle_ros.recording import serialize_cdr
+    from muscle_ros.ros.contract import message_class
+    from muscle_ros.ros.preserialized import PreSerialized
+
+    cls = message_class(typ)
+    msg = cls()
+    if stamped:
+        msg.header.frame_id = "arm"
+    ps = PreSerialized(msg, (field,))
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for value, (sec, ns) in ((-12.5, (1_700_000_000, 1)), (3.0e-9, (5, 999_999_999))):
+        ps.views[field][0] = value
+        if stamped:
+            ps.set_stamp(sec, ns)
+        ref = cls()
+        obj: object = ref
+        *head, last = field.split(".")
+        for part in head:
+            obj = getattr(obj, part)
+        setattr(obj, last, value)
+        if stamped:
+            ref.header.frame_id = "arm"
+            ref.header.stamp.sec, ref.header.stamp.nanosec = sec, ns
+        assert ps.data() == serialize_cdr(ref)
+        assert deserialize_message(ps.data(), cls) == ref
+        store.deserialize_cdr(ps.data(), typ)            # exact length: rosbags accepts it

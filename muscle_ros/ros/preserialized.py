@@ -42,8 +42,9 @@ def _set(msg: Any, path: str, value: Any) -> None:
 
 
 class PreSerialized:
-    """``msg`` (with a ``header``) serialized once; ``fields`` are its float64 sequences, or
-    float64 scalars named by a dotted path (``"wrench.force.x"``: a view of one item)."""
+    """``msg`` serialized once; ``fields`` are its float64 sequences, or float64 scalars named
+    by a dotted path (``"wrench.force.x"``: a view of one item).  A message without a
+    ``header`` (std_msgs/Float64) has no stamp to set."""
 
     def __init__(self, msg: Any, fields: Sequence[str]) -> None:
         self.fields = tuple(fields)
@@ -55,7 +56,9 @@ class PreSerialized:
 
         for k, (f, n, sc) in enumerate(zip(self.fields, lengths, scalar, strict=True)):
             _set(msg, f, float(sentinels(k, 1)[0]) if sc else sentinels(k, n).tolist())
-        msg.header.stamp.sec, msg.header.stamp.nanosec = _STAMP
+        header = getattr(msg, "header", None)
+        if header is not None:
+            header.stamp.sec, header.stamp.nanosec = _STAMP
         raw = serialize_cdr(msg)
         self.buffer = bytearray(raw)
         view = memoryview(self.buffer)
@@ -68,12 +71,12 @@ class PreSerialized:
             self.views[f] = view[at:at + 8 * n].cast("d") if n else memoryview(b"").cast("d")
             self.views[f][:] = float_view(np.zeros(n))
             _set(msg, f, 0.0 if sc else [0.0] * n)
-        self._stamp_at = raw.find(struct.pack("<iI", *_STAMP))
-        if self._stamp_at < 0 or raw[:2] != b"\x00\x01":          # CDR little endian encapsulation
+        self._stamp_at = raw.find(struct.pack("<iI", *_STAMP)) if header is not None else -1
+        if (header is not None and self._stamp_at < 0) or raw[:2] != b"\x00\x01":   # CDR little endian
             raise ValueError(f"unexpected serialization of {type(msg).__name__}")
-        self._stamp = view[self._stamp_at:self._stamp_at + 8]
-        self._stamp[:] = b"\x00" * 8
-        msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 0
+        if header is not None:
+            view[self._stamp_at:self._stamp_at + 8] = b"\x00" * 8
+            header.stamp.sec, header.stamp.nanosec = 0, 0
         self._pack = struct.Struct("<iI").pack_into
 
     def set_stamp(self, sec: int, nanosec: int) -> None:

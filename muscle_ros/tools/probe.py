@@ -23,6 +23,7 @@ from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
 from ..ros.polled import PolledGroup
+from ..ros.preserialized import PreSerialized
 from ..ros.runner import release_context
 from . import rclpy_private
 from .process import NodeProcess, check_domain
@@ -120,6 +121,7 @@ class Probe:
         self.nodes = tuple(b.rstrip("/") for b in bases)
         self.received: dict[str, list[Received]] = {}
         self.pubs: dict[str, Any] = {}
+        self._templates: dict[str, PreSerialized] = {}
         self._clients: dict[str, Any] = {}
         topics = (tuple(t.name for t in self.contract.for_node().outputs() if t.relative) if listen is None
                   else tuple(listen))
@@ -151,13 +153,23 @@ class Probe:
             pass
 
     # -- inputs --------------------------------------------------------------------------------
+    def _template(self, key: str, make: Callable[[], PreSerialized]) -> PreSerialized:
+        ps = self._templates.get(key)
+        if ps is None:
+            ps = self._templates[key] = make()
+        return ps
+
     def publish(self, topic: str, value: float) -> int:
-        """Publish Float64 ``value`` on ``/node/topic`` (or a full name); returns the send time (ns)."""
+        """Publish Float64 ``value`` on ``/node/topic`` (or a full name); returns the send time (ns).
+        Sent as bytes patched in a message serialized once (preserialized.py): a real-time sender
+        in Python cannot afford rclpy's conversion of a message object on every call."""
         from std_msgs.msg import Float64
 
         pub = self.pubs[topic if topic in self.pubs else f"{self.nodes[0]}/{topic.lstrip('/')}"]
+        ps = self._template("Float64", lambda: PreSerialized(Float64(), ("data",)))
+        ps.views["data"][0] = float(value)
         t = time.time_ns()
-        pub.publish(Float64(data=float(value)))
+        pub.publish(ps.data())
         return t
 
     def publish_stamped(self, topic: str, value: float, stamp_ns: int) -> int:
@@ -165,11 +177,11 @@ class Probe:
         from geometry_msgs.msg import PointStamped
 
         pub = self.pubs[topic if topic in self.pubs else f"{self.nodes[0]}/{topic.lstrip('/')}"]
-        msg = PointStamped()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        msg.point.x = float(value)
+        ps = self._template("PointStamped", lambda: PreSerialized(PointStamped(), ("point.x",)))
+        ps.views["point.x"][0] = float(value)
+        ps.set_stamp(*divmod(int(stamp_ns), 1_000_000_000))
         t = time.time_ns()
-        pub.publish(msg)
+        pub.publish(ps.data())
         return t
 
     def wait_connected(self, timeout: float = 15.0) -> None:
