@@ -19,7 +19,6 @@ import time
 from collections.abc import Sequence
 from typing import Any, Callable, ClassVar
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -65,6 +64,7 @@ from .lengths_topics import any_lengths, group_lengths
 from .loop import runs_in_thread
 from .params import RUNTIME_SETTABLE, NodeParams, TopicScope, parse_params
 from .polled import PolledGroup
+from .fast_cdr import FLOAT64_ARRAY
 from .preserialized import PreSerialized, TickOutputs
 from .record_sink import RecordSink
 from ..shutdown import StopRequest
@@ -278,11 +278,11 @@ class MuscleGroupNode(TickingNode, Node):
 
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
-            msg = self._receive(topic, data, Float64MultiArray, malformed)
-            if msg is None:
+            values = self._receive(topic, data, Float64MultiArray, malformed, FLOAT64_ARRAY)
+            if values is None:
                 return
             t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
-            verdict = core.offer(channel, np.frombuffer(msg.data, dtype=np.float64), now, t_ns)
+            verdict = core.offer(channel, values, now, t_ns)
             if verdict is Verdict.REJECTED_MODE:
                 if not mode_logged:                  # said once; every entry is counted per muscle
                     mode_logged.append(True)

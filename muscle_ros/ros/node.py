@@ -39,6 +39,7 @@ from .contract import (
     message_class,
     require_outputs,
 )
+from .fast_cdr import FLOAT64, POINT_STAMPED
 from .emg_topics import emg_callback, emg_values, single_emg
 from .lengths_topics import lengths_message, single_lengths
 from .node_inputs import input_kind, joint_state_callback
@@ -215,20 +216,18 @@ class MuscleNode(TickingNode, Node):
         core = self.core
         log = self.get_logger()
         dejitter = self.dejitters[channel] if self.params.dejitter and not stamped else None
-        cls = PointStamped if stamped else Float64
+        cls, decoder = (PointStamped, POINT_STAMPED) if stamped else (Float64, FLOAT64)
 
         malformed = functools.partial(core.malformed, channel)
         mode_logged: list[bool] = []
 
         def callback(data: bytes, recv_ns: int, seq: int | None) -> None:
             now = time.monotonic_ns()
-            msg = self._receive(topic, data, cls, malformed)
-            if msg is None:
+            got = self._receive(topic, data, cls, malformed, decoder)
+            if got is None:
                 return
             if stamped:
-                value = msg.point.x
-                st = msg.header.stamp
-                stamp = st.sec * 1_000_000_000 + st.nanosec
+                value, stamp = got
                 off = self.stamp_gate.offset(stamp, recv_ns)       # a stamp from another clock: refused
                 if off is not None:
                     core.stamp_skewed(channel)
@@ -236,7 +235,7 @@ class MuscleNode(TickingNode, Node):
                     return
                 t_ns = stamp or recv_ns                              # an unset stamp: receive time
             else:
-                value = msg.data
+                value = got
                 t_ns = dejitter.place(recv_ns, seq) if dejitter is not None else recv_ns
             verdict = core.offer(channel, value, now, t_ns)
             if verdict is Verdict.ACCEPTED:

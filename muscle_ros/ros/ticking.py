@@ -19,6 +19,7 @@ from rclpy.executors import Executor
 from rclpy.serialization import deserialize_message
 
 from .clocks import ClockJump, ClockState, StampGate
+from .fast_cdr import Decoder
 from .events import PARAMETER_EVENTS, event_array, parameter_event
 from .loop import executor_for, make_loop
 from .overload import LoopWindow, OverloadReporter, log_overload_line, startup_rate_check
@@ -128,10 +129,12 @@ class TickingNode:
         clock = self.get_clock()
         return lambda data: cb(data, clock.now().nanoseconds, None)
 
-    def _receive(self, topic: str, data: bytes, cls: Any, malformed: Callable[[], object]) -> Any:
-        """An input callback's first part: record the raw message, deserialize it; undecodable
-        bytes are a rejected input (``malformed()`` counts it, a throttled warning): None.
-        While a stranger publishes on ``topic`` (command_publishers) nothing is taken: None."""
+    def _receive(self, topic: str, data: bytes, cls: Any, malformed: Callable[[], object],
+                 decoder: Decoder | None = None) -> Any:
+        """An input callback's first part: record the raw message, deserialize it (with
+        ``decoder``: its result, read from the bytes in place when they have the plain layout);
+        undecodable bytes are a rejected input (``malformed()`` counts it, a throttled warning):
+        None.  While a stranger publishes on ``topic`` (command_publishers) nothing is taken: None."""
         gate = self._command_gate
         if gate is not None and not gate(topic):
             return None
@@ -139,12 +142,17 @@ class TickingNode:
         if rec is not None:
             t = time.time_ns()
             rec.write_raw(topic, data, t, t)
+        if decoder is not None:
+            got = decoder.fast(data)
+            if got is not None:
+                return got
         try:
-            return deserialize_message(data, cls)
+            msg = deserialize_message(data, cls)
         except Exception:  # noqa: BLE001 - any undecodable bytes are a rejected input
             malformed()
             self.get_logger().warning(f"{topic}: undecodable message rejected", throttle_duration_sec=1.0)
             return None
+        return msg if decoder is None else decoder.from_msg(msg)
 
     def _take_inputs(self) -> None:
         """Loop thread: hand every input message that has arrived to its callback

@@ -1,7 +1,7 @@
 """The remote publisher of tests/test_security.py, run on the other "host" (network namespace):
 for up to HOLD_S seconds publishes P_ZEW on the muscle node's external_force and watches the
 graph for the node; prints what it saw as one JSON line.  Ends early once the node has applied
-its command (seen in applied_input).
+its command (seen in applied_input) and its name is in the graph.
 
 usage: python stranger.py DOMAIN NAMESPACE P_ZEW HOLD_S
 """
@@ -27,7 +27,9 @@ def main() -> int:
             if seen_s is None and f"{ns}/muscle" in probe.node.get_fully_qualified_node_names():
                 seen_s = time.monotonic() - t0
             applied = sum(1 for _t, m in probe.messages("applied_input") if m.position[0] == p_zew)
-            if applied >= 20:
+            # both: the node's name reaches the graph (ros_discovery_info) after its endpoints,
+            # so 20 applied commands can come first (seen in a full run: 40 applied, name not yet seen)
+            if applied >= 20 and seen_s is not None:
                 break
             time.sleep(0.02)
         print(json.dumps({"saw_node_after_s": seen_s, "applied_messages": applied,
