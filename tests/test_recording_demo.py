@@ -34,7 +34,8 @@ def demo(module_domain_id, tmp_path_factory):
         out = tmp_path_factory.mktemp("demo") / "demo"
         proc = subprocess.run([sys.executable, "-m", "muscle_ros", "demo", "--out", str(out), "--form", "M2_I_A1",
                                "--scenario", "complex"], capture_output=True, text=True, timeout=180, env=env)
-        overloaded = proc.returncode == 1 and "the machine could not hold the node's rate" in proc.stdout
+        overloaded = proc.returncode == 1 and ("the machine could not hold the node's rate" in proc.stdout
+                                               or "some ticks ran late" in proc.stdout)
         if not overloaded or attempt:
             return out, proc
         print(f"first demo run on an overloaded machine, once more:\n{proc.stdout}")

@@ -75,6 +75,7 @@ class DemoCheck:
     diagnostics_not_ok: int          # reports of the muscle at WARN or worse
     diagnostics_message: str         # the last such report's message
     missing_parts: int = 0
+    skipped_ticks: int = 0           # ticks the node's loop skipped (its last report)
 
     @property
     def problems(self) -> list[str]:
@@ -91,8 +92,13 @@ class DemoCheck:
         """What the user should know although the run is the scenario."""
         if not self.diagnostics_not_ok:
             return []
-        return [f"the node's diagnostics were not OK in {self.diagnostics_not_ok} of {self.diagnostics_reports} "
-                f"reports ({self.diagnostics_message}): the machine could not hold the node's rate throughout"]
+        said = (f"the node's diagnostics were not OK in {self.diagnostics_not_ok} of {self.diagnostics_reports} "
+                f"reports ({self.diagnostics_message})")
+        if self.skipped_ticks:
+            return [f"{said}: the machine could not hold the node's rate throughout ({self.skipped_ticks} ticks "
+                    "skipped)"]
+        # overruns and period jitter alone: every tick ran, stamped on its grid time, some late
+        return [f"{said}: some ticks ran late (the machine's timing jitter), none was skipped"]
 
     @property
     def ok(self) -> bool:
@@ -115,13 +121,18 @@ def _changes(ext: np.ndarray, act: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.array(sorted(idx), dtype=np.int64)
 
 
-def _diagnostics(bag: str) -> tuple[int, int, str]:
+def _diagnostics(bag: str) -> tuple[int, int, str, int]:
+    """(reports, reports at WARN or worse, the last such message, skipped ticks in the last report)."""
     reader = BagReader(bag)
     topic = find_topic(reader, "diagnostics")
     reports = [s for arr in stamp_values(reader, topic, lambda d: d["status"]).values() for s in arr
                if s["name"].endswith(": muscle")]
     bad = [s for s in reports if int(s["level"]) >= 1]
-    return len(reports), len(bad), (str(bad[-1]["message"]) if bad else "")
+    skipped = 0
+    if reports:
+        values = {kv["key"]: kv["value"] for kv in reports[-1]["values"]}
+        skipped = int(values.get("skipped_ticks", "0") or 0)
+    return len(reports), len(bad), (str(bad[-1]["message"]) if bad else ""), skipped
 
 
 def check_demo(cmp: Comparison, samples: ScenarioSamples, chain: Chain, solver: str,
@@ -193,5 +204,6 @@ def check_demo(cmp: Comparison, samples: ScenarioSamples, chain: Chain, solver: 
     slack = np.array([0.0, 0.0, (1 + STEADY_SLOPE) * EXTRAPOLATION_SEGMENTS
                       * float(np.abs(np.diff(samples.insertion_displacement)).max(initial=0.0))]) + 1e-12
     in_range = bool(np.all((ap[:, :3] >= lo - slack) & (ap[:, :3] <= hi + slack)))
-    reports, bad, msg = _diagnostics(cmp.summary.bag)
-    return DemoCheck(rate, tuple(parts), float(np.nanmax(np.abs(pk))), in_range, reports, bad, msg, missing)
+    reports, bad, msg, skipped_ticks = _diagnostics(cmp.summary.bag)
+    return DemoCheck(rate, tuple(parts), float(np.nanmax(np.abs(pk))), in_range, reports, bad, msg, missing,
+                     skipped_ticks)
