@@ -136,7 +136,11 @@ def test_a_replay_of_the_demo_bag_reproduces_its_events_and_inputs(demo, domain_
         if best is None or same.mean() > best[1].mean():
             best = (shift, same, common)
     shift, same, common = best
-    assert len(common) >= 4900
+    # every tick both nodes ran is compared: only ticks a node skipped under load (gaps in its
+    # stamps, counted in its diagnostics) are missing, and at most 10 % of them
+    span = set(range(5000))
+    lost = len(span - set(rows[0])) + len(span - {k - shift for k in rows[1]})
+    assert lost <= 500 and len(common) >= 4900 - lost, (len(common), lost)
     # a replayer that was itself starved (late by more than 2 ms) sends some samples late, which the
     # node then applies late: only then is less than 99 % (but still 95 %) identical accepted
     floor = 0.99 if stats["max_lateness_ms"] <= 2.0 else 0.95
