@@ -177,7 +177,6 @@ def test_use_sim_time_ticks_follow_clock(ros, domain_id):
     assert probe.count("/sim/applied_input") > 0, "no ticks under /clock"
     # sim time advances 0.5 s in 5 ms steps while wall time goes at ~1/2 speed
     probe.clear()
-    t_start = t
     for _ in range(100):
         t += 5_000_000
         clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
@@ -185,7 +184,11 @@ def test_use_sim_time_ticks_follow_clock(ros, domain_id):
     time.sleep(0.3)
     stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                     for _t, m in probe.messages("/sim/applied_input"))
-    assert stamps and all(t_start - 20_000_000 <= s <= t for s in stamps)
+    # on the sim clock (its epoch starts at 1000 s; wall-clock stamps would be ~1.8e18 ns), never ahead
+    # of it; ticks published before the clear may still arrive after it (a loaded node's backlog:
+    # 100 ms behind t_start seen in a full run), so no bound below t_start
+    assert stamps and all(1000 * 10**9 < s <= t for s in stamps)
+    assert stamps[-1] >= t - 20_000_000                                   # it kept up with /clock
     assert {b - a for a, b in pairwise(stamps)} == {10_000_000}   # every 100 Hz tick, no gaps
     assert len(stamps) >= 45                                             # ~0.5 s of sim time at 100 Hz
     (rc,) = ros.close()

@@ -49,3 +49,9 @@ def register(sub: Any) -> None:
     p.add_argument("--out", default=None, help="directory for the bags (default a temporary one)")
     p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
     p.set_defaults(func=_cmd_bench_ramp)
+    p = sub.add_parser("bench-report", help="measure the figures README quotes (bench-node, groups, bench-ramp; "
+                       ">= 3 runs) into docs/benchmarks.json and .md")
+    from ..tools.bench_report import add_arguments, run_args
+
+    add_arguments(p)
+    p.set_defaults(func=run_args)
