@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from muscle_ros.analysis.fit import (FitError, Jacobian, Signal, apply_values, design, fit, from_steps, parse_free,
-                                     predict, sensitivity, start_values)
+from muscle_ros.analysis.fit import (FitError, Jacobian, Signal, apply_values, central_differences, design, fit,
+                                     from_steps, parse_free, predict, sensitivity, start_values)
 from muscle_ros.analysis.fit.data import _expand
 from muscle_ros.model import Drive, Scenario, form, simulate
 from muscle_ros.resim import resimulate
@@ -38,17 +38,12 @@ def test_predict_is_the_simulator_and_the_sensitivity_jacobian_its_derivative():
     sen = sensitivity(base, params, v0, data)
     for s in Signal:
         np.testing.assert_allclose(sen.values[s], pred[s], rtol=0, atol=1e-10 * np.abs(pred[s]).max())
-    for i, v in enumerate(v0):
-        h = 1e-6 * v
-        up, dn = list(v0), list(v0)
-        up[i] += h
-        dn[i] -= h
-        pu, pd = predict(apply_values(base, params, up), data), predict(apply_values(base, params, dn), data)
-        for s in Signal:
-            fd = (pu[s] - pd[s]) / (2 * h)
-            scale = np.abs(fd).max()
+    fd = central_differences(base, params, v0, data)
+    for s in Signal:
+        for i in range(len(v0)):
+            scale = np.abs(fd[s][:, i]).max()
             assert scale > 0
-            np.testing.assert_allclose(sen.jacobian[s][:, i], fd, rtol=0, atol=1e-6 * scale)
+            np.testing.assert_allclose(sen.jacobian[s][:, i], fd[s][:, i], rtol=0, atol=1e-6 * scale)
 
 
 def test_bag_rows_expand_as_resim_replays_them():

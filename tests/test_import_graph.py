@@ -98,3 +98,58 @@ def test_the_cycle_finder_finds_a_circle():
     assert cycles({"a": {"b"}, "b": set()}) == []
     edges = import_graph()
     assert "muscle_ros.ros.managed" in edges["muscle_ros.ros.node"]          # a lazy import counts
+
+
+def _rooms_table() -> dict[str, set[str]]:
+    """docs/architecture.md's table: room -> the rooms it may import."""
+    text = (ROOT.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
+    rooms: dict[str, set[str]] = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 3 or not cells[0].startswith("`"):
+            continue
+        names = [n.strip("`/ ").removesuffix(".py") for n in cells[0].split(",")]
+        may = cells[2]
+        allowed = set() if may in {"—", "-"} else {n.strip("` ").removesuffix(".py") for n in may.split(",")}
+        for n in names:
+            rooms[n] = allowed
+    return rooms
+
+
+def _room(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def violations(graph: dict[str, set[str]], rooms: dict[str, set[str]]) -> list[str]:
+    """Imports of ``graph`` against ``rooms`` (room -> allowed rooms; "every room above": all but cli)."""
+    everything = set(rooms)
+    against = []
+    for m, targets in sorted(graph.items()):
+        src = _room(m)
+        if not src or src == "__main__":
+            continue
+        if src not in rooms:
+            against.append(f"{m}: room {src!r} is not in docs/architecture.md's table")
+            continue
+        allowed = rooms[src]
+        if "every room above" in allowed:
+            allowed = everything - {src, "cli"}
+        against += [f"{m} -> {t}" for t in sorted(targets)
+                    if _room(t) and _room(t) != src and _room(t) not in allowed]
+    return against
+
+
+def test_imports_follow_the_rooms_of_docs_architecture():
+    rooms = _rooms_table()
+    assert {"model", "recording", "ros", "tools", "cli", "signals", "resim", "analysis"} <= set(rooms), rooms
+    assert violations(import_graph(), rooms) == []
+
+
+def test_the_rooms_check_sees_an_import_against_the_table():
+    rooms = _rooms_table()
+    bad = {"muscle_ros.model.chain": {"muscle_ros.ros.core"}, "muscle_ros.ros.core": {"muscle_ros.tools.probe"},
+           "muscle_ros.cli.x": {"muscle_ros.tools.demo"}, "muscle_ros.newroom.x": set()}
+    assert violations(bad, rooms) == ["muscle_ros.model.chain -> muscle_ros.ros.core",
+                                      "muscle_ros.newroom.x: room 'newroom' is not in docs/architecture.md's table",
+                                      "muscle_ros.ros.core -> muscle_ros.tools.probe"]

@@ -18,6 +18,7 @@ import shutil
 import signal
 import subprocess
 import sys
+from typing import Any
 from pathlib import Path
 
 import pytest
@@ -75,6 +76,21 @@ def two_hosts():
         subprocess.run(["ip", "link", "del", VETH_NODE], capture_output=True)
 
 
+
+def stop_logged(node: subprocess.Popen, log: Any) -> tuple[int, str]:
+    """SIGINT a node process started with ``stdout=log`` (a file opened w+), wait for it (kill
+    after 20 s), close the log: (return code, what it wrote)."""
+    node.send_signal(signal.SIGINT)
+    try:
+        rc = node.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        node.kill()
+        rc = node.wait()
+    log.seek(0)
+    output = log.read()
+    log.close()
+    return rc, output
+
 def _env(domain: int) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")}
     env.update({"ROS_DOMAIN_ID": str(domain), "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
@@ -100,15 +116,7 @@ def test_node_and_controller_on_two_hosts(two_hosts, domain_id, tmp_path):
                               env=_env(domain_id), capture_output=True, text=True, timeout=240)
         rx = _rx_bytes(NS_CTRL, VETH_CTRL) - rx0
     finally:
-        node.send_signal(signal.SIGINT)
-        try:
-            rc = node.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            rc = node.wait()
-        log.seek(0)
-        output = log.read()
-        log.close()
+        rc, output = stop_logged(node, log)
     assert ctrl.returncode == 0, ctrl.stdout + ctrl.stderr + output
     assert rc == 0, output
     got = json.loads(ctrl.stdout.strip().splitlines()[-1])

@@ -121,7 +121,7 @@ def test_security_enabled_node_refuses_to_start_with_the_wheels(tmp_path, domain
 
 
 # -- discovery range across hosts (the veth set-up of tests/test_ros_hosts.py) -------------------
-from test_ros_hosts import NS_CTRL, NS_NODE, SUBNET, _env, two_hosts  # noqa: E402,F401
+from test_ros_hosts import NS_CTRL, NS_NODE, SUBNET, _env, stop_logged, two_hosts  # noqa: E402,F401
 
 
 def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = "") -> tuple[dict, list[float]]:
@@ -151,15 +151,7 @@ def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = ""
                                str(domain), "/h", str(P_ZEW), "15.0"],
                               env=env_ctrl, capture_output=True, text=True, timeout=240)
     finally:
-        node.send_signal(2)
-        try:
-            rc = node.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            rc = node.wait()
-        log.seek(0)
-        output = log.read()
-        log.close()
+        rc, output = stop_logged(node, log)
     assert ctrl.returncode == 0 and rc == 0, ctrl.stdout + ctrl.stderr + output
     got = json.loads(ctrl.stdout.strip().splitlines()[-1])
     r = BagReader(bag)

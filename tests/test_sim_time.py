@@ -85,16 +85,23 @@ def _wait_waiting_for_clock(probe, fqn: str, node) -> dict[str, str]:
         time.sleep(0.1)
 
 
+def _sim_node(ros, domain_id, tmp_path, ns):
+    """The input bag for ``ns``, a recording sim-time node there and a probe on its applied_input:
+    (input bag, the node's bag, node, probe)."""
+    src = _input_bag(tmp_path / "inputs", ns)
+    out = tmp_path / "node_run"
+    node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
+                                "-p", f"rate_hz:={RATE_HZ}", "-p", "use_sim_time:=true", "-p", f"record:={out}"])
+    probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name=f"{ns.strip('/')}_probe")
+    return src, out, node, probe
+
+
 @pytest.mark.parametrize("rate", [0.5, 1.0, 2.0])
 def test_replay_clock_drives_a_sim_time_node(ros, domain_id, tmp_path, rate):
     """`replay --clock --rate R`: the node ticks once per sim period (stamps on the bag's time, no tick
     skipped whatever R), applies the replayed inputs in order, and its bag re-simulates exactly."""
     ns = "/sim"
-    src = _input_bag(tmp_path / "inputs", ns)
-    out = tmp_path / "node_run"
-    node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
-                                "-p", f"rate_hz:={RATE_HZ}", "-p", "use_sim_time:=true", "-p", f"record:={out}"])
-    probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name="sim_probe")
+    src, out, node, probe = _sim_node(ros, domain_id, tmp_path, ns)
     # no /clock yet: diagnostics say so (and the node does not tick)
     last = _wait_waiting_for_clock(probe, f"{ns}/muscle", node)
     assert "waiting for /clock" in last["_message"] and last["clock"] == "waiting for /clock", last
@@ -145,11 +152,7 @@ def test_clock_jumping_back_resets_the_grid_and_is_recorded(ros, domain_id, tmp_
     """`replay --clock --loop`: at each loop /clock jumps back to the bag's start; the node logs it,
     re-anchors its grid there, and its bag holds the event on /diagnostics."""
     ns = "/simj"
-    src = _input_bag(tmp_path / "inputs", ns)
-    out = tmp_path / "node_run"
-    node = ros.node(domain_id, ["-r", f"__ns:={ns}", "-r", "__node:=muscle", "-p", "form:=M2_I_A1",
-                                "-p", f"rate_hz:={RATE_HZ}", "-p", "use_sim_time:=true", "-p", f"record:={out}"])
-    probe = ros.probe(domain_id, bases=(ns,), listen=("applied_input",), name="simj_probe")
+    src, out, node, probe = _sim_node(ros, domain_id, tmp_path, ns)
     _wait_waiting_for_clock(probe, f"{ns}/muscle", node)
     proc = _replay(domain_id, src, "--loop", "--rate", "2")
     end = time.monotonic() + 60.0

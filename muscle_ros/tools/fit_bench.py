@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.fit import Jacobian, Signal, apply_values, fit, from_steps, parse_free, predict, sensitivity
+from ..analysis.fit import Jacobian, Signal, apply_values, central_differences, fit, from_steps, parse_free, predict
+from ..analysis.fit import sensitivity
 from ..analysis.fit import start_values
 from ..model import Scenario, form, simulate
 
@@ -63,16 +64,9 @@ def run() -> dict[str, Any]:
     t0 = time.perf_counter()
     predict(base, data)
     out["simulation_pass_s"] = time.perf_counter() - t0
-    worst = 0.0
-    for i, v in enumerate(v0):
-        h = 1e-6 * v
-        up, dn = list(v0), list(v0)
-        up[i] += h
-        dn[i] -= h
-        pu, pd = predict(apply_values(base, params, up), data), predict(apply_values(base, params, dn), data)
-        for s in Signal:
-            fd = (pu[s] - pd[s]) / (2 * h)
-            worst = max(worst, float(np.max(np.abs(fd - sen.jacobian[s][:, i])) / np.max(np.abs(fd))))
+    fd = central_differences(base, params, v0, data)
+    worst = max(float(np.max(np.abs(fd[s][:, i] - sen.jacobian[s][:, i])) / np.max(np.abs(fd[s][:, i])))
+                for s in Signal for i in range(len(v0)))
     out["sensitivity_vs_central_fd_max_rel"] = worst
     return out
 

@@ -15,7 +15,7 @@ from .design import Design, DesignRow, Identifiability, design
 from .errors import FitError
 from .params import FreeParameter, Kind, apply_values, parse_free, start_values
 from .report import chain_dict, chain_yaml, plot_fit, to_json, to_text, write_chain
-from .sim import Sensitivity, predict, sensitivity
+from .sim import Sensitivity, central_differences, predict, sensitivity
 from .solve import Estimate, Fit, Jacobian, SignalFit, fit, initial_weights, whiteness
 
 __all__ = [
@@ -24,6 +24,6 @@ __all__ = [
     "FitError",
     "FreeParameter", "Kind", "apply_values", "parse_free", "start_values",
     "chain_dict", "chain_yaml", "plot_fit", "to_json", "to_text", "write_chain",
-    "Sensitivity", "predict", "sensitivity",
+    "Sensitivity", "central_differences", "predict", "sensitivity",
     "Estimate", "Fit", "Jacobian", "SignalFit", "fit", "initial_weights", "whiteness",
 ]

@@ -29,7 +29,7 @@ from ...model.lti import ContinuousModel, discretise
 from .data import FitData, Signal
 from .params import FreeParameter, apply_values
 
-__all__ = ["predict", "Sensitivity", "sensitivity"]
+__all__ = ["Sensitivity", "central_differences", "predict", "sensitivity"]
 
 Array = NDArray[np.float64]
 def predict(chain: Chain, data: FitData) -> dict[Signal, Array]:
@@ -130,3 +130,19 @@ def sensitivity(base: Chain, params: Sequence[FreeParameter], values: Sequence[f
     vals = {Signal.X0: obs[:, 0], Signal.P_KURCZ: obs[:, 1], Signal.F_ORIGIN: obs[:, 2]}
     jac = {Signal.X0: obs[:, 3::3], Signal.P_KURCZ: obs[:, 4::3], Signal.F_ORIGIN: obs[:, 5::3]}
     return Sensitivity(vals, jac)
+
+
+def central_differences(base: Chain, params: Sequence[FreeParameter], values: Sequence[float], data: FitData,
+                        rel: float = 1e-6) -> dict[Signal, NDArray[np.float64]]:
+    """d(outputs)/dθ by central differences (step ``rel`` θ_i), one column per parameter: the check
+    of ``sensitivity``'s exact derivative (tests, tools/fit_bench.py)."""
+    cols: dict[Signal, list[NDArray[np.float64]]] = {s: [] for s in Signal}
+    for i, v in enumerate(values):
+        h = rel * v
+        up, dn = list(values), list(values)
+        up[i] += h
+        dn[i] -= h
+        pu, pd = predict(apply_values(base, params, up), data), predict(apply_values(base, params, dn), data)
+        for s in Signal:
+            cols[s].append((pu[s] - pd[s]) / (2 * h))
+    return {s: np.column_stack(c) for s, c in cols.items()}
