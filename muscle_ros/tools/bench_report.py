@@ -41,20 +41,20 @@ class Figure:
 
     field: str
     unit: str
-    digits: int
+    fmt: str             # format spec of one value (".2f", ".1e")
     what: str
 
 
-_RUN = (Figure("published_percent", "%", 2, "ticks published"),
-        Figure("node_period_error_p99_ms_run", "ms", 2, "node-side p99 period error (whole run)"),
-        Figure("node_period_error_p99_ms_worst_second", "ms", 2, "node-side p99 period error (worst second)"),
-        Figure("latency_p50_periods", "periods", 2, "input-to-output latency p50"),
-        Figure("latency_p99_periods", "periods", 2, "input-to-output latency p99"))
-_NODE = (*_RUN, Figure("node_step_time_p99_us_worst_second", "µs", 0, "step time p99 (worst second)"),
-         Figure("client_period_error_p99_ms", "ms", 2, "client-side p99 period error"))
-_GROUP = (*_RUN, Figure("cpu_fraction", "% of a core", 0, "CPU of the group process"))
-_RAMP = (Figure("max_abs_error_ramp_n", "N", 2, "max |P_kurcz - ideal| over the ramp"),
-         Figure("missing_steps", "ticks", 0, "ticks missing from the recording"))
+_RUN = (Figure("published_percent", "%", ".2f", "ticks published"),
+        Figure("node_period_error_p99_ms_run", "ms", ".2f", "node-side p99 period error (whole run)"),
+        Figure("node_period_error_p99_ms_worst_second", "ms", ".2f", "node-side p99 period error (worst second)"),
+        Figure("latency_p50_periods", "periods", ".2f", "input-to-output latency p50"),
+        Figure("latency_p99_periods", "periods", ".2f", "input-to-output latency p99"))
+_NODE = (*_RUN, Figure("node_step_time_p99_us_worst_second", "µs", ".0f", "step time p99 (worst second)"),
+         Figure("client_period_error_p99_ms", "ms", ".2f", "client-side p99 period error"))
+_GROUP = (*_RUN, Figure("cpu_fraction", "% of a core", ".0f", "CPU of the group process"))
+_RAMP = (Figure("max_abs_error_ramp_n", "N", ".1e", "largest deviation of P_kurcz from the ideal ramp"),
+         Figure("missing_steps", "ticks", ".0f", "ticks missing from the recording"))
 FIGURES: dict[str, tuple[Figure, ...]] = {
     "node1": _NODE, "node4": _NODE, **{f"group{m}": _GROUP for m in GROUP_SIZES},
     "ramp_float64": _RAMP, "ramp_stamped": _RAMP}
@@ -81,14 +81,14 @@ def _values(data: dict[str, Any], key: str) -> tuple[Figure, list[float]]:
     return fig, [_scaled(fig, float(r[field])) for r in rows]
 
 
-def _fmt(v: float, digits: int) -> str:
-    return f"{v:.{digits}f}"
+def _fmt(v: float, fmt: str) -> str:
+    return format(v, fmt)
 
 
 def quote(data: dict[str, Any], key: str) -> str:
     """The text README shows for ``key``: ``lo–hi unit`` over the runs (one value if they agree)."""
     fig, vals = _values(data, key)
-    lo, hi = _fmt(min(vals), fig.digits), _fmt(max(vals), fig.digits)
+    lo, hi = _fmt(min(vals), fig.fmt), _fmt(max(vals), fig.fmt)
     return f"{lo} {fig.unit}" if lo == hi else f"{lo}–{hi} {fig.unit}"
 
 
@@ -115,8 +115,8 @@ def render(data: dict[str, Any]) -> str:
                   "| figure | min | median | max | unit |", "|---|---|---|---|---|"]
         for f in figs:
             _, vals = _values(data, f"{section}.{f.field}")
-            lines.append(f"| {f.what} | {_fmt(min(vals), f.digits)} | {_fmt(statistics.median(vals), f.digits)} | "
-                         f"{_fmt(max(vals), f.digits)} | {f.unit} |")
+            lines.append(f"| {f.what} | {_fmt(min(vals), f.fmt)} | {_fmt(statistics.median(vals), f.fmt)} | "
+                         f"{_fmt(max(vals), f.fmt)} | {f.unit} |")
         lines.append("")
     return "\n".join(lines)
 
