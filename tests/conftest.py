@@ -146,7 +146,7 @@ class RosHarness:
 
     def node(self, domain_id: int, ros_args: Iterable[str] = (), **kwargs: Any) -> Any:
         """A ``NodeProcess`` (same arguments); its output is logged to a file of this harness."""
-        from muscle_ros.tools.probe import NodeProcess
+        from muscle_ros.clients.probe import NodeProcess
 
         log = Path(kwargs.pop("log_path", None) or self.log_dir / f"node_{len(self.nodes)}.log")
         node = NodeProcess(domain_id, ros_args, log_path=str(log), **kwargs)
@@ -156,13 +156,13 @@ class RosHarness:
 
     def probe(self, domain_id: int, **kwargs: Any) -> Any:
         """A ``Probe`` (same arguments), closed at the end."""
-        from muscle_ros.tools.probe import Probe
+        from muscle_ros.clients.probe import Probe
 
         return self.closing(Probe(domain_id, **kwargs))
 
     def group_probe(self, domain_id: int, base: str, **kwargs: Any) -> Any:
         """A ``GroupProbe`` (same arguments), closed at the end."""
-        from muscle_ros.tools.group_probe import GroupProbe
+        from muscle_ros.clients.group_probe import GroupProbe
 
         return self.closing(GroupProbe(domain_id, base, **kwargs))
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from muscle_ros.tools.bench_report import FIGURES, MARKER, load, quote, render, update_readme
+from muscle_ros.bench.report import FIGURES, MARKER, load, quote, render, update_readme
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "benchmarks.json"

@@ -15,7 +15,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 def test_closed_loop_demo_records_and_plots(domain_id, tmp_path):
     from muscle_ros.recording import BagReader
     from muscle_ros.recording.cdr_decode import decode_cdr
-    from muscle_ros.tools.elbow import load_config, plot_closed_loop, run_closed_loop
+    from muscle_ros.demo.elbow import load_config, plot_closed_loop, run_closed_loop
 
     cfg = replace(load_config(), duration_s=2.0, targets=((0.0, 0.0), (0.5, 0.05)))
     bag = run_closed_loop(tmp_path, cfg, domain_id=domain_id)

@@ -3,7 +3,7 @@ and late ticks alone (every tick ran, some late) are different statements."""
 
 from __future__ import annotations
 
-from muscle_ros.tools.demo_check import DemoCheck
+from muscle_ros.demo.check import DemoCheck
 
 
 def _check(bad: int, skipped: int) -> DemoCheck:

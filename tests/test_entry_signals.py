@@ -73,7 +73,7 @@ def test_an_unusable_domain_id_is_a_clear_error(value):
                           timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert f"ROS_DOMAIN_ID='{value}' is invalid: expected an integer 0..232" in proc.stderr
-    from muscle_ros.tools.probe import Probe
+    from muscle_ros.clients.probe import Probe
 
     with pytest.raises(ValueError, match="expected an integer 0..232"):
         Probe(int(value) if value.lstrip("-").isdigit() else 999)

@@ -14,8 +14,8 @@ pytest.importorskip("rclpy")
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from muscle_ros.tools.cdr import CdrError, JointStateLayout, stamp_ns  # noqa: E402
-from muscle_ros.tools.group_bench import AppliedInputSampler, GroupFigures, format_group_spread  # noqa: E402
+from muscle_ros.bench.cdr import CdrError, JointStateLayout, stamp_ns  # noqa: E402
+from muscle_ros.bench.group import AppliedInputSampler, GroupFigures, format_group_spread  # noqa: E402
 
 
 def _joint_state(sec: int, nsec: int, frame: str, names: list[str], pos: list[float],
@@ -76,8 +76,8 @@ def test_spread_table_per_size() -> None:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_group_bench_short_run_client_counts_what_the_node_published(domain_id) -> None:
-    from muscle_ros.tools.bench import BenchConfig
-    from muscle_ros.tools.group_bench import format_group_table, run_group_bench
+    from muscle_ros.bench.nodes import BenchConfig
+    from muscle_ros.bench.group import format_group_table, run_group_bench
 
     cfg = BenchConfig(duration_s=1.5, input_rate_hz=200.0, domain_id=domain_id)
     figs = run_group_bench(cfg, [4], log=io.StringIO(), runs=2)
@@ -93,7 +93,7 @@ def test_group_bench_short_run_client_counts_what_the_node_published(domain_id) 
 
 
 def test_tick_phases_times_every_phase_of_a_small_group() -> None:
-    from muscle_ros.tools.tick_phases import phase_costs
+    from muscle_ros.bench.tick_phases import phase_costs
 
     r = phase_costs(5, ticks=20, runs=2)
     assert r["muscles"] == 5 and r["points"] > 5

@@ -142,14 +142,15 @@ def violations(graph: dict[str, set[str]], rooms: dict[str, set[str]]) -> list[s
 
 def test_imports_follow_the_rooms_of_docs_architecture():
     rooms = _rooms_table()
-    assert {"model", "recording", "ros", "tools", "cli", "signals", "resim", "analysis"} <= set(rooms), rooms
+    want = {"model", "recording", "ros", "clients", "demo", "bench", "cli", "signals", "resim", "analysis"}
+    assert want <= set(rooms), rooms
     assert violations(import_graph(), rooms) == []
 
 
 def test_the_rooms_check_sees_an_import_against_the_table():
     rooms = _rooms_table()
-    bad = {"muscle_ros.model.chain": {"muscle_ros.ros.core"}, "muscle_ros.ros.core": {"muscle_ros.tools.probe"},
-           "muscle_ros.cli.x": {"muscle_ros.tools.demo"}, "muscle_ros.newroom.x": set()}
+    bad = {"muscle_ros.model.chain": {"muscle_ros.ros.core"}, "muscle_ros.ros.core": {"muscle_ros.clients.probe"},
+           "muscle_ros.cli.x": {"muscle_ros.demo.scenario_run"}, "muscle_ros.newroom.x": set()}
     assert violations(bad, rooms) == ["muscle_ros.model.chain -> muscle_ros.ros.core",
                                       "muscle_ros.newroom.x: room 'newroom' is not in docs/architecture.md's table",
-                                      "muscle_ros.ros.core -> muscle_ros.tools.probe"]
+                                      "muscle_ros.ros.core -> muscle_ros.clients.probe"]

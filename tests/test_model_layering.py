@@ -6,7 +6,7 @@ import sys
 import pytest
 
 
-@pytest.mark.parametrize("module", ["muscle_ros.model", "muscle_ros.model.ide", "muscle_ros.tools.model_bench",
+@pytest.mark.parametrize("module", ["muscle_ros.model", "muscle_ros.model.ide", "muscle_ros.bench.model",
                                     "muscle_ros.plots", "muscle_ros.cli.model_cmds", "muscle_ros.analysis",
                                     "muscle_ros.cli.analysis_cmds", "muscle_ros.resim", "muscle_ros.analysis.fit",
                                     "muscle_ros.cli.fit_cmds", "muscle_ros.signals"])
@@ -18,9 +18,12 @@ def test_no_rclpy(module: str) -> None:
     assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
 
 
-def test_the_product_never_imports_the_tools() -> None:
-    """tools/ (benchmarks, probes, demo controllers) may import the product; model/, recording/,
-    resim/ and ros/ never import tools/ (relative or absolute, at any depth)."""
+OUTSIDE = ("demo", "bench", "clients")
+
+
+def test_the_product_never_imports_the_demo_bench_or_clients() -> None:
+    """demo/, bench/ and clients/ (probes, process harness) may import the product; model/, recording/,
+    resim/ and ros/ never import them (relative or absolute, at any depth)."""
     import ast
     from pathlib import Path
 
@@ -33,10 +36,10 @@ def test_the_product_never_imports_the_tools() -> None:
             for node in ast.walk(ast.parse(path.read_text(), str(path))):
                 if isinstance(node, ast.ImportFrom):
                     mod = "." * node.level + (node.module or "")
-                    relative = node.level >= 2 and mod.lstrip(".").split(".")[0] == "tools"
-                    if relative or mod.startswith("muscle_ros.tools"):
+                    relative = node.level >= 2 and mod.lstrip(".").split(".")[0] in OUTSIDE
+                    if relative or mod.split(".")[:2] in ([["muscle_ros", o] for o in OUTSIDE]):
                         offenders.append(f"{layer}/{path.name}:{node.lineno} {mod}")
                 elif isinstance(node, ast.Import):
                     offenders += [f"{layer}/{path.name}:{node.lineno} {a.name}" for a in node.names
-                                  if a.name.startswith("muscle_ros.tools")]
+                                  if a.name.split(".")[:2] in [["muscle_ros", o] for o in OUTSIDE]]
     assert offenders == []

@@ -52,7 +52,7 @@ def _wait(cond, timeout: float, what: str) -> None:
 
 def test_stranger_on_a_command_topic_is_refused_reported_and_recorded(ros, tmp_path):
     from muscle_ros.recording import BagReader
-    from muscle_ros.tools.probe import Probe
+    from muscle_ros.clients.probe import Probe
     from rcl_interfaces.msg import Log
 
     domain = ros.domain()
@@ -137,7 +137,7 @@ def test_without_command_publishers_anyone_commands(ros):
 def test_group_node_refuses_a_stranger_on_its_array_and_per_muscle_topics(ros, tmp_path):
     """The group node: /intruder on muscles/external_force and on a/external_force (per-muscle
     topics) — neither is applied, the group status names both at ERROR, /bar_ctl is followed again."""
-    from muscle_ros.tools.group_probe import GroupProbe
+    from muscle_ros.clients.group_probe import GroupProbe
 
     domain = ros.domain()
     ros.node(domain, ["-r", "__ns:=/g", "-r", "__node:=muscles", "-p", "muscles:=[a,b]",
@@ -210,7 +210,7 @@ def test_joint_space_node_refuses_a_stranger_on_joint_states(ros):
     from sensor_msgs.msg import JointState
 
     from muscle_ros.model.joints import JointMuscle, MomentArm
-    from muscle_ros.tools.probe import WRITER_QOS, Probe
+    from muscle_ros.clients.probe import WRITER_QOS, Probe
 
     domain = ros.domain()
     ros.node(domain, ["-r", "__node:=muscle", "-p", "joint:=elbow", "-p", "moment_arm:=0.02",

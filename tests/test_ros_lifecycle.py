@@ -18,7 +18,7 @@ pytest.importorskip("rosbags")
 
 from muscle_ros.model import form  # noqa: E402
 from ros_support import hold
-from muscle_ros.tools.probe import NodeProcess, Probe  # noqa: E402
+from muscle_ros.clients.probe import NodeProcess, Probe  # noqa: E402
 
 pytestmark = [pytest.mark.ros]
 

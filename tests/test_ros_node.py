@@ -12,7 +12,7 @@ pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, make_stepper
 from ros_support import hold
-from muscle_ros.tools.probe import Probe
+from muscle_ros.clients.probe import Probe
 
 pytestmark = [pytest.mark.ros]
 

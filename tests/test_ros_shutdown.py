@@ -14,7 +14,7 @@ import yaml
 pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
-from muscle_ros.tools.probe import NodeProcess
+from muscle_ros.clients.probe import NodeProcess
 
 pytestmark = [pytest.mark.ros]
 

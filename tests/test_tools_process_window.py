@@ -1,5 +1,5 @@
-"""tools.process.NodeProcess (log appending, the kill after a refused SIGINT) and the measurement
-window the node benchmarks share (tools.window): what they do, not how fast."""
+"""clients.process.NodeProcess (log appending, the kill after a refused SIGINT) and the measurement
+window the node benchmarks share (bench.window): what they do, not how fast."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import signal
 import numpy as np
 import pytest
 
-from muscle_ros.tools.process import NodeProcess
-from muscle_ros.tools.window import first_seen, percentile, stream_window
+from muscle_ros.clients.process import NodeProcess
+from muscle_ros.bench.window import first_seen, percentile, stream_window
 
 
 def test_node_process_appends_to_its_log_and_reports_its_own_output(tmp_path) -> None:

@@ -1,4 +1,4 @@
-"""The tools' one adapter to rclpy's private wait set binding: it takes real messages with the
+"""The clients' one adapter to rclpy's private wait set binding: it takes real messages with the
 installed rclpy, and refuses (Probe: falls back to the executor) on a release it was not written against."""
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64
 
 from muscle_ros.ros.polled import PolledGroup
-from muscle_ros.tools import rclpy_private
-from muscle_ros.tools.probe import READER_QOS, WRITER_QOS, Probe
+from muscle_ros.clients import rclpy_private
+from muscle_ros.clients.probe import READER_QOS, WRITER_QOS, Probe
 
 pytestmark = [pytest.mark.ros]
 

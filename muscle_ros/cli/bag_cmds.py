@@ -215,7 +215,7 @@ def register(sub: Any) -> None:
     p.add_argument("--duration", type=float, default=None, help="closed loop: seconds (default from the config)")
     p.add_argument("--emg", action="store_true",
                    help="instead: a synthetic, seeded EMG burst pattern drives an isometric muscle through its "
-                        "EMG envelope and activation dynamics (muscle_ros/tools/emg_demo.py)")
+                        "EMG envelope and activation dynamics (muscle_ros/demo/emg_run.py)")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -225,7 +225,7 @@ def _cmd_closed_loop(ns: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from ..tools.elbow import load_config, plot_closed_loop, run_closed_loop
+    from ..demo.elbow import load_config, plot_closed_loop, run_closed_loop
 
     out = Path(ns.out or f"muscle_ros_closed_loop_{time.strftime('%Y%m%d_%H%M%S')}")
     if (out / "bag").exists():
@@ -250,7 +250,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
     if ns.closed_loop:
         return _cmd_closed_loop(ns)
     if ns.emg:
-        from ..tools.emg_demo import emg_demo_command
+        from ..demo.emg_run import emg_demo_command
 
         return 2 if _domain_refused() else emg_demo_command(ns.out, ns.form, ns.rate, StopRequest(),
                                                             tuple(getattr(ns, "ros_args", ())))
@@ -260,8 +260,8 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
     from ..recording.node_record import json_value
     from ..resim.bag import load_comparison
     from ..resim.plots import plot_bag_comparison
-    from ..tools.demo import DEMO_NAMESPACE, DEMO_NODE, DemoConfig, run_demo
-    from ..tools.demo_check import check_demo
+    from ..demo.scenario_run import DEMO_NAMESPACE, DEMO_NODE, DemoConfig, run_demo
+    from ..demo.check import check_demo
 
     out = Path(ns.out or f"muscle_ros_demo_{time.strftime('%Y%m%d_%H%M%S')}")
     bag = out / "bag"

@@ -294,7 +294,7 @@ def _group_text(summary: dict[str, Any]) -> str:
 
 
 def cmd_bench(ns: argparse.Namespace) -> int:
-    from ..tools.model_bench import run_benchmark
+    from ..bench.model import run_benchmark
 
     result = run_benchmark(quick=ns.quick)
     if ns.json:

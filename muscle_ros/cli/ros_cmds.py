@@ -41,7 +41,7 @@ def _cmd_launch(ns: argparse.Namespace) -> int:
 
 
 def _cmd_bench(ns: argparse.Namespace) -> int:
-    from ..tools.bench import BenchConfig, figures_json, format_figures, measure, run_bench
+    from ..bench.nodes import BenchConfig, figures_json, format_figures, measure, run_bench
     from ..ros.params import GcMode, LoopKind, RtAuto
 
     def prio(v: str) -> "int | RtAuto":
@@ -49,7 +49,7 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
     if ns.group:
-        from ..tools.group_bench import format_group_spread, format_group_table, group_figures_json, run_group_bench
+        from ..bench.group import format_group_spread, format_group_table, group_figures_json, run_group_bench
 
         cfg = BenchConfig(duration_s=ns.duration, rate_hz=ns.rate, loop=loops[0], gc_mode=GcMode(ns.gc),
                           realtime_priority=prio(ns.rt_priority), client_rt_priority=prio(ns.client_rt_priority),
@@ -103,7 +103,7 @@ def _runs_arg(v: str) -> int:
 
 
 def _cmd_soak(ns: argparse.Namespace) -> int:
-    from ..tools.soak import SoakConfig, format_soak, run_soak, write_json
+    from ..bench.soak import SoakConfig, format_soak, run_soak, write_json
 
     try:
         cfg = SoakConfig(duration_s=ns.duration, warmup_s=ns.warmup, sample_s=ns.sample, form=ns.form,

@@ -12,7 +12,7 @@ __all__ = ["register"]
 
 
 def _cmd_bench_ramp(ns: argparse.Namespace) -> int:
-    from ..tools.ramp import RampConfig, format_result, result_dict, run_ramp
+    from ..bench.ramp import RampConfig, format_result, result_dict, run_ramp
 
     results = []
     domain = ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
@@ -51,7 +51,7 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_cmd_bench_ramp)
     p = sub.add_parser("bench-report", help="measure the figures README quotes (bench-node, groups, bench-ramp; "
                        ">= 3 runs) into docs/benchmarks.json and .md")
-    from ..tools.bench_report import add_arguments, run_args
+    from ..bench.report import add_arguments, run_args
 
     add_arguments(p)
     p.set_defaults(func=run_args)

@@ -11,7 +11,7 @@ from itertools import pairwise
 import sys
 import time
 
-from muscle_ros.tools.probe import Probe
+from muscle_ros.clients.probe import Probe
 
 
 def main() -> int:

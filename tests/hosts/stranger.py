@@ -12,7 +12,7 @@ import json
 import sys
 import time
 
-from muscle_ros.tools.probe import Probe
+from muscle_ros.clients.probe import Probe
 
 
 def main() -> int:

@@ -135,7 +135,7 @@ def sensitivity(base: Chain, params: Sequence[FreeParameter], values: Sequence[f
 def central_differences(base: Chain, params: Sequence[FreeParameter], values: Sequence[float], data: FitData,
                         rel: float = 1e-6) -> dict[Signal, NDArray[np.float64]]:
     """d(outputs)/dθ by central differences (step ``rel`` θ_i), one column per parameter: the check
-    of ``sensitivity``'s exact derivative (tests, tools/fit_bench.py)."""
+    of ``sensitivity``'s exact derivative (tests, bench/fit.py)."""
     cols: dict[Signal, list[NDArray[np.float64]]] = {s: [] for s in Signal}
     for i, v in enumerate(values):
         h = rel * v

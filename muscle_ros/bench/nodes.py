@@ -28,8 +28,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..ros.params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
-from .process import NodeProcess
-from .rt import fifo
+from ..clients.process import NodeProcess
+from ..clients.rt import fifo
 from .window import first_seen, percentile, stream_window
 
 __all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
@@ -168,7 +168,7 @@ def _measure_in_children(cfg: BenchConfig, nodes: Sequence[tuple[str, str]], tmp
 
 def measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]]) -> list[NodeFigures]:
     """Stream unique activations to already running ``nodes`` (fqn, topic base) and analyse."""
-    from .probe import Probe
+    from ..clients.probe import Probe
 
     n_listen = cfg.listen or len(nodes)
     with client_rt(cfg) as prio:

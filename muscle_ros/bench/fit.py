@@ -1,6 +1,6 @@
 """How long one calibration takes, and the sensitivity Jacobian against finite differences.
 
-``python -m muscle_ros.tools.fit_bench`` fits max_internal_force, stiffness and damping_factor of
+``python -m muscle_ros.bench.fit`` fits max_internal_force, stiffness and damping_factor of
 M1_I_A1 to 10 s of 1 kHz synthetic data (force drive then displacement drive, noisy x0, p_kurcz
 and f_origin) with each Jacobian and prints the wall time, evaluations, estimates and the largest
 difference of the two Jacobians at the start (figures in docs/calibration.md).

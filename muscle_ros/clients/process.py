@@ -1,4 +1,4 @@
-"""A node (or launch) subprocess that measuring tools and tests start and always end."""
+"""A node (or launch) subprocess that the demo, the benchmarks and the tests start and always end."""
 
 from __future__ import annotations
 

@@ -135,7 +135,7 @@ def ivp_comparison(name: str = "M1_I_A1", scenario: str = "eccentric_concentric"
 
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
-    from .batch_bench import batch_costs, batched_seconds_per_form, history_cost, offline_compare
+    from .batch import batch_costs, batched_seconds_per_form, history_cost, offline_compare
 
     runs = (IVP_RUNS[0], *IVP_RUNS[3:5]) if quick else IVP_RUNS
     ivp = ivp_comparison(runs=runs)

@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from ..signals.emg_synth import EmgBursts
-from .demo import DemoDir, demo_domain, node_exit_ok
-from .process import NodeProcess
-from .probe import Probe
+from .scenario_run import DemoDir, demo_domain, node_exit_ok
+from ..clients.process import NodeProcess
+from ..clients.probe import Probe
 
 __all__ = ["EMG_NAMESPACE", "EmgDemoConfig", "EmgDemoRun", "emg_demo_command", "plot_emg_run", "run_emg_demo"]
 

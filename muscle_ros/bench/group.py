@@ -14,7 +14,7 @@ activations whose first entry is unique per message, listens to
 - latency: from sending an input to receiving the first applied_input that used it, in periods;
 - whether the client kept up: the client never converts a message (at 700 muscles an
   applied_input is ~100 kB): its receive thread reads the stamp, muscle 0's activation and
-  its step index from the CDR bytes (``tools.cdr``) and drops the bytes.  The node skips no
+  its step index from the CDR bytes (``bench.cdr``) and drops the bytes.  The node skips no
   step without skipping its tick, so the step indices say how many messages the node
   published between the first and the last received (``node_published``) against how many
   arrived (``client_received``); nothing lost, with the receive lag (arrival - stamp) below
@@ -41,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from .bench import BenchConfig, _prio_yaml, client_rt
+from .nodes import BenchConfig, _prio_yaml, client_rt
 from .cdr import CdrError, JointStateLayout, stamp_ns
-from .process import NodeProcess
+from ..clients.process import NodeProcess
 from .window import first_seen, percentile, stream_window
 
 __all__ = [
@@ -172,7 +172,7 @@ def _client_cpu() -> float:
 
 def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
              all_inputs: bool = False) -> GroupFigures:
-    from .group_probe import GroupProbe
+    from ..clients.group_probe import GroupProbe
 
     sampler = AppliedInputSampler()
     probe = GroupProbe(cfg.domain_id, "/bench", listen=(), name="group_bench", samplers={"applied_input": sampler})

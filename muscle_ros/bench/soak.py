@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .process import NodeProcess
+from ..clients.process import NodeProcess
 
 __all__ = ["SoakConfig", "SoakResult", "run_soak", "rss_kb", "slope_mb_per_h", "format_soak"]
 
@@ -113,7 +113,7 @@ def _node_args(cfg: SoakConfig, bag: Path | None) -> list[str]:
 
 def run_soak(cfg: SoakConfig, progress: Callable[[str], None] | None = None) -> SoakResult:
     """Start the node, drive it for ``cfg.duration_s`` (after its start-up), sample its RSS."""
-    from .probe import Probe
+    from ..clients.probe import Probe
 
     say = progress or (lambda s: None)
     tmp = Path(tempfile.mkdtemp(prefix="muscle_soak_"))

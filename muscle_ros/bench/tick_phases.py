@@ -1,11 +1,11 @@
 """CPU cost of each phase of the group node's tick, measured on a copy of the tick
 (``MuscleGroupNode._tick`` and its input callback) outside ROS, for docs/performance.md.
 
-``python -m muscle_ros.tools.tick_phases 100 700``: per size, the group of ``bench-node
+``python -m muscle_ros.bench.tick_phases 100 700``: per size, the group of ``bench-node
 --group`` (forms cycling over the 54, every 4th IDE, every 3rd displaced), one tick =
 
 - inputs: per array input (external_force, activation, insertion_displacement) one message as
-  the node gets it from DDS: ``deserialize_message`` to Float64MultiArray, then
+  the node gets it from DDS: its ``data`` read from the CDR bytes (``ros.fast_cdr``), then
   ``GroupCore.offer`` (validation, held values, the input_delay buffer); the DDS take itself is
   not in it (see the profile);
 - step: ``GroupCore.step`` (inputs at the tick, limits, ``BatchStepper.step``, finiteness);
@@ -54,11 +54,12 @@ def _raw(m: int) -> dict[str, Any]:
 def phase_costs(m: int, ticks: int = 400, runs: int = 5, record: bool = True) -> dict[str, Any]:
     """µs per tick of each phase for a group of ``m`` muscles (best / median of ``runs``);
     ``record``: False leaves the recording phase out (the node's default, no ``record``)."""
-    from rclpy.serialization import deserialize_message, serialize_message
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
     from ..recording import BagWriter
+    from ..ros.fast_cdr import multiarray_data
     from ..ros.core import Channel
     from ..ros.group_core import APPLIED_NAMES, GroupCore
     from ..ros.group_params import build_chains, parse_group
@@ -106,11 +107,11 @@ def phase_costs(m: int, ticks: int = 400, runs: int = 5, record: bool = True) ->
         """The node's tick (its input callbacks first), each phase timed."""
         pt = time.thread_time
         t0 = pt()
-        got = [(ch, deserialize_message(data, Float64MultiArray)) for ch, data in inputs]
+        got = [(ch, multiarray_data(data)) for ch, data in inputs]       # the node's decoder (fast_cdr)
         t1 = pt()
         now = time.monotonic_ns()
-        for ch, msg in got:
-            core.offer(ch, np.frombuffer(msg.data, dtype=np.float64), now, clock[0] - 500_000)
+        for ch, values in got:
+            core.offer(ch, values, now, clock[0] - 500_000)
         t2 = pt()
         clock[0] += 1_000_000
         core.step(clock[0])
@@ -141,8 +142,10 @@ def phase_costs(m: int, ticks: int = 400, runs: int = 5, record: bool = True) ->
             for _ in range(ticks):
                 tick(acc)
             writer[0].close()                 # the writer thread's compression and writing, all of it
-            # the other threads' CPU time over the run (the bag writer's) counts to recording
-            acc[-1] += (time.process_time() - p0) - (time.thread_time() - th0) + 0.0
+            # the other threads' CPU time over the run (the bag writer's) counts to recording (not
+            # recording: none, whatever else this process runs beside it)
+            if record:
+                acc[-1] += (time.process_time() - p0) - (time.thread_time() - th0)
             writer[0] = new_writer()
             for k, name in enumerate(names_):
                 per[name].append(acc[k] / ticks * 1e6)

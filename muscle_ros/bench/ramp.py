@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from .process import NodeProcess
+from ..clients.process import NodeProcess
 
-from .rt import fifo
+from ..clients.rt import fifo
 
 __all__ = ["RampConfig", "RampResult", "analyse_bag", "format_result", "run_ramp"]
 
@@ -100,7 +100,7 @@ def _stream(cfg: RampConfig) -> tuple[int, float]:
 
 
 def _stream_lifted(cfg: RampConfig) -> tuple[int, float]:
-    from .probe import Probe
+    from ..clients.probe import Probe
 
     _set_slack()
     probe = Probe(cfg.domain_id, bases=(_NS,), listen=(), diagnostics=False, name="ramp_controller",

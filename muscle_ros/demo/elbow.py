@@ -31,7 +31,7 @@ from .. import CONFIG_DIR
 from ..model.plant import ElbowPlant, PlantState
 from ..ros.timing import Scheduler
 
-from .rt import fifo
+from ..clients.rt import fifo
 
 __all__ = ["CONFIG_FILE", "ClosedLoopConfig", "load_config", "plot_closed_loop", "run_closed_loop"]
 
@@ -107,7 +107,7 @@ def run_closed_loop(out: Path, cfg: ClosedLoopConfig | None = None, domain_id: i
     from std_msgs.msg import Float64, Float64MultiArray
 
     from ..recording import BagWriter, serialize_cdr
-    from ..tools.group_probe import GroupProbe
+    from ..clients.group_probe import GroupProbe
 
     cfg = cfg or load_config()
     out.mkdir(parents=True, exist_ok=True)

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..model import Drive, ScenarioSamples
-from .process import NodeProcess
-from .probe import Probe
+from ..clients.process import NodeProcess
+from ..clients.probe import Probe
 
 __all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoDir", "DemoRun", "demo_domain", "drive_scenario",
            "node_exit_ok", "run_demo"]

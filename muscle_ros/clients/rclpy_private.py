@@ -1,4 +1,4 @@
-"""The one place the tools use rclpy's private C binding: a thread that takes serialized
+"""The one place the clients use rclpy's private C binding: a thread that takes serialized
 messages from a few subscriptions on a wait set of just them.
 
 Why: an rclpy executor rebuilds its wait set in Python for every message it delivers,
@@ -72,7 +72,7 @@ def check_supported(version: str | None = None) -> str:
     found = rclpy_version() if version is None else version
     m = re.match(r"(\d+)\.(\d+)", found)
     if m is None or (int(m.group(1)), int(m.group(2))) not in SUPPORTED:
-        raise UnsupportedRclpy(f"rclpy {found} is not supported by muscle_ros.tools.rclpy_private (it uses "
+        raise UnsupportedRclpy(f"rclpy {found} is not supported by muscle_ros.clients.rclpy_private (it uses "
                                f"rclpy's private wait set binding); supported: {_supported_text()}")
     return found
 
