@@ -26,7 +26,7 @@ import numpy as np
 
 from ..clients.process import NodeProcess
 
-from ..clients.rt import fifo
+from ..clients.rt import fifo, fine_timer_slack
 
 __all__ = ["RampConfig", "RampResult", "analyse_bag", "format_result", "run_ramp"]
 
@@ -69,15 +69,6 @@ class RampResult:
     bag: str
 
 
-def _set_slack() -> None:
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(29, ctypes.c_ulong(1), 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-
 def run_ramp(cfg: RampConfig, out_dir: Path | None = None, log: Any = sys.stderr) -> RampResult:
     """Start the node, stream the ramp from this process, stop the node, analyse its bag."""
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="muscle_ramp_"))
@@ -102,7 +93,7 @@ def _stream(cfg: RampConfig) -> tuple[int, float]:
 def _stream_lifted(cfg: RampConfig) -> tuple[int, float]:
     from ..clients.probe import Probe
 
-    _set_slack()
+    fine_timer_slack()
     probe = Probe(cfg.domain_id, bases=(_NS,), listen=(), diagnostics=False, name="ramp_controller",
                   fast_receive=False)
     try:

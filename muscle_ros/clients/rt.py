@@ -8,7 +8,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["CLIENT_RT_PRIORITY", "fifo"]
+__all__ = ["CLIENT_RT_PRIORITY", "fifo", "fine_timer_slack"]
 
 CLIENT_RT_PRIORITY = 10
 
@@ -33,3 +33,14 @@ def fifo(priority: int = CLIENT_RT_PRIORITY) -> Iterator[bool]:
                 os.sched_setscheduler(0, policy, param)
             except OSError:
                 pass
+
+
+def fine_timer_slack() -> None:
+    """This thread's timer slack to 1 ns (prctl PR_SET_TIMERSLACK; the default 50 us is added to
+    every sleep), where the kernel allows it."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(29, ctypes.c_ulong(1), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass

@@ -14,6 +14,7 @@ from pathlib import Path
 from ..model import Drive, ScenarioSamples
 from ..clients.process import NodeProcess
 from ..clients.probe import Probe
+from ..clients.rt import fifo, fine_timer_slack
 
 __all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoDir", "DemoRun", "demo_domain", "drive_scenario",
            "node_exit_ok", "run_demo"]
@@ -84,13 +85,18 @@ def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool]
     skipped: list[tuple[int, int]] = []
     late_ends: list[int] = []
     try:
-        probe = Probe(demo_domain(), bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
-                      name="muscle_demo_controller", ros_args=ros_args)
-        try:
-            sent = drive_scenario(probe, samples, cfg.rate_hz, stop, skipped=skipped, late_ends=late_ends)
-            time.sleep(0.1)
-        finally:
-            probe.close()
+        # the controller at SCHED_FIFO below the node (where permitted) with a fine timer slack, as a
+        # real-time controller runs: its 1 ms sleeps then overshoot far less (its probe's threads,
+        # started inside, inherit the priority); the scheduling is restored afterwards
+        with fifo():
+            fine_timer_slack()
+            probe = Probe(demo_domain(), bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
+                          name="muscle_demo_controller", ros_args=ros_args)
+            try:
+                sent = drive_scenario(probe, samples, cfg.rate_hz, stop, skipped=skipped, late_ends=late_ends)
+                time.sleep(0.1)
+            finally:
+                probe.close()
     except (RuntimeError, TimeoutError) as exc:
         error, sent = str(exc), -1
     finally:
