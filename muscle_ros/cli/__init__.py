@@ -1,30 +1,42 @@
 """The ``muscle-ros`` command: a thin layer of typed functions returning exit codes.
 
-Each command module registers its sub-commands with ``register(subparsers)``
-and sets ``func`` (a callable taking the parsed namespace, returning int).
+One command module per kind of task (``TASKS``: the model, the study and calibration, nodes,
+bags, demos, benchmarks); each registers its sub-commands with ``register(subparsers)`` and
+sets ``func`` (a callable taking the parsed namespace, returning int).  The modules import
+their heavy dependencies (rclpy, matplotlib) inside the commands.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
-__all__ = ["main", "build_parser"]
+from . import analysis_cmds, bag_cmds, bench_cmds, demo_cmds, fit_cmds, model_cmds, nodes_cmds
 
-# Command modules, in help order.  Each has register(subparsers) -> None.
-_MODULES = ("model_cmds", "analysis_cmds", "fit_cmds", "ros_cmds", "bag_cmds", "tools_cmds")
+__all__ = ["TASKS", "main", "build_parser"]
+
+# The command modules by kind of task, in help order; each has register(subparsers) -> None.
+TASKS: tuple[tuple[str, Any], ...] = (
+    ("the model", model_cmds), ("the study and calibration", analysis_cmds), ("", fit_cmds),
+    ("nodes", nodes_cmds), ("bags", bag_cmds), ("demos", demo_cmds), ("benchmarks", bench_cmds))
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="muscle-ros",
+        prog="muscle-ros", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Multi-part fusiform muscle models (DES/IDE) as ROS 2 nodes, with MCAP recording.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    import importlib
-
-    for name in _MODULES:
-        importlib.import_module(f"{__name__}.{name}").register(sub)
+    groups: list[tuple[str, list[str]]] = []
+    for title, module in TASKS:
+        before = set(sub.choices)
+        module.register(sub)
+        names = [n for n in sub.choices if n not in before]
+        if title or not groups:
+            groups.append((title, names))
+        else:
+            groups[-1][1].extend(names)
+    parser.epilog = "commands by task:\n" + "\n".join(f"  {t + ':':<28}{', '.join(n)}" for t, n in groups)
     return parser
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from ..model import ConfigError, Scenario, Solver, form_names, load_chain, simulate
 from ..model.errors import ModelError
 
-__all__ = ["register", "cmd_forms", "cmd_info", "cmd_simulate", "cmd_compare", "cmd_bench"]
+__all__ = ["register", "cmd_forms", "cmd_info", "cmd_simulate", "cmd_compare"]
 
 
 def _fail(exc: Exception) -> int:
@@ -293,52 +293,6 @@ def _group_text(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def cmd_bench(ns: argparse.Namespace) -> int:
-    from ..bench.model import run_benchmark
-
-    result = run_benchmark(quick=ns.quick)
-    if ns.json:
-        print(json.dumps(result, indent=2))
-        return 0
-    print("Step cost (best of 5, GC paused), CPU µs per step:")
-    print(f"  {'form':<9} {'n':>2} {'solver':<6} {'drive':<13} {'states':>6} {'µs/step':>8}"
-          f" {'model-only muscles/core @1kHz':>30}")
-    for r in result["step_costs"]:
-        print(f"  {r['form']:<9} {r['n_points']:>2} {r['solver']:<6} {r['drive']:<13} {r['states']:>6}"
-              f" {r['us_per_step']:>8.2f} {1000.0 / r['us_per_step']:>30.0f}")
-    ivp = result["ivp"]
-    ex = ivp["exact"]
-    print(f"\n{ivp['form']}, scenario {ivp['scenario']} ({ivp['samples']} samples at {ivp['rate_hz']:g} Hz):")
-    print(f"  exact stepper: {ex['seconds'] * 1e3:.2f} ms (+ {ex['setup_seconds'] * 1e3:.1f} ms discretisation),"
-          f" max rel error {ex['max_rel_error']:.1e} against a 30-digit reference")
-    for r in ivp["solve_ivp"]:
-        print(f"  solve_ivp {r['method']:<6} rtol={r['rtol']:.0e}: {r['seconds']:8.3f} s = "
-              f"{r['ratio_to_exact']:8.0f}x the exact stepper, max rel error {r['max_rel_error']:.1e}"
-              f" ({r['nfev']} evaluations)")
-    bt = ivp["batched"]
-    print(f"  batched exact stepper, all {bt['forms']} forms at once: {bt['seconds_per_form'] * 1e3:.3f} ms per form"
-          f" ({bt['seconds_per_form_with_setup'] * 1e3:.3f} ms with discretisation); solve_ivp per form is "
-          + ", ".join(f"{r['method']} rtol={r['rtol']:.0e} {r['ratio_to_batched']:.0f}x" for r in ivp["solve_ivp"]))
-    print("\nBatched stepping (forms cycling over the 54, DES/IDE alternating, every 3rd muscle displaced),"
-          " µs per muscle-step, best / median / worst of the runs:")
-    for r in result["batch"]:
-        st = r["step"]
-        line = (f"  {r['muscles']:>4} muscles ({r['shape_groups']} map shapes): step {st['best']:.3f} / "
-                f"{st['median']:.3f} / {st['worst']:.3f}")
-        for name, p in r.get("product_only", {}).items():
-            line += f"; product only, {name} {p['best']:.3f}"
-        print(line)
-    oc = result["offline_compare"]
-    print(f"\ncompare all ({oc['forms']} forms x DES/IDE = {oc['muscles']} muscles, "
-          f"{oc['samples']} samples, one batch):"
-          f" {oc['seconds']:.3f} s (set-up {oc['setup_seconds']:.3f} s, stepping {oc['simulate_seconds']:.3f} s)")
-    hc = result["history"]
-    print(f"offline vs online, {hc['muscles']} muscles through {hc['scenario']} ({hc['samples']} samples),"
-          f" CPU µs per muscle-step, best of the runs: one step per tick (the node) {hc['step_per_tick_us']:.3f},"
-          f" run with history {hc['run_history_us']:.3f}, simulate_many {hc['simulate_many_us']:.3f}")
-    return 0
-
-
 def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     p = sub.add_parser("forms", help="list the 54 named forms")
     p.set_defaults(func=cmd_forms)
@@ -373,8 +327,3 @@ def register(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None
     p.add_argument("--json", action="store_true")
     p.add_argument("--plot", help="write a PNG plot")
     p.set_defaults(func=cmd_compare)
-
-    p = sub.add_parser("bench", help="step cost per solver/model and exact stepper vs solve_ivp")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quick", action="store_true", help="fewer steps, LSODA only (a smoke run)")
-    p.set_defaults(func=cmd_bench)

@@ -1,46 +1,66 @@
-"""Sub-commands ``node``, ``launch`` and ``bench-node`` (thin: parse, call, exit code)."""
+"""Benchmarks: ``bench`` (the model's step cost), ``bench-node`` (nodes over DDS), ``bench-ramp``,
+``soak`` and ``bench-report`` (the figures README quotes) (thin: parse, call, exit code)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import shlex
 import sys
 from typing import Any
+
+from ..bench.report import add_arguments
 
 __all__ = ["register"]
 
 
-def _cmd_node(ns: argparse.Namespace) -> int:
-    from ..entry import node as main      # the signal handlers before the heavy imports
+def cmd_bench(ns: argparse.Namespace) -> int:
+    from ..bench.model import run_benchmark
 
-    return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
-
-
-def _cmd_group(ns: argparse.Namespace) -> int:
-    from ..entry import group as main
-
-    return main((["--managed"] if ns.managed else []) + list(ns.ros_args))
-
-
-def _cmd_launch(ns: argparse.Namespace) -> int:
-    from ..ros.errors import LaunchError
-    from ..ros.launcher import plan_launch, run_plan
-
-    try:
-        plan = plan_launch(ns.params_file, ros_args=tuple(ns.ros_args[1:]) if ns.ros_args else (),
-                           one_process=ns.one_process)
-    except LaunchError as exc:
-        print(f"muscle-ros launch: {exc}", file=sys.stderr)
-        return 2
-    if ns.dry_run:
-        for node in plan.nodes:
-            print(shlex.join(node.argv()))
+    result = run_benchmark(quick=ns.quick)
+    if ns.json:
+        print(json.dumps(result, indent=2))
         return 0
-    return run_plan(plan, grace_s=ns.grace)
+    print("Step cost (best of 5, GC paused), CPU µs per step:")
+    print(f"  {'form':<9} {'n':>2} {'solver':<6} {'drive':<13} {'states':>6} {'µs/step':>8}"
+          f" {'model-only muscles/core @1kHz':>30}")
+    for r in result["step_costs"]:
+        print(f"  {r['form']:<9} {r['n_points']:>2} {r['solver']:<6} {r['drive']:<13} {r['states']:>6}"
+              f" {r['us_per_step']:>8.2f} {1000.0 / r['us_per_step']:>30.0f}")
+    ivp = result["ivp"]
+    ex = ivp["exact"]
+    print(f"\n{ivp['form']}, scenario {ivp['scenario']} ({ivp['samples']} samples at {ivp['rate_hz']:g} Hz):")
+    print(f"  exact stepper: {ex['seconds'] * 1e3:.2f} ms (+ {ex['setup_seconds'] * 1e3:.1f} ms discretisation),"
+          f" max rel error {ex['max_rel_error']:.1e} against a 30-digit reference")
+    for r in ivp["solve_ivp"]:
+        print(f"  solve_ivp {r['method']:<6} rtol={r['rtol']:.0e}: {r['seconds']:8.3f} s = "
+              f"{r['ratio_to_exact']:8.0f}x the exact stepper, max rel error {r['max_rel_error']:.1e}"
+              f" ({r['nfev']} evaluations)")
+    bt = ivp["batched"]
+    print(f"  batched exact stepper, all {bt['forms']} forms at once: {bt['seconds_per_form'] * 1e3:.3f} ms per form"
+          f" ({bt['seconds_per_form_with_setup'] * 1e3:.3f} ms with discretisation); solve_ivp per form is "
+          + ", ".join(f"{r['method']} rtol={r['rtol']:.0e} {r['ratio_to_batched']:.0f}x" for r in ivp["solve_ivp"]))
+    print("\nBatched stepping (forms cycling over the 54, DES/IDE alternating, every 3rd muscle displaced),"
+          " µs per muscle-step, best / median / worst of the runs:")
+    for r in result["batch"]:
+        st = r["step"]
+        line = (f"  {r['muscles']:>4} muscles ({r['shape_groups']} map shapes): step {st['best']:.3f} / "
+                f"{st['median']:.3f} / {st['worst']:.3f}")
+        for name, p in r.get("product_only", {}).items():
+            line += f"; product only, {name} {p['best']:.3f}"
+        print(line)
+    oc = result["offline_compare"]
+    print(f"\ncompare all ({oc['forms']} forms x DES/IDE = {oc['muscles']} muscles, "
+          f"{oc['samples']} samples, one batch):"
+          f" {oc['seconds']:.3f} s (set-up {oc['setup_seconds']:.3f} s, stepping {oc['simulate_seconds']:.3f} s)")
+    hc = result["history"]
+    print(f"offline vs online, {hc['muscles']} muscles through {hc['scenario']} ({hc['samples']} samples),"
+          f" CPU µs per muscle-step, best of the runs: one step per tick (the node) {hc['step_per_tick_us']:.3f},"
+          f" run with history {hc['run_history_us']:.3f}, simulate_many {hc['simulate_many_us']:.3f}")
+    return 0
 
 
-def _cmd_bench(ns: argparse.Namespace) -> int:
+def _cmd_bench_node(ns: argparse.Namespace) -> int:
     from ..bench.nodes import BenchConfig, figures_json, format_figures, measure, run_bench
     from ..ros.params import GcMode, LoopKind, RtAuto
 
@@ -133,30 +153,47 @@ def _latency_arg(v: str) -> str:
     raise argparse.ArgumentTypeError(f"invalid latency {v!r} (allowed: auto, -1, an integer >= 0 us)")
 
 
-def register(sub: Any) -> None:
-    for name, func, default_node, help_text, description in (
-            ("node", _cmd_node, "/muscle", "run one real-time muscle node (ROS 2); parameters via --ros-args",
-             "Run one muscle node. All ROS arguments go after --ros-args, e.g. muscle-ros node --ros-args "
-             "-p form:=M2_I_B1 -r __node:=biceps --params-file config/arm_muscles.yaml"),
-            ("group", _cmd_group, "/muscles", "run a muscle group node (many muscles, one process, one loop; ROS 2)",
-             "Run N muscles in one real-time process, stepped as one batch. muscle-ros group --ros-args "
-             "--params-file config/arm_group.yaml (parameters: muscles, group defaults, <muscle>.<key>)")):
-        p = sub.add_parser(name, help=help_text, description=description)
-        p.add_argument("--managed", action="store_true",
-                       help="a lifecycle (managed) node: it waits unconfigured for configure/activate on "
-                            f"<node>/change_state (e.g. `ros2 lifecycle set {default_node} configure`)")
-        p.set_defaults(func=func)
+def _cmd_bench_ramp(ns: argparse.Namespace) -> int:
+    from ..bench.ramp import RampConfig, format_result, result_dict, run_ramp
 
-    p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",
-                       description="Start one node per section of PARAMS_FILE; logs are prefixed with the "
-                                   "muscle name; Ctrl-C stops all; exits 1 (naming it) if a node dies.")
-    p.add_argument("params_file", help="ROS 2 params file, e.g. config/arm_muscles.yaml")
-    p.add_argument("--dry-run", action="store_true", help="print the node command lines and exit")
-    p.add_argument("--one-process", action="store_true",
-                   help="run every section as one muscle of a single group node <namespace>/muscles "
-                        "(each muscle keeps its topics under <namespace>/<muscle>/)")
-    p.add_argument("--grace", type=float, default=5.0, help="seconds to wait for nodes after SIGINT")
-    p.set_defaults(func=_cmd_launch)
+    results = []
+    domain = ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    for rate in ns.sender_rate:
+        for stamped in ((False, True) if ns.both else (ns.stamped,)):
+            for _ in range(ns.runs):
+                cfg = RampConfig(sender_hz=rate, stamped=stamped, input_delay=ns.input_delay,
+                                 dejitter=not ns.no_dejitter, rate_hz=ns.rate, form=ns.form, domain_id=domain)
+                try:
+                    r = run_ramp(cfg, ns.out)
+                except (RuntimeError, TimeoutError) as exc:
+                    print(f"muscle-ros bench-ramp: {exc}", file=sys.stderr)
+                    return 1
+                results.append(r)
+                print(format_result(r), flush=True)
+    if ns.json:
+        with open(ns.json, "w") as fh:
+            json.dump([result_dict(r) for r in results], fh, indent=2)
+    return 0
+
+
+def _cmd_bench_report(ns: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..bench.report import run
+
+    domain = ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20))
+    if ns.render_only and not (Path(ns.out) / "benchmarks.json").is_file():
+        print(f"muscle-ros bench-report: --render-only needs {Path(ns.out) / 'benchmarks.json'} (measure first: "
+              "muscle-ros bench-report --runs 3)", file=sys.stderr)
+        return 2
+    return run(ns.runs, Path(ns.out), ns.readme, ns.render_only, domain)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("bench", help="step cost per solver/model and exact stepper vs solve_ivp")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quick", action="store_true", help="fewer steps, LSODA only (a smoke run)")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("bench-node", help="measure node rate, jitter and latency over real DDS",
                        description="Start N muscle nodes (N>1 through `muscle-ros launch`), stream unique "
@@ -192,7 +229,7 @@ def register(sub: Any) -> None:
     p.add_argument("--all-inputs", action="store_true",
                    help="with --group: send external_force and insertion_displacement arrays with each activation")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")
-    p.set_defaults(func=_cmd_bench)
+    p.set_defaults(func=_cmd_bench_node)
 
     p = sub.add_parser("soak", help="run one node for a long time and report its memory (RSS) slope",
                        description="Start one muscle node (recording by default), drive it with activation "
@@ -214,3 +251,22 @@ def register(sub: Any) -> None:
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
     p.add_argument("--json", default="", help="also write the result (with every sample) to this JSON file")
     p.set_defaults(func=_cmd_soak)
+
+    p = sub.add_parser("bench-ramp", help="stream the isokinetic ramp to a live node and compare with the ideal ramp")
+    p.add_argument("--sender-rate", type=float, nargs="+", default=[1000.0], metavar="HZ",
+                   help="controller rate(s) [Hz] (default 1000)")
+    p.add_argument("--stamped", action="store_true", help="stream insertion_displacement_stamped (PointStamped)")
+    p.add_argument("--both", action="store_true", help="run unstamped and stamped")
+    p.add_argument("--input-delay", default="auto", help="the node's input_delay [s] or auto (0 = before timed inputs)")
+    p.add_argument("--no-dejitter", action="store_true", help="node parameter dejitter:=false")
+    p.add_argument("--rate", type=float, default=1000.0, help="node rate [Hz]")
+    p.add_argument("--form", default="M1_I_A1")
+    p.add_argument("--runs", type=int, default=1)
+    p.add_argument("--domain", type=int, default=None, help="ROS domain id (default ROS_DOMAIN_ID or 0)")
+    p.add_argument("--out", default=None, help="directory for the bags (default a temporary one)")
+    p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
+    p.set_defaults(func=_cmd_bench_ramp)
+    p = sub.add_parser("bench-report", help="measure the figures README quotes (bench-node, groups, bench-ramp; "
+                       ">= 3 runs) into docs/benchmarks.json and .md")
+    add_arguments(p)
+    p.set_defaults(func=_cmd_bench_report)
