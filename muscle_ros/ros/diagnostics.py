@@ -8,9 +8,10 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
+from .diag_cdr import RawStatus
 from .timing import WindowStats
 
-__all__ = ["Health", "HealthInputs", "assess", "build_status", "loop_figures"]
+__all__ = ["Health", "HealthInputs", "assess", "build_status", "loop_figures", "raw_status"]
 
 
 @dataclass(frozen=True)
@@ -96,13 +97,19 @@ def loop_figures(rate_hz: float, w: WindowStats, loop: Any) -> dict[str, object]
     }
 
 
+def raw_status(name: str, hardware_id: str, health: Health, values: dict[str, object]) -> RawStatus:
+    """The status as plain values (the group's path: diag_cdr writes its bytes directly)."""
+    return RawStatus(health.level, name, health.message, hardware_id, [(k, _fmt(v)) for k, v in values.items()])
+
+
 def build_status(name: str, hardware_id: str, health: Health, values: dict[str, object]) -> DiagnosticStatus:
+    raw = raw_status(name, hardware_id, health, values)
     st = DiagnosticStatus()
-    st.level = health.level
-    st.name = name
-    st.message = health.message
-    st.hardware_id = hardware_id
-    st.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+    st.level = raw.level
+    st.name = raw.name
+    st.message = raw.message
+    st.hardware_id = raw.hardware_id
+    st.values = [KeyValue(key=k, value=v) for k, v in raw.values]
     return st
 
 

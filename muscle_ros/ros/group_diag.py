@@ -12,17 +12,17 @@ import time
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus
 
 from .command_watch import diagnostic_values
 from .core import Channel
-from .diagnostics import HealthInputs, assess, build_status, loop_figures
+from .diag_cdr import RawStatus
+from .diagnostics import HealthInputs, assess, loop_figures, raw_status
 from .node_inputs import JOINT_STATES
 
 __all__ = ["group_statuses"]
 
 
-def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[DiagnosticStatus]:
+def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[RawStatus]:
     core, loop, g = node.core, node.loop, node.gparams
     b = core.batch
     w = loop.stats.window()
@@ -102,7 +102,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             values[f"{name}.torque_nm"] = float(jn.torque[j])
     col = {int(i): c for c, i in enumerate(jn.index)} if jn is not None else {}
     fqn = node.get_fully_qualified_name()
-    out = [build_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)]
+    out = [raw_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)]
     ns = node.get_namespace().rstrip("/")
     model_time = b.time                       # one array (BatchStepper.time is computed when read)
     for i, s in enumerate(g.muscles):
@@ -144,5 +144,5 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
             v["joint_angle_rad"] = float(jn.q[k])
             v["moment_arm_m"] = float(jn.r[k])
             v["joint_moment_nm"] = float(jn.tau[k])
-        out.append(build_status(f"{ns}/{s.name}: muscle", node.chains[i].name, h, v))
+        out.append(raw_status(f"{ns}/{s.name}: muscle", node.chains[i].name, h, v))
     return out

@@ -47,6 +47,7 @@ from .errors import ContractError, ParameterError
 from .command_watch import watch_commands
 from .emg_topics import emg_callback, group_emg
 from .group_core import GroupCore
+from .diag_cdr import diagnostic_array_cdr
 from .group_diag import group_statuses
 from .group_joint_topics import joint_outputs, joint_states_callback
 from .group_params import (
@@ -378,10 +379,15 @@ class MuscleGroupNode(TickingNode, Node):
             self.recording_error_logged = True
             self.get_logger().error(f"recording to {self.params.record} failed: {rec_err}; "
                                     "publishing continues, the bag ends here")
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = group_statuses(self, rec_err, self._wrong_type_publishers())
-        self._publish_diagnostics_array(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], arr)
+        sec, nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
+        # written to CDR here (diag_cdr: no 60 ms C calls holding the GIL at hundreds of muscles),
+        # published and recorded as those bytes
+        data = diagnostic_array_cdr(sec, nanosec, "", group_statuses(self, rec_err, self._wrong_type_publishers()))
+        self.pubs[GROUP_DIAGNOSTICS].publish(data)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_raw(self._diag_name, data, t, t)
 
     def _metadata(self) -> GroupRecord:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""
