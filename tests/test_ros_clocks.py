@@ -230,6 +230,8 @@ def _sim_nodes(ctx):
 def test_sim_time_nodes_wait_for_clock_and_record_backward_jumps(rclpy_ctx):
     """Both node kinds on sim time: 'waiting for /clock' in diagnostics (no overload line) until the
     clock is set; a clock set backwards re-anchors the loop and is published/recorded as an event."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
     from rclpy.time import Time
 
     nodes = _sim_nodes(rclpy_ctx)
@@ -237,6 +239,9 @@ def test_sim_time_nodes_wait_for_clock_and_record_backward_jumps(rclpy_ctx):
         for node in nodes:
             sent: list[object] = []
             node._publish_diagnostics_array = lambda topic, pub, arr, sent=sent: sent.append(arr)
+            # the group writes its report as CDR bytes (diag_cdr): decoded here to the same message
+            node._publish_diagnostics_cdr = lambda topic, pub, data, sent=sent: sent.append(
+                deserialize_message(data, DiagnosticArray))
             node._publish_diagnostics()
             node._publish_diagnostics()
             first = sent[-1].status[0]

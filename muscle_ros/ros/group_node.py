@@ -383,11 +383,7 @@ class MuscleGroupNode(TickingNode, Node):
         # written to CDR here (diag_cdr: no 60 ms C calls holding the GIL at hundreds of muscles),
         # published and recorded as those bytes
         data = diagnostic_array_cdr(sec, nanosec, "", group_statuses(self, rec_err, self._wrong_type_publishers()))
-        self.pubs[GROUP_DIAGNOSTICS].publish(data)
-        rec = self.recorder
-        if rec is not None:
-            t = time.time_ns()
-            rec.write_raw(self._diag_name, data, t, t)
+        self._publish_diagnostics_cdr(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], data)
 
     def _metadata(self) -> GroupRecord:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""

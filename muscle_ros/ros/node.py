@@ -164,8 +164,8 @@ class MuscleNode(TickingNode, Node):
 
     def _build_messages(self) -> dict[str, Any]:
         """The per-tick messages keyed by the msgs_spec output each is published on (for the
-        contract check); ``_tick_fields`` names their float64 fields that change per tick and
-        ``_tick_sources`` where each field's numbers come from.  ``_outputs`` serializes them once."""
+        contract check); ``_tick_fields`` gives per message its float64 fields that change per tick,
+        each with the array its numbers are copied from.  ``_outputs`` serializes them once."""
         if self.contract.topic(APPLIED_INPUT).joint_names != APPLIED_NAMES:
             raise ContractError(f"msgs_spec {APPLIED_INPUT}.joint_names "
                                 f"{list(self.contract.topic(APPLIED_INPUT).joint_names)}: the node writes "

@@ -295,6 +295,14 @@ class TickingNode:
             t = time.time_ns()
             rec.write_msg(topic, arr, t, t)
 
+    def _publish_diagnostics_cdr(self, topic: str, pub: Any, data: bytes) -> None:
+        """Publish one DiagnosticArray given as its CDR bytes (diag_cdr) and record the same bytes."""
+        pub.publish(data)
+        rec = self.recorder
+        if rec is not None:
+            t = time.time_ns()
+            rec.write_raw(topic, data, t, t)
+
     def make_executor(self) -> Executor:
         """The executor this node spins in (chosen by the loop; before configure: by ``loop``)."""
         if self.configured:
