@@ -19,6 +19,7 @@ from rclpy.executors import Executor
 from rclpy.serialization import deserialize_message
 
 from .clocks import ClockJump, ClockState, StampGate
+from ..recording import serialize_cdr
 from .fast_cdr import Decoder
 from .events import PARAMETER_EVENTS, event_array, parameter_event
 from .loop import executor_for, make_loop
@@ -288,12 +289,8 @@ class TickingNode:
         self._same_name_seen = max(n, 1)
 
     def _publish_diagnostics_array(self, topic: str, pub: Any, arr: Any) -> None:
-        """Publish one DiagnosticArray on msgs_spec ``topic`` and record it."""
-        pub.publish(arr)
-        rec = self.recorder
-        if rec is not None:
-            t = time.time_ns()
-            rec.write_msg(topic, arr, t, t)
+        """Publish one DiagnosticArray on msgs_spec ``topic`` and record it (serialized once)."""
+        self._publish_diagnostics_cdr(topic, pub, serialize_cdr(arr))
 
     def _publish_diagnostics_cdr(self, topic: str, pub: Any, data: bytes) -> None:
         """Publish one DiagnosticArray given as its CDR bytes (diag_cdr) and record the same bytes."""
