@@ -271,7 +271,7 @@ class Probe:
         from lifecycle_msgs.srv import GetState
 
         cli = self._client(GetState, f"{node_fqn}/get_state", timeout)
-        return str(self._call(cli, GetState.Request(), timeout).current_state.label)
+        return str(self._call_again(cli, GetState.Request(), timeout).current_state.label)
 
     def _client(self, srv_type: Any, name: str, timeout: float) -> Any:
         clients = self._clients
@@ -289,6 +289,23 @@ class Probe:
                 raise TimeoutError("service call timed out")
             time.sleep(0.01)
         return fut.result()
+
+    def _call_again(self, cli: Any, req: Any, timeout: float, attempt_s: float = 2.0) -> Any:
+        """``_call`` for an idempotent request, sent again every ``attempt_s`` until answered: with
+        rmw_fastrtps a server whose response writer has not yet discovered a new client's response
+        reader drops the response after 100 ms ("failed to send response (timeout): client will
+        not receive response", ros2/ros2#1253), and the first call would wait for ever."""
+        end = time.monotonic() + timeout
+        while True:
+            fut = cli.call_async(req)
+            due = min(end, time.monotonic() + attempt_s)
+            while not fut.done() and time.monotonic() < due:
+                time.sleep(0.01)
+            if fut.done():
+                return fut.result()
+            cli.remove_pending_request(fut)
+            if time.monotonic() >= end:
+                raise TimeoutError("service call timed out")
 
     def close(self) -> None:
         self.listener.stop()
