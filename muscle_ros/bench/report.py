@@ -209,8 +209,12 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
 def run(runs: int = 3, out: Path = Path("docs"), readme: Path | None = None, render_only: bool = False,
         domain_id: int = 0) -> int:
     """Measure (or, ``render_only``, read ``out``/benchmarks.json), write benchmarks.md, rewrite
-    ``readme``'s quoted figures; the exit code."""
+    ``readme``'s quoted figures; the exit code (2: ``render_only`` without a benchmarks.json)."""
     if render_only:
+        if not (out / "benchmarks.json").is_file():
+            print(f"muscle-ros bench-report: --render-only needs {out / 'benchmarks.json'} (measure first: "
+                  "muscle-ros bench-report --runs 3)", file=sys.stderr)
+            return 2
         data = load(out / "benchmarks.json")
     else:
         data = collect(runs, domain_id)
@@ -232,8 +236,9 @@ def add_arguments(ap: Any) -> None:
 
 
 def run_args(ns: Any) -> int:
+    """``run`` with the parsed arguments of ``add_arguments``."""
     domain = ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20))
-    return run(ns.runs, ns.out, ns.readme, ns.render_only, domain)
+    return run(ns.runs, Path(ns.out), ns.readme, ns.render_only, domain)
 
 
 def main(argv: list[str] | None = None) -> int:

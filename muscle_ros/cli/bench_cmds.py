@@ -177,16 +177,9 @@ def _cmd_bench_ramp(ns: argparse.Namespace) -> int:
 
 
 def _cmd_bench_report(ns: argparse.Namespace) -> int:
-    from pathlib import Path
+    from ..bench.report import run_args
 
-    from ..bench.report import run
-
-    domain = ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20))
-    if ns.render_only and not (Path(ns.out) / "benchmarks.json").is_file():
-        print(f"muscle-ros bench-report: --render-only needs {Path(ns.out) / 'benchmarks.json'} (measure first: "
-              "muscle-ros bench-report --runs 3)", file=sys.stderr)
-        return 2
-    return run(ns.runs, Path(ns.out), ns.readme, ns.render_only, domain)
+    return run_args(ns)
 
 
 def register(sub: Any) -> None:
