@@ -106,9 +106,10 @@ def test_one_muscle_group_equals_the_single_node_core(seed):
         if k == 250:
             single.request_reset()
             group.request_reset()
-        out = single.step()
+        single.step()
+        out = single.out()
         group.step()
-        np.testing.assert_allclose(group.out(0), out, rtol=1e-14, atol=1e-14 * (np.abs(out).max() + 1e-300))
+        assert np.array_equal(group.out(0), out)     # the scalar and the array input paths: the same bits
         assert group.applied[0].tolist() == single.applied.tolist()
     assert group.received[:, 0].tolist() == single.received
     assert group.rejected()[:, 0].tolist() == [a + b + c + d for a, b, c, d in
@@ -241,3 +242,35 @@ def test_no_input_delay_is_immediate():
     c.offer(A, [0.1, 0.2, 0.3, 0.4], 1, 10**12)          # a time far ahead: ignored
     c.step(5)
     assert c.applied[:, 1].tolist() == [0.1, 0.2, 0.3, 0.4]
+
+
+def test_a_muscles_own_timed_samples_follow_its_own_path_and_leave_the_others_alone():
+    """offer_one with a time (the single node, a per-muscle stamped topic) feeds the muscle's own
+    jitter buffer: muscle a follows its own ramp exactly although its samples fall between the
+    array commands' times, and muscle b's array-commanded ramp is the same bits as without them;
+    an array command for a makes the array its source again."""
+    ms = 1_000_000
+    raw = {"muscles": ["a", "b"], "drive": "displacement", "input_delay": 0.003, "displacement_limit": 0.1}
+    mixed, ref = _core(raw), _core(raw)
+    xa, xb = [], []
+    for k in range(80):
+        t = 10**12 + k * ms
+        arr = [0.0, k * 1e-4]                            # b: a ramp of 0.1 mm per ms, a: 0 by the arrays
+        if k < 60:
+            mixed.offer(X, arr, k, t)
+            ref.offer(X, arr, k, t)
+            # a's own samples, half a period later, a ramp of 0.2 mm per ms of its own
+            assert mixed.offer_one(X, 0, (k + 0.5) * 2e-4, k, t + ms // 2) is Verdict.ACCEPTED
+        elif k == 60:
+            mixed.offer(X, [0.5e-3, 6e-3], k, t)
+            ref.offer(X, [0.5e-3, 6e-3], k, t)
+        mixed.step(t + ms // 4)
+        ref.step(t + ms // 4)
+        xa.append(mixed.applied[0, 2])
+        xb.append((mixed.applied[1, 2], ref.applied[1, 2]))
+    got, want = np.array(xb).T
+    assert np.array_equal(got, want)                     # b: untouched by a's samples
+    ramp = (np.arange(80) + 0.25 - 3) * 2e-4             # a's own line at tick - input_delay
+    np.testing.assert_allclose(xa[4:60], ramp[4:60], rtol=1e-12)
+    assert xa[-1] == 0.5e-3                               # commanded by the array again (held)
+    assert mixed.timing(X).samples == 60 + 61 and mixed.timing(X).late == 0

@@ -112,11 +112,13 @@ def test_step_equals_the_model_stepper_and_drive_reset_are_applied_at_ticks():
     c.offer(Channel.EXTERNAL_FORCE, 10.0, 1)
     c.offer(Channel.INSERTION_DISPLACEMENT, -0.01, 1)
     for _ in range(5):
-        out = c.step()
+        c.step()
+        out = c.out()
         ref.step(10.0, 0.0, 0.0, Drive.FORCE)
         assert np.array_equal(out, ref.out)
     c.request_drive(Drive.DISPLACEMENT)
-    out = c.step()
+    c.step()
+    out = c.out()
     ref.step(0.0, 0.0, -0.01, Drive.DISPLACEMENT)
     assert np.array_equal(out, ref.out)
     assert list(c.applied) == [0.0, 0.0, -0.01, 1.0, 6.0, 0.0]

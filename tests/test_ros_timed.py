@@ -147,7 +147,7 @@ def test_delay_zero_is_the_immediate_hold_of_today():
         core_0.step()
         ref.step(0.0, core_0.held[1], core_0.held[2], Drive.DISPLACEMENT)
         assert np.array_equal(core_t.applied, core_0.applied)
-        assert np.array_equal(core_t.stepper.out, ref.out)
+        assert np.array_equal(core_t.out(), ref.out)
     assert core_t.total_late() == 0
 
 

@@ -198,7 +198,6 @@ def test_node_and_group_force_is_bounded_by_the_offline_simulation(samples, stam
     times = _times(samples, stamped)
     live = np.empty((ticks.size, 3))
     x_applied = np.empty((ticks.size, 3))
-    n = core.n
     i = 0
     for j, tick in enumerate(ticks):
         while i < len(samples) and samples[i].arrival <= tick:
@@ -206,9 +205,9 @@ def test_node_and_group_force_is_bounded_by_the_offline_simulation(samples, stam
             core.offer(Channel.INSERTION_DISPLACEMENT, v, int(tick), times[i])
             group.offer(Channel.INSERTION_DISPLACEMENT, [v, 0.5 * v], int(tick), times[i])
             i += 1
-        out = core.step(int(tick))
+        core.step(int(tick))
         group.step(int(tick))
-        live[j] = out[3 * n], group.batch.p_kurcz[0], group.batch.p_kurcz[1]
+        live[j] = core.p_kurcz[0], group.batch.p_kurcz[0], group.batch.p_kurcz[1]
         x_applied[j] = core.applied[2], group.applied[0, 2], group.applied[1, 2]
     lo, hi = min(0.0, *LEVELS), max(0.0, *LEVELS)
     assert np.all(x_applied >= lo) and np.all(x_applied <= hi)

@@ -62,7 +62,8 @@ def _run(single: MuscleCore, group: GroupCore, events: dict[int, list[tuple[str,
                 single.request_limits(*arg, t)          # type: ignore[misc]
                 group.request_limits(0, *arg, t)        # type: ignore[misc]
         tick = T0 + k * MS
-        out_s.append(single.step(tick).copy())
+        single.step(tick)
+        out_s.append(single.out())
         group.step(tick)
         out_g.append(group.out(0))
         rows_s.append(single.applied.copy())

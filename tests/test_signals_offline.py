@@ -26,7 +26,8 @@ def _core_run(core: MuscleCore, feed) -> tuple[np.ndarray, np.ndarray]:
     a, out = np.empty(N), np.empty((N, 3 * core.n + 2))
     for k in range(N):
         feed(k)
-        out[k] = core.step((k + 1) * 1_000_000)
+        core.step((k + 1) * 1_000_000)
+        out[k] = core.out()
         a[k] = core.applied[1]
     return a, out
 

@@ -60,7 +60,7 @@ def phase_costs(m: int, ticks: int = 400, runs: int = 5, record: bool = True) ->
 
     from ..recording import BagWriter
     from ..ros.fast_cdr import multiarray_data
-    from ..ros.core import Channel
+    from ..ros.channels import Channel
     from ..ros.group_core import APPLIED_NAMES, GroupCore
     from ..ros.group_params import build_chains, parse_group
     from ..ros.buffers import float_view

@@ -1,358 +1,207 @@
-"""The node's pure tick logic: input validation, timed inputs (jitter buffer), one model step.
+"""The single node's core: one muscle of a ``GroupCore`` (m = 1), with scalar inputs.  Pure, no rclpy.
 
-No rclpy here: the node feeds ``offer()`` from its subscriptions and calls
-``step()`` once per tick; everything numeric is the model layer's stepper.
-With the default loop thread ``offer`` and ``step`` both run on it (the tick takes
-the input messages itself); with the timer loops both run in the executor.  Each
-shared slot is a single Python float/int assignment (atomic under the GIL); events
-(``request_reset``/``request_drive``/``request_limits``) may come from any thread and go on the
-commands' timeline (``timeline.Timeline``).
+There is one engine.  Validation, the jitter buffers, the events on the commands' timeline,
+the bound check of every applied value, activation dynamics, joint space and the model step
+are ``GroupCore``'s; this class only names them the way the single-muscle contract does
+(a value per input, counters per input, one drive) and binds the outputs the single node
+publishes.  Threads as in ``GroupCore``: ``offer*`` and ``step`` on the thread that runs the
+ticks, ``request_*`` from any thread.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from enum import Enum
-from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..model import Chain, Drive, Stepper, make_stepper
-from .buffers import float_view
-from .contract import APPLIED_NAMES, INPUT_TOPICS
-from .errors import ContractError
+from ..model import Chain, Drive
+from ..model.joints import JointMuscle
+from .channels import APPLIED_EXCITATION, APPLIED_LAYOUT, APPLIED_NAMES, Channel, InputCounters, Verdict
+from .group_core import GroupCore
+from .group_params import GroupParams, MuscleSpec
 from .params import NodeParams
-from .signal_params import activation_dynamics
-from .timed import ChannelTiming, TimedChannel
-from .timeline import EventKind, Timeline, TimedEvent
+from .timed import ChannelTiming
 
-__all__ = ["Channel", "Verdict", "InputCounters", "MuscleCore", "APPLIED_NAMES", "APPLIED_LAYOUT", "APPLIED_EXCITATION"]
-
-
-
-class Channel(int, Enum):
-    """A model input; its topic (and applied_input entry) is the contract's Float64 input of that index."""
-
-    EXTERNAL_FORCE = 0
-    ACTIVATION = 1
-    INSERTION_DISPLACEMENT = 2
-    EXCITATION = 3                       # drives the activation dynamics (activation_dynamics first_order)
-
-    @property
-    def topic(self) -> str:
-        return INPUT_TOPICS[self.value]
-
-    @classmethod
-    def of_topic(cls, name: str) -> "Channel":
-        """The channel a Float64 input topic (or group input role) feeds; ContractError if none."""
-        if name not in INPUT_TOPICS:
-            raise ContractError(f"msgs_spec input {name!r}: no model input of that name "
-                                f"(inputs: {', '.join(INPUT_TOPICS)})")
-        return cls(INPUT_TOPICS.index(name))
-
-
-_APPLIED_TAIL = ("drive", "step")      # what a step writes into applied after its first three inputs
-# applied_input: the three model inputs, drive code, step index, then the later inputs (excitation), so a
-# bag from before them has the first five columns of today's
-APPLIED_LAYOUT = (*INPUT_TOPICS[:3], *_APPLIED_TAIL, *INPUT_TOPICS[3:])
-APPLIED_EXCITATION = APPLIED_LAYOUT.index("excitation") if "excitation" in APPLIED_LAYOUT else -1
-_NCH = len(INPUT_TOPICS)
-
-if len(INPUT_TOPICS) != len(Channel):
-    raise ContractError(f"msgs_spec: {len(INPUT_TOPICS)} Float64 inputs {list(INPUT_TOPICS)}; "
-                        f"the model has {len(Channel)} ({', '.join(c.name.lower() for c in Channel)})")
-if APPLIED_NAMES != APPLIED_LAYOUT or APPLIED_EXCITATION != 5:
-    raise ContractError(f"msgs_spec applied_input.joint_names {list(APPLIED_NAMES)}: the step writes "
-                        f"{list(APPLIED_LAYOUT)}")
-
-
-class Verdict(str, Enum):
-    ACCEPTED = "accepted"
-    CLAMPED = "clamped"                  # activation or excitation outside [0, 1], applied clamped
-    REJECTED_NONFINITE = "non_finite"    # NaN or +-Inf, not applied
-    REJECTED_RANGE = "out_of_range"      # |value| above the configured limit, not applied
-    REJECTED_MALFORMED = "malformed"     # bytes that do not deserialize
-    REJECTED_MISSING = "missing_joint"   # a JointState without the muscle's joint
-    REJECTED_LENGTH = "wrong_length"     # an array command whose length is not the muscle count
-    REJECTED_SKEWED = "skewed"           # a stamp from another clock (ros/clocks.py StampGate)
-    REJECTED_MODE = "wrong_dynamics"     # activation with activation_dynamics first_order, excitation with none
-
-
-@dataclass(frozen=True)
-class InputCounters:
-    received: int
-    rejected_nonfinite: int
-    rejected_range: int
-    rejected_malformed: int
-    clamped: int
-    rejected_skewed: int = 0
-    rejected_mode: int = 0
-
-    @property
-    def rejected(self) -> int:
-        return (self.rejected_nonfinite + self.rejected_range + self.rejected_malformed + self.rejected_skewed
-                + self.rejected_mode)
-
+__all__ = ["APPLIED_EXCITATION", "APPLIED_LAYOUT", "APPLIED_NAMES", "Channel", "InputCounters", "MuscleCore",
+           "Verdict"]
 
 class MuscleCore:
-    """Holds the latest accepted inputs and steps the model once per ``step()``."""
+    """One muscle: the latest accepted inputs, stepped once per ``step()`` by a one-muscle GroupCore."""
 
-    def __init__(self, params: NodeParams, chain: Chain) -> None:
+    def __init__(self, params: NodeParams, chain: Chain, name: str = "muscle") -> None:
         self.params = params
         self.chain = chain
-        self.stepper: Stepper = make_stepper(chain, params.solver, params.rate_hz)
         self.n = chain.n
-        self.drive: Drive = params.drive
-        self.force_limit = params.force_limit
-        self.displacement_limit = params.displacement_limit
-        self.held = [0.0] * _NCH                     # latest accepted value per Channel
-        self.last_rx_ns = [0] * _NCH                 # monotonic ns of the last accepted value, 0 = never
-        self.received = [0] * _NCH
-        self.rejected_nonfinite = [0] * _NCH
-        self.rejected_range = [0] * _NCH
-        self.rejected_malformed = [0] * _NCH
-        self.rejected_mode = [0] * _NCH              # the input the activation dynamics mode does not take
-        self.clamped = [0] * _NCH
-        self.skewed = [0] * _NCH                     # stamps from another clock, rejected
-        # activation dynamics (first_order): excitation -> a; the activation input is then refused
-        self.dynamics = activation_dynamics(params)
-        # (and with excitation_source emg the excitation topic: the EMG chain feeds the channel, offer_series)
-        self.refused: frozenset[Channel] = frozenset(
-            ({Channel.ACTIVATION} | ({Channel.EXCITATION} if params.takes_emg else set()))
-            if self.dynamics is not None else {Channel.EXCITATION})
-        self._u = np.zeros(1)
-        # one jitter buffer per Channel: samples applied at their time + input_delay
-        delay_ns = int(round(params.input_delay_s() * 1e9))
-        self.timed = [TimedChannel(params.hold_of(c.topic), delay_ns, 0.0) for c in Channel]
-        # joint space: the angle is timed like x_0 and mapped at the tick, x_0 = x_0(q)
-        self.joint = params.joint_muscle()
-        self.angle = TimedChannel(params.hold_insertion_displacement, delay_ns, 0.0)
-        self.missing_joint = 0
-        self.q = 0.0                                 # the joint angle of the last step
-        self.torque = 0.0                            # r(q)·F_t of the last step [N·m]
-        # applied values (after hold, delay and extrapolation) checked against the limits: one
-        # beyond them is applied at the limit (NaN: the previous applied value), counted
-        self.applied_limited = [0] * _NCH
-        self.model_faults = 0                        # steps whose outputs were not finite (model reset)
-        self.resets = 0
-        # resets, drive changes and new limits: applied at their time + input_delay, like commands
-        self.timeline: Timeline[Any] = Timeline(delay_ns)
-        # applied inputs of the last step: P_zew, a, x_0 command, drive code, step index
-        self.applied = np.zeros(len(APPLIED_NAMES))
-        self._applied_view = float_view(self.applied)
-        self._out_view = float_view(self.stepper.out)       # overwritten in place by every step
+        self.group = g = GroupCore(GroupParams(params, (MuscleSpec(name, params),)), [chain])
+        self.batch = b = g.batch
+        self.joint: JointMuscle | None = params.joint_muscle()
+        self.dynamics = g.dynamics
+        # applied inputs of the last step (P_zew, a, x_0 command, drive code, step index, excitation):
+        # the group's row, updated in place by every step
+        self.applied: NDArray[np.float64] = g.applied[0]
+        # the outputs of the last step, updated in place: surface points (x, v, element force), P_kurcz, F_origin
+        self.x, self.v, self.f = b.surface_x, b.surface_v, b.surface_f
+        self.p_kurcz, self.f_origin = b.p_kurcz, b.f_origin
+        self.description = dict(b.steppers[0].description)
 
     # -- inputs (the thread that runs the ticks) ------------------------------------
     def offer(self, channel: Channel, value: float, now_ns: int, time_ns: int | None = None) -> Verdict:
-        """Validate one received value; accepted values go to the channel's jitter buffer.
-
-        ``now_ns`` (monotonic) dates the value for staleness; ``time_ns`` is the sample's time
-        on the tick clock (header stamp or receive time): it is applied at the first tick at or
-        after ``time_ns + input_delay``.  Without ``time_ns`` it is used by the next tick."""
-        i = channel.value
-        self.received[i] += 1
-        if channel in self.refused:
-            self.rejected_mode[i] += 1
-            return Verdict.REJECTED_MODE
-        if not math.isfinite(value):
-            self.rejected_nonfinite[i] += 1
-            self._hold_at(i, time_ns)
-            return Verdict.REJECTED_NONFINITE
-        verdict = Verdict.ACCEPTED
-        if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
-            if value < 0.0 or value > 1.0:
-                value = 0.0 if value < 0.0 else 1.0
-                self.clamped[i] += 1
-                verdict = Verdict.CLAMPED
-        else:
-            limit = self.force_limit if channel is Channel.EXTERNAL_FORCE else self.displacement_limit
-            if abs(value) > limit:
-                self.rejected_range[i] += 1
-                self._hold_at(i, time_ns)
-                return Verdict.REJECTED_RANGE
-        self.held[i] = float(value)
-        self.last_rx_ns[i] = now_ns
-        timed = self.timed[i]
-        if time_ns is None:
-            timed.push_now(float(value))
-        else:
-            timed.push(time_ns, float(value))
-        return verdict
-
-    def _hold_at(self, i: int, time_ns: int | None) -> None:
-        """A rejected sample: the last accepted value repeats at its time (the group's rule for
-        a rejected entry of an array command, so both cores follow the same path)."""
-        if time_ns is not None and self.timed[i].delay_ns:
-            self.timed[i].push(time_ns, self.held[i])
+        """Validate one received value (``GroupCore.offer_one``).  ``now_ns`` (monotonic) dates it
+        for staleness; ``time_ns`` is the sample's time on the tick clock (stamp or receive time),
+        applied at the first tick at or after ``time_ns + input_delay``; None: the next tick."""
+        return self.group.offer_one(channel, 0, value, now_ns, time_ns)
 
     def offer_series(self, channel: Channel, times_ns: Sequence[int], values: Sequence[float], now_ns: int) -> None:
-        """Samples made ahead of the core, already valid (the EMG chain's excitation, in [0, 1]):
-        each applied at its time + input_delay, as a timed input's."""
-        i = channel.value
-        timed = self.timed[i]
-        for t, v in zip(times_ns, values, strict=True):
-            timed.push(int(t), float(v))
-        if len(values):
-            self.held[i] = float(values[-1])
-            self.last_rx_ns[i] = now_ns
-
-    def offer_angle(self, q: float, now_ns: int, time_ns: int | None = None) -> Verdict:
-        """Validate one joint angle [rad] (joint space): its x_0(q) is the displacement input."""
-        i = Channel.INSERTION_DISPLACEMENT.value
-        self.received[i] += 1
-        joint = self.joint
-        if joint is None:
-            raise RuntimeError("offer_angle without a joint")
-        if not math.isfinite(q):
-            self.rejected_nonfinite[i] += 1
-            return Verdict.REJECTED_NONFINITE
-        x0 = joint.x0(q)
-        if not abs(x0) <= self.displacement_limit:
-            self.rejected_range[i] += 1
-            return Verdict.REJECTED_RANGE
-        self.held[i] = x0
-        self.last_rx_ns[i] = now_ns
-        if time_ns is None:
-            self.angle.push_now(float(q))
-        else:
-            self.angle.push(time_ns, float(q))
-        return Verdict.ACCEPTED
-
-    def joint_missing(self) -> Verdict:
-        self.received[Channel.INSERTION_DISPLACEMENT.value] += 1
-        self.missing_joint += 1
-        return Verdict.REJECTED_MISSING
+        """Samples made ahead of the core, already valid (the EMG chain's excitation, in [0, 1])."""
+        v = np.asarray(values, dtype=np.float64).reshape(1, -1)
+        self.group.offer_series(channel, times_ns, v, np.ones(1, dtype=bool), now_ns)
 
     def malformed(self, channel: Channel) -> Verdict:
-        self.received[channel.value] += 1
-        self.rejected_malformed[channel.value] += 1
-        return Verdict.REJECTED_MALFORMED
+        return self.group.malformed(channel, 0)
 
     def stamp_skewed(self, channel: Channel) -> Verdict:
         """A sample whose stamp is from another clock (rejected before ``offer``)."""
-        self.received[channel.value] += 1
-        self.skewed[channel.value] += 1
-        return Verdict.REJECTED_SKEWED
+        if channel is Channel.INSERTION_DISPLACEMENT and self.joint is not None and self.group.joints is not None:
+            return self.group.joint_state_skewed()
+        return self.group.stamp_skewed(channel, 0)
+
+    # -- counters (per Channel) --------------------------------------------------------
+    @property
+    def held(self) -> list[float]:
+        """The latest accepted value per Channel (a joint-space muscle's angle: ``q``)."""
+        return self.group.held[:, 0].tolist()
+
+    def _col(self, arr: NDArray[np.int64]) -> list[int]:
+        return [int(v) for v in arr[:, 0]]
+
+    @property
+    def received(self) -> list[int]:
+        return self._col(self.group.received)
+
+    @property
+    def rejected_nonfinite(self) -> list[int]:
+        return self._col(self.group.rejected_nonfinite)
+
+    @property
+    def rejected_range(self) -> list[int]:
+        return self._col(self.group.rejected_range)
+
+    @property
+    def rejected_malformed(self) -> list[int]:
+        return self._col(self.group.rejected_malformed)
+
+    @property
+    def rejected_mode(self) -> list[int]:
+        return self._col(self.group.rejected_mode)
+
+    @property
+    def clamped(self) -> list[int]:
+        return self._col(self.group.clamped)
+
+    @property
+    def skewed(self) -> list[int]:
+        return self._col(self.group.rejected_skewed)
+
+    @property
+    def applied_limited(self) -> list[int]:
+        return self._col(self.group.applied_limited)
+
+    @property
+    def missing_joint(self) -> int:
+        return int(self.group.missing_joint[0])
+
+    @property
+    def model_faults(self) -> int:
+        return int(self.group.model_faults[0])
+
+    @property
+    def resets(self) -> int:
+        return self.group.resets
 
     def counters(self, channel: Channel) -> InputCounters:
-        i = channel.value
-        return InputCounters(self.received[i], self.rejected_nonfinite[i], self.rejected_range[i],
-                             self.rejected_malformed[i], self.clamped[i], self.skewed[i], self.rejected_mode[i])
+        g, c = self.group, channel.value
+        return InputCounters(int(g.received[c, 0]), int(g.rejected_nonfinite[c, 0]), int(g.rejected_range[c, 0]),
+                             int(g.rejected_malformed[c, 0]), int(g.clamped[c, 0]), int(g.rejected_skewed[c, 0]),
+                             int(g.rejected_mode[c, 0]))
 
     def timing(self, channel: Channel) -> ChannelTiming:
-        return self.timed[channel.value].counters()
+        """The channel's jitter buffer counters (input_delay 0: no buffer, nothing late)."""
+        t = self.group.timing(channel)
+        return t if t is not None else ChannelTiming(0, 0, 0, 0)
+
+    def angle_timing(self) -> ChannelTiming:
+        """The joint angle's jitter buffer counters (joint space)."""
+        jn = self.group.joints
+        return jn.timing()[0] if jn is not None else ChannelTiming(0, 0, 0, 0)
 
     def total_late(self) -> int:
-        return sum(t.late for t in self.timed)
+        """Late samples of the Float64 inputs (a joint's angles: ``angle_timing``)."""
+        return sum(self.timing(c).late for c in Channel)
 
     def total_rejected(self) -> int:
-        return (sum(self.rejected_nonfinite) + sum(self.rejected_range) + sum(self.rejected_malformed)
-                + sum(self.rejected_mode) + self.missing_joint + sum(self.skewed))
+        return int(self.group.rejected()[:, 0].sum())
 
     def total_clamped(self) -> int:
-        return sum(self.clamped)
+        return self.group.total_clamped()
 
-    def relevant_channels(self) -> tuple[Channel, ...]:
-        """The inputs the current drive uses."""
-        act = Channel.EXCITATION if self.dynamics is not None else Channel.ACTIVATION
-        if self.drive is Drive.FORCE:
-            return (Channel.EXTERNAL_FORCE, act)
-        return (act, Channel.INSERTION_DISPLACEMENT)
+    @property
+    def drive(self) -> Drive:
+        return self.group.drive_of(0)
+
+    @property
+    def force_limit(self) -> float:
+        return float(self.group.force_limit[0])
+
+    @property
+    def displacement_limit(self) -> float:
+        return float(self.group.displacement_limit[0])
 
     def stale_channels(self, now_ns: int, timeout_s: float) -> tuple[Channel, ...]:
-        """Relevant inputs received at least once but not refreshed within ``timeout_s``."""
-        if timeout_s <= 0.0:
-            return ()
-        limit = int(timeout_s * 1e9)
-        return tuple(c for c in self.relevant_channels()
-                     if self.last_rx_ns[c.value] and now_ns - self.last_rx_ns[c.value] > limit)
+        """Inputs the current drive uses, received once but not refreshed within ``timeout_s``."""
+        g = self.group
+        g.stale_timeout_s[0] = timeout_s
+        stale = g.stale(now_ns)[:, 0]
+        return tuple(c for c in Channel if stale[c.value])
 
     # -- events (any thread; applied at time_ns + input_delay, None: at the next tick) -----------
     def request_reset(self, time_ns: int | None = None) -> None:
-        self.timeline.put(EventKind.RESET, None, time_ns)
+        self.group.request_reset(time_ns=time_ns)
 
     def request_drive(self, drive: Drive, time_ns: int | None = None) -> None:
-        self.timeline.put(EventKind.DRIVE, drive, time_ns)
+        self.group.request_drive(0, drive, time_ns)
 
     def request_limits(self, force_limit: float, displacement_limit: float, time_ns: int | None = None) -> None:
-        self.timeline.put(EventKind.LIMITS, (force_limit, displacement_limit), time_ns)
+        self.group.request_limits(0, force_limit, displacement_limit, time_ns)
 
-    def _apply(self, ev: TimedEvent[Any]) -> None:
-        if ev.kind is EventKind.RESET:
-            self.stepper.reset()
-            if self.dynamics is not None:
-                self.dynamics.reset()
-            self.resets += 1
-        elif ev.kind is EventKind.DRIVE:
-            self.drive = ev.payload
-        else:
-            self.force_limit, self.displacement_limit = ev.payload
+    # -- the tick -------------------------------------------------------------------------
+    def step(self, tick_ns: int | None = None) -> None:
+        """One model step (``GroupCore.step``); the outputs are in ``x``, ``v``, ``f``, ``p_kurcz``,
+        ``f_origin`` and ``applied`` (in place), ``q``/``torque`` for a joint-space muscle."""
+        self.group.step(tick_ns)
 
-    # -- the tick (loop thread) -------------------------------------------------------
-    def step(self, tick_ns: int | None = None) -> np.ndarray:
-        """One model step; returns the stepper's output vector.
+    def out(self) -> NDArray[np.float64]:
+        """The last step's outputs in ``Stepper.out`` layout [x (n), v (n), f (n), P_kurcz, F_origin] (a copy)."""
+        return self.batch.out(0)
 
-        With ``tick_ns`` (the tick's time on the clock of the input times) each input is its
-        jitter buffer's value at that time (FOH/ZOH of the samples due by then); without it,
-        the latest accepted values (immediate)."""
-        if self.timeline:
-            for ev in self.timeline.due(tick_ns):
-                self._apply(ev)
-        st = self.stepper
-        joint = self.joint
-        held: Sequence[float]
-        if tick_ns is None:
-            held = self.held
-            if joint is not None:
-                self.q = self.angle.value
-        else:
-            held = [t.at(tick_ns) for t in self.timed]
-            if joint is not None:
-                self.q = q = self.angle.at(tick_ns)
-                held[2] = joint.x0(q)
-        drive = self.drive
-        if drive is Drive.FORCE:
-            p_zew, a, x_cmd = held[0], held[1], 0.0
-        else:
-            p_zew, a, x_cmd = 0.0, held[1], held[2]
-        u = 0.0
-        dyn = self.dynamics
-        if dyn is not None:                          # a from the excitation, exactly over the tick
-            self._u[0] = u = held[3]
-            a = float(dyn.step(self._u)[0])
-        ap = self._applied_view
-        fl, dl = self.force_limit, self.displacement_limit
-        if not -fl <= p_zew <= fl:
-            p_zew = _bounded(p_zew, ap[0], -fl, fl)
-            self.applied_limited[0] += 1
-        if not 0.0 <= a <= 1.0:
-            a = _bounded(a, ap[1], 0.0, 1.0)
-            self.applied_limited[1] += 1
-        if not -dl <= x_cmd <= dl:
-            x_cmd = _bounded(x_cmd, ap[2], -dl, dl)
-            self.applied_limited[2] += 1
-        out = st.step(p_zew, a, x_cmd, drive)
-        # a NaN or Inf anywhere makes the sum non-finite (an overflowing sum of finite values
-        # would too, which bounded inputs cannot produce); 5x cheaper than isfinite().all()
-        if not math.isfinite(sum(self._out_view)):   # never publish a non-finite output
-            self.model_faults += 1
-            st.reset()
-            out = st.out
-        if joint is not None:
-            self.torque = joint.moment_arm.torque(self.q, out[3 * self.n])
-        ap[0] = p_zew
-        ap[1] = a
-        ap[2] = x_cmd
-        ap[3] = 0.0 if drive is Drive.FORCE else 1.0
-        ap[4] = float(st.steps)
-        ap[5] = u
-        return out
+    @property
+    def q(self) -> float:
+        """The joint angle of the last step [rad] (joint space)."""
+        jn = self.group.joints
+        return float(jn.q[0]) if jn is not None else 0.0
 
+    @property
+    def torque(self) -> float:
+        """r(q)·F_t of the last step [N·m] (joint space)."""
+        jn = self.group.joints
+        return float(jn.tau[0]) if jn is not None else 0.0
 
-def _bounded(v: float, prev: float, lo: float, hi: float) -> float:
-    """``v`` within [lo, hi] (NaN: ``prev``, itself bounded)."""
-    if v != v:
-        v = prev
-    return lo if v < lo else hi if v > hi else v
+    @property
+    def time(self) -> float:
+        """Model time [s]."""
+        return float(self.batch.time[0])
+
+    def rest(self) -> None:
+        """Back to rest at once (model time 0), outside the timeline: before the first tick only."""
+        self.batch.reset()
+        self.applied[4] = 0.0

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from std_msgs.msg import Float64MultiArray
 
-from .core import Channel
+from .channels import Channel
 from .emg_input import EmgInput, EmgVerdict
 from .timed import Dejitter
 

@@ -14,6 +14,7 @@ commands' timeline (``timeline.Timeline``), applied by the tick at their time + 
 from __future__ import annotations
 
 import math
+from dataclasses import astuple
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 from ..model import Chain, Drive
 from .contract import JOINT_STATES
 from ..signals.activation import ActivationDynamics
-from .core import APPLIED_EXCITATION, APPLIED_NAMES, Channel, Verdict
+from .channels import APPLIED_EXCITATION, APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
 from .timed import ChannelTiming, TimedChannel
@@ -99,6 +100,10 @@ class GroupCore:
         delay_ns = int(round(params.node.input_delay_s() * 1e9))
         self.timed: tuple[TimedChannel[NDArray[np.float64]], ...] | None = tuple(
             TimedChannel(params.node.hold_of(c.topic), delay_ns, np.zeros(m)) for c in Channel) if delay_ns else None
+        # muscles' own samples (offer_one: the single node, per-muscle topics): one scalar jitter buffer per
+        # muscle and input, created on its first sample; _own marks where it is the muscle's source
+        self._one: tuple[dict[int, TimedChannel[float]], ...] = tuple({} for _ in Channel)
+        self._own = np.zeros((_NCH, m), dtype=bool)
         self.resets = 0
         self.last_problem = ""                                         # text of the last rejected input
         # resets, drive changes and new limits: applied at their time + input_delay, like commands
@@ -113,9 +118,11 @@ class GroupCore:
         self._cols = tuple(self.applied[:, k] for k in range(len(APPLIED_NAMES)))
         np.copyto(self._cols[3], self.drive)
         self._check = _output_span(batch)
-        self._prev = np.zeros((_NCH, m))          # the applied P_zew, a, x_0 command of the last step
-        self._lim = np.zeros((_NCH, m), dtype=bool)
-        self._mag = np.zeros(m)
+        self._applied3 = self.applied[:, :3]      # the applied P_zew, a, x_0 command (of the last step)
+        self._in = np.zeros((3, m))               # this step's, before the bound check
+        self._lo, self._hi = np.zeros((3, m)), np.zeros((3, m))
+        self._set_bounds()
+        self._ok3, self._ok3b = np.zeros((3, m), dtype=bool), np.zeros((3, m), dtype=bool)
         self._held_rows = tuple(self.held[c] for c in range(_NCH))      # views (held is updated in place)
 
     # -- inputs (the thread that runs the ticks) ---------------------------------------------
@@ -176,6 +183,8 @@ class GroupCore:
         np.copyto(self.held[c], val, where=ok)
         self.last_rx_ns[c][ok] = now_ns
         if self.timed is not None:
+            if self._one[c]:
+                self._own[c][ok] = False                  # commanded by the array again
             sample = self.held[c].copy()
             if time_ns is None:
                 self.timed[c].push_now(sample)
@@ -183,8 +192,10 @@ class GroupCore:
                 self.timed[c].push(time_ns, sample)
         return verdict
 
-    def offer_one(self, channel: Channel, i: int, value: float, now_ns: int) -> Verdict:
-        """One value for muscle ``i`` (a per-muscle topic); the single node's rules."""
+    def offer_one(self, channel: Channel, i: int, value: float, now_ns: int, time_ns: int | None = None) -> Verdict:
+        """One value for muscle ``i`` (the single node's inputs, a per-muscle topic), validated as an
+        array entry.  With an input_delay it is applied from ``time_ns + input_delay`` on (None: from
+        the next tick); a rejected value repeats the muscle's last accepted one at its time."""
         c = channel.value
         self.received[c, i] += 1
         refused = self._refused.get(channel)
@@ -193,6 +204,7 @@ class GroupCore:
             return Verdict.REJECTED_MODE
         if not math.isfinite(value):
             self.rejected_nonfinite[c, i] += 1
+            self._hold_one(c, i, time_ns)
             return Verdict.REJECTED_NONFINITE
         verdict = Verdict.ACCEPTED
         if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
@@ -204,16 +216,39 @@ class GroupCore:
             limit = self.force_limit[i] if channel is Channel.EXTERNAL_FORCE else self.displacement_limit[i]
             if abs(value) > limit:
                 self.rejected_range[c, i] += 1
+                self._hold_one(c, i, time_ns)
                 return Verdict.REJECTED_RANGE
-        self.held[c, i] = float(value)
+        self.held[c, i] = value = float(value)
         self.last_rx_ns[c, i] = now_ns
         if self.timed is not None:
-            # a per-muscle topic has no time: in force from the next tick, the others keep
-            # their value at the last tick (an interpolated path continues on the same line)
-            sample = np.array(self.timed[c].value, dtype=np.float64)
-            sample[i] = float(value)
-            self.timed[c].push_now(sample)
+            self._push_one(c, i, value, time_ns)
         return verdict
+
+    def _hold_one(self, c: int, i: int, time_ns: int | None) -> None:
+        """A rejected timed value: the muscle's last accepted value repeats at its time (as a
+        rejected entry of an array command), so a path never runs through what was refused."""
+        if time_ns is not None and self.timed is not None:
+            self._one_channel(c, i).push(time_ns, float(self.held[c, i]))
+
+    def _push_one(self, c: int, i: int, value: float, time_ns: int | None) -> None:
+        """Muscle i's own sample: into its own jitter buffer, which from now on gives the muscle's
+        value on this input (until an array command commands it again), so every muscle's commanded
+        path is exactly its own samples', whatever the others send and when."""
+        ch = self._one_channel(c, i)
+        if time_ns is None:
+            ch.push_now(value)
+        else:
+            ch.push(time_ns, value)
+        self._own[c, i] = True
+
+    def _one_channel(self, c: int, i: int) -> TimedChannel[float]:
+        chans = self._one[c]
+        ch = chans.get(i)
+        if ch is None:
+            assert self.timed is not None
+            start = float(self.timed[c].value[i])         # the muscle's value so far: no jump before its first knot
+            ch = chans[i] = TimedChannel(self.timed[c].hold, self.timed[c].delay_ns, start)
+        return ch
 
     def offer_series(self, channel: Channel, times_ns: Sequence[int], values: NDArray[np.float64],
                      accepted: NDArray[np.bool_], now_ns: int) -> None:
@@ -224,6 +259,8 @@ class GroupCore:
             return
         row = self.held[c]
         if self.timed is not None:
+            if self._one[c]:
+                self._own[c][accepted] = False
             timed = self.timed[c]
             for j, t in enumerate(times_ns):
                 sample = row.copy()
@@ -271,6 +308,12 @@ class GroupCore:
             return Verdict.REJECTED_MISSING
         return Verdict.REJECTED_NONFINITE if chk.nonfinite.any() else Verdict.REJECTED_RANGE
 
+    def stamp_skewed(self, channel: Channel, i: int) -> Verdict:
+        """Muscle i's sample whose stamp is from another clock (rejected before ``offer_one``)."""
+        self.received[channel.value, i] += 1
+        self.rejected_skewed[channel.value, i] += 1
+        return Verdict.REJECTED_SKEWED
+
     def joint_state_skewed(self) -> Verdict:
         """A JointState whose stamp is from another clock: rejected for every joint-space muscle."""
         jn = self.joints
@@ -312,8 +355,12 @@ class GroupCore:
                 & (now_ns - self.last_rx_ns > limit[None, :]))
 
     def timing(self, channel: Channel) -> ChannelTiming | None:
-        """The jitter buffer counters of an array input (None without an input_delay)."""
-        return None if self.timed is None else self.timed[channel.value].counters()
+        """The jitter buffer counters of an input, its array buffer's and the muscles' own summed
+        (None without an input_delay)."""
+        if self.timed is None:
+            return None
+        parts = [self.timed[channel.value].counters(), *(ch.counters() for ch in self._one[channel.value].values())]
+        return ChannelTiming(*(sum(col) for col in zip(*map(astuple, parts), strict=True)))
 
     def drive_of(self, i: int) -> Drive:
         return Drive.FORCE if self.drive[i] == 0 else Drive.DISPLACEMENT
@@ -347,6 +394,7 @@ class GroupCore:
                 drives = True
             else:
                 i, self.force_limit[i], self.displacement_limit[i] = ev.payload
+                self._set_bounds()
         if drives:
             np.equal(self.drive, 0, out=self._is_force)
             np.logical_not(self._is_force, out=self._is_disp)
@@ -363,11 +411,20 @@ class GroupCore:
         if self.timeline:
             self._apply_events(tick_ns)
         cols = self._cols
-        ext, act, xcmd = cols[0], cols[1], cols[2]
+        inp = self._in                     # this step's P_zew, a, x_0 command (rows), contiguous
+        ext, act, xcmd = inp[0], inp[1], inp[2]
         timed = self.timed
         vals: Sequence[NDArray[np.float64]]
         if timed is not None and tick_ns is not None:
             vals = [t.at(tick_ns) for t in timed]                 # the commanded paths at the tick
+            for c, chans in enumerate(self._one):
+                if chans:                                         # muscles with samples of their own
+                    row = vals[c] = vals[c].copy()
+                    own = self._own[c]
+                    for i, ch in chans.items():
+                        v = ch.at(tick_ns)
+                        if own[i]:
+                            row[i] = v
         else:
             vals = self._held_rows
         f_in, a_in, x_in = vals[0], vals[1], vals[2]
@@ -386,37 +443,39 @@ class GroupCore:
         jn = self.joints
         if jn is not None:
             xcmd[jn.index] = jn.update(tick_ns)
-        self._limit_applied(ext, act, xcmd)
+        self._limit_applied()
         b.step(ext, act, xcmd, self.drive)
         # a NaN or Inf anywhere makes the sum non-finite: never publish a non-finite output
         for arr in self._check:
             if not math.isfinite(float(arr.sum())):
                 self._fault_reset()
                 break
+        self._applied3[...] = inp.T
         np.copyto(cols[4], b.steps)
         if jn is not None:
             jn.moments(b.p_kurcz)
 
-    def _limit_applied(self, ext: NDArray[np.float64], act: NDArray[np.float64], xcmd: NDArray[np.float64]) -> None:
+    def _limit_applied(self) -> None:
         """Applied values beyond the limits (|P_zew| > force_limit, a outside [0, 1], |x_0| >
-        displacement_limit) are applied at the limit, NaN as the muscle's previous applied value;
-        counted per muscle."""
-        lim, mag, prev = self._lim, self._mag, self._prev
-        np.abs(ext, out=mag)
-        np.logical_not(np.less_equal(mag, self.force_limit, out=lim[0]), out=lim[0])
-        np.logical_not((act >= 0.0) & (act <= 1.0), out=lim[1])
-        np.abs(xcmd, out=mag)
-        np.logical_not(np.less_equal(mag, self.displacement_limit, out=lim[2]), out=lim[2])
-        if lim.any():                                  # rare path
-            self.applied_limited += lim
-            fl, dl = self.force_limit, self.displacement_limit
-            for k, (col, lo, hi) in enumerate(((ext, -fl, fl), (act, np.zeros(self.m), np.ones(self.m)),
-                                               (xcmd, -dl, dl))):
-                np.copyto(col, prev[k], where=np.isnan(col))
-                np.clip(col, lo, hi, out=col)
-        np.copyto(prev[0], ext)
-        np.copyto(prev[1], act)
-        np.copyto(prev[2], xcmd)
+        displacement_limit) are applied at the limit, NaN as the muscle's previous applied value
+        (still in ``applied``); counted per muscle.  One bound check of the three rows at once."""
+        inp, lo, hi, ok, ok2 = self._in, self._lo, self._hi, self._ok3, self._ok3b
+        np.greater_equal(inp, lo, out=ok)             # NaN compares False: caught with the rest
+        np.less_equal(inp, hi, out=ok2)
+        np.logical_and(ok, ok2, out=ok)
+        if not ok.all():                               # rare path
+            bad = ~ok
+            self.applied_limited[:3] += bad
+            np.copyto(inp, self._applied3.T, where=np.isnan(inp))
+            np.clip(inp, lo, hi, out=inp)
+
+    def _set_bounds(self) -> None:
+        """The applied values' bounds per row (P_zew, a, x_0) and muscle, from the current limits."""
+        np.negative(self.force_limit, out=self._lo[0])
+        self._hi[0] = self.force_limit
+        self._lo[1], self._hi[1] = 0.0, 1.0
+        np.negative(self.displacement_limit, out=self._lo[2])
+        self._hi[2] = self.displacement_limit
 
     def _fault_reset(self) -> None:
         """Reset exactly the muscles whose outputs are not finite (rare path)."""
@@ -427,6 +486,14 @@ class GroupCore:
         bad = ~ok
         self.model_faults += bad
         b.reset(bad)
+
+    def rest(self) -> None:
+        """Every muscle back to rest at once (model time 0), outside the timeline: before the first
+        tick only (after measuring the tick's cost)."""
+        self.batch.reset()
+        if self.dynamics is not None:
+            self.dynamics.reset()
+        self.applied[:, 4] = 0.0
 
     # -- views for the shell ------------------------------------------------------------------
     def out(self, i: int) -> NDArray[np.float64]:

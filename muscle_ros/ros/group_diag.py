@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .command_watch import diagnostic_values
-from .core import Channel
+from .channels import Channel
 from .diag_cdr import RawStatus
 from .diagnostics import HealthInputs, assess, loop_figures, raw_status
 from .node_inputs import JOINT_STATES

@@ -11,7 +11,8 @@ from typing import Any
 from sensor_msgs.msg import JointState
 
 from .buffers import float_view
-from .core import Channel, Verdict
+from .channels import Channel, Verdict
+from .group_core import GroupCore
 from .group_joints import GroupJoints
 from .preserialized import PreSerialized
 
@@ -34,14 +35,18 @@ def joint_outputs(jn: GroupJoints, frame_id: str) -> tuple[dict[str, PreSerializ
     return {"joint_torques": ser[0], "moment": ser[1]}, copies
 
 
-def joint_states_callback(node: Any, topic: str) -> Any:
+def joint_states_callback(node: Any, topic: str, core: GroupCore | None = None) -> Any:
     """/joint_states -> ``GroupCore.offer_joint_state`` (the header stamp is the angles' time; an unset
-    stamp: the receive time, as in the single node)."""
-    core = node.core
+    stamp: the receive time), for the group node and the single node alike (``core``: the node's
+    GroupCore when ``node.core`` is not one)."""
+    if core is None:
+        core = node.core
+    assert core is not None and core.joints is not None
     log = node.get_logger()
+    muscles = core.joints.index
 
     def malformed() -> None:
-        for i in core.joints.index:
+        for i in muscles:
             core.malformed(Channel.INSERTION_DISPLACEMENT, int(i))
 
     def callback(data: bytes, recv_ns: int, _seq: int | None) -> None:

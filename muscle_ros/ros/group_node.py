@@ -42,7 +42,7 @@ from .contract import (
     require_outputs,
     role,
 )
-from .core import Channel, Verdict
+from .channels import Channel, Verdict
 from .errors import ContractError, ParameterError
 from .command_watch import watch_commands
 from .emg_topics import emg_callback, group_emg
@@ -60,7 +60,7 @@ from .group_params import (
 )
 from .param_hints import PARAMS_FILES, muscle_defaults_note, params_file_note
 from .record_meta import group_record
-from .group_topics import PerMuscleTopics
+from .group_topics import SKEWED, PerMuscleTopics
 from .lengths_topics import any_lengths, group_lengths
 from .loop import runs_in_thread
 from .params import RUNTIME_SETTABLE, NodeParams, TopicScope, parse_params
@@ -172,7 +172,7 @@ class MuscleGroupNode(TickingNode, Node):
         self.reset_srv = self.create_service(message_class(srv.type), srv.name, self._on_reset)
 
         # -- per-muscle topics (the single-muscle contract under <muscle>/) -------------------
-        self._queue: collections.deque[tuple[Channel, int, float | None, int]] = collections.deque()
+        self._queue: collections.deque[tuple[Channel, int, Any, int, int | None]] = collections.deque()
         self.per_muscle: PerMuscleTopics | None = None
         if g.per_muscle_topics:
             self.per_muscle = PerMuscleTopics(self, load_contract(), self.core, names, private, self._queue)
@@ -296,10 +296,12 @@ class MuscleGroupNode(TickingNode, Node):
     def _drain_queue(self) -> None:
         q, core = self._queue, self.core
         while q:
-            channel, i, value, now = q.popleft()
+            channel, i, value, now, t_ns = q.popleft()
             if value is None:
                 core.malformed(channel, i)
-            elif core.offer_one(channel, i, value, now) not in (Verdict.ACCEPTED, Verdict.CLAMPED):
+            elif value is SKEWED:
+                core.stamp_skewed(channel, i)
+            elif core.offer_one(channel, i, value, now, t_ns) not in (Verdict.ACCEPTED, Verdict.CLAMPED):
                 self.get_logger().warning(f"{core.names[i]}/{channel.topic}: {value!r} rejected",
                                           throttle_duration_sec=1.0)
 
@@ -393,8 +395,7 @@ class MuscleGroupNode(TickingNode, Node):
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: the batch step and copying out the outputs (median of ``reps``)."""
         cost = self.outputs.cost_ns(self.core.step, reps)
-        self.core.batch.reset()                 # back to rest, model time 0, before the first tick
-        self.core.applied[:, 4] = 0.0
+        self.core.rest()                        # back to rest, model time 0, before the first tick
         return cost
 
 

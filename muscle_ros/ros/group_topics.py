@@ -2,8 +2,9 @@
 
 For controllers written against the single node: every muscle publishes
 contractile_force, origin_force, surface_points and applied_input exactly as a
-single node would, and takes its Float64 inputs and insertion_displacement_stamped (the stamp
-is not used: applied at the next tick, as the group's other inputs).  This is the one place the group
+single node would, and takes its Float64 inputs and ``*_stamped`` inputs on the single node's timeline (a stamped
+sample at its stamp + input_delay, an unstamped one at its receive time on the sender's estimated
+grid + input_delay; the other muscles' commanded paths are left as they were).  This is the one place the group
 loops over muscles per tick (one publish per muscle and topic is unavoidable);
 the aggregated topics need none of it.  Inputs arrive in executor callbacks and
 are queued for the tick (the loop thread applies them), so they cost nothing
@@ -35,15 +36,18 @@ from .contract import (
     message_class,
     require_outputs,
 )
-from .core import Channel
+from .channels import Channel
 from .emg_input import EmgInput
 from .errors import ContractError
 from .group_core import GroupCore
 from .node_inputs import input_kind
+from .timed import Dejitter
 
-__all__ = ["PerMuscleTopics"]
+__all__ = ["SKEWED", "PerMuscleTopics"]
 
-Queue = collections.deque  # of (Channel, muscle index, value or None = undecodable, monotonic ns)
+#: queued per-muscle inputs: (Channel, muscle index, value | None (undecodable) | SKEWED, monotonic ns,
+#: the sample's time on the tick clock or None)
+SKEWED = "skewed"
 
 
 class PerMuscleTopics:
@@ -55,8 +59,8 @@ class PerMuscleTopics:
         self.subs = []
         self.inputs: list[tuple[str, Any, str]] = []     # (gate key <muscle>/<input>, subscription, type)
         items = []
-        # the single node's Float64 and stamped inputs (input_kind checks their types; a stamped
-        # value is applied at the next tick, as the group's other inputs; /joint_states is the group's)
+        # the single node's Float64 and stamped inputs (input_kind checks their types; /joint_states
+        # is the group's)
         lengths = getattr(node, "lengths", None)      # the group's PartLengths (muscles with geometry) or None
         single = contract.for_node(geometry=lengths is not None)
         # <muscle>/emg: that muscle's raw EMG through an EMG chain of its own (drained by the tick, drain_emg)
@@ -123,17 +127,38 @@ class PerMuscleTopics:
     @staticmethod
     def _callback(queue: collections.deque[Any], channel: Channel, i: int, stamped: bool = False,
                   node: Any = None, key: str = "") -> Any:
+        """Executor thread: decode, date (a stamped input: its header stamp, checked against the
+        clock like the single node's; else its receive time on the sender's estimated grid) and
+        queue for the tick."""
+        dejitter = Dejitter() if node is not None and node.params.dejitter and not stamped else None
+        clock = node.get_clock() if node is not None else None
+
         def cb(data: bytes) -> None:
             gate = getattr(node, "_command_gate", None)       # command_publishers: a stranger on the topic
             if gate is not None and not gate(key):
                 return
             now = time.monotonic_ns()
+            recv_ns = clock.now().nanoseconds if clock is not None else None
+            t_ns = recv_ns
             try:
-                value: float | None = (deserialize_message(data, PointStamped).point.x if stamped
-                                       else deserialize_message(data, Float64).data)
+                if stamped:
+                    msg = deserialize_message(data, PointStamped)
+                    value: float | None = msg.point.x
+                    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                    if recv_ns is not None:
+                        off = node.stamp_gate.offset(stamp, recv_ns)     # a stamp from another clock: refused
+                        if off is not None:
+                            node._stamp_skewed(key, off, stamp)
+                            queue.append((channel, i, SKEWED, now, None))
+                            return
+                        t_ns = stamp or recv_ns                            # an unset stamp: receive time
+                else:
+                    value = deserialize_message(data, Float64).data
+                    if dejitter is not None and recv_ns is not None:
+                        t_ns = dejitter.place(recv_ns)
             except Exception:  # noqa: BLE001 - undecodable bytes are a rejected input
                 value = None
-            queue.append((channel, i, value, now))
+            queue.append((channel, i, value, now, t_ns))
 
         return cb
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from sensor_msgs.msg import JointState
 
-from ..model import Chain, ConfigError, Stepper
+from ..model import Chain, ConfigError
 from ..model.lengths import PartLengths, has_lengths
 from .buffers import float_view
 from .errors import ParameterError
@@ -31,13 +31,11 @@ def _checked(chain: Chain, key: str) -> bool:
         raise ParameterError(key, chain.name, exc.allowed or str(exc)) from None
 
 
-def single_lengths(chain: Chain, stepper: Stepper) -> PartLengths | None:
-    """The lengths of a single node's muscle, bound to its stepper's ``out`` (None: no geometry)."""
+def single_lengths(chain: Chain, batch: Any) -> PartLengths | None:
+    """The lengths of a single node's muscle, bound to its one-muscle batch's outputs (None: no geometry)."""
     if not _checked(chain, "form"):
         return None
-    n = chain.n
-    out = stepper.out
-    return PartLengths([chain], [0, n], out[0:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:3 * n + 1])
+    return PartLengths([chain], [0, chain.n], batch.surface_x, batch.surface_v, batch.surface_f, batch.p_kurcz)
 
 
 def lengths_message(pl: PartLengths, muscle_names: Sequence[str] | None = None) -> JointState:

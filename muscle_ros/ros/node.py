@@ -42,9 +42,11 @@ from .contract import (
 from .fast_cdr import FLOAT64, POINT_STAMPED
 from .emg_topics import emg_callback, emg_values, single_emg
 from .lengths_topics import lengths_message, single_lengths
-from .node_inputs import input_kind, joint_state_callback
+from .node_inputs import input_kind
+from .group_joint_topics import joint_states_callback
 from .timed import Dejitter
-from .core import Channel, MuscleCore, Verdict
+from .channels import Channel, Verdict
+from .core import MuscleCore
 from .command_watch import diagnostic_values, watch_commands
 from .diagnostics import HealthInputs, assess, build_status, loop_figures
 from .errors import ContractError, ParameterError
@@ -92,8 +94,8 @@ class MuscleNode(TickingNode, Node):
         if p.joint and not drive_given:
             self.get_logger().info(f"joint {p.joint!r}: displacement drive (x_0 follows {JOINT_STATES})")
         self.chain = build_chain(p)                             # ParameterError (form)
-        self.core = MuscleCore(p, self.chain)
-        self.lengths = single_lengths(self.chain, self.core.stepper)    # None: a chain without geometry
+        self.core = MuscleCore(p, self.chain, self.get_name())             # a one-muscle GroupCore
+        self.lengths = single_lengths(self.chain, self.core.batch)    # None: a chain without geometry
         if self.lengths is None:
             self.get_logger().info(f"{self.chain.name} has no geometry metadata: no lengths output")
         self.contract = self.contract.for_node(joint_space=self.core.joint is not None,
@@ -127,7 +129,7 @@ class MuscleNode(TickingNode, Node):
         for t in self.contract.inputs():
             cls = message_class(t.type)
             if t.name == JOINT_STATES:
-                cb = joint_state_callback(self, t.name)
+                cb = joint_states_callback(self, t.name, self.core.group)
             elif t.name == EMG:                          # raw EMG blocks -> envelope -> excitation
                 cb = emg_callback(self, t.name, self.emg, group=False)
             else:
@@ -178,15 +180,15 @@ class MuscleNode(TickingNode, Node):
         applied.position = [0.0] * len(APPLIED_NAMES)
         msgs: dict[str, Any] = {"contractile_force": WrenchStamped(), "origin_force": WrenchStamped(),
                                 "surface_points": points, APPLIED_INPUT: applied}
-        # The stepper's out vector is [x (n), v (n), element force (n), P_kurcz, F_origin],
-        # overwritten in place each step: every field is a fixed slice of it (or of core.applied)
-        out = self.core.stepper.out
+        # the core's outputs (x, v, element force of the surface points, P_kurcz, F_origin, the
+        # applied inputs) are overwritten in place each step: every field is copied from one of them
+        core = self.core
         pv = ("position", "velocity", "effort")
         fields: dict[str, tuple[tuple[str, Any], ...]] = {
-            "contractile_force": (("wrench.force.x", out[3 * n:3 * n + 1]),),
-            "origin_force": (("wrench.force.x", out[3 * n + 1:3 * n + 2]),),
-            "surface_points": tuple((f, out[k * n:(k + 1) * n]) for k, f in enumerate(pv)),
-            APPLIED_INPUT: (("position", self.core.applied),)}
+            "contractile_force": (("wrench.force.x", core.p_kurcz),),
+            "origin_force": (("wrench.force.x", core.f_origin),),
+            "surface_points": tuple(zip(pv, (core.x, core.v, core.f), strict=True)),
+            APPLIED_INPUT: (("position", core.applied),)}
         if self.core.joint is not None:              # joint space: the muscle's moment on its joint
             jm = JointState()
             jm.name = [self.core.joint.joint]
@@ -338,7 +340,7 @@ class MuscleNode(TickingNode, Node):
             "wrong_type_publishers": wrong,
             "model_faults": core.model_faults,
             "resets": core.resets,
-            "model_time_s": core.stepper.time,
+            "model_time_s": core.time,
             "solver": self.params.solver.value,
             "form": self.chain.name,
             "drive": core.drive.value,
@@ -354,7 +356,7 @@ class MuscleNode(TickingNode, Node):
         if core.joint is not None:
             values["joint"] = core.joint.joint
             values["joint_states.missing_joint"] = core.missing_joint
-            values["joint_states.late"] = core.angle.late
+            values["joint_states.late"] = core.angle_timing().late
             values["joint_states.skewed"] = core.skewed[Channel.INSERTION_DISPLACEMENT.value]
             values["joint_angle_rad"] = core.q
             values["joint_torque_nm"] = core.torque
@@ -384,14 +386,14 @@ class MuscleNode(TickingNode, Node):
 
     def _metadata(self) -> NodeRecord:
         return node_record(self.get_fully_qualified_name(), self.params, self.chain,
-                           dict(self.core.stepper.description), self.contract.version)
+                           self.core.description, self.contract.version)
 
     # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
     def _tick_cost_ns(self, reps: int = 15) -> float:
         """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
-        st = self.core.stepper
-        cost = self.outputs.cost_ns(lambda: st.step(0.0, 0.0), reps)
-        st.reset()                              # back to rest, model time 0, before the first tick
+        core = self.core.group
+        cost = self.outputs.cost_ns(core.step, reps)
+        core.rest()                             # back to rest, model time 0, before the first tick
         return cost
 
 
