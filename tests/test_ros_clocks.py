@@ -176,9 +176,10 @@ def test_single_node_refuses_skewed_stamps(rclpy_ctx):
         assert (cnt.received, cnt.rejected_skewed, cnt.rejected) == (4, 2, 2)
         assert core.held[Channel.INSERTION_DISPLACEMENT.value] == -0.001
         delay = round(node.params.input_delay_s() * S)
-        timed = core.timed[Channel.INSERTION_DISPLACEMENT.value]
-        assert timed.at(now + delay) == -0.001               # the zero-stamped sample, at its receive time
-        assert -0.002 <= timed.at(now + 10_000_000 + delay) <= -0.001
+        core.step(now + delay)                               # (displacement drive: x_0 is applied)
+        assert core.applied[2] == -0.001                     # the zero-stamped sample, at its receive time
+        core.step(now + 10_000_000 + delay)
+        assert -0.002 <= core.applied[2] <= -0.001
     finally:
         node.destroy_node()
 
@@ -206,7 +207,8 @@ def test_joint_nodes_refuse_skewed_joint_states(rclpy_ctx):
             cb(_joints(["elbow"], [0.7], now), now, None)
         c = Channel.INSERTION_DISPLACEMENT.value
         assert single.core.skewed[c] == 2 and single.core.received[c] == 3
-        assert single.core.angle.at(now + 10 * S) == 0.7
+        single.core.step(now + 10 * S)
+        assert single.core.q == 0.7
         assert group.core.rejected_skewed[c].tolist() == [2, 0]
         assert group.core.received[c].tolist() == [3, 0]
         assert group.core.joints.timed[0].at(now + 10 * S) == 0.7

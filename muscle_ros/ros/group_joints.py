@@ -71,7 +71,7 @@ class GroupJoints:
             self.coeffs[: len(c), col] = c
         self._cint = self.coeffs / np.arange(1, degree + 1)[:, None]     # c_i / (i + 1), as the scalar code
         self.ref = np.array([jm.joint_ref for _, jm in specs])
-        self.limit = np.asarray(displacement_limit)[self.index]
+        self._limits = displacement_limit               # the group's, updated in place by a limits event
         # S[j, col] = 1 when muscle col spans joint j: torque = S @ tau
         self._sum = np.zeros((nj, k))
         self._sum[self.joint_of, np.arange(k)] = 1.0
@@ -139,7 +139,7 @@ class GroupJoints:
         nonfinite = ~missing & ~finite
         with np.errstate(invalid="ignore"):
             x0 = self.x0_of(np.where(finite, qm, 0.0))
-            out_of_range = finite & ~(np.abs(x0) <= self.limit)
+            out_of_range = finite & ~(np.abs(x0) <= self._limits[self.index])
         bad = missing | nonfinite | out_of_range
         joints_ok = ~(self._sum @ bad.astype(np.float64) > 0.0)
         return AngleCheck(missing, nonfinite, out_of_range, joints_ok[self.joint_of], joints_ok), qj
