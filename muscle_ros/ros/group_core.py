@@ -27,6 +27,7 @@ from ..signals.activation import ActivationDynamics
 from .channels import APPLIED_EXCITATION, APPLIED_NAMES, Channel, Verdict
 from .group_joints import GroupJoints
 from .group_params import GroupParams
+from .params import NodeParams
 from .timed import ChannelTiming, TimedChannel
 from .timeline import EventKind, Timeline
 
@@ -379,6 +380,15 @@ class GroupCore:
 
     def request_limits(self, i: int, force_limit: float, displacement_limit: float, time_ns: int | None = None) -> None:
         self.timeline.put(EventKind.LIMITS, (i, force_limit, displacement_limit), time_ns)
+
+    def request_params(self, i: int, old: NodeParams, new: NodeParams, time_ns: int | None = None) -> None:
+        """Muscle i's run-time settable parameters changed (both nodes' parameter callback): a new
+        drive and new limits go on the timeline, the stale timeout (a monitoring threshold) at once."""
+        if new.drive is not old.drive:
+            self.request_drive(i, new.drive, time_ns)
+        if (new.force_limit, new.displacement_limit) != (old.force_limit, old.displacement_limit):
+            self.request_limits(i, new.force_limit, new.displacement_limit, time_ns)
+        self.stale_timeout_s[i] = new.stale_timeout_s
 
     def _apply_events(self, tick_ns: int | None) -> None:
         drives = False

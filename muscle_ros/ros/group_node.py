@@ -356,12 +356,9 @@ class MuscleGroupNode(TickingNode, Node):
         now = self.get_clock().now().nanoseconds          # on the timeline: applied at now + input_delay
         for i, new in news.items():
             old = self.gparams.muscles[i].params
+            core.request_params(i, old, new, now)
             if new.drive is not old.drive:
-                core.request_drive(i, new.drive, now)
                 self.get_logger().info(f"{core.names[i]}: drive -> {new.drive.value} (state carries over)")
-            if (new.force_limit, new.displacement_limit) != (old.force_limit, old.displacement_limit):
-                core.request_limits(i, new.force_limit, new.displacement_limit, now)
-            core.stale_timeout_s[i] = new.stale_timeout_s      # a monitoring threshold: at once
         self.gparams = replace(self.gparams, muscles=tuple(
             replace(s, params=news[i]) if i in news else s for i, s in enumerate(self.gparams.muscles)))
         changes = {prm.name: prm.value for prm in params}

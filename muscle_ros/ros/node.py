@@ -296,11 +296,9 @@ class MuscleNode(TickingNode, Node):
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         now = self.get_clock().now().nanoseconds          # on the timeline: applied at now + input_delay
+        self.core.group.request_params(0, self.params, new, now)
         if new.drive is not self.params.drive:
-            self.core.request_drive(new.drive, now)
             self.get_logger().info(f"drive -> {new.drive.value} (state carries over)")
-        if (new.force_limit, new.displacement_limit) != (self.params.force_limit, self.params.displacement_limit):
-            self.core.request_limits(new.force_limit, new.displacement_limit, now)
         changes = {prm.name: prm.value for prm in params}
         self._event("parameters", ", ".join(f"{k} -> {v}" for k, v in changes.items()), now, changes, tuple(params))
         self.params = new
