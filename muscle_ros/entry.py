@@ -21,7 +21,7 @@ __all__ = ["node", "group"]
 def node(args: Sequence[str] | None = None) -> int:
     """One muscle node (``--managed``: lifecycle) until SIGINT/SIGTERM; the exit code."""
     stop = StopRequest()
-    from .ros.node import main
+    from .ros.nodes.single_node import main
 
     return main(sys.argv[1:] if args is None else args, stop)
 
@@ -29,6 +29,6 @@ def node(args: Sequence[str] | None = None) -> int:
 def group(args: Sequence[str] | None = None) -> int:
     """One muscle group node (``--managed``: lifecycle) until SIGINT/SIGTERM; the exit code."""
     stop = StopRequest()
-    from .ros.group_node import main
+    from .ros.nodes.group_node import main
 
     return main(sys.argv[1:] if args is None else args, stop)

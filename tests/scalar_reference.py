@@ -1,7 +1,7 @@
 """The scalar reference core: the single node's core as it was before the one engine (one muscle,
 plain Python floats, the model's single ``Stepper``), kept as an independent oracle.
 
-``muscle_ros.ros.core.MuscleCore`` is now a one-muscle ``GroupCore``; tests/test_ros_engine_oracle.py
+``muscle_ros.ros.engine.core.MuscleCore`` is now a one-muscle ``GroupCore``; tests/test_ros_engine_oracle.py
 asserts that it gives these exact bits (outputs, applied inputs, counters) on random streams with
 the timed path, rejected samples, events, activation dynamics and joint space.  Not product code:
 nothing under muscle_ros/ imports it.
@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from muscle_ros.model import Chain, Drive, Stepper, make_stepper
-from muscle_ros.ros.buffers import float_view
-from muscle_ros.ros.channels import APPLIED_NAMES, Channel, InputCounters, Verdict
-from muscle_ros.ros.params import NodeParams
-from muscle_ros.ros.signal_params import activation_dynamics
-from muscle_ros.ros.timed import ChannelTiming, TimedChannel
-from muscle_ros.ros.timeline import EventKind, Timeline, TimedEvent
+from muscle_ros.ros.engine.buffers import float_view
+from muscle_ros.ros.engine.channels import APPLIED_NAMES, Channel, InputCounters, Verdict
+from muscle_ros.ros.engine.params import NodeParams
+from muscle_ros.ros.engine.signal_params import activation_dynamics
+from muscle_ros.ros.engine.timed import ChannelTiming, TimedChannel
+from muscle_ros.ros.engine.timeline import EventKind, Timeline, TimedEvent
 
 __all__ = ["ScalarCore"]
 

@@ -1,4 +1,4 @@
-"""The decision logic of command_publishers (muscle_ros.ros.command_guard), without DDS."""
+"""The decision logic of command_publishers (muscle_ros.ros.nodes.command_guard), without DDS."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from muscle_ros.ros.command_guard import UNKNOWN_NODE, CommandGuard, EventKind, Publisher, node_fqn
+from muscle_ros.ros.nodes.command_guard import UNKNOWN_NODE, CommandGuard, EventKind, Publisher, node_fqn
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.params import DEFAULTS, parse_params
+from muscle_ros.ros.engine.params import DEFAULTS, parse_params
 
 CTL = Publisher("/bar_ctl", "aa" * 16)
 BAD = Publisher("/intruder", "bb" * 16)
@@ -23,7 +23,7 @@ def guard(grace: float = 2.0) -> CommandGuard:
 
 def test_the_module_is_pure():
     """The decision logic imports no rclpy (testable without DDS)."""
-    code = "import sys, muscle_ros.ros.command_guard; sys.exit('rclpy' in sys.modules)"
+    code = "import sys, muscle_ros.ros.nodes.command_guard; sys.exit('rclpy' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
 
 
@@ -114,8 +114,8 @@ def test_event_message_for_the_bag():
     pytest.importorskip("rclpy")
     from rcl_interfaces.msg import Log
 
-    from muscle_ros.ros.command_guard import StrangerEvent
-    from muscle_ros.ros.command_watch import EVENTS, event_log, recorded_type
+    from muscle_ros.ros.nodes.command_guard import StrangerEvent
+    from muscle_ros.ros.nodes.command_watch import EVENTS, event_log, recorded_type
 
     assert recorded_type(EVENTS) == "rcl_interfaces/msg/Log"
     ev = StrangerEvent(EventKind.APPEARED, "/external_force", "/intruder", BAD.gid, 3.0)

@@ -10,7 +10,7 @@ import pytest
 
 from muscle_ros.ros.contract import Direction, Reliability, contract_from_dict, load_contract, load_group_contract
 from muscle_ros.ros.errors import ContractError
-from muscle_ros.ros.params import DEFAULTS
+from muscle_ros.ros.engine.params import DEFAULTS
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTRACT_DOC = ROOT / "docs" / "contract.md"      # the project's own contract documentation

@@ -60,10 +60,10 @@ def ctx(domain_id: int) -> Iterator[Any]:
 
 def _make(kind: str, ctx: Any, params: list[Parameter], contract: Contract | None = None) -> Any:
     if kind == "single":
-        from muscle_ros.ros.node import MuscleNode
+        from muscle_ros.ros.nodes.single_node import MuscleNode
 
         return MuscleNode("calf", namespace="/cn", context=ctx, parameter_overrides=params, contract=contract)
-    from muscle_ros.ros.group_node import MuscleGroupNode
+    from muscle_ros.ros.nodes.group_node import MuscleGroupNode
 
     return MuscleGroupNode("muscles", namespace="/cn", context=ctx, parameter_overrides=params, contract=contract)
 
@@ -206,7 +206,7 @@ def test_group_node_refuses_a_contract_it_cannot_serve(ctx, tmp_path, edit, name
 
 
 def test_per_muscle_topics_refuse_an_extra_single_output(ctx, tmp_path, monkeypatch):
-    import muscle_ros.ros.group_node as group_node
+    import muscle_ros.ros.nodes.group_node as group_node
 
     contract = load_contract(_modified(tmp_path, lambda d: d["topics"].append(_EXTRA_OUT)))
     monkeypatch.setattr(group_node, "load_contract", lambda: contract)

@@ -39,8 +39,8 @@ def test_done_when_custom_chain_fitted_back_and_the_yaml_runs(run_csv, tmp_path,
     again = np.genfromtxt(tmp_path / "again.csv", delimiter=",", names=True)
     np.testing.assert_allclose(again["p_kurcz"], truth.p_kurcz, rtol=0, atol=1e-9)
     # ... and through the node's form parameter (max_internal_force auto: the YAML's own F_max)
-    from muscle_ros.ros.core import MuscleCore
-    from muscle_ros.ros.params import build_chain, parse_params
+    from muscle_ros.ros.engine.core import MuscleCore
+    from muscle_ros.ros.engine.params import build_chain, parse_params
 
     p = parse_params({"form": str(out)})
     node_chain = build_chain(p)

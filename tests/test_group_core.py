@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.ros.core import Channel, MuscleCore, Verdict
-from muscle_ros.ros.group_core import GroupCore
-from muscle_ros.ros.group_params import build_chains, parse_group
-from muscle_ros.ros.params import parse_params
+from muscle_ros.ros.engine.core import Channel, MuscleCore, Verdict
+from muscle_ros.ros.engine.group_core import GroupCore
+from muscle_ros.ros.engine.group_params import build_chains, parse_group
+from muscle_ros.ros.engine.params import parse_params
 
 E, A, X = Channel.EXTERNAL_FORCE, Channel.ACTIVATION, Channel.INSERTION_DISPLACEMENT
 
@@ -197,7 +197,7 @@ def test_timed_array_commands_follow_each_muscles_own_jitter_buffer():
     applied inputs are those of one single-node TimedChannel per muscle fed the same samples
     (activation zero-order hold, insertion displacement first-order hold, bit for bit); a
     rejected entry repeats that muscle's last accepted value at the sample's time."""
-    from muscle_ros.ros.timed import Hold, TimedChannel
+    from muscle_ros.ros.engine.timed import Hold, TimedChannel
 
     ms = 1_000_000
     c = _core({**MIXED, "input_delay": 0.002})

@@ -10,11 +10,11 @@ import pytest
 
 from muscle_ros.model import Drive
 from muscle_ros.model.joints import JointMuscle, MomentArm
-from muscle_ros.ros.core import Channel, Verdict
+from muscle_ros.ros.engine.core import Channel, Verdict
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.group_core import GroupCore
-from muscle_ros.ros.group_params import build_chains, parse_group
-from muscle_ros.ros.params import parse_params
+from muscle_ros.ros.engine.group_core import GroupCore
+from muscle_ros.ros.engine.group_params import build_chains, parse_group
+from muscle_ros.ros.engine.params import parse_params
 
 RAW = {"muscles": ["flex", "ext", "free", "wrist"], "input_delay": 0.0,
        "flex.drive": "displacement", "flex.joint": "elbow", "flex.moment_arm": [0.03, 0.01, -0.002],

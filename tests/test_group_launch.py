@@ -9,7 +9,7 @@ import yaml
 
 from muscle_ros.ros.contract import CONTRACT_FILE, Direction, Reliability, contract_from_dict, load_group_contract, role
 from muscle_ros.ros.errors import ContractError, LaunchError
-from muscle_ros.ros.group_params import parse_group
+from muscle_ros.ros.engine.group_params import parse_group
 from muscle_ros.ros.launcher import GROUP_MODULE, plan_launch
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -52,7 +52,7 @@ def test_preserialized_messages_equal_rclpy_serialization(m):
     from sensor_msgs.msg import JointState
 
     from muscle_ros.recording import fix_cdr, serialize_cdr
-    from muscle_ros.ros.preserialized import PreSerialized
+    from muscle_ros.ros.nodes.preserialized import PreSerialized
 
     msg = JointState()
     msg.header.frame_id = "muscles"
@@ -355,7 +355,7 @@ def test_preserialized_origin_force_layout_is_exact_cdr():
     from rosbags.typesys import Stores, get_typestore
     from sensor_msgs.msg import JointState
 
-    from muscle_ros.ros.preserialized import PreSerialized
+    from muscle_ros.ros.nodes.preserialized import PreSerialized
 
     msg = JointState()
     msg.header.frame_id = "muscles"
@@ -378,7 +378,7 @@ def test_preserialized_scalar_fields_single_node_and_sender_messages(typ, field,
 
     from muscle_ros.recording import serialize_cdr
     from muscle_ros.ros.contract import message_class
-    from muscle_ros.ros.preserialized import PreSerialized
+    from muscle_ros.ros.nodes.preserialized import PreSerialized
 
     cls = message_class(typ)
     msg = cls()

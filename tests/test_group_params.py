@@ -6,13 +6,13 @@ import pytest
 
 from muscle_ros.model import Drive, Solver
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.group_params import (
+from muscle_ros.ros.engine.group_params import (
     GROUP_KEYS,
     PER_MUSCLE_KEYS,
     build_chains,
     parse_group,
 )
-from muscle_ros.ros.params import DEFAULTS, parse_params
+from muscle_ros.ros.engine.params import DEFAULTS, parse_params
 
 ARM_EXAMPLE = {"rate_hz": 1000.0, "muscles": ["biceps", "triceps", "brachialis"], "solver": "des", "drive": "force",
          "biceps.form": "M1_I_A1", "triceps.form": "M3_II_B2", "triceps.solver": "ide",

@@ -204,7 +204,7 @@ def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_pat
 
 def test_replay_topic_selection_and_namespace_of_a_group_bag(recorded):
     from muscle_ros.recording import BagReader, RecordingError
-    from muscle_ros.ros.replay import ReplayOptions, default_topics, target_names
+    from muscle_ros.ros.bag.replay import ReplayOptions, default_topics, target_names
 
     r = BagReader(recorded)
     topics = default_topics(r)

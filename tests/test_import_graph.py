@@ -90,14 +90,15 @@ def test_no_import_circle():
     assert cycles(edges) == []
     # the lifecycle mixin knows no node (rclpy's LifecycleNodeMixin); the nodes build their
     # managed classes from it when asked
-    assert not edges["muscle_ros.ros.managed"] & {"muscle_ros.ros.node", "muscle_ros.ros.group_node"}
+    assert not edges["muscle_ros.ros.nodes.managed"] & {"muscle_ros.ros.nodes.single_node",
+                                                         "muscle_ros.ros.nodes.group_node"}
 
 
 def test_the_cycle_finder_finds_a_circle():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
     edges = import_graph()
-    assert "muscle_ros.ros.managed" in edges["muscle_ros.ros.node"]          # a lazy import counts
+    assert "muscle_ros.ros.nodes.managed" in edges["muscle_ros.ros.nodes.single_node"]          # a lazy import counts
 
 
 def _rooms_table() -> dict[str, set[str]]:
@@ -149,8 +150,56 @@ def test_imports_follow_the_rooms_of_docs_architecture():
 
 def test_the_rooms_check_sees_an_import_against_the_table():
     rooms = _rooms_table()
-    bad = {"muscle_ros.model.chain": {"muscle_ros.ros.core"}, "muscle_ros.ros.core": {"muscle_ros.clients.probe"},
+    bad = {"muscle_ros.model.chain": {"muscle_ros.ros.engine.core"},
+           "muscle_ros.ros.engine.core": {"muscle_ros.clients.probe"},
            "muscle_ros.cli.x": {"muscle_ros.demo.scenario_run"}, "muscle_ros.newroom.x": set()}
-    assert violations(bad, rooms) == ["muscle_ros.model.chain -> muscle_ros.ros.core",
+    assert violations(bad, rooms) == ["muscle_ros.model.chain -> muscle_ros.ros.engine.core",
                                       "muscle_ros.newroom.x: room 'newroom' is not in docs/architecture.md's table",
-                                      "muscle_ros.ros.core -> muscle_ros.clients.probe"]
+                                      "muscle_ros.ros.engine.core -> muscle_ros.clients.probe"]
+
+
+def _ros_room(module: str) -> str:
+    """The room inside ros/ (``ros/engine`` ...; a module of ros/ itself is its own room), "" outside."""
+    parts = module.split(".")
+    return f"ros/{parts[2]}" if len(parts) > 2 and parts[1] == "ros" else ""
+
+
+def ros_violations(graph: dict[str, set[str]], rooms: dict[str, set[str]]) -> list[str]:
+    """Imports between the rooms of ros/ against the second table of docs/architecture.md."""
+    against = []
+    for m, targets in sorted(graph.items()):
+        src = _ros_room(m)
+        if not src:
+            continue
+        if src not in rooms:
+            against.append(f"{m}: room {src!r} is not in docs/architecture.md's table of ros/")
+            continue
+        against += [f"{m} -> {t}" for t in sorted(targets)
+                    if _ros_room(t) and _ros_room(t) != src and _ros_room(t) not in rooms[src]]
+    return against
+
+
+def test_imports_inside_ros_follow_its_rooms():
+    rooms = _rooms_table()
+    assert {"ros/engine", "ros/runtime", "ros/nodes", "ros/bag", "ros/contract", "ros/launcher"} <= set(rooms), rooms
+    graph = import_graph()
+    assert any(m.startswith("muscle_ros.ros.engine.") for m in graph)
+    assert ros_violations(graph, rooms) == []
+    # the engine is pure: nothing of rclpy or of the nodes (a test of the table itself)
+    bad = {"muscle_ros.ros.engine.core": {"muscle_ros.ros.nodes.single_node", "muscle_ros.ros.contract"},
+           "muscle_ros.ros.newroom.x": set()}
+    assert ros_violations(bad, rooms) == [
+        "muscle_ros.ros.engine.core -> muscle_ros.ros.nodes.single_node",
+        "muscle_ros.ros.newroom.x: room 'ros/newroom' is not in docs/architecture.md's table of ros/"]
+
+
+def test_the_engine_imports_no_rclpy():
+    """ros/engine/ is pure: importing all of it loads no rclpy (run in a fresh interpreter)."""
+    import subprocess
+    import sys
+
+    code = ("import pkgutil, sys, importlib, muscle_ros.ros.engine as e\n"
+            "[importlib.import_module(f'muscle_ros.ros.engine.{m.name}') for m in pkgutil.iter_modules(e.__path__)]\n"
+            "print(sorted(k for k in sys.modules if k.split('.')[0] in ('rclpy', 'rosidl_runtime_py')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out

@@ -13,15 +13,15 @@ from pathlib import Path
 import pytest
 
 from muscle_ros.ros.errors import ParameterError, UnknownParameter
-from muscle_ros.ros.group_params import muscles_without_section, parse_group
-from muscle_ros.ros.param_hints import (
+from muscle_ros.ros.engine.group_params import muscles_without_section, parse_group
+from muscle_ros.ros.engine.param_hints import (
     closest,
     params_file_note,
     params_files,
     section_matches,
     unknown_parameter,
 )
-from muscle_ros.ros.params import DEFAULTS
+from muscle_ros.ros.engine.params import DEFAULTS
 
 
 def test_an_unknown_name_is_named_with_the_closest_known_ones():

@@ -54,7 +54,7 @@ def test_record_round_trips_through_a_bag(tmp_path, record):
 def test_readers_use_the_same_keys(tmp_path):
     from muscle_ros.resim.core import json_field
     from muscle_ros.resim.group import is_group_bag
-    from muscle_ros.ros.replay import default_topics, target_names
+    from muscle_ros.ros.bag.replay import default_topics, target_names
 
     node_bag, group_bag = _write(tmp_path / "n", NODE), _write(tmp_path / "g", GROUP)
     meta = BagReader(node_bag).metadata[METADATA_NAME]
@@ -99,12 +99,12 @@ def test_a_node_writes_the_record_the_readers_read(domain_id, tmp_path, kind):
     rclpy.init(context=ctx, domain_id=domain_id)
     try:
         if kind == "single":
-            from muscle_ros.ros.node import MuscleNode
+            from muscle_ros.ros.nodes.single_node import MuscleNode
 
             node = MuscleNode("calf", namespace="/nr", context=ctx,
                               parameter_overrides=[Parameter("record", value=str(bag))])
         else:
-            from muscle_ros.ros.group_node import MuscleGroupNode
+            from muscle_ros.ros.nodes.group_node import MuscleGroupNode
 
             node = MuscleGroupNode("muscles", namespace="/nr", context=ctx, parameter_overrides=[
                 Parameter("muscles", value=["a", "b"]), Parameter("b.form", value="M1_I_A1"),

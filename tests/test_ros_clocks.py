@@ -8,9 +8,9 @@ import math
 
 import pytest
 
-from muscle_ros.ros.clocks import ClockState, ClockWatch, StampGate, StampLimits, skew_cause
+from muscle_ros.ros.engine.clocks import ClockState, ClockWatch, StampGate, StampLimits, skew_cause
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.params import DEFAULTS, parse_params
+from muscle_ros.ros.engine.params import DEFAULTS, parse_params
 
 S = 1_000_000_000
 WALL = 1_766_000_000 * S            # a wall-clock time (December 2025)
@@ -83,8 +83,8 @@ def test_clock_watch_states_and_backward_jumps():
 def test_health_names_the_clock_not_the_rate():
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    from muscle_ros.ros.diagnostics import HealthInputs, assess
-    from muscle_ros.ros.timing import TickStats
+    from muscle_ros.ros.nodes.diagnostics import HealthInputs, assess
+    from muscle_ros.ros.runtime.timing import TickStats
 
     empty = TickStats(1_000_000).window()
     waiting = assess(HealthInputs(1000.0, empty, 0, 0, 0, (), 0, "", 0, "waiting for /clock (x)"))
@@ -94,10 +94,10 @@ def test_health_names_the_clock_not_the_rate():
 
 
 def test_cores_count_skewed_stamps_as_rejected():
-    from muscle_ros.ros.core import Channel, MuscleCore, Verdict
-    from muscle_ros.ros.group_core import GroupCore
-    from muscle_ros.ros.group_params import parse_group
-    from muscle_ros.ros.params import build_chain
+    from muscle_ros.ros.engine.core import Channel, MuscleCore, Verdict
+    from muscle_ros.ros.engine.group_core import GroupCore
+    from muscle_ros.ros.engine.group_params import parse_group
+    from muscle_ros.ros.engine.params import build_chain
 
     p = parse_params({"drive": "displacement"})
     core = MuscleCore(p, build_chain(p))
@@ -107,7 +107,7 @@ def test_cores_count_skewed_stamps_as_rejected():
     assert core.total_rejected() == 1
     g = parse_group({"muscles": ["a", "b", "c"], "b.joint": "elbow", "b.drive": "displacement",
                      "b.moment_arm": 0.03})
-    from muscle_ros.ros.group_params import build_chains
+    from muscle_ros.ros.engine.group_params import build_chains
 
     gc = GroupCore(g, build_chains(g))
     assert gc.joint_state_skewed() is Verdict.REJECTED_SKEWED
@@ -159,8 +159,8 @@ def _joints(names, q, stamp_ns: int) -> bytes:
 def test_single_node_refuses_skewed_stamps(rclpy_ctx):
     from rclpy.parameter import Parameter
 
-    from muscle_ros.ros.core import Channel
-    from muscle_ros.ros.node import MuscleNode
+    from muscle_ros.ros.engine.core import Channel
+    from muscle_ros.ros.nodes.single_node import MuscleNode
 
     node = MuscleNode(context=rclpy_ctx, parameter_overrides=[Parameter("drive", value="displacement")])
     try:
@@ -188,9 +188,9 @@ def test_single_node_refuses_skewed_stamps(rclpy_ctx):
 def test_joint_nodes_refuse_skewed_joint_states(rclpy_ctx):
     from rclpy.parameter import Parameter
 
-    from muscle_ros.ros.core import Channel
-    from muscle_ros.ros.group_node import MuscleGroupNode
-    from muscle_ros.ros.node import MuscleNode
+    from muscle_ros.ros.engine.core import Channel
+    from muscle_ros.ros.nodes.group_node import MuscleGroupNode
+    from muscle_ros.ros.nodes.single_node import MuscleNode
 
     single = MuscleNode(context=rclpy_ctx, parameter_overrides=[
         Parameter("drive", value="displacement"), Parameter("joint", value="elbow"),
@@ -220,8 +220,8 @@ def test_joint_nodes_refuse_skewed_joint_states(rclpy_ctx):
 def _sim_nodes(ctx):
     from rclpy.parameter import Parameter
 
-    from muscle_ros.ros.group_node import MuscleGroupNode
-    from muscle_ros.ros.node import MuscleNode
+    from muscle_ros.ros.nodes.group_node import MuscleGroupNode
+    from muscle_ros.ros.nodes.single_node import MuscleNode
 
     sim = Parameter("use_sim_time", value=True)
     return (MuscleNode(context=ctx, parameter_overrides=[sim]),

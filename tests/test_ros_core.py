@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.ros.core import Channel, MuscleCore, Verdict
-from muscle_ros.ros.params import parse_params
-from muscle_ros.ros.timing import Scheduler, TickStats
+from muscle_ros.ros.engine.core import Channel, MuscleCore, Verdict
+from muscle_ros.ros.engine.params import parse_params
+from muscle_ros.ros.runtime.timing import Scheduler, TickStats
 
 P = 1_000_000  # 1 kHz in ns
 
@@ -142,8 +142,8 @@ def test_health_levels():
     pytest.importorskip("diagnostic_msgs")
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    from muscle_ros.ros.diagnostics import HealthInputs, assess
-    from muscle_ros.ros.timing import WindowStats
+    from muscle_ros.ros.nodes.diagnostics import HealthInputs, assess
+    from muscle_ros.ros.runtime.timing import WindowStats
 
     good = WindowStats(1000, 0.999, 1000.0, 0.1, 0.3, 40.0, 90.0, 0.05)
     ok = HealthInputs(1000.0, good, 0, 0, 0, (), 0, "", 0)

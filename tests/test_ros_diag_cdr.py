@@ -1,4 +1,4 @@
-"""The group's diagnostics are written to CDR directly (ros/diag_cdr.py): the bytes equal rclpy's
+"""The group's diagnostics are written to CDR directly (ros/nodes/diag_cdr.py): the bytes equal rclpy's
 serialization of the same DiagnosticArray, for any strings, levels and value counts."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 pytest.importorskip("rclpy")
 
 from muscle_ros.recording import serialize_cdr  # noqa: E402
-from muscle_ros.ros.diag_cdr import RawStatus, diagnostic_array_cdr  # noqa: E402
+from muscle_ros.ros.nodes.diag_cdr import RawStatus, diagnostic_array_cdr  # noqa: E402
 
 text = st.text(alphabet=st.characters(exclude_characters="\x00", exclude_categories=("Cs",)), max_size=12)
 status = st.builds(RawStatus, st.sampled_from([b"\x00", b"\x01", b"\x02", b"\x03"]), text, text, text,

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from muscle_ros.ros.core import Channel, MuscleCore
-from muscle_ros.ros.emg_input import EmgInput, EmgVerdict
-from muscle_ros.ros.params import parse_params
+from muscle_ros.ros.engine.core import Channel, MuscleCore
+from muscle_ros.ros.nodes.emg_input import EmgInput, EmgVerdict
+from muscle_ros.ros.engine.params import parse_params
 from muscle_ros.model import form
 from muscle_ros.signals.emg import EmgFilter, excitation_of, offline_envelope
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import Drive, form
-from muscle_ros.ros.channels import Channel
-from muscle_ros.ros.core import MuscleCore
-from muscle_ros.ros.params import parse_params
+from muscle_ros.ros.engine.channels import Channel
+from muscle_ros.ros.engine.core import MuscleCore
+from muscle_ros.ros.engine.params import parse_params
 from scalar_reference import ScalarCore
 
 MS = 1_000_000

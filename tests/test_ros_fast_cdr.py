@@ -1,4 +1,4 @@
-"""The command decoders that read CDR bytes in place (ros/fast_cdr.py) agree with rclpy's
+"""The command decoders that read CDR bytes in place (ros/nodes/fast_cdr.py) agree with rclpy's
 deserialization on every message, and refuse what is not that message's layout."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ pytest.importorskip("rclpy")
 from rclpy.serialization import deserialize_message  # noqa: E402
 
 from muscle_ros.recording import serialize_cdr  # noqa: E402
-from muscle_ros.ros.fast_cdr import float64_value, multiarray_data, point_stamped  # noqa: E402
+from muscle_ros.ros.nodes.fast_cdr import float64_value, multiarray_data, point_stamped  # noqa: E402
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 labels = st.text(alphabet=st.characters(codec="ascii", exclude_characters="\x00"), max_size=9)

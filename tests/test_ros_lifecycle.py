@@ -109,7 +109,7 @@ def _bag_steps(bag: Path, muscles: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_managed_flag_only_before_ros_args():
-    from muscle_ros.ros.runner import managed_flag
+    from muscle_ros.ros.runtime.runner import managed_flag
 
     assert managed_flag(["node", "--managed", "--ros-args", "-p", "a:=1"]) == (True,
                                                                                 ["node", "--ros-args", "-p", "a:=1"])

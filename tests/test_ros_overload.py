@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from muscle_ros.ros.overload import LoopWindow, OverloadReporter, startup_rate_check
+from muscle_ros.ros.runtime.overload import LoopWindow, OverloadReporter, startup_rate_check
 
 
 def feed(rep: OverloadReporter, windows: list[tuple[float, int, int, int]]) -> list[tuple[float, str, bool]]:
@@ -75,7 +75,7 @@ def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger(capfd
     pytest.importorskip("rclpy")
     from rclpy.logging import get_logger
 
-    from muscle_ros.ros.overload import OverloadLine, log_overload_line
+    from muscle_ros.ros.runtime.overload import OverloadLine, log_overload_line
 
     logger = get_logger("overload_severity_test")
     for _ in range(2):
@@ -88,7 +88,7 @@ def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger(capfd
 
 
 def test_saturation_guard_drops_and_retakes_realtime_priority():
-    from muscle_ros.ros.loop import SaturationGuard
+    from muscle_ros.ros.runtime.loop import SaturationGuard
 
     g = SaturationGuard(saturated_s=0.5, recovered_s=2.0)
     ms = 1_000_000

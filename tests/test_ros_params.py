@@ -10,7 +10,7 @@ import pytest
 
 from muscle_ros.model import Drive, Solver
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.params import DEFAULTS, LoopKind, RtAuto, TopicScope, build_chain, parse_params
+from muscle_ros.ros.engine.params import DEFAULTS, LoopKind, RtAuto, TopicScope, build_chain, parse_params
 
 
 def test_defaults_match_the_contract_docs():
@@ -43,8 +43,8 @@ def test_bad_values_name_the_parameter_and_allowed_values(name, value, allowed):
 
 
 def test_realtime_priority_auto_by_default_and_explicit_values():
-    from muscle_ros.ros.params import AUTO_RT_PRIORITY, RtAuto
-    from muscle_ros.ros.realtime import requested_priority
+    from muscle_ros.ros.engine.params import AUTO_RT_PRIORITY, RtAuto
+    from muscle_ros.ros.runtime.realtime import requested_priority
 
     assert DEFAULTS.realtime_priority is RtAuto.AUTO and DEFAULTS.as_ros()["realtime_priority"] == "auto"
     assert requested_priority(DEFAULTS) == AUTO_RT_PRIORITY
@@ -57,7 +57,7 @@ def test_realtime_priority_auto_by_default_and_explicit_values():
 
 
 def test_cpu_latency_request_reports_an_unopenable_device(monkeypatch):
-    from muscle_ros.ros import realtime
+    from muscle_ros.ros.runtime import realtime
 
     monkeypatch.setattr(realtime, "_DMA_LATENCY", "/proc/no/such/cpu_dma_latency")
     req = realtime.CpuLatencyRequest(0)
@@ -68,7 +68,7 @@ def test_cpu_latency_request_reports_an_unopenable_device(monkeypatch):
 def test_lifting_threads_needs_permission_or_changes_them():
     import threading
 
-    from muscle_ros.ros.realtime import lift_process_threads
+    from muscle_ros.ros.runtime.realtime import lift_process_threads
 
     done = threading.Event()
     t = threading.Thread(target=done.wait)

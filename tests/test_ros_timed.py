@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.ros.core import Channel, MuscleCore
-from muscle_ros.ros.params import parse_params
-from muscle_ros.ros.timed import Dejitter, Hold, TimedChannel
+from muscle_ros.ros.engine.core import Channel, MuscleCore
+from muscle_ros.ros.engine.params import parse_params
+from muscle_ros.ros.engine.timed import Dejitter, Hold, TimedChannel
 
 MS = 1_000_000
 V = -0.01          # m/s, the isokinetic ramp

@@ -18,11 +18,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from muscle_ros.model import Drive, form, make_stepper
-from muscle_ros.ros.core import Channel, MuscleCore
-from muscle_ros.ros.group_core import GroupCore
-from muscle_ros.ros.group_params import parse_group
-from muscle_ros.ros.params import parse_params
-from muscle_ros.ros.timed import EXTRAPOLATION_SEGMENTS, STEADY_SLOPE, Dejitter, Hold, TimedChannel
+from muscle_ros.ros.engine.core import Channel, MuscleCore
+from muscle_ros.ros.engine.group_core import GroupCore
+from muscle_ros.ros.engine.group_params import parse_group
+from muscle_ros.ros.engine.params import parse_params
+from muscle_ros.ros.engine.timed import EXTRAPOLATION_SEGMENTS, STEADY_SLOPE, Dejitter, Hold, TimedChannel
 
 MS = 1_000_000
 T0 = 1_700_000_000 * 10**9

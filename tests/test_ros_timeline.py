@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import Drive, form
-from muscle_ros.ros.core import Channel, MuscleCore
-from muscle_ros.ros.group_core import GroupCore
-from muscle_ros.ros.group_params import parse_group
-from muscle_ros.ros.params import parse_params
-from muscle_ros.ros.timeline import EventKind, Timeline
+from muscle_ros.ros.engine.core import Channel, MuscleCore
+from muscle_ros.ros.engine.group_core import GroupCore
+from muscle_ros.ros.engine.group_params import parse_group
+from muscle_ros.ros.engine.params import parse_params
+from muscle_ros.ros.engine.timeline import EventKind, Timeline
 
 MS = 1_000_000
 T0 = 1_700_000_000 * 10**9 + 250_000       # ticks at T0 + k ms; commands at T0 + k ms - 0.25 ms

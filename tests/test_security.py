@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from muscle_ros.ros.sros2_policy import NodeKind, node_permissions, policy_xml
+from muscle_ros.ros.nodes.sros2_policy import NodeKind, node_permissions, policy_xml
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent

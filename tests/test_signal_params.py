@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from muscle_ros.ros.errors import ParameterError
-from muscle_ros.ros.group_params import parse_group
-from muscle_ros.ros.params import parse_params
+from muscle_ros.ros.engine.group_params import parse_group
+from muscle_ros.ros.engine.params import parse_params
 from muscle_ros.signals import ActivationKind
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from muscle_ros.model import ConfigError, Scenario, form, simulate
-from muscle_ros.ros.core import Channel, MuscleCore
-from muscle_ros.ros.emg_input import EmgInput
-from muscle_ros.ros.params import parse_params
+from muscle_ros.ros.engine.core import Channel, MuscleCore
+from muscle_ros.ros.nodes.emg_input import EmgInput
+from muscle_ros.ros.engine.params import parse_params
 from muscle_ros.signals import ActivationKind, ActivationParams
 from muscle_ros.signals.emg import EmgFilter
 from muscle_ros.signals.emg_synth import EmgBursts

@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64
 
-from muscle_ros.ros.polled import PolledGroup
+from muscle_ros.ros.runtime.polled import PolledGroup
 from muscle_ros.clients import rclpy_private
 from muscle_ros.clients.probe import READER_QOS, WRITER_QOS, Probe
 

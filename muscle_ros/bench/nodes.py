@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..ros.params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
+from ..ros.engine.params import AUTO_RT_PRIORITY, GcMode, LoopKind, RtAuto
 from ..clients.process import NodeProcess
 from ..clients.rt import fifo
 from .window import first_seen, percentile, stream_window

@@ -171,7 +171,7 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
     """Run every section ``runs`` times; the JSON document ``render`` and ``quote`` read."""
     from dataclasses import asdict
 
-    from ..ros.params import GcMode
+    from ..ros.engine.params import GcMode
     from .nodes import BenchConfig, run_bench
     from .group import run_group_bench
     from .ramp import RampConfig, result_dict, run_ramp

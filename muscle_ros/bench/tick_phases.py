@@ -59,12 +59,12 @@ def phase_costs(m: int, ticks: int = 400, runs: int = 5, record: bool = True) ->
     from std_msgs.msg import Float64MultiArray
 
     from ..recording import BagWriter
-    from ..ros.fast_cdr import multiarray_data
-    from ..ros.channels import Channel
-    from ..ros.group_core import APPLIED_NAMES, GroupCore
-    from ..ros.group_params import build_chains, parse_group
-    from ..ros.buffers import float_view
-    from ..ros.preserialized import PreSerialized
+    from ..ros.nodes.fast_cdr import multiarray_data
+    from ..ros.engine.channels import Channel
+    from ..ros.engine.group_core import APPLIED_NAMES, GroupCore
+    from ..ros.engine.group_params import build_chains, parse_group
+    from ..ros.engine.buffers import float_view
+    from ..ros.nodes.preserialized import PreSerialized
 
     g = parse_group(_raw(m))
     core = GroupCore(g, build_chains(g))

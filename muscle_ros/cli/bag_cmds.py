@@ -20,7 +20,7 @@ def _domain_note() -> str:
 
 def _domain_refused() -> bool:
     """An unusable ROS_DOMAIN_ID, said on stderr (Fast DDS would end the process with exit code 1)."""
-    from ..ros.runner import domain_id_error
+    from ..ros.runtime.runner import domain_id_error
 
     error = domain_id_error()
     if error:
@@ -46,7 +46,7 @@ def _close_ros(node: Any) -> None:
     """Destroy the node, shut rclpy down and finalise its context (ros.runner.release_context)."""
     import rclpy
 
-    from ..ros.runner import release_context
+    from ..ros.runtime.runner import release_context
 
     node.destroy_node()
     rclpy.try_shutdown()
@@ -63,8 +63,8 @@ def _cmd_record(ns: argparse.Namespace) -> int:
         print(f"muscle-ros record: {exc}", file=sys.stderr)
         return 2
     rclpy, node, executor = _init_ros(ns, "muscle_ros_recorder")
-    from ..ros.record_meta import ParameterFetch
-    from ..ros.recorder import TopicRecorder
+    from ..ros.bag.record_meta import ParameterFetch
+    from ..ros.bag.recorder import TopicRecorder
 
     code = 0
     fetch = None
@@ -121,7 +121,7 @@ def _compare_note(fetch: Any, recorded: dict[str, str]) -> str:
 
 def _cmd_replay(ns: argparse.Namespace) -> int:
     from ..recording import RecordingError
-    from ..ros.replay import ReplayOptions, replay_bag
+    from ..ros.bag.replay import ReplayOptions, replay_bag
 
     stop = StopRequest()
     try:

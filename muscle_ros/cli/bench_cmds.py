@@ -62,7 +62,7 @@ def cmd_bench(ns: argparse.Namespace) -> int:
 
 def _cmd_bench_node(ns: argparse.Namespace) -> int:
     from ..bench.nodes import BenchConfig, figures_json, format_figures, measure, run_bench
-    from ..ros.params import GcMode, LoopKind, RtAuto
+    from ..ros.engine.params import GcMode, LoopKind, RtAuto
 
     def prio(v: str) -> "int | RtAuto":
         return RtAuto.AUTO if v == "auto" else int(v)

@@ -22,9 +22,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from ..ros.contract import load_contract, message_class
-from ..ros.polled import PolledGroup
-from ..ros.preserialized import PreSerialized
-from ..ros.runner import release_context
+from ..ros.runtime.polled import PolledGroup
+from ..ros.nodes.preserialized import PreSerialized
+from ..ros.runtime.runner import release_context
 from . import rclpy_private
 from .process import NodeProcess, check_domain
 

@@ -15,7 +15,7 @@ __all__ = ["NodeProcess", "check_domain"]
 
 def check_domain(domain_id: int) -> None:
     """Fast DDS ends the whole process (exit code 1) on a domain id over 232: raise ValueError instead."""
-    from ..ros.runner import domain_id_error
+    from ..ros.runtime.runner import domain_id_error
 
     error = domain_id_error({"ROS_DOMAIN_ID": str(domain_id)})
     if error:

@@ -28,7 +28,7 @@ from ..model.simulate import run_samples
 from ..recording import BagReader
 from ..resim.bag import Comparison
 from ..resim.core import find_topic, stamp_values
-from ..ros.timed import EXTRAPOLATION_SEGMENTS, STEADY_SLOPE
+from ..ros.engine.timed import EXTRAPOLATION_SEGMENTS, STEADY_SLOPE
 
 __all__ = ["CHANGE_WINDOW_S", "DURATION_TOLERANCE_S", "FORCE_BOUND_N", "GAP_SETTLE_S", "DemoCheck", "PartCheck",
            "check_demo"]

@@ -29,7 +29,7 @@ import yaml
 
 from .. import CONFIG_DIR
 from ..model.plant import ElbowPlant, PlantState
-from ..ros.timing import Scheduler
+from ..ros.runtime.timing import Scheduler
 
 from ..clients.rt import fifo
 

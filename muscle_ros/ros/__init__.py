@@ -11,7 +11,7 @@ from typing import Any
 from .contract import Contract, Direction, QosSpec, Reliability, TopicSpec, load_contract
 from .errors import ContractError, LaunchError, ParameterError, RecordingUnavailable, RosLayerError
 from .launcher import LaunchPlan, NodeLaunch, plan_launch, run_plan
-from .params import DEFAULTS, GcMode, LoopKind, NodeParams, parse_params
+from .engine.params import DEFAULTS, GcMode, LoopKind, NodeParams, parse_params
 
 __all__ = [
     "Contract", "Direction", "QosSpec", "Reliability", "TopicSpec", "load_contract",
@@ -24,11 +24,11 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     if name in ("MuscleNode", "main"):
-        from . import node
+        from .nodes import single_node as node
 
         return getattr(node, name)
     if name == "ManagedMuscleNode":
-        from . import node
+        from .nodes import single_node as node
 
         return node.managed_node_class()
     raise AttributeError(name)

@@ -26,8 +26,8 @@ from typing import Any, Mapping, Sequence, TextIO
 import yaml
 
 from .errors import LaunchError, ParameterError
-from .param_hints import closest
-from .params import DEFAULTS, parse_params
+from .engine.param_hints import closest
+from .engine.params import DEFAULTS, parse_params
 
 __all__ = ["NodeLaunch", "LaunchPlan", "plan_launch", "run_plan", "NODE_MODULE", "EXECUTABLES",
            "GROUP_MODULE", "GROUP_NODE_NAME"]
@@ -166,7 +166,7 @@ def group_plan(path: Path, nodes: Sequence[NodeLaunch], ros_args: tuple[str, ...
     working; hence the sections must share one namespace and use ``topic_scope: private``.
     Per-muscle keys go to ``<muscle>.<key>``; every other parameter must agree across sections.
     """
-    from .group_params import GROUP_NODE_KEYS, PER_MUSCLE_KEYS, parse_group
+    from .engine.group_params import GROUP_NODE_KEYS, PER_MUSCLE_KEYS, parse_group
 
     namespaces = sorted({n.namespace for n in nodes})
     if len(namespaces) != 1:

@@ -1,0 +1,347 @@
+"""The node's fixed-rate loops.  Each calls ``tick(stamp_ns)`` once per grid tick.
+
+THREAD (default): a dedicated thread sleeps to absolute deadlines of the
+monotonic clock (timer slack set to 1 ns; optional SCHED_FIFO), the executor
+thread only handles inputs, services and diagnostics.  Stamps are the ROS
+(system) time of each deadline.
+
+TIMER / EVENTS: an rclpy timer on the node's ROS clock under a
+SingleThreadedExecutor / the EventsExecutor; the tick runs in the executor.
+With ``use_sim_time`` the node always uses an rclpy timer (ticks follow
+/clock) — a wall-clock thread cannot follow simulated time.
+
+Sim time: the grid is on sim time, one tick per period of sim time however fast
+or slow /clock runs: a /clock step of several periods runs all its ticks back
+to back (up to ``clocks.SIM_CATCH_UP_S`` of sim time, beyond that the oldest are
+skipped and counted, as a late wake-up on wall time).  No /clock yet: no tick
+(the clock reads 0).  A /clock that jumps back re-anchors the grid at the new
+time (``clock_rebases``; the node logs it and records it) and the model state
+carries on.  Each tick is recorded in ``TickStats`` at its sim deadline (on sim
+time a tick is exactly on time by construction) with its wall-clock work.
+
+In every loop the shared ``Scheduler`` decides how many ticks are due, so a
+late wake-up is caught up tick by tick (up to ``max_catch_up``) or counted as
+skipped ticks; ``TickStats`` records lateness, period and work of every tick.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+import threading
+import time
+from typing import Any, Callable
+
+from rclpy.executors import Executor, SingleThreadedExecutor
+
+from ..engine.clocks import SIM_CATCH_UP_S, ClockJump, ClockWatch
+from ..engine.params import LoopKind, NodeParams, RtAuto
+from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
+from .timing import Scheduler, TickStats
+
+__all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "executor_for", "make_loop", "runs_in_thread"]
+
+Tick = Callable[[int], None]
+_PR_SET_TIMERSLACK = 29
+# A loop thread that is behind never sleeps, and at SCHED_FIFO nothing of lower priority
+# runs beside it: not its own executor (which handles SIGINT/SIGTERM and diagnostics), not
+# the launcher or a shell on a machine with fewer cores than saturated nodes.  So a wake-up
+# that finds the next deadline already past still sleeps before ticking: BEHIND_PAUSE_S, or
+# BEHIND_SHARE of the previous batch's work if longer (so lower priorities keep ~10 % of a
+# core however long the ticks take under load).
+BEHIND_PAUSE_S = 50e-6
+BEHIND_SHARE = 0.1
+# With more saturated real-time loops than cores those pauses rarely line up, so a loop
+# thread that has been behind for SATURATED_S gives up SCHED_FIFO (normal scheduling) until
+# it has kept up again for RECOVERED_S: a rate this machine cannot hold gains nothing from
+# real-time priority, and SIGINT/SIGTERM must still reach the executor.
+SATURATED_S = 0.5
+RECOVERED_S = 2.0
+
+
+class SaturationGuard:
+    """Pure: when a real-time loop thread should drop (-1) or retake (+1) its priority."""
+
+    def __init__(self, saturated_s: float = SATURATED_S, recovered_s: float = RECOVERED_S) -> None:
+        self.saturated_ns = int(saturated_s * 1e9)
+        self.recovered_ns = int(recovered_s * 1e9)
+        self.demoted = False
+        self._since = 0                  # start of the current behind (or, demoted, keeping-up) stretch
+
+    def update(self, now_ns: int, behind: bool) -> int:
+        if self.demoted == behind:       # demoted and still behind, or real-time and keeping up
+            self._since = 0
+            return 0
+        if not self._since:
+            self._since = now_ns
+            return 0
+        if now_ns - self._since < (self.recovered_ns if self.demoted else self.saturated_ns):
+            return 0
+        self._since = 0
+        self.demoted = not self.demoted
+        return -1 if self.demoted else 1
+
+
+def _set_timer_slack_ns(ns: int) -> bool:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+class TickLoop:
+    kind: LoopKind
+
+    def __init__(self, node: Any, params: NodeParams, tick: Tick, sim_time: bool = False) -> None:
+        self.node = node
+        self.params = params
+        self.tick = tick
+        self.scheduler = Scheduler(params.rate_hz, 0, params.max_catch_up)
+        self.stats = TickStats(self.scheduler.period_ns, capacity=max(4096, int(4 * params.rate_hz)))
+        self.error: BaseException | None = None
+        self.realtime_priority = 0
+        self.cpu_latency_us = -1          # the CPU latency request held (-1 = none)
+        self.on_fail: Callable[[], None] | None = None   # how a failed tick stops the process
+        self.sim_time = sim_time
+        self.clock = ClockWatch(sim_time)
+        self.on_clock_jump: Callable[[ClockJump], None] | None = None   # /clock went back (after the re-anchor)
+
+    def make_executor(self) -> Executor:
+        return executor_for(self.kind)
+
+    def start(self) -> None:
+        """Start ticking; after ``stop()`` this resumes on the same grid and state."""
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        raise NotImplementedError
+
+    def _fail(self, exc: BaseException) -> None:
+        if not self.node.context.ok():      # shutting down (SIGINT/SIGTERM): publishing stops, not an error
+            return
+        self.error = exc
+        self.node.get_logger().fatal(f"tick failed: {exc!r}; shutting down")
+        if self.on_fail is not None:     # node.main: an ordered stop from the main thread
+            self.on_fail()
+        else:                            # embedded in someone else's spin
+            self.node.context.try_shutdown()
+
+
+class ThreadLoop(TickLoop):
+    kind = LoopKind.THREAD
+
+    def __init__(self, node: Any, params: NodeParams, tick: Tick) -> None:
+        super().__init__(node, params, tick)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
+        self._offset_ns = 0
+        self._want_priority = -1          # not decided yet (the first start decides)
+        self._latency: CpuLatencyRequest | None = None
+        self.demoted_count = 0            # times the saturated loop gave up SCHED_FIFO
+
+    def start(self) -> None:
+        if self._thread.is_alive():
+            return
+        if self._want_priority < 0:
+            self._decide_priority()
+        self._request_latency()
+        mono = time.monotonic_ns()
+        ros = self.node.get_clock().now().nanoseconds
+        self._offset_ns = ros - mono                      # ROS (system) time = monotonic + offset
+        self.scheduler.resume_at(mono + self.scheduler.period_ns)   # next tick one period from now
+        if self._thread.ident is not None:                # a resume: a fresh thread
+            self._thread = threading.Thread(target=self._run, name="muscle-loop", daemon=True)
+        self._stop.clear()
+        self._thread.start()
+
+    def _decide_priority(self) -> None:
+        # The executor thread runs Python between waits; a waiting loop thread gets the GIL
+        # only after the switch interval (default 5 ms).  Keep it well below one period.
+        sys.setswitchinterval(min(sys.getswitchinterval(), float(os.environ.get("MUSCLE_ROS_SWITCH_S", "0.00005"))))
+        log = self.node.get_logger()
+        want = requested_priority(self.params)
+        if want > 0:
+            # The executor thread (this one) takes the GIL for each input callback and the DDS
+            # threads deliver inputs and acknowledgements; at normal priority either can be
+            # preempted while holding the GIL or a writer's lock and stall the real-time loop
+            # thread (priority inversion).  Run them just below the loop thread.
+            setup = lift_executor_and_dds(want)
+            if setup.refused:
+                auto = isinstance(self.params.realtime_priority, RtAuto)
+                msg = (f"realtime_priority {'auto' if auto else want}: SCHED_FIFO not permitted "
+                       f"({setup.refused}); running with normal scheduling")
+                (log.info if auto else log.warning)(msg)
+                want = 0
+        self._want_priority = want
+
+    def _request_latency(self) -> None:
+        log = self.node.get_logger()
+        latency = self.params.cpu_dma_latency_us
+        auto_latency = isinstance(latency, RtAuto)
+        us = (0 if self._want_priority > 0 else -1) if isinstance(latency, RtAuto) else latency
+        if us >= 0:
+            self._latency = CpuLatencyRequest(us)
+            if self._latency.error:
+                (log.info if auto_latency else log.warning)(
+                    f"cpu_dma_latency_us {'auto' if auto_latency else us}: {self._latency.error}; "
+                    "CPU idle states unchanged")
+            self.cpu_latency_us = us if self._latency.active else -1
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self.stats.pause()
+        if self._latency is not None:
+            self._latency.close()
+            self._latency = None
+            self.cpu_latency_us = -1
+
+    def _change_priority(self, change: int, prio: int) -> None:
+        """Loop thread: drop SCHED_FIFO while saturated (-1), take it back once keeping up (+1)."""
+        log = self.node.get_logger()
+        try:
+            if change < 0:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+                self.demoted_count += 1
+                log.warning(f"loop behind for {SATURATED_S:g} s: SCHED_FIFO {prio} dropped while this rate "
+                            "cannot be held (real-time priority would starve every other thread)")
+            else:
+                set_fifo(0, prio)
+                log.info(f"loop kept up for {RECOVERED_S:g} s: SCHED_FIFO {prio} again")
+        except OSError as exc:
+            log.error(f"loop priority change refused: {exc}")
+
+    def _run(self) -> None:
+        _set_timer_slack_ns(1)
+        prio = self._want_priority
+        if prio > 0:
+            try:
+                set_fifo(0, prio)
+                self.realtime_priority = prio
+            except (OSError, AttributeError) as exc:
+                self.node.get_logger().warning(f"realtime_priority {prio}: SCHED_FIFO refused ({exc}); "
+                                               "running with normal scheduling")
+        sched, stats, tick, offset = self.scheduler, self.stats, self.tick, self._offset_ns
+        mono = time.monotonic_ns
+        sleep = time.sleep
+        stop = self._stop
+        batch_ns = 0
+        guard = SaturationGuard()
+        try:
+            while not stop.is_set():
+                now = mono()
+                wait = sched.next_deadline() - now
+                if prio > 0 and self.realtime_priority and (change := guard.update(now, wait <= 0)):
+                    self._change_priority(change, prio)
+                sleep(wait * 1e-9 if wait > 0 else max(BEHIND_PAUSE_S, BEHIND_SHARE * 1e-9 * batch_ns))
+                batch_start = mono()
+                due = sched.due(batch_start)
+                for k in range(due.first_index, due.first_index + due.run):
+                    deadline = sched.deadline(k)
+                    start = mono()
+                    tick(deadline + offset)
+                    stats.record(deadline, start, mono())
+                batch_ns = mono() - batch_start
+        except BaseException as exc:  # noqa: BLE001 - report and stop the node
+            self._fail(exc)
+
+
+class TimerLoop(TickLoop):
+    """An rclpy timer on the node's clock (ROS time, or /clock with use_sim_time)."""
+
+    def __init__(self, node: Any, params: NodeParams, tick: Tick, kind: LoopKind, sim_time: bool = False) -> None:
+        super().__init__(node, params, tick, sim_time)
+        self.kind = kind
+        self._timer: Any = None
+        self._started = False
+        self._jump_handle: Any = None
+        if sim_time:
+            sched = self.scheduler
+            sched.max_catch_up = max(params.max_catch_up, int(SIM_CATCH_UP_S * params.rate_hz))
+            self._jump_handle = self._watch_clock()
+
+    def _watch_clock(self) -> Any:
+        """Every /clock change (rclpy's TimeSource sets the clock in the executor, which also runs
+        the timer): the watch's step size; a backward jump re-anchors the grid at the next call."""
+        from rclpy.clock import JumpThreshold
+        from rclpy.duration import Duration
+
+        clock = self.node.get_clock()
+        threshold = JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
+                                  on_clock_change=False)
+
+        def after(jump: Any) -> None:
+            now = clock.now().nanoseconds
+            back = self.clock.changed(now - jump.delta.nanoseconds, now)
+            if back is None:
+                return
+            self.scheduler.rebases += 1
+            self._started = False              # the next timer call anchors the grid at the new time
+            if self.on_clock_jump is not None:
+                self.on_clock_jump(back)
+
+        return clock.create_jump_callback(threshold, post_callback=after)
+
+    def start(self) -> None:
+        self._started = False                 # (re-)anchor the grid at the first timer call
+        if self._timer is None:
+            self._timer = self.node.create_timer(1.0 / self.params.rate_hz, self._on_timer)
+        else:
+            self._timer.reset()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+        self.stats.pause()
+
+    def _on_timer(self) -> None:
+        clock = self.node.get_clock()
+        now = clock.now().nanoseconds
+        sched = self.scheduler
+        if not self._started:
+            self._started = True
+            # half a period of phase margin: a timer firing a little early or late still
+            # finds exactly one tick due (no flapping between 0 and 2)
+            sched.resume_at(now - sched.period_ns // 2)
+        try:
+            due = sched.due(now)
+            if self.sim_time:            # on sim time: each tick at its deadline, its work on the steady clock
+                mono = time.monotonic_ns
+                for k in range(due.first_index, due.first_index + due.run):
+                    deadline = sched.deadline(k)
+                    start = mono()
+                    self.tick(deadline)
+                    self.stats.record(deadline, deadline, deadline + mono() - start)
+                return
+            for k in range(due.first_index, due.first_index + due.run):
+                deadline = sched.deadline(k)
+                start = clock.now().nanoseconds
+                self.tick(deadline)
+                self.stats.record(deadline, start, clock.now().nanoseconds)
+        except Exception as exc:  # noqa: BLE001 - report and stop the node
+            self._fail(exc)
+
+
+def executor_for(kind: LoopKind) -> Executor:
+    """The executor a node with loop ``kind`` spins in (the EventsExecutor for EVENTS)."""
+    if kind is LoopKind.EVENTS:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def runs_in_thread(params: NodeParams, sim_time: bool) -> bool:
+    """Whether ticks run on the dedicated loop thread (else in the executor, on an rclpy timer)."""
+    return params.loop is LoopKind.THREAD and not sim_time
+
+
+def make_loop(node: Any, params: NodeParams, sim_time: bool, tick: Tick) -> TickLoop:
+    if runs_in_thread(params, sim_time):
+        return ThreadLoop(node, params, tick)
+    if params.loop is LoopKind.THREAD:
+        return TimerLoop(node, params, tick, LoopKind.TIMER, sim_time)
+    return TimerLoop(node, params, tick, params.loop, sim_time)
