@@ -34,7 +34,7 @@ def test_emg_demo_runs_compares_exactly_and_plots(domain_id, tmp_path):
     # isometric: the full-level burst pulls close to the isometric force at a = 1, never beyond it
     from muscle_ros.model import form
     from muscle_ros.model.geometry import isometric_force
-    from muscle_ros.resim.bag import load_comparison
+    from muscle_ros.resim.single import load_comparison
 
     pk = load_comparison(out / "bag").recorded["p_kurcz"]
     full = isometric_force(form("M1_I_A1"), 1.0)

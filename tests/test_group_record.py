@@ -81,7 +81,7 @@ def recorded(tmp_path_factory, module_ros, module_domain_id) -> Path:
 
 
 def test_compare_group_bag_every_muscle_exact(recorded):
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     s = compare_bag(recorded).to_json()
     assert s["kind"] == "group" and s["muscles"] == 4 and s["steps"] > 1000
@@ -196,7 +196,7 @@ def test_replay_group_bag_drives_a_fresh_group(ros, domain_id, recorded, tmp_pat
     late = 2 * int(np.ceil(stats["max_lateness_ms"]))
     assert all(abs(a - b) <= max(50, 0.25 * max(a, b)) + late
                for a, b in zip(runs_src[:-1], runs_again[:-1], strict=False)), (runs_src, runs_again, stats)
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     s = compare_bag(out).to_json()         # the replay-driven group is exact too
     assert s["node"] == "/h/muscles" and s["max_rel_recorded_vs_resim"] <= 1e-12
@@ -225,7 +225,7 @@ def test_group_splits_its_recording_by_duration(ros, domain_id, tmp_path):
     """record_max_duration_s reaches the group's bag writer as the single node's: a 2 s limit over
     7 s leaves >= 3 complete MCAP files, read by rosbags, re-simulated exactly across the files."""
     from muscle_ros.recording import BagReader
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
     from test_recording_support import read_all_rosbags
 
     bag = tmp_path / "split"

@@ -1,4 +1,4 @@
-"""recording.resim.resimulate_group (the group compare's batched replay of applied inputs)
+"""resim.core.resimulate_group (the group compare's batched replay of applied inputs)
 against the single-muscle replay: resets of all or some muscles, ticks lost by all or some."""
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def _group_bag(path, layout_rows, with_applied=True):
 
 def test_group_bag_errors_name_the_problem(tmp_path, capsys):
     from muscle_ros.cli import main
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
     from muscle_ros.resim.errors import CompareError
 
     ok = compare_bag(_group_bag(tmp_path / "ok", ["a"])).to_json()

@@ -93,6 +93,34 @@ def test_no_import_circle():
     assert not edges["muscle_ros.ros.managed"] & {"muscle_ros.ros.node", "muscle_ros.ros.group_node"}
 
 
+def reaches(edges: dict[str, set[str]], start: str) -> set[str]:
+    """The modules ``start`` imports, directly or through others."""
+    seen: set[str] = set()
+    todo = [start]
+    while todo:
+        for w in edges.get(todo.pop(), set()) - seen:
+            seen.add(w)
+            todo.append(w)
+    return seen
+
+
+def test_resim_comparisons_do_not_reach_each_other():
+    """The single-muscle and the group comparison share resim.core only; the dispatcher
+    ``compare_bag`` sits in resim/__init__.py, which neither imports (the graph leaves a package's
+    re-exports of its own submodules out, so an import of the package would hide a circle)."""
+    edges = import_graph()
+    single, group = "muscle_ros.resim.single", "muscle_ros.resim.group"
+    for a, b in ((single, group), (group, single)):
+        assert b not in reaches(edges, a), f"{a} imports {b}"
+    resim_modules = [m for m in edges if m.startswith("muscle_ros.resim.")]
+    assert {single, group, "muscle_ros.resim.core"} <= set(resim_modules)
+    assert [m for m in resim_modules if "muscle_ros.resim" in reaches(edges, m)] == []
+
+
+def test_reaches_follows_imports_through_others():
+    assert reaches({"a": {"b"}, "b": {"c"}, "c": set(), "d": {"a"}}, "a") == {"b", "c"}
+
+
 def test_the_cycle_finder_finds_a_circle():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []

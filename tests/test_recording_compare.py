@@ -12,7 +12,8 @@ from muscle_ros.model import Drive, form, make_stepper
 from muscle_ros.recording import BagWriter
 from muscle_ros.recording.node_record import METADATA_NAME, NodeRecord
 from muscle_ros.ros.contract import load_contract
-from muscle_ros.resim.bag import BagSummary, compare_bag, load_comparison
+from muscle_ros.resim import compare_bag
+from muscle_ros.resim.single import BagSummary, load_comparison
 from muscle_ros.resim.plots import plot_bag_comparison
 from muscle_ros.resim.errors import CompareError
 from test_recording_support import TS, float64_cdr

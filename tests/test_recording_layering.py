@@ -25,7 +25,7 @@ def test_no_module_level_rclpy_import():
 
 
 def test_importing_everything_loads_no_rclpy():
-    code = ("import sys, muscle_ros.recording, muscle_ros.resim.bag, muscle_ros.recording.recover;"
+    code = ("import sys, muscle_ros.recording, muscle_ros.resim.single, muscle_ros.recording.recover;"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'mcap_ros2')];"
             "print(bad); sys.exit(1 if bad else 0)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -217,7 +217,7 @@ def test_replay_drives_a_live_muscle_node(ros, domain_id, tmp_path):
     assert all(p[0] == 5.0 for p in applied if p[1] != 0.0)
     # the replay-driven node's recorded outputs are exactly the offline re-simulation of what it
     # applied: same applied inputs, same DES outputs, bit for bit
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     summary = compare_bag(out).to_json()
     for signal_name in ("p_kurcz", "f_origin", "x"):

@@ -75,7 +75,7 @@ def test_excitation_steps_follow_the_time_constants_and_compare_is_exact(ros, do
     assert n_up >= 300 and n_down >= 300, (n_up, n_down)
     assert not np.any(a == 0.7)                      # the refused activation never reached the muscle
 
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     s = compare_bag(bag).to_json()
     assert s["activation"]["activation_dynamics"] == "first_order"
@@ -111,7 +111,7 @@ def test_group_excitation_for_first_order_muscles_and_activation_for_the_others(
     assert n_up >= 300 and n_down >= 300, (n_up, n_down)
     assert set(np.unique(rows[:, 1, 1])) <= {0.0, 0.3, 0.6} and np.all(rows[:, 1, 5] == 0.0)   # plain: a as sent
 
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     s = compare_bag(bag).to_json()
     fo, pl = s["per_muscle"]

@@ -92,7 +92,7 @@ def test_emg_driven_node_envelope_is_scipys_and_compare_is_exact(ros, domain_id,
         assert j < len(offline), (k, u[k])
     assert u.max() == 1.0 or u.max() > 0.9           # the full burst drives u to (near) saturation
 
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     s = compare_bag(bag).to_json()
     assert s["activation"]["activation_vs_excitation"]["max_abs"] == 0.0

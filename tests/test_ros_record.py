@@ -56,7 +56,7 @@ def test_recorded_bag_opens_with_anyreader_and_matches_offline(ros, tmp_path):
         st.step(pz, a, x, Drive.FORCE if drv == 0.0 else Drive.DISPLACEMENT)
         assert np.array_equal(points[s], st.x)
     # compare re-simulates the lengths too: the recording's bits
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     r = compare_bag(bag).to_json()
     assert r["recorded_outputs"]["lengths"] == len(stamps)
@@ -185,7 +185,7 @@ def test_node_splits_its_recording_and_split_bag_compares(ros, tmp_path):
     """record_max_duration_s: the node's bag is split into <dir>_0.mcap, _1, …; every file is
     read (ours, rosbags) and compare re-simulates across the files."""
     from muscle_ros.recording import BagReader
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     bag = tmp_path / "split"
     record_live_node(ros, bag, "/spl", [(("activation", 0.5 if k < 100 else 1.0),) for k in range(200)],

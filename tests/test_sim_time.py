@@ -141,7 +141,7 @@ def test_replay_clock_drives_a_sim_time_node(ros, domain_id, tmp_path, rate):
     # taken after the last /clock are never applied
     it = iter(ACTS)
     assert seq and all(any(a == v for a in it) for v in seq), seq
-    from muscle_ros.resim.bag import compare_bag
+    from muscle_ros.resim import compare_bag
 
     summary = compare_bag(out).to_json()
     for name in ("p_kurcz", "f_origin", "x"):

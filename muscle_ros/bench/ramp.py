@@ -151,7 +151,7 @@ def _diag_counts(bag: Path) -> tuple[int, int]:
 
 def analyse_bag(bag: Path, cfg: RampConfig, sent: int = 0, sender_late_ms: float = float("nan")) -> RampResult:
     from ..model import Drive, make_stepper
-    from ..resim.bag import load_comparison
+    from ..resim.single import load_comparison
 
     c = load_comparison(bag)
     steps = c.applied[:, 4]

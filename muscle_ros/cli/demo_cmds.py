@@ -52,7 +52,7 @@ def _cmd_demo(ns: argparse.Namespace) -> int:
     from ..model import Scenario, chain_from_dict
     from ..recording import BagReader
     from ..recording.node_record import json_value
-    from ..resim.bag import load_comparison
+    from ..resim.single import load_comparison
     from ..resim.plots import plot_bag_comparison
     from ..demo.scenario_run import DEMO_NAMESPACE, DEMO_NODE, DemoConfig, run_demo
     from ..demo.check import check_demo

@@ -252,7 +252,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 
 
 def _compare_bag(path: str, ns: argparse.Namespace) -> int:
-    from ..resim.bag import compare_bag
+    from ..resim import compare_bag
     from ..resim.plots import plot_comparison
 
     try:

@@ -26,7 +26,7 @@ import numpy as np
 from ..model import Chain, Drive, ScenarioSamples, make_stepper
 from ..model.simulate import run_samples
 from ..recording import BagReader
-from ..resim.bag import Comparison
+from ..resim.single import Comparison
 from ..resim.core import find_topic, stamp_values
 from ..ros.timed import EXTRAPOLATION_SEGMENTS, STEADY_SLOPE
 

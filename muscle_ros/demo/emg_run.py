@@ -171,7 +171,7 @@ def emg_demo_command(out: str | None, form: str, rate_hz: float, stop: Callable[
     import json
     import sys
 
-    from ..resim.bag import load_comparison
+    from ..resim.single import load_comparison
 
     folder = Path(out or f"muscle_ros_emg_demo_{time.strftime('%Y%m%d_%H%M%S')}")
     cfg = EmgDemoConfig(out=folder, form=form, rate_hz=rate_hz)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..plots import Gaps
-from .bag import Comparison
+from .single import Comparison
 from .group import GroupComparison
 
 # (muscle_ros.plots.Gaps: NaN between samples further apart than 1.5 tick periods, so lines break at

@@ -250,7 +250,7 @@ def _bag_data(source: str, kind: str, chain: Chain, rate_hz: float, applied: NDA
 
 def from_bag(path: "str | os.PathLike[str]", muscle: str | None = None) -> FitData:
     """A single-muscle bag, or one muscle (``muscle``; required when there are several) of a group bag."""
-    from ...resim.bag import read_recording
+    from ...resim.single import read_recording
     from ...resim.errors import CompareError
     from ...resim.group import is_group_bag, read_group_recording
 

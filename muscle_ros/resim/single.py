@@ -1,14 +1,15 @@
-"""Offline comparison of a muscle node's recording: re-simulate with DES and IDE.
+"""Offline comparison of a single muscle node's recording: re-simulate with DES and IDE.
 
-``compare_bag`` rebuilds the chain and step rate from the bag's ``muscle_ros`` metadata,
+``load_comparison`` rebuilds the chain and step rate from the bag's ``muscle_ros`` metadata,
 feeds the recorded ``applied_input`` (the inputs every step used, in step order) to a DES
 and an IDE stepper, and reports the differences of both to the recorded outputs and to
 each other (max over time, and the study's relative error (DES - IDE)/DES·100 % at the
 last sample of every stretch of constant inputs, i.e. the static states).  It returns a
 frozen ``Comparison`` (its ``summary`` typed, ``to_json()`` for ``muscle-ros compare --json``,
 the time series for ``plots.plot_bag_comparison``).  A muscle group recording (metadata kind
-'group') is handed to ``group``; the replay of applied inputs both share is ``core``.
-Numerics via muscle_ros.model only; no rclpy.
+'group') is ``group``'s; ``resim.compare_bag`` picks the one a bag needs; the replay of applied
+inputs and the metric helpers both share are ``core``'s.  Numerics via muscle_ros.model only;
+no rclpy.
 """
 
 from __future__ import annotations
@@ -29,9 +30,8 @@ from ..recording.needs import COMPARED_OUTPUTS, missing_applied_input, missing_m
 
 if TYPE_CHECKING:
     from ..model import Chain
-    from .group import GroupComparison
 
-__all__ = ["BagSummary", "Comparison", "Recording", "compare_bag", "load_comparison", "read_recording"]
+__all__ = ["BagSummary", "Comparison", "Recording", "load_comparison", "read_recording"]
 
 OUTPUTS = (*COMPARED_OUTPUTS, LENGTHS)         # lengths: when the bag has the topic
 QUANTITIES = ("p_kurcz", "f_origin", "x")
@@ -90,15 +90,6 @@ def load_comparison(path: "str | os.PathLike[str]") -> Comparison:
         raise
     except RecordingError as exc:
         raise CompareError(str(exc)) from None
-
-
-def compare_bag(path: "str | os.PathLike[str]") -> "Comparison | GroupComparison":
-    """The DES/IDE re-simulation of a muscle (or muscle group) recording."""
-    from .group import is_group_bag, load_group_comparison
-
-    if is_group_bag(path):
-        return load_group_comparison(path)
-    return load_comparison(path)
 
 
 # -- the steps of _load ------------------------------------------------------------------------
