@@ -16,7 +16,7 @@ from muscle_ros.analysis.fit import Signal, from_bag, predict
 from muscle_ros.cli import main
 from muscle_ros.model import form, load_chain
 from muscle_ros.resim.single import read_recording
-from test_recording_support import record_live_node
+from recording_support import record_live_node
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

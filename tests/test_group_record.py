@@ -226,7 +226,7 @@ def test_group_splits_its_recording_by_duration(ros, domain_id, tmp_path):
     7 s leaves >= 3 complete MCAP files, read by rosbags, re-simulated exactly across the files."""
     from muscle_ros.recording import BagReader
     from muscle_ros.resim import compare_bag
-    from test_recording_support import read_all_rosbags
+    from recording_support import read_all_rosbags
 
     bag = tmp_path / "split"
     node = ros.node(domain_id, [*_args("/gs", bag), "-p", "record_max_duration_s:=2.0"], module=GROUP)

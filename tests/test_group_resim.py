@@ -61,7 +61,7 @@ def _group_bag(path, layout_rows, with_applied=True):
     import json
 
     from muscle_ros.recording import BagWriter
-    from test_recording_compare import _joints
+    from recording_support import stamped_joint_state_cdr
 
     ch = form("M1_I_A1")
     w = BagWriter(path)
@@ -75,10 +75,9 @@ def _group_bag(path, layout_rows, with_applied=True):
     if with_applied:
         t0 = 1_700_000_000_000_000_000
         for k in range(3):
-            w.write("/g/muscles/applied_input",
-                    _joints(t0 + k * 10**6, [f"a/{f}" for f in ("external_force", "activation",
-                                                               "insertion_displacement", "drive", "step")],
-                            [1.0, 0.5, 0.0, 0.0, k + 1]), t0 + k * 10**6, t0 + k * 10**6)
+            names = [f"a/{f}" for f in ("external_force", "activation", "insertion_displacement", "drive", "step")]
+            t = t0 + k * 10**6
+            w.write("/g/muscles/applied_input", stamped_joint_state_cdr(t, names, [1.0, 0.5, 0.0, 0.0, k + 1]), t, t)
     w.close()
     return path
 
@@ -106,7 +105,7 @@ def test_group_plot_breaks_its_lines_at_skipped_ticks(tmp_path):
     from muscle_ros.recording import BagWriter
     from muscle_ros.resim.group import load_group_comparison
     from muscle_ros.resim.plots import group_comparison_figure
-    from test_recording_compare import _joints
+    from recording_support import stamped_joint_state_cdr
 
     ch = form("M1_I_A1")
     path = tmp_path / "gap"
@@ -123,7 +122,8 @@ def test_group_plot_breaks_its_lines_at_skipped_ticks(tmp_path):
             continue                          # skipped ticks: nothing published, the model does not step
         step += 1
         t = t0 + k * 10**6
-        w.write("/g/muscles/applied_input", _joints(t, [f"a/{f}" for f in cols], [5.0, 0.5, 0.0, 0.0, step]), t, t)
+        w.write("/g/muscles/applied_input",
+                stamped_joint_state_cdr(t, [f"a/{f}" for f in cols], [5.0, 0.5, 0.0, 0.0, step]), t, t)
     w.close()
     fig = group_comparison_figure(load_group_comparison(path))
     lines = [ln for ax in fig.axes for ln in ax.get_lines() if len(ln.get_xdata()) > 100]

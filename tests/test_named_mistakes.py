@@ -182,7 +182,7 @@ def test_a_wrong_type_publisher_is_logged_once_and_counted(ros, domain_id, tmp_p
 @pytest.mark.ros
 def test_replay_into_nothing_warns_and_can_refuse(domain_id, tmp_path):
     from muscle_ros.recording import BagWriter
-    from test_recording_support import float64_cdr
+    from recording_support import float64_cdr
 
     bag = tmp_path / "run"
     w = BagWriter(bag)

@@ -102,7 +102,7 @@ def test_record_then_compare_on_a_live_node_and_group(ros, domain_id, tmp_path):
 
 def test_compare_names_what_a_bag_without_metadata_lacks(tmp_path: Path):
     from muscle_ros.recording import BagWriter
-    from test_recording_support import float64_cdr
+    from recording_support import float64_cdr
 
     bag = tmp_path / "plain"
     w = BagWriter(bag)

@@ -17,7 +17,7 @@ pytest.importorskip("rclpy")
 
 from muscle_ros.recording import BagReader
 from muscle_ros.recording.qos import Reliability
-from test_recording_support import read_all_rosbags
+from recording_support import read_all_rosbags
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

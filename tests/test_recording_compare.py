@@ -16,7 +16,7 @@ from muscle_ros.resim import compare_bag
 from muscle_ros.resim.single import BagSummary, load_comparison
 from muscle_ros.resim.plots import plot_bag_comparison
 from muscle_ros.resim.errors import CompareError
-from test_recording_support import TS, float64_cdr
+from recording_support import TS, float64_cdr, stamped_joint_state_cdr
 
 T0 = 1_700_000_000_000_000_000
 RATE = 1000.0
@@ -30,14 +30,6 @@ def _wrench(stamp: int, fx: float) -> bytes:
     msg = m(header=hdr, wrench=TS.types["geometry_msgs/msg/Wrench"](force=v3(x=fx, y=0.0, z=0.0),
                                                                        torque=v3(x=0.0, y=0.0, z=0.0)))
     return bytes(TS.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
-
-
-def _joints(stamp: int, names, pos, vel=(), eff=()) -> bytes:
-    hdr = TS.types["std_msgs/msg/Header"](
-        stamp=TS.types["builtin_interfaces/msg/Time"](sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="")
-    msg = TS.types["sensor_msgs/msg/JointState"](header=hdr, name=list(names), position=np.asarray(pos, float),
-                                                 velocity=np.asarray(vel, float), effort=np.asarray(eff, float))
-    return bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
 
 
 def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at=None, skip=()):
@@ -80,9 +72,9 @@ def make_node_like_bag(path, solver="des", seconds=1.6, drop_step=None, reset_at
         applied = [pz, a, xc, 0.0 if drive is Drive.FORCE else 1.0, float(st.steps)]
         w.write(ns + "contractile_force", _wrench(stamp, st.p_kurcz), stamp + 1, stamp)
         w.write(ns + "origin_force", _wrench(stamp, st.f_origin), stamp + 2, stamp)
-        w.write(ns + "surface_points", _joints(stamp, [f"x{j}" for j in range(chain.n)], st.x, st.v,
+        w.write(ns + "surface_points", stamped_joint_state_cdr(stamp, [f"x{j}" for j in range(chain.n)], st.x, st.v,
                                                st.element_force), stamp + 3, stamp)
-        w.write(ns + "applied_input", _joints(stamp, names, applied), stamp + 4, stamp)
+        w.write(ns + "applied_input", stamped_joint_state_cdr(stamp, names, applied), stamp + 4, stamp)
     w.close()
     return n_steps
 

@@ -18,7 +18,7 @@ import numpy as np
 from joint_support import isometric_p_kurcz
 from muscle_ros.recording import BagReader
 from muscle_ros.resim.single import load_comparison
-from test_recording_support import read_all_rosbags
+from recording_support import read_all_rosbags
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -50,7 +50,7 @@ def test_checker_rejects_the_old_schema_spelling(checker, tmp_path):
     from mcap.writer import Writer
 
     from muscle_ros.recording import definition_text
-    from test_recording_support import joint_state_cdr
+    from recording_support import joint_state_cdr
 
     path = tmp_path / "old.mcap"
     with open(path, "wb") as f:
@@ -75,7 +75,7 @@ def test_checker_rejects_the_old_schema_spelling(checker, tmp_path):
 def test_live_bag_opens_in_three_independent_readers(checker, ros, tmp_path):
     from mcap_ros2.reader import read_ros2_messages
 
-    from test_recording_support import read_all_rosbags, record_live_node
+    from recording_support import read_all_rosbags, record_live_node
 
     bag = tmp_path / "live"
     record_live_node(ros, bag, "/fox", [(("external_force", 1.0 + 0.1 * k), ("activation", 0.3)) for k in range(40)],

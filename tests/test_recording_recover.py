@@ -15,14 +15,15 @@ import yaml
 
 from muscle_ros.recording import BagReader, BagWriter, recover
 
-from test_recording_support import float64_cdr, read_all_rosbags, rosbag2_mcap_metadata
+from repo_paths import SUPPORT
+from recording_support import float64_cdr, read_all_rosbags, rosbag2_mcap_metadata
 
 RATE = 4000  # messages per second written by the child (two topics)
 
 CHILD = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, sys.argv[2])
-    from test_recording_support import float64_cdr, joint_state_cdr
+    from recording_support import float64_cdr, joint_state_cdr
     from muscle_ros.recording import BagWriter
     w = BagWriter(sys.argv[1], chunk_size=32 * 1024, chunk_interval_s=0.2)
     w.add_topic("/a", "std_msgs/msg/Float64")
@@ -46,8 +47,7 @@ CHILD = textwrap.dedent("""
 
 
 def run_and_kill(bag: Path, seconds: float) -> int:
-    here = Path(__file__).parent
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag), str(here), str(RATE)],
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag), str(SUPPORT), str(RATE)],
                             stdout=subprocess.PIPE, text=True)
     last = 0
     deadline = time.monotonic() + 60

@@ -18,7 +18,7 @@ import pytest
 
 from muscle_ros.recording import BagWriter
 
-from test_recording_support import float64_cdr, joint_state_cdr, wrench_cdr
+from recording_support import float64_cdr, joint_state_cdr, wrench_cdr
 
 T0 = 1_700_000_000_000_000_000
 TOPICS = (("/m/contractile_force", "geometry_msgs/msg/WrenchStamped"),
@@ -81,7 +81,7 @@ def test_writer_memory_stays_bounded(tmp_path):
         # packed, that is ~130-170 B per chunk (as ChunkIndex objects it was ~750 B).
         samples, chunks, files = soak(tmp_path / "one", 120)
         # every message reads back as the type its topic declares (WrenchStamped forces, as the node)
-        from test_recording_support import read_all_rosbags
+        from recording_support import read_all_rosbags
 
         msgs = read_all_rosbags(tmp_path / "one")
         assert {t for t, _, _ in msgs} == {name for name, _ in TOPICS}

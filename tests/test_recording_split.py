@@ -19,7 +19,8 @@ from mcap.writer import Writer
 from muscle_ros.recording import BagReader, BagWriter, RecordingInputError, recover
 from muscle_ros.recording.mcapio import PackedChunkIndexes, pack_chunk_indexes
 
-from test_recording_support import float64_cdr, joint_state_cdr, read_all_rosbags
+from repo_paths import SUPPORT
+from recording_support import float64_cdr, joint_state_cdr, read_all_rosbags
 
 T0 = 1_700_000_000_000_000_000
 
@@ -133,7 +134,7 @@ def test_packed_chunk_indexes_write_identical_files():
 CHILD = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, sys.argv[2])
-    from test_recording_support import float64_cdr, joint_state_cdr
+    from recording_support import float64_cdr, joint_state_cdr
     from muscle_ros.recording import BagWriter
     w = BagWriter(sys.argv[1], chunk_size=32 * 1024, chunk_interval_s=0.1, max_file_duration_s=0.3)
     w.add_topic("/a", "std_msgs/msg/Float64")
@@ -154,8 +155,7 @@ CHILD = textwrap.dedent("""
 @pytest.mark.slow
 def test_recover_after_sigkill_of_a_splitting_writer(tmp_path):
     bag = tmp_path / "crash"
-    here = Path(__file__).parent
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag), str(here)], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag), str(SUPPORT)], stdout=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         for line in proc.stdout:

@@ -17,7 +17,8 @@ from muscle_ros.recording import (BagReader, BagWriter, QosProfile, RecordingErr
                                   SchemaError, definition_text)
 from muscle_ros.recording.qos import Durability, Reliability, parse_qos
 
-from test_recording_support import float64_cdr, joint_state_cdr, read_all_rosbags, rosbag2_mcap_metadata
+from repo_paths import SUPPORT
+from recording_support import float64_cdr, joint_state_cdr, read_all_rosbags, rosbag2_mcap_metadata
 
 T0 = 1_700_000_000_000_000_000
 
@@ -180,7 +181,7 @@ def test_unwritable_or_existing_path_raises(tmp_path):
 DISK_FULL_CHILD = textwrap.dedent("""
     import resource, signal, sys, time
     sys.path.insert(0, sys.argv[2])
-    from test_recording_support import joint_state_cdr
+    from recording_support import joint_state_cdr
     from muscle_ros.recording import BagWriter, RecordingError
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)       # get EFBIG instead of being killed
     resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))   # the "disk" holds 150 kB
@@ -206,8 +207,7 @@ DISK_FULL_CHILD = textwrap.dedent("""
 
 
 def test_disk_full_stops_recording_not_the_caller(tmp_path):
-    here = Path(__file__).parent
-    proc = subprocess.run([sys.executable, "-c", DISK_FULL_CHILD, str(tmp_path / "bag"), str(here)],
+    proc = subprocess.run([sys.executable, "-c", DISK_FULL_CHILD, str(tmp_path / "bag"), str(SUPPORT)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "CALLER-SURVIVED" in proc.stdout and "CLOSE-RAISED" in proc.stdout
@@ -247,8 +247,8 @@ def test_exit_without_close_still_finishes_the_bag(tmp_path):
     """An uncaught exception in the recording process: atexit closes the bag properly."""
     code = textwrap.dedent(f"""
         import sys
-        sys.path.insert(0, {str(Path(__file__).parent)!r})
-        from test_recording_support import float64_cdr
+        sys.path.insert(0, {str(SUPPORT)!r})
+        from recording_support import float64_cdr
         from muscle_ros.recording import BagWriter
         w = BagWriter({str(tmp_path / "bag")!r})
         w.add_topic("/a", "std_msgs/msg/Float64")

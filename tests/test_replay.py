@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from muscle_ros.recording import BagWriter  # noqa: E402
-from test_recording_support import float64_cdr, joint_state_cdr  # noqa: E402
+from recording_support import float64_cdr, joint_state_cdr  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

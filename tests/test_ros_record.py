@@ -16,7 +16,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from muscle_ros.model import Drive, form, make_stepper
-from test_recording_support import read_all_rosbags, record_live_node
+from recording_support import read_all_rosbags, record_live_node
 
 pytestmark = [pytest.mark.ros]
 
@@ -142,7 +142,7 @@ def test_offered_qos_are_the_real_publishers(ros, domain_id, tmp_path):
     import yaml
     from mcap.reader import make_reader
 
-    from test_recording_support import rosbag2_mcap_metadata
+    from recording_support import rosbag2_mcap_metadata
 
     bag = tmp_path / "qos"
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}

@@ -120,8 +120,9 @@ def test_security_enabled_node_refuses_to_start_with_the_wheels(tmp_path, domain
     assert "doesn't have the security libraries" in r.stdout + r.stderr, r.stdout + r.stderr
 
 
-# -- discovery range across hosts (the veth set-up of tests/test_ros_hosts.py) -------------------
-from test_ros_hosts import NS_CTRL, NS_NODE, SUBNET, _env, stop_logged, two_hosts  # noqa: E402,F401
+# -- discovery range across hosts (the veth set-up of support/hosts_support.py) -------------------
+from hosts_support import NS_CTRL, NS_NODE, SUBNET, host_env, stop_logged, two_hosts  # noqa: E402,F401
+from repo_paths import HOSTS  # noqa: E402
 
 
 def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = "") -> tuple[dict, list[float]]:
@@ -133,11 +134,11 @@ def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = ""
 
     from muscle_ros.recording import BagReader
 
-    env_node = _env(domain)
+    env_node = host_env(domain)
     env_node.pop("ROS_AUTOMATIC_DISCOVERY_RANGE")
     if node_range is not None:
         env_node["ROS_AUTOMATIC_DISCOVERY_RANGE"] = node_range
-    env_ctrl = _env(domain)
+    env_ctrl = host_env(domain)
     env_ctrl.pop("ROS_AUTOMATIC_DISCOVERY_RANGE")
     if peers:
         env_ctrl["ROS_STATIC_PEERS"] = peers
@@ -147,7 +148,7 @@ def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = ""
                              "--ros-args", "-r", "__ns:=/h", "-p", f"record:={bag}"],
                             env=env_node, stdout=log, stderr=subprocess.STDOUT, text=True)
     try:
-        ctrl = subprocess.run(["ip", "netns", "exec", NS_CTRL, sys.executable, str(HERE / "hosts" / "stranger.py"),
+        ctrl = subprocess.run(["ip", "netns", "exec", NS_CTRL, sys.executable, str(HOSTS / "stranger.py"),
                                str(domain), "/h", str(P_ZEW), "15.0"],
                               env=env_ctrl, capture_output=True, text=True, timeout=240)
     finally:

@@ -17,7 +17,7 @@ pytest.importorskip("rclpy")
 
 from muscle_ros.recording import BagReader, BagWriter  # noqa: E402
 from muscle_ros.recording.cdr_decode import decode_cdr  # noqa: E402
-from test_recording_support import float64_cdr  # noqa: E402
+from recording_support import float64_cdr  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

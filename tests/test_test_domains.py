@@ -1,18 +1,17 @@
-"""The conftest's ROS_DOMAIN_ID allocator: distinct ids within a session and across sessions
-running at once (each session its own process, sharing only the lock folder)."""
+"""The conftest's ROS_DOMAIN_ID allocator (support/domain_support.py): distinct ids within a
+session and across sessions running at once (each session its own process, sharing only the lock
+folder)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 
-from conftest import DOMAIN_IDS, DomainAllocator
-
-HERE = Path(__file__).resolve().parent
+from domain_support import DOMAIN_IDS, DomainAllocator
+from repo_paths import SUPPORT
 
 
 def test_ids_in_the_safe_range_and_distinct_within_a_session(tmp_path):
@@ -39,9 +38,9 @@ def test_two_sessions_at_once_never_share_an_id(tmp_path):
     gets them once that process has ended (the flocks go with it)."""
     script = textwrap.dedent(f"""
         import sys
-        sys.path.insert(0, {str(HERE)!r})
+        sys.path.insert(0, {str(SUPPORT)!r})
         from pathlib import Path
-        from conftest import DomainAllocator
+        from domain_support import DomainAllocator
         a = DomainAllocator(lock_dir=Path({str(tmp_path)!r}))
         print(" ".join(str(a.acquire()) for _ in range(40)), flush=True)
         sys.stdin.read()                   # hold them until told

@@ -26,6 +26,17 @@ def joint_state_cdr(i: int, n: int = 5) -> bytes:
     return bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
 
 
+def stamped_joint_state_cdr(stamp: int, names, pos, vel=(), eff=()) -> bytes:
+    """A sensor_msgs/msg/JointState stamped ``stamp`` [ns], as the node publishes its JointState outputs."""
+    import numpy as np
+
+    hdr = TS.types["std_msgs/msg/Header"](
+        stamp=TS.types["builtin_interfaces/msg/Time"](sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="")
+    msg = TS.types["sensor_msgs/msg/JointState"](header=hdr, name=list(names), position=np.asarray(pos, float),
+                                                 velocity=np.asarray(vel, float), effort=np.asarray(eff, float))
+    return bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+
 def wrench_cdr(i: int, force_x: float) -> bytes:
     """A geometry_msgs/msg/WrenchStamped as the node publishes contractile/origin force."""
     cls = TS.types["geometry_msgs/msg/WrenchStamped"]
