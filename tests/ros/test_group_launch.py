@@ -11,8 +11,9 @@ from muscle_ros.ros.contract import CONTRACT_FILE, Direction, Reliability, contr
 from muscle_ros.ros.errors import ContractError, LaunchError
 from muscle_ros.ros.group_params import parse_group
 from muscle_ros.ros.launcher import GROUP_MODULE, plan_launch
+from repo_paths import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 ARM = ROOT / "config" / "arm_muscles.yaml"
 
 

@@ -5,13 +5,13 @@ docs/benchmarks.md is exactly what ``render`` makes of that file (generated, not
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import pytest
 
 from muscle_ros.bench.report import FIGURES, MARKER, load, quote, render, update_readme
+from repo_paths import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 DATA = ROOT / "docs" / "benchmarks.json"
 
 

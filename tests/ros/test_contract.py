@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import re
 import time
-from pathlib import Path
 
 import pytest
 
 from muscle_ros.ros.contract import Direction, Reliability, contract_from_dict, load_contract, load_group_contract
 from muscle_ros.ros.errors import ContractError
 from muscle_ros.ros.params import DEFAULTS
+from repo_paths import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 CONTRACT_DOC = ROOT / "docs" / "contract.md"      # the project's own contract documentation
 
 

@@ -8,7 +8,6 @@ import math
 import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,10 +16,11 @@ pytest.importorskip("rclpy")
 
 from muscle_ros.model import Drive, form, form_names, make_stepper
 from ros_support import assert_fields_exist, hold
+from repo_paths import REPO
 
 pytestmark = [pytest.mark.ros]
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 GROUP = "muscle_ros.group"
 
 # a: force/DES, b: force/IDE, c: displacement/DES, d: displacement/IDE (IDE on forms other tests derive)

@@ -5,9 +5,10 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
-RECORDING = Path(__file__).resolve().parents[1] / "muscle_ros" / "recording"
+from repo_paths import REPO
+
+RECORDING = REPO / "muscle_ros" / "recording"
 
 
 def test_no_module_level_rclpy_import():

@@ -20,8 +20,8 @@ import pytest
 import yaml
 
 from muscle_ros.recording import definition_text
+from repo_paths import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 
 # rosbag2_cpp, verbatim regexes and set
 PACKAGE_TYPENAME_REGEX = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")

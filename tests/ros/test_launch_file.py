@@ -26,8 +26,9 @@ from typing import Any
 import pytest
 
 from muscle_ros.ros.launcher import plan_launch
+from repo_paths import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 LAUNCH_FILE = ROOT / "launch" / "muscles.launch.py"
 PREFIX = Path("/opt/colcon_install")          # where a colcon install would put lib/ and share/
 

@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from repo_paths import REPO
+
 pytest.importorskip("rclpy")
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -140,7 +142,7 @@ def test_fit_one_muscle_of_the_group_bag(recorded, tmp_path, capsys):
 
 
 def test_compare_cli_json_text_and_plot(recorded, tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
     png = tmp_path / "group.png"
     proc = subprocess.run([sys.executable, "-m", "muscle_ros", "compare", str(recorded), "--json", "--plot", str(png)],
                           capture_output=True, text=True, timeout=120, env=env)

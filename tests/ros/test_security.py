@@ -15,9 +15,8 @@ from pathlib import Path
 import pytest
 
 from muscle_ros.ros.sros2_policy import NodeKind, node_permissions, policy_xml
+from repo_paths import HOSTS, REPO
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent
 DOC = REPO / "docs" / "security.md"
 P_ZEW = 10.0
 
@@ -122,7 +121,6 @@ def test_security_enabled_node_refuses_to_start_with_the_wheels(tmp_path, domain
 
 # -- discovery range across hosts (the veth set-up of support/hosts_support.py) -------------------
 from hosts_support import NS_CTRL, NS_NODE, SUBNET, host_env, stop_logged, two_hosts  # noqa: E402,F401
-from repo_paths import HOSTS  # noqa: E402
 
 
 def _across(domain: int, tmp_path: Path, node_range: str | None, peers: str = "") -> tuple[dict, list[float]]:

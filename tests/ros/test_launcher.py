@@ -12,8 +12,9 @@ import pytest
 
 from muscle_ros.ros.errors import LaunchError
 from muscle_ros.ros.launcher import plan_launch
+from repo_paths import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 ARM = ROOT / "config" / "arm_muscles.yaml"
 
 

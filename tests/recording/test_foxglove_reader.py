@@ -19,8 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-JS = Path(__file__).resolve().parent / "js"
-REPO = JS.parents[1]
+from repo_paths import JS, REPO
 
 pytestmark = pytest.mark.skipif(
     shutil.which("node") is None or shutil.which("npm") is None,
