@@ -1,5 +1,5 @@
 # The muscle node's topic contract (SPEC §6) as data.  The node builds its
-# publishers and subscriptions from this file; tests/test_contract.py checks
+# publishers and subscriptions from this file; tests/ros/test_contract.py checks
 # that SPEC §6, this file and a running node agree.
 #
 # Topic names are relative (SPEC §6): node biceps in namespace /arm uses

@@ -1,4 +1,4 @@
-"""The controller of tests/test_ros_hosts.py, run on the other "host" (network namespace):
+"""The controller of tests/ros/test_hosts.py, run on the other "host" (network namespace):
 drives the muscle node over DDS, then prints what it received as one JSON line.
 
 usage: python controller.py DOMAIN NAMESPACE P_ZEW HOLD_S

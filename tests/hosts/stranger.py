@@ -1,4 +1,4 @@
-"""The remote publisher of tests/test_security.py, run on the other "host" (network namespace):
+"""The remote publisher of tests/ros/test_security.py, run on the other "host" (network namespace):
 for up to HOLD_S seconds publishes P_ZEW on the muscle node's external_force and watches the
 graph for the node; prints what it saw as one JSON line.  Ends early once the node has applied
 its command (seen in applied_input) and its name is in the graph.
