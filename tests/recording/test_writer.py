@@ -220,25 +220,39 @@ def test_disk_full_stops_recording_not_the_caller(tmp_path):
     assert len(read_all_rosbags(tmp_path / "bag")) == summary.messages
 
 
-def test_write_queues_for_the_background_thread(tmp_path):
-    """The node writes ~6 messages per 1 ms tick from its loop: write() only queues (the chunking,
-    compression and file I/O run on the writer's thread), and every queued message reaches the
-    file.  Its cost is a benchmark's business (printed here, not asserted on a shared machine)."""
+def test_write_queues_for_the_background_thread(tmp_path, monkeypatch):
+    """The node writes ~6 messages per 1 ms tick from its loop: write() only queues, and the
+    chunking, compression and file I/O run on the writer's thread (not the caller's, whose tick
+    they would delay); every queued message reaches the file.  What recording costs a tick (write()
+    and the writer's thread) is a benchmark's: ``python -m muscle_ros.bench.tick_phases``, its
+    recording phase; no time is measured here."""
+    import threading
+
+    from mcap.writer import Writer
+
+    from muscle_ros.recording.mcapio import FdStream
+
+    on: dict[str, list[str]] = {"add_message": [], "file write": []}
+
+    def spy(what, real):
+        def call(*args, **kwargs):
+            on[what].append(threading.current_thread().name)
+            return real(*args, **kwargs)
+        return call
+
     w = BagWriter(tmp_path / "perf")
+    monkeypatch.setattr(Writer, "add_message", spy("add_message", Writer.add_message))
+    monkeypatch.setattr(FdStream, "write", spy("file write", FdStream.write))
     w.add_topic("/sp", "sensor_msgs/msg/JointState")
     data = joint_state_cdr(3)
-    costs = []
     for i in range(6000):
-        t = time.perf_counter()
         w.write("/sp", data, T0 + i, T0 + i)
-        costs.append(time.perf_counter() - t)
         if i % 6 == 5:
-            time.sleep(0.0005)
+            time.sleep(0.0005)          # a tick's worth of messages, then the rest of the tick
     w.close()
-    costs.sort()
-    mean_us = sum(costs) / len(costs) * 1e6
-    p99_us = costs[int(0.99 * len(costs))] * 1e6
-    print(f"write(): mean {mean_us:.2f} us, p99 {p99_us:.2f} us")
+    writer_thread = f"bag-writer:{w.path.name}"
+    assert on["add_message"] == [writer_thread] * 6000
+    assert on["file write"] and set(on["file write"]) == {writer_thread}
     assert w.stats().messages_written == 6000
     assert len(read_all_rosbags(tmp_path / "perf")) == 6000
 
