@@ -27,6 +27,16 @@ TOPICS = (("/m/contractile_force", "geometry_msgs/msg/WrenchStamped"),
           ("/m/activation", "std_msgs/msg/Float64"))
 
 
+def test_the_soak_stream_has_the_types_of_the_nodes_topics():
+    """The soak writes what a node records: its topics typed as msgs_spec/topics.yaml types them
+    (the forces are WrenchStamped, not Float64)."""
+    from muscle_ros.ros.contract import load_contract
+
+    contract = load_contract()
+    assert dict(TOPICS) == {f"/m/{name}": contract.topic(name).type for name in
+                            ("contractile_force", "origin_force", "surface_points", "applied_input", "activation")}
+
+
 def _quiet(w: BagWriter, interval_s: float) -> None:
     """Until the queue is empty and no chunk has been closed for two 4-interval periods
     (so the last open chunk is flushed and its index packed), at most 10 s."""
