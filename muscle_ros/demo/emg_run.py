@@ -21,9 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..signals.emg_synth import EmgBursts
-from .scenario_run import DemoDir, demo_domain, node_exit_ok
-from ..clients.process import NodeProcess
-from ..clients.probe import Probe
+from .scenario_run import DemoDir, demo_session, node_exit_ok
 
 __all__ = ["EMG_NAMESPACE", "EmgDemoConfig", "EmgDemoRun", "emg_demo_command", "plot_emg_run", "run_emg_demo"]
 
@@ -63,35 +61,27 @@ def run_emg_demo(cfg: EmgDemoConfig, stop: Callable[[], bool], ros_args: tuple[s
     """Start the node, stream the EMG blocks in real time (x_0 = 0 held), stop the node."""
     from std_msgs.msg import Float64MultiArray
 
-    proc = NodeProcess(demo_domain(), cfg.node_args(), log_path=cfg.log)
-    error, sent = "", 0
-    try:
-        probe = Probe(demo_domain(), bases=(EMG_NAMESPACE,), listen=(), diagnostics=False,
-                      name="emg_demo_amplifier", ros_args=ros_args)
+    sent = 0
+    with demo_session(cfg.node_args(), cfg.log) as session:
+        probe = session.probe(bases=(EMG_NAMESPACE,), listen=(), diagnostics=False, name="emg_demo_amplifier",
+                              ros_args=ros_args)
         try:
-            try:
-                probe.wait_connected(timeout=30.0)
-            except TimeoutError:
-                raise RuntimeError("the muscle node's input subscriptions did not appear within 30 s") from None
-            probe.call_reset(f"{EMG_NAMESPACE}/{EMG_NODE}")
-            pub = probe.pubs[f"{EMG_NAMESPACE}/emg"]
-            period = cfg.block / cfg.bursts.rate_hz
-            t0 = time.monotonic()
-            for k, block in enumerate(cfg.bursts.blocks(cfg.block)):
-                if stop():
-                    break
-                pub.publish(Float64MultiArray(data=block.tolist()))
-                probe.publish("insertion_displacement", 0.0)
-                sent = k + 1
-                time.sleep(max(0.0, t0 + (k + 1) * period - time.monotonic()))
-            time.sleep(cfg.emg_delay_s + 0.2)          # the last samples' delay, then a few ticks
-        finally:
-            probe.close()
-    except (RuntimeError, TimeoutError) as exc:
-        error, sent = str(exc), -1
-    finally:
-        code = proc.stop(timeout=30)
-    return EmgDemoRun(sent, code, error)
+            probe.wait_connected(timeout=30.0)
+        except TimeoutError:
+            raise RuntimeError("the muscle node's input subscriptions did not appear within 30 s") from None
+        probe.call_reset(f"{EMG_NAMESPACE}/{EMG_NODE}")
+        pub = probe.pubs[f"{EMG_NAMESPACE}/emg"]
+        period = cfg.block / cfg.bursts.rate_hz
+        t0 = time.monotonic()
+        for k, block in enumerate(cfg.bursts.blocks(cfg.block)):
+            if stop():
+                break
+            pub.publish(Float64MultiArray(data=block.tolist()))
+            probe.publish("insertion_displacement", 0.0)
+            sent = k + 1
+            time.sleep(max(0.0, t0 + (k + 1) * period - time.monotonic()))
+        time.sleep(cfg.emg_delay_s + 0.2)          # the last samples' delay, then a few ticks
+    return EmgDemoRun(-1 if session.error else sent, session.node_exit_code, session.error)
 
 
 def _series(bag: Path, suffix: str) -> list[tuple[int, dict[str, Any]]]:

@@ -7,17 +7,19 @@ import bisect
 import os
 import signal
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..model import Drive, ScenarioSamples
 from ..clients.process import NodeProcess
 from ..clients.probe import Probe
 from ..clients.rt import fifo, fine_timer_slack
 
-__all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoDir", "DemoRun", "demo_domain", "drive_scenario",
-           "node_exit_ok", "run_demo"]
+__all__ = ["DEMO_NAMESPACE", "DEMO_NODE", "DemoConfig", "DemoDir", "DemoRun", "DemoSession", "demo_domain",
+           "demo_session", "drive_scenario", "node_exit_ok", "run_demo"]
 
 DEMO_NAMESPACE = "/muscle_demo"
 DEMO_NODE = "muscle"
@@ -44,6 +46,39 @@ def node_exit_ok(code: int) -> bool:
 
 def demo_domain() -> int:
     return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+
+
+@dataclass
+class DemoSession:
+    """A demo's node process and the probes of its client, for one ``with demo_session(...)``."""
+    proc: NodeProcess
+    probes: list[Probe] = field(default_factory=list)
+    error: str = ""                # what stopped the client (a RuntimeError or TimeoutError), if anything
+    node_exit_code: int = 0        # once the node is stopped
+
+    def probe(self, **kwargs: Any) -> Probe:
+        """A ``Probe`` on the demo's domain (``Probe``'s keyword arguments), closed at the end."""
+        probe = Probe(demo_domain(), **kwargs)
+        self.probes.append(probe)
+        return probe
+
+
+@contextmanager
+def demo_session(node_args: Iterable[str], log: Path) -> Iterator[DemoSession]:
+    """Start the demo's node; at the end close the client's probes, then stop the node.  A
+    RuntimeError or TimeoutError of the client (no subscriptions, no answer) ends the block and
+    is kept as the session's ``error``; anything else propagates (the node stopped all the same)."""
+    session = DemoSession(NodeProcess(demo_domain(), node_args, log_path=log))
+    try:
+        try:
+            yield session
+        finally:
+            while session.probes:
+                session.probes.pop().close()
+    except (RuntimeError, TimeoutError) as exc:
+        session.error = str(exc)
+    finally:
+        session.node_exit_code = session.proc.stop(timeout=30)
 
 
 @dataclass(frozen=True)
@@ -80,28 +115,21 @@ def run_demo(cfg: DemoConfig, samples: ScenarioSamples, stop: Callable[[], bool]
                  "-p", f"solver:={cfg.solver}", "-p", f"rate_hz:={cfg.rate_hz}",
                  "-p", f"drive:={samples.drive[0].value}", "-p", f"record:={cfg.bag}",
                  "-p", f"input_delay:={cfg.input_delay_s}", "-p", "dejitter:=false"]
-    proc = NodeProcess(demo_domain(), node_args, log_path=cfg.log)
-    error = ""
     skipped: list[tuple[int, int]] = []
     late_ends: list[int] = []
-    try:
+    sent = 0
+    with demo_session(node_args, cfg.log) as session:
         # the controller at SCHED_FIFO below the node (where permitted) with a fine timer slack, as a
         # real-time controller runs: its 1 ms sleeps then overshoot far less (its probe's threads,
         # started inside, inherit the priority); the scheduling is restored afterwards
         with fifo():
             fine_timer_slack()
-            probe = Probe(demo_domain(), bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
-                          name="muscle_demo_controller", ros_args=ros_args)
-            try:
-                sent = drive_scenario(probe, samples, cfg.rate_hz, stop, skipped=skipped, late_ends=late_ends)
-                time.sleep(0.1)
-            finally:
-                probe.close()
-    except (RuntimeError, TimeoutError) as exc:
-        error, sent = str(exc), -1
-    finally:
-        code = proc.stop(timeout=30)
-    return DemoRun(sent, code, error, tuple(skipped), tuple(late_ends))
+            probe = session.probe(bases=(DEMO_NAMESPACE,), listen=(), diagnostics=False,
+                                  name="muscle_demo_controller", ros_args=ros_args)
+            sent = drive_scenario(probe, samples, cfg.rate_hz, stop, skipped=skipped, late_ends=late_ends)
+            time.sleep(0.1)
+    return DemoRun(-1 if session.error else sent, session.node_exit_code, session.error, tuple(skipped),
+                   tuple(late_ends))
 
 
 def drive_scenario(probe: Probe, samples: ScenarioSamples, rate_hz: float, stop: Callable[[], bool],
