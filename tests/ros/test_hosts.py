@@ -54,7 +54,7 @@ def test_node_and_controller_on_two_hosts(domain_id, tmp_path):
     print("across hosts:", got | {"rx_bytes": rx})
     chain = form("M1_I_A1")
     compliance = sum(1.0 / k for k in chain.stiffness)
-    # statics, as on one host (tests/ros/test_node.py): force drive, a = 0
+    # statics, as on one host (tests/ros/nodes/test_single_node.py): force drive, a = 0
     assert got["p_kurcz"] == pytest.approx(-P_ZEW, rel=1e-3)
     assert got["x"][0] == pytest.approx(-P_ZEW * compliance, rel=1e-3)
     # rate: ~1 kHz of outputs arrive on the other host, and the node says it holds its rate

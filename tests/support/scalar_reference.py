@@ -1,7 +1,7 @@
 """The scalar reference core: the single node's core as it was before the one engine (one muscle,
 plain Python floats, the model's single ``Stepper``), kept as an independent oracle.
 
-``muscle_ros.ros.engine.core.MuscleCore`` is now a one-muscle ``GroupCore``; tests/ros/test_engine_oracle.py
+``muscle_ros.ros.engine.core.MuscleCore`` is now a one-muscle ``GroupCore``; tests/ros/engine/test_engine_oracle.py
 asserts that it gives these exact bits (outputs, applied inputs, counters) on random streams with
 the timed path, rejected samples, events, activation dynamics and joint space.  Not product code:
 nothing under muscle_ros/ imports it.
