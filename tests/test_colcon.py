@@ -58,7 +58,7 @@ def test_colcon_build_installs_the_ament_layout(tmp_path):
     exes = sorted(p.name for p in (prefix / "lib" / "muscle_ros").iterdir())
     assert "muscle-ros" in exes, exes                 # `ros2 run muscle_ros muscle-ros node ...`
     site = next((prefix / "lib").glob("python3*/site-packages"))
-    assert (site / "muscle_ros" / "ros" / "node.py").is_file()
+    assert (site / "muscle_ros" / "ros" / "nodes" / "single_node.py").is_file()    # the subpackages too
     assert (site / "muscle_ros" / "model" / "chain.py").is_file()
     # the installed executable runs (imports resolve to the installed package)
     env = {"PYTHONPATH": str(site), "PATH": "/usr/bin:/bin"}

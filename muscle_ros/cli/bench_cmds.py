@@ -250,7 +250,7 @@ def register(sub: Any) -> None:
                    help="controller rate(s) [Hz] (default 1000)")
     p.add_argument("--stamped", action="store_true", help="stream insertion_displacement_stamped (PointStamped)")
     p.add_argument("--both", action="store_true", help="run unstamped and stamped")
-    p.add_argument("--input-delay", default="auto", help="the node's input_delay [s] or auto (0 = before timed inputs)")
+    p.add_argument("--input-delay", default="auto", help="the node's input_delay [s] or auto (0: immediate)")
     p.add_argument("--no-dejitter", action="store_true", help="node parameter dejitter:=false")
     p.add_argument("--rate", type=float, default=1000.0, help="node rate [Hz]")
     p.add_argument("--form", default="M1_I_A1")

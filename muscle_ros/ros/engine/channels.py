@@ -35,8 +35,8 @@ class Channel(int, Enum):
 
 
 _APPLIED_TAIL = ("drive", "step")      # what a step writes into applied after its first three inputs
-# applied_input: the three model inputs, drive code, step index, then the later inputs (excitation), so a
-# bag from before them has the first five columns of today's
+# applied_input: the three model inputs, drive code, step index, then the inputs added after them
+# (excitation): the first five columns mean the same in every bag, whatever it has after them
 APPLIED_LAYOUT = (*INPUT_TOPICS[:3], *_APPLIED_TAIL, *INPUT_TOPICS[3:])
 APPLIED_EXCITATION = APPLIED_LAYOUT.index("excitation") if "excitation" in APPLIED_LAYOUT else -1
 

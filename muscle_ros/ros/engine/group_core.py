@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ...model import Chain, Drive
+from ...model import DRIVE_CODES, Chain, Drive
 from ..contract import JOINT_STATES
 from ...signals.activation import ActivationDynamics
 from .channels import APPLIED_EXCITATION, APPLIED_NAMES, Channel, Verdict
@@ -34,9 +34,8 @@ from .timeline import EventKind, Timeline
 if TYPE_CHECKING:
     from ...model.batch import BatchStepper
 
-__all__ = ["DRIVE_CODE", "GroupCore"]
+__all__ = ["GroupCore"]
 
-DRIVE_CODE = {Drive.FORCE: 0, Drive.DISPLACEMENT: 1}
 _NCH = len(Channel)
 
 
@@ -61,7 +60,7 @@ class GroupCore:
         self.force_limit = np.array([p.force_limit for p in mp])
         self.displacement_limit = np.array([p.displacement_limit for p in mp])
         self.stale_timeout_s = np.array([p.stale_timeout_s for p in mp])
-        self.drive = np.array([DRIVE_CODE[p.drive] for p in mp], dtype=np.int8)
+        self.drive = np.array([DRIVE_CODES[p.drive] for p in mp], dtype=np.int8)
         self._is_force = self.drive == 0
         self._is_disp = ~self._is_force
         # held inputs per Channel (row) and muscle (column); monotonic ns of the last accepted value
@@ -400,7 +399,7 @@ class GroupCore:
                 self.resets += 1
             elif ev.kind is EventKind.DRIVE:
                 i, drv = ev.payload
-                self.drive[i] = DRIVE_CODE[drv]
+                self.drive[i] = DRIVE_CODES[drv]
                 drives = True
             else:
                 i, self.force_limit[i], self.displacement_limit[i] = ev.payload

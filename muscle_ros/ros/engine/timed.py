@@ -15,9 +15,9 @@ per tick, gives the value of the commanded path at the tick's time minus the del
 - ``Hold.ZOH``: the latest sample whose apply time has come (zero-order hold).
 
 A sample whose apply time is not after the last evaluated tick is *late*: it is applied at
-once (in force from the next tick) and counted.  ``delay_ns == 0`` is the immediate mode, the
-node's behaviour before timed inputs: every accepted sample replaces the held value, the
-next tick uses the latest one, times are ignored.  The input limits are the core's business:
+once (in force from the next tick) and counted.  ``delay_ns == 0`` is the immediate mode:
+every accepted sample replaces the held value, the next tick uses the latest one, times are
+ignored.  The input limits are the core's business:
 it checks every applied value against them like a command.
 
 ``Dejitter`` estimates period and phase of an unstamped periodic stream from its arrival
