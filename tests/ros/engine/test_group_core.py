@@ -274,3 +274,21 @@ def test_a_muscles_own_timed_samples_follow_its_own_path_and_leave_the_others_al
     np.testing.assert_allclose(xa[4:60], ramp[4:60], rtol=1e-12)
     assert xa[-1] == 0.5e-3                               # commanded by the array again (held)
     assert mixed.timing(X).samples == 60 + 61 and mixed.timing(X).late == 0
+
+
+def test_run_time_parameters_one_path_drive_and_limits_on_the_timeline_stale_timeout_at_once():
+    """GroupCore.request_params (both nodes' parameter callback): the stale timeout is a threshold
+    and applies at once (it was settable in one node kind and not the other); drive and limits
+    wait for their time + input_delay like the commands."""
+    from dataclasses import replace
+
+    c = _core({**MIXED, "stale_timeout_s": 0.1, "input_delay": 0.002})
+    c.offer(E, [1.0, 1.0, 1.0, 1.0], 1)
+    old = c.params.muscles[1].params
+    assert c.stale(1 + 200_000_000)[E.value, 1]
+    c.request_params(1, old, replace(old, stale_timeout_s=0.0, drive=Drive.DISPLACEMENT, force_limit=7.0), 10**9)
+    assert not c.stale(1 + 200_000_000)[E.value, 1]                    # at once
+    c.step(10**9 + 1_000_000)
+    assert c.drive_of(1) is Drive.FORCE and c.force_limit[1] == 100.0   # not yet: at t + 2 ms
+    c.step(10**9 + 2_000_000)
+    assert c.drive_of(1) is Drive.DISPLACEMENT and c.force_limit[1] == 7.0
