@@ -17,15 +17,38 @@ encapsulation header): ``header.stamp`` (int32 sec, uint32 nanosec), ``header.fr
 
 from __future__ import annotations
 
+import itertools
 import struct
 from collections.abc import Sequence
 from typing import NamedTuple
 
-__all__ = ["RawStatus", "diagnostic_array_cdr"]
+__all__ = ["ColumnStatuses", "RawStatus", "diagnostic_array_cdr"]
 
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 _PAD = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
+
+
+class ColumnStatuses(NamedTuple):
+    """Many statuses of one shape by columns (a group's per-muscle statuses): row i has ``levels[i]``,
+    ``names[i]``, ``messages[i]``, ``hardware_ids[i]`` and, for every key k, the value
+    ``columns[k][i]`` (None: that row has no such key, e.g. the joint keys of a muscle without a
+    joint).  Written without a Python object per key/value pair."""
+
+    levels: Sequence[bytes]
+    names: Sequence[str]
+    messages: Sequence[str]
+    hardware_ids: Sequence[str]
+    keys: Sequence[str]
+    columns: Sequence[Sequence[str | None]]
+
+    def rows(self) -> list[RawStatus]:
+        """The same statuses row by row."""
+        out = []
+        for i in range(len(self.names)):
+            values = [(k, v) for k, col in zip(self.keys, self.columns, strict=True) if (v := col[i]) is not None]
+            out.append(RawStatus(self.levels[i], self.names[i], self.messages[i], self.hardware_ids[i], values))
+        return out
 
 
 class RawStatus(NamedTuple):
@@ -38,8 +61,57 @@ class RawStatus(NamedTuple):
     values: Sequence[tuple[str, str]]
 
 
-def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequence[RawStatus]) -> bytes:
-    """The exact CDR bytes rclpy's serializer gives for this DiagnosticArray (no trailing padding)."""
+def _aligned(cache: dict[str, bytes], s: str) -> bytes:
+    """A string's CDR bytes from an aligned start, padded to the next multiple of 4."""
+    enc = cache.get(s)
+    if enc is None:
+        b = s.encode("utf-8")
+        enc = cache[s] = _U32.pack(len(b) + 1) + b + b"\x00" + _PAD[-(len(b) + 1) % 4]
+    return enc
+
+
+def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> int:
+    """Append the rows of ``cols``; returns the new body offset.  Inside a status everything after the
+    level byte's padding starts aligned, so each string is written padded to 4 -- encoded once per
+    distinct value of a column (most values repeat) -- except the status's last, which the next
+    status's level byte follows: its padding is cut."""
+    cache: dict[str, bytes] = {}
+
+    def encoded(col: Sequence[str | None]) -> list[bytes | None]:
+        d: dict[str | None, bytes | None] = {v: None if v is None else _aligned(cache, v) for v in set(col)}
+        return [d[v] for v in col]
+
+    keys = [_aligned(cache, k) for k in cols.keys]
+    enc = [encoded(c) for c in cols.columns]
+    # the columns before the first with a missing value are in every row: joined without a test
+    first = next((j for j, c in enumerate(enc) if None in c), len(enc))
+    base_keys, opt_keys = keys[:first], keys[first:]
+    n = len(cols.names)
+    base = zip(*enc[:first], strict=True) if first else iter([()] * n)
+    opt = zip(*enc[first:], strict=True) if first < len(enc) else iter([()] * n)
+    chain = itertools.chain.from_iterable
+    for level, name, msg, hw, brow, orow in zip(cols.levels, encoded(cols.names), encoded(cols.messages),
+                                                encoded(cols.hardware_ids), base, opt, strict=True):
+        if len(level) != 1:
+            raise ValueError(f"a status's level {level!r} is not one byte")
+        extra = [x for kv in zip(opt_keys, orow, strict=True) if kv[1] is not None for x in kv] if orow else []
+        count = len(brow) + len(extra) // 2
+        last = extra[-1] if extra else (brow[-1] if brow else None)
+        body = b"".join((level, _PAD[-(pos + 1) % 4], name, msg, hw, _U32.pack(count),
+                         *chain(zip(base_keys, brow, strict=True)), *extra))
+        if last is not None:                              # the last value string ends unpadded
+            tail = -_U32.unpack_from(last)[0] % 4
+            if tail:
+                body = body[:-tail]
+        out.append(body)
+        pos += len(body)
+    return pos
+
+
+def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequence[RawStatus],
+                         columns: ColumnStatuses | None = None) -> bytes:
+    """The exact CDR bytes rclpy's serializer gives for this DiagnosticArray (no trailing padding):
+    ``statuses`` first, then the rows of ``columns``."""
     out: list[bytes] = [b"\x00\x01\x00\x00", _STAMP.pack(sec, nanosec)]
     pos = 8                                   # body offset (after the encapsulation header)
     cache: dict[str, bytes] = {}
@@ -64,7 +136,7 @@ def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequen
         pos += pad + 4
 
     string(frame_id)
-    count(len(statuses))
+    count(len(statuses) + (len(columns.names) if columns is not None else 0))
     for st in statuses:
         if len(st.level) != 1:
             raise ValueError(f"{st.name}: level {st.level!r} is not one byte")
@@ -77,4 +149,6 @@ def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequen
         for k, v in st.values:
             string(k)
             string(v)
+    if columns is not None and columns.names:
+        pos = _columns_cdr(out, pos, columns)
     return b"".join(out)

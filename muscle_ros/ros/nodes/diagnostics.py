@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from .diag_cdr import RawStatus
 from ..runtime.timing import WindowStats
 
-__all__ = ["Health", "HealthInputs", "assess", "build_status", "loop_figures", "raw_status"]
+__all__ = ["Health", "HealthInputs", "assess", "build_status", "format_value", "loop_figures", "raw_status"]
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,7 @@ def loop_figures(rate_hz: float, w: WindowStats, loop: Any) -> dict[str, object]
 
 def raw_status(name: str, hardware_id: str, health: Health, values: dict[str, object]) -> RawStatus:
     """The status as plain values (the group's path: diag_cdr writes its bytes directly)."""
-    return RawStatus(health.level, name, health.message, hardware_id, [(k, _fmt(v)) for k, v in values.items()])
+    return RawStatus(health.level, name, health.message, hardware_id, [(k, format_value(v)) for k, v in values.items()])
 
 
 def build_status(name: str, hardware_id: str, health: Health, values: dict[str, object]) -> DiagnosticStatus:
@@ -113,7 +113,7 @@ def build_status(name: str, hardware_id: str, health: Health, values: dict[str, 
     return st
 
 
-def _fmt(v: object) -> str:
+def format_value(v: object) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)

@@ -9,20 +9,22 @@ Levels come from ``diagnostics.assess``, the single node's rules.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from .command_watch import diagnostic_values
 from ..engine.channels import Channel
-from .diag_cdr import RawStatus
-from .diagnostics import HealthInputs, assess, loop_figures, raw_status
+from .diag_cdr import ColumnStatuses, RawStatus
+from .diagnostics import HealthInputs, assess, format_value, loop_figures, raw_status
 from .node_inputs import JOINT_STATES
 
 __all__ = ["group_statuses"]
 
 
-def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[RawStatus]:
+def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> tuple[RawStatus, ColumnStatuses]:
+    """The group's status (row) and the muscles' statuses (by columns, for ``diagnostic_array_cdr``)."""
     core, loop, g = node.core, node.loop, node.gparams
     b = core.batch
     w = loop.stats.window()
@@ -100,49 +102,80 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> list[
         for j, name in enumerate(jn.joints):
             values[f"{name}.angle_rad"] = float(jn.q_joint[j])
             values[f"{name}.torque_nm"] = float(jn.torque[j])
-    col = {int(i): c for c, i in enumerate(jn.index)} if jn is not None else {}
     fqn = node.get_fully_qualified_name()
-    out = [raw_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)]
+    group = raw_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)
+    return group, _muscle_columns(node, w, d_over, d_skip, d_rej, d_faults, clock_problem, rec_err, rejected,
+                                  rej_m, stale, is_joint)
+
+
+def _ints(a: Any) -> list[str]:
+    """An integer array's values as decimal strings (numpy's conversion, no Python int per value)."""
+    return np.asarray(a, dtype=np.int64).astype(str).tolist()
+
+
+def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_faults: Any, clock_problem: str,
+                    rec_err: str, rejected: Any, rej_m: Any, stale: Any, is_joint: Any) -> ColumnStatuses:
+    """One status per muscle, by columns: the values of all muscles of a key at once."""
+    core, g = node.core, node.gparams
+    b, jn, m = core.batch, core.joints, g.m
+    fqn = node.get_fully_qualified_name()
     ns = node.get_namespace().rstrip("/")
-    model_time = b.time                       # one array (BatchStepper.time is computed when read)
-    for i, s in enumerate(g.muscles):
-        st_i = tuple((JOINT_STATES if is_joint[i] and c.value == disp else c.topic)
-                     for c in Channel if stale[c.value, i])
-        h = assess(HealthInputs(g.node.rate_hz, w, d_over, d_skip, int(d_rej[i]), st_i, 0, rec_err,
-                                int(d_faults[i]), clock_problem))
-        v: dict[str, object] = {
-            "group": fqn,
-            "index": i,
-            "form": node.chains[i].name,
-            "solver": s.params.solver.value,
-            "drive": core.drive_of(i).value,
-            "points": int(b.n[i]),
-            "rate_hz_achieved": w.rate_hz,
-            "model_time_s": float(model_time[i]),
-            "rejected_inputs": int(rej_m[i]),
-            "clamped_inputs": int(core.clamped[:, i].sum()),
-            "stale_inputs": len(st_i),
-            "stale_topics": ",".join(st_i),
-            "model_faults": int(core.model_faults[i]),
-            "activation_dynamics": s.params.activation_dynamics.value,
-        }
-        for c in Channel:
-            k = c.value
-            v[f"{c.topic}.received"] = int(core.received[k, i])
-            v[f"{c.topic}.rejected"] = int(rejected[k, i])
-            v[f"{c.topic}.rejected_nonfinite"] = int(core.rejected_nonfinite[k, i])
-            v[f"{c.topic}.rejected_range"] = int(core.rejected_range[k, i])
-            v[f"{c.topic}.rejected_length"] = int(core.rejected_length[k, i])
-            v[f"{c.topic}.clamped"] = int(core.clamped[k, i])
-            v[f"{c.topic}.applied_limited"] = int(core.applied_limited[k, i])
-            v[f"{c.topic}.rejected_dynamics"] = int(core.rejected_mode[k, i])
-        if i in col:
-            k = col[i]
-            v["joint"] = jn.joints[int(jn.joint_of[k])]
-            v["joint_states.missing_joint"] = int(core.missing_joint[i])
-            v["joint_states.skewed"] = int(core.rejected_skewed[disp, i])
-            v["joint_angle_rad"] = float(jn.q[k])
-            v["moment_arm_m"] = float(jn.r[k])
-            v["joint_moment_nm"] = float(jn.tau[k])
-        out.append(raw_status(f"{ns}/{s.name}: muscle", node.chains[i].name, h, v))
-    return out
+    disp = Channel.INSERTION_DISPLACEMENT.value
+    forms = [c.name for c in node.chains]
+    # stale inputs per muscle (rare: only muscles with any stale input get a Python tuple)
+    st_i: list[tuple[str, ...]] = [()] * m
+    for i in np.flatnonzero(stale.any(axis=0)):
+        st_i[i] = tuple((JOINT_STATES if is_joint[i] and c.value == disp else c.topic)
+                        for c in Channel if stale[c.value, i])
+    # health: every muscle without its own trouble shares the group-wide verdict
+    rate = g.node.rate_hz
+    clean = assess(HealthInputs(rate, w, d_over, d_skip, 0, (), 0, rec_err, 0, clock_problem))
+    levels, messages = [clean.level] * m, [clean.message] * m
+    for i in np.flatnonzero((d_rej != 0) | (d_faults != 0) | stale.any(axis=0)):
+        h = assess(HealthInputs(rate, w, d_over, d_skip, int(d_rej[i]), st_i[i], 0, rec_err, int(d_faults[i]),
+                                clock_problem))
+        levels[i], messages[i] = h.level, h.message
+    drives = ["force" if d == 0 else "displacement" for d in core.drive.tolist()]
+    cols: dict[str, Sequence[str | None]] = {
+        "group": [fqn] * m,
+        "index": _ints(np.arange(m)),
+        "form": forms,
+        "solver": [s.params.solver.value for s in g.muscles],
+        "drive": drives,
+        "points": _ints(b.n),
+        "rate_hz_achieved": [format_value(w.rate_hz)] * m,
+        "model_time_s": [f"{t:.6g}" for t in b.time.tolist()],
+        "rejected_inputs": _ints(rej_m),
+        "clamped_inputs": _ints(core.clamped.sum(axis=0)),
+        "stale_inputs": [str(len(t)) for t in st_i],
+        "stale_topics": [",".join(t) for t in st_i],
+        "model_faults": _ints(core.model_faults),
+        "activation_dynamics": [s.params.activation_dynamics.value for s in g.muscles],
+    }
+    for c in Channel:
+        k, t = c.value, c.topic
+        cols[f"{t}.received"] = _ints(core.received[k])
+        cols[f"{t}.rejected"] = _ints(rejected[k])
+        cols[f"{t}.rejected_nonfinite"] = _ints(core.rejected_nonfinite[k])
+        cols[f"{t}.rejected_range"] = _ints(core.rejected_range[k])
+        cols[f"{t}.rejected_length"] = _ints(core.rejected_length[k])
+        cols[f"{t}.clamped"] = _ints(core.clamped[k])
+        cols[f"{t}.applied_limited"] = _ints(core.applied_limited[k])
+        cols[f"{t}.rejected_dynamics"] = _ints(core.rejected_mode[k])
+    if jn is not None:                            # the joint keys, for the joint-space muscles only
+        idx = jn.index.tolist()
+
+        def joint_col(vals: list[str]) -> list[str | None]:
+            col: list[str | None] = [None] * m
+            for i, v in zip(idx, vals, strict=True):
+                col[i] = v
+            return col
+
+        cols["joint"] = joint_col([jn.joints[j] for j in jn.joint_of.tolist()])
+        cols["joint_states.missing_joint"] = joint_col(_ints(core.missing_joint[jn.index]))
+        cols["joint_states.skewed"] = joint_col(_ints(core.rejected_skewed[disp, jn.index]))
+        cols["joint_angle_rad"] = joint_col([f"{v:.6g}" for v in jn.q.tolist()])
+        cols["moment_arm_m"] = joint_col([f"{v:.6g}" for v in jn.r.tolist()])
+        cols["joint_moment_nm"] = joint_col([f"{v:.6g}" for v in jn.tau.tolist()])
+    names = [f"{ns}/{s.name}: muscle" for s in g.muscles]
+    return ColumnStatuses(levels, names, messages, forms, tuple(cols), tuple(cols.values()))

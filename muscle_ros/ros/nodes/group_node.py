@@ -381,7 +381,8 @@ class MuscleGroupNode(TickingNode, Node):
         sec, nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
         # written to CDR here (diag_cdr: no 60 ms C calls holding the GIL at hundreds of muscles),
         # published and recorded as those bytes
-        data = diagnostic_array_cdr(sec, nanosec, "", group_statuses(self, rec_err, self._wrong_type_publishers()))
+        group, muscles = group_statuses(self, rec_err, self._wrong_type_publishers())
+        data = diagnostic_array_cdr(sec, nanosec, "", [group], muscles)
         self._publish_diagnostics_cdr(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], data)
 
     def _metadata(self) -> GroupRecord:

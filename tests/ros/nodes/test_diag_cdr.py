@@ -55,3 +55,25 @@ def test_rosbags_reads_a_group_sized_report():
 def test_a_level_must_be_one_byte():
     with pytest.raises(ValueError, match="one byte"):
         diagnostic_array_cdr(0, 0, "", [RawStatus(b"", "x", "", "", [])])
+
+
+col_rows = st.integers(0, 6).flatmap(lambda n: st.tuples(
+    st.lists(st.sampled_from([b"\x00", b"\x01", b"\x02"]), min_size=n, max_size=n),
+    st.lists(text, min_size=n, max_size=n), st.lists(text, min_size=n, max_size=n),
+    st.lists(text, min_size=n, max_size=n), st.lists(text, max_size=5).flatmap(lambda keys: st.tuples(
+        st.just(keys), st.lists(st.lists(st.one_of(st.none(), text), min_size=n, max_size=n),
+                                min_size=len(keys), max_size=len(keys))))))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(status, max_size=3), col_rows)
+def test_statuses_by_columns_are_the_bytes_of_the_same_rows(statuses, cols):
+    """A group's per-muscle statuses written by columns (no object per key/value pair) are the exact
+    bytes of the same statuses written row by row, after any statuses before them (any alignment)."""
+    from muscle_ros.ros.nodes.diag_cdr import ColumnStatuses
+
+    levels, names, messages, hw, (keys, columns) = cols
+    c = ColumnStatuses(levels, names, messages, hw, keys, columns)
+    data = diagnostic_array_cdr(7, 8, "f", statuses, c)
+    assert data == diagnostic_array_cdr(7, 8, "f", [*statuses, *c.rows()])
+    assert data == serialize_cdr(_reference(7, 8, "f", [*statuses, *c.rows()]))
