@@ -62,8 +62,6 @@ class MuscleCore:
 
     def stamp_skewed(self, channel: Channel) -> Verdict:
         """A sample whose stamp is from another clock (rejected before ``offer``)."""
-        if channel is Channel.INSERTION_DISPLACEMENT and self.joint is not None and self.group.joints is not None:
-            return self.group.joint_state_skewed()
         return self.group.stamp_skewed(channel, 0)
 
     # -- counters (per Channel) --------------------------------------------------------
