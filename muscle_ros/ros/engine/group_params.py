@@ -12,7 +12,7 @@ A params file for the group node ``/arm/muscles``::
         brachialis: {drive: displacement, joint: elbow, moment_arm: 0.035}   # joint space
 
 Group-level names are NodeParams' (one validation, ``params.parse_params``) plus
-``muscles`` and ``per_muscle_topics``; ``<muscle>.<key>`` may set any of
+``muscles``, ``per_muscle_topics`` and ``surface_points_rate_hz``; ``<muscle>.<key>`` may set any of
 PER_MUSCLE_KEYS and falls back to the group value.  A muscle with ``joint`` is a
 joint-space muscle (``joint``/``moment_arm``/``joint_ref`` as the single node's, the
 same validation: it must be in displacement drive; x_0 follows ``/joint_states``).  Anything else — an unknown
@@ -22,6 +22,7 @@ key, a muscle not in ``muscles``, a bad value — raises ParameterError naming
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -50,7 +51,7 @@ PER_MUSCLE_KEYS = ("form", "solver", "drive", "max_internal_force", "force_limit
                    "stale_timeout_s", "joint", "moment_arm", "joint_ref", "activation_dynamics",
                    "activation_time_constant", "deactivation_time_constant", "activation_shape_factor",
                    "emg_max")
-GROUP_ONLY_KEYS = ("muscles", "per_muscle_topics")
+GROUP_ONLY_KEYS = ("muscles", "per_muscle_topics", "surface_points_rate_hz")
 GROUP_NODE_KEYS = tuple(k for k in DEFAULTS.as_ros() if k not in PER_MUSCLE_KEYS)   # one value per group
 GROUP_KEYS = tuple(DEFAULTS.as_ros()) + GROUP_ONLY_KEYS
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -69,6 +70,12 @@ class GroupParams:
     node: NodeParams                     # group-level values (rate_hz, loop, record, ...)
     muscles: tuple[MuscleSpec, ...]
     per_muscle_topics: bool = False
+    surface_points_rate_hz: float = 0.0   # muscles/surface_points published (and recorded) at this rate; 0: every tick
+
+    @property
+    def surface_points_every(self) -> int:
+        """Ticks per muscles/surface_points message (1: every tick)."""
+        return 1 if self.surface_points_rate_hz <= 0.0 else round(self.node.rate_hz / self.surface_points_rate_hz)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -83,6 +90,7 @@ class GroupParams:
         out = self.node.as_ros()
         out["muscles"] = list(self.names)
         out["per_muscle_topics"] = self.per_muscle_topics
+        out["surface_points_rate_hz"] = self.surface_points_rate_hz
         for s in self.muscles:
             ros = s.params.as_ros()
             for k in PER_MUSCLE_KEYS:
@@ -92,7 +100,7 @@ class GroupParams:
 
 def group_defaults() -> dict[str, Any]:
     """Group-level names and their defaults (what the node declares before reading ``muscles``)."""
-    return {**DEFAULTS.as_ros(), "muscles": [], "per_muscle_topics": False}
+    return {**DEFAULTS.as_ros(), "muscles": [], "per_muscle_topics": False, "surface_points_rate_hz": 0.0}
 
 
 def _muscle_names(value: Any) -> tuple[str, ...]:
@@ -120,6 +128,7 @@ def parse_group(raw: Mapping[str, Any]) -> GroupParams:
     group_raw: dict[str, Any] = {}
     per: dict[str, dict[str, Any]] = {n: {} for n in names}
     per_muscle_topics = False
+    sp_rate: Any = 0.0
     for key, value in raw.items():
         if is_ros_standard(key) or key == "muscles":
             continue
@@ -127,6 +136,8 @@ def parse_group(raw: Mapping[str, Any]) -> GroupParams:
             if not isinstance(value, bool):
                 raise ParameterError(key, value, "true or false")
             per_muscle_topics = value
+        elif key == "surface_points_rate_hz":
+            sp_rate = value
         elif "." in key:
             muscle, sub = key.split(".", 1)
             if muscle not in per:
@@ -151,7 +162,22 @@ def parse_group(raw: Mapping[str, Any]) -> GroupParams:
         except ParameterError as exc:
             raise _prefixed(exc, n) from None
         muscles.append(MuscleSpec(n, p))
-    return GroupParams(node, tuple(muscles), per_muscle_topics)
+    return GroupParams(node, tuple(muscles), per_muscle_topics, _surface_points_rate(sp_rate, node.rate_hz))
+
+
+def _surface_points_rate(value: Any, rate_hz: float) -> float:
+    """surface_points_rate_hz: 0 (every tick) or a rate that is rate_hz over a whole number of ticks."""
+    allowed = (f"0 (every tick) or rate_hz / N for a whole N >= 1 (rate_hz {rate_hz:g}: e.g. {rate_hz / 10:g}, "
+               f"{rate_hz / 2:g} or {rate_hz:g})")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ParameterError("surface_points_rate_hz", value, allowed)
+    v = float(value)
+    if v == 0.0:
+        return 0.0
+    n = rate_hz / v
+    if v > rate_hz or abs(n - round(n)) > 1e-9 * n:
+        raise ParameterError("surface_points_rate_hz", value, allowed)
+    return v
 
 
 def muscles_without_section(raw: Mapping[str, Any], names: Sequence[str]) -> tuple[str, ...]:

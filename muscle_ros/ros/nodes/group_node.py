@@ -140,8 +140,10 @@ class MuscleGroupNode(TickingNode, Node):
         self.pubs: dict[str, Any] = {}
         for t in self.contract.outputs():
             self.pubs[role(t)] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
+        points_topic = self.contract.by_role("surface_points", Direction.OUT).name
         self.outputs = TickOutputs([(self.pubs[r], ps, self.contract.by_role(r, Direction.OUT).name)
-                                    for r, ps in tick_msgs.items()], self._copies)
+                                    for r, ps in tick_msgs.items()], self._copies,
+                                   {points_topic: g.surface_points_every})
         self._polled = runs_in_thread(p, self.sim_time) and os.environ.get("MUSCLE_ROS_POLL_INPUTS", "1") != "0"
         group = PolledGroup() if self._polled else None
         self.subs = []
@@ -199,6 +201,7 @@ class MuscleGroupNode(TickingNode, Node):
             f"{' ...' if m > 8 else ''}), {int(self.core.batch.offsets[-1])} points, {p.rate_hz:g} Hz, "
             f"loop {self.loop.kind.value}"
             + (", per-muscle topics" if g.per_muscle_topics else "")
+            + (f", surface points at {g.surface_points_rate_hz:g} Hz" if g.surface_points_every > 1 else "")
             + (f", recording to {p.record}" if p.record else ""))
 
     def _parse_group(self, raw: dict[str, Any]) -> GroupParams:

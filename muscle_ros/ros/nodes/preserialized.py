@@ -94,9 +94,16 @@ class TickOutputs:
     (serialized once: neither rclpy's per-field conversion nor a second serialization for the bag)."""
 
     def __init__(self, outputs: Sequence[tuple[Any, PreSerialized, str]],
-                 copies: Sequence[tuple[memoryview[float], memoryview[float]]]) -> None:
+                 copies: Sequence[tuple[memoryview[float], memoryview[float]]],
+                 every: dict[str, int] | None = None) -> None:
+        """``every``: bag topic -> publish (and record) that output every N-th write only (the first
+        write, then every N-th: its stamps stay on the tick grid); the others every write."""
         self.outputs = tuple(outputs)
         self.copies = tuple(copies)
+        self.every = tuple((every or {}).get(name, 1) for _pub, _ps, name in self.outputs)
+        if any(n < 1 for n in self.every):
+            raise ValueError(f"every: a whole number of ticks >= 1, not {every}")
+        self._k = -1                       # writes so far - 1
 
     def fill(self, stamp_ns: int) -> None:
         sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
@@ -109,7 +116,10 @@ class TickOutputs:
         """Fill, publish, and record with ``recorder`` (a RecordSink, or None)."""
         self.fill(stamp_ns)
         t = time.time_ns() if recorder is not None else 0
-        for pub, ps, name in self.outputs:
+        self._k = k = self._k + 1
+        for (pub, ps, name), every in zip(self.outputs, self.every, strict=True):
+            if every > 1 and k % every:
+                continue
             data = ps.data()
             pub.publish(data)
             if recorder is not None:

@@ -245,3 +245,42 @@ def test_group_splits_its_recording_by_duration(ros, domain_id, tmp_path):
     assert len(read_all_rosbags(bag)) == r.message_count
     s = compare_bag(bag).to_json()
     assert s["max_rel_recorded_vs_resim"] <= 1e-12
+
+
+def test_surface_points_at_their_own_rate_every_tenth_tick_recorded_and_compared(ros, domain_id, tmp_path):
+    """surface_points_rate_hz: 100 at 1 kHz: muscles/surface_points is published and recorded on
+    every 10th tick (stamps 10 ms apart, on the tick grid), every other output on every tick, and
+    `compare` still re-simulates every muscle exactly (the points where the bag has them)."""
+    from muscle_ros.recording import BagReader
+    from muscle_ros.recording.cdr_decode import decode_cdr
+    from muscle_ros.resim import compare_bag
+
+    bag = tmp_path / "sparse"
+    node = ros.node(domain_id, [*_args("/gp", bag), "-p", "surface_points_rate_hz:=100.0"], module=GROUP)
+    probe = ros.group_probe(domain_id, "/gp", listen=("state",))
+    probe.wait_connected(timeout=120.0)
+    end = time.monotonic() + 1.5
+    while time.monotonic() < end:
+        probe.publish("activation", [0.5, 0.2, 0.7, 1.0])
+        probe.publish("insertion_displacement", [0.0, 0.0, -0.001, 0.0005])
+        time.sleep(0.01)
+    (rc,) = ros.close()
+    assert rc == 0, node.output
+    assert "surface points at 100 Hz" in node.output
+    r = BagReader(bag)
+
+    def stamps(suffix: str) -> np.ndarray:
+        (topic,) = [t for t in r.topics if t.endswith(suffix)]
+        out = []
+        for m in r.messages([topic]):
+            st = decode_cdr(m.data, r.topics[topic].msgtype)["header"]["stamp"]
+            out.append(int(st["sec"]) * 1_000_000_000 + int(st["nanosec"]))
+        return np.array(out)
+
+    pts, state = stamps("muscles/surface_points"), stamps("muscles/state")
+    assert len(state) > 1000 and 0.08 <= len(pts) / len(state) <= 0.12, (len(pts), len(state))
+    assert set(pts) <= set(state)                                   # on the tick grid
+    gaps = np.diff(pts)
+    assert np.median(gaps) == 10_000_000 and np.all(gaps % 1_000_000 == 0)
+    s = compare_bag(bag).to_json()
+    assert s["max_rel_recorded_vs_resim"] <= 1e-12

@@ -92,3 +92,17 @@ def test_ros_standard_parameters_are_ignored():
     g = parse_group({"muscles": ["a"], "use_sim_time": False, "start_type_description_service": True,
                      "qos_overrides./x.publisher.depth": 5})
     assert g.names == ("a",)
+
+
+@pytest.mark.parametrize("value, every", [(0.0, 1), (0, 1), (1000.0, 1), (100.0, 10), (250, 4), (1.0, 1000)])
+def test_surface_points_rate_is_the_rate_over_whole_ticks(value, every):
+    g = parse_group({"muscles": ["a"], "surface_points_rate_hz": value})
+    assert g.surface_points_every == every
+    assert parse_group(g.as_ros()) == g                            # the bag's parameters parse back
+
+
+@pytest.mark.parametrize("value", [300.0, 2000.0, -1.0, float("nan"), "100", True])
+def test_a_surface_points_rate_that_is_no_whole_number_of_ticks_is_refused_by_name(value):
+    with pytest.raises(ParameterError, match="surface_points_rate_hz") as exc:
+        parse_group({"muscles": ["a"], "surface_points_rate_hz": value})
+    assert "rate_hz / N" in str(exc.value)

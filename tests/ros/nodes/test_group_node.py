@@ -402,3 +402,38 @@ def test_preserialized_scalar_fields_single_node_and_sender_messages(typ, field,
         assert ps.data() == serialize_cdr(ref)
         assert deserialize_message(ps.data(), cls) == ref
         store.deserialize_cdr(ps.data(), typ)            # exact length: rosbags accepts it
+
+
+def test_tick_outputs_publish_an_output_every_nth_write_on_the_tick_grid():
+    """TickOutputs' ``every`` (surface_points_rate_hz): that output goes out (published and recorded)
+    on the first write and every N-th after it, with that tick's stamp; the others on every write."""
+    from sensor_msgs.msg import JointState
+
+    from muscle_ros.ros.nodes.preserialized import PreSerialized, TickOutputs
+
+    sent: dict[str, list[bytes]] = {"a": [], "b": []}
+    recorded: list[tuple[str, int]] = []
+
+    class Pub:
+        def __init__(self, key: str) -> None:
+            self.key = key
+
+        def publish(self, data: bytes) -> None:
+            sent[self.key].append(bytes(data))
+
+    class Rec:
+        def write_raw(self, name: str, data: bytes, t: int, stamp: int) -> None:
+            recorded.append((name, stamp))
+
+    def ps() -> PreSerialized:
+        m = JointState()
+        m.name, m.position = ["x"], [0.0]
+        return PreSerialized(m, ("position",))
+
+    out = TickOutputs([(Pub("a"), ps(), "ta"), (Pub("b"), ps(), "tb")], [], {"tb": 3})
+    for i in range(7):
+        out.write(i * 1_000_000, Rec())
+    assert len(sent["a"]) == 7 and len(sent["b"]) == 3
+    assert [s for n, s in recorded if n == "tb"] == [0, 3_000_000, 6_000_000]
+    with pytest.raises(ValueError):
+        TickOutputs([(Pub("a"), ps(), "ta")], [], {"ta": 0})
