@@ -136,6 +136,8 @@ def group_args(cfg: BenchConfig, m: int, namespace: str = "/bench") -> list[str]
             args += ["-p", f"m{i}.solver:=ide"]
         if i % 3 == 2:
             args += ["-p", f"m{i}.drive:=displacement"]
+    for extra in cfg.extra_params:                   # e.g. input_delay:=0.0, surface_points_rate_hz:=100.0
+        args += ["-p", extra]
     return args
 
 

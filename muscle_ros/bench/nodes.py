@@ -54,6 +54,7 @@ class BenchConfig:
     domain_id: int = 0
     listen: int = 0          # listen to applied_input of the first `listen` nodes (0 = all); others: node-side
     client_per_node: bool = False   # one measuring client process per node
+    extra_params: tuple[str, ...] = ()   # more node parameters, each "name:=value" (bench-node --group --param)
 
 
 @dataclass(frozen=True)

@@ -60,6 +60,14 @@ def cmd_bench(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _param_arg(text: str) -> str:
+    """A ``name:=value`` node parameter (argparse type)."""
+    name, sep, value = text.partition(":=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"{text!r}: NAME:=VALUE, e.g. input_delay:=0.0")
+    return text
+
+
 def _cmd_bench_node(ns: argparse.Namespace) -> int:
     from ..bench.nodes import BenchConfig, figures_json, format_figures, measure, run_bench
     from ..ros.engine.params import GcMode, LoopKind, RtAuto
@@ -74,6 +82,7 @@ def _cmd_bench_node(ns: argparse.Namespace) -> int:
         cfg = BenchConfig(duration_s=ns.duration, rate_hz=ns.rate, loop=loops[0], gc_mode=GcMode(ns.gc),
                           realtime_priority=prio(ns.rt_priority), client_rt_priority=prio(ns.client_rt_priority),
                           cpu_dma_latency_us=prio(ns.cpu_dma_latency), input_rate_hz=ns.input_rate,
+                          extra_params=tuple(ns.param),
                           domain_id=ns.domain if ns.domain is not None
                           else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
         gfigs = run_group_bench(cfg, ns.group, runs=ns.runs, all_inputs=ns.all_inputs)
@@ -213,6 +222,9 @@ def register(sub: Any) -> None:
     p.add_argument("--listen", type=int, default=0,
                    help="client listens to the first K nodes only (0 = all); the rest are measured node-side")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
+    p.add_argument("--param", action="append", default=[], type=_param_arg, metavar="NAME:=VALUE",
+                   help="with --group: one more parameter of the group node (repeatable), e.g. input_delay:=0.0 "
+                        "or surface_points_rate_hz:=100.0")
     p.add_argument("--client-per-node", action="store_true",
                    help="measure each node from its own client process (one controller per muscle)")
     p.add_argument("--attach", default="", metavar="FQN",
