@@ -87,17 +87,26 @@ class MuscleGroupNode(TickingNode, Node):
     def __init__(self, node_name: str = "muscles", *, contract: Contract | None = None,
                  on_loop_fail: Callable[[], None] | None = None, **kwargs: Any) -> None:
         super().__init__(node_name, automatically_declare_parameters_from_overrides=True, **kwargs)
-        self.contract = contract or load_group_contract()
-        self.on_loop_fail = on_loop_fail         # how a failed tick stops the process (None: context shutdown)
-        self.configured = False
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        for name, value in group_defaults().items():
-            if not self.has_parameter(name) and name != "muscles":     # muscles has no default
-                self.declare_parameter(name, value, dyn)
-        if self.has_parameter("muscles"):     # else configure's error names the params file's sections
-            self._warn_unmatched_params_file()
-        if self.configure_at_init:
-            self.configure()
+        try:
+            self.contract = contract or load_group_contract()
+            self.on_loop_fail = on_loop_fail         # how a failed tick stops the process (None: context shutdown)
+            self.configured = False
+            dyn = ParameterDescriptor(dynamic_typing=True)
+            for name, value in group_defaults().items():
+                if not self.has_parameter(name) and name != "muscles":     # muscles has no default
+                    self.declare_parameter(name, value, dyn)
+            if self.has_parameter("muscles"):     # else configure's error names the params file's sections
+                self._warn_unmatched_params_file()
+            if self.configure_at_init:
+                self.configure()
+        except BaseException:
+            # a bad parameter or msgs_spec: give the DDS entities made so far back now, before the
+            # runner shuts the context down (a node collected after that can hang the process's exit)
+            recorder = getattr(self, "recorder", None)
+            if recorder is not None:                 # a bag opened before what failed: closed complete
+                recorder.close()
+            Node.destroy_node(self)                  # (not a subclass's: a lifecycle mix-in is not set up yet)
+            raise
 
     def configure(self) -> None:
         """Parse the parameters, build the batch model, create the topics, service and timers,

@@ -73,15 +73,24 @@ class MuscleNode(TickingNode, Node):
     def __init__(self, node_name: str = "muscle", *, contract: Contract | None = None,
                  on_loop_fail: Callable[[], None] | None = None, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        self.contract = contract or load_contract()
-        self.on_loop_fail = on_loop_fail         # how a failed tick stops the process (None: context shutdown)
-        self.configured = False
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        for name, value in DEFAULTS.as_ros().items():
-            self.declare_parameter(name, value, dyn)
-        self._check_given_parameters(DEFAULTS.as_ros())       # UnknownParameter -> exit 2
-        if self.configure_at_init:
-            self.configure()
+        try:
+            self.contract = contract or load_contract()
+            self.on_loop_fail = on_loop_fail         # how a failed tick stops the process (None: context shutdown)
+            self.configured = False
+            dyn = ParameterDescriptor(dynamic_typing=True)
+            for name, value in DEFAULTS.as_ros().items():
+                self.declare_parameter(name, value, dyn)
+            self._check_given_parameters(DEFAULTS.as_ros())       # UnknownParameter -> exit 2
+            if self.configure_at_init:
+                self.configure()
+        except BaseException:
+            # a bad parameter or msgs_spec: give the DDS entities made so far back now, before the
+            # runner shuts the context down (a node collected after that can hang the process's exit)
+            recorder = getattr(self, "recorder", None)
+            if recorder is not None:                 # a bag opened before what failed: closed complete
+                recorder.close()
+            Node.destroy_node(self)                  # (not a subclass's: a lifecycle mix-in is not set up yet)
+            raise
 
     def configure(self) -> None:
         """Parse the parameters, build the model, create the topics, service and timers, open
