@@ -31,7 +31,7 @@ from typing import Any, Callable
 __all__ = ["FIGURES", "Figure", "GROUP_SIZES", "MARKER", "add_arguments", "collect", "load", "main", "quote", "render",
            "run", "run_args", "update_readme"]
 
-GROUP_SIZES = (1, 10, 100, 200, 500)
+GROUP_SIZES = (1, 10, 100, 200, 400, 700)     # 1,400 needs shards over processes (issue 16 item 2)
 MARKER = re.compile(r"<!--bench:([\w.]+)-->(.*?)<!--/bench-->", re.S)
 
 
