@@ -63,7 +63,6 @@ class GroupCore:
         self.drive = np.array([DRIVE_CODES[p.drive] for p in mp], dtype=np.int8)
         self._is_force = self.drive == 0
         self._is_disp = ~self._is_force
-        self._mixed_drives = bool(self._is_force.any() and self._is_disp.any())   # else one drive for all
         # held inputs per Channel (row) and muscle (column); monotonic ns of the last accepted value
         self.held = np.zeros((_NCH, m))
         self.last_rx_ns = np.zeros((_NCH, m), dtype=np.int64)
@@ -408,7 +407,6 @@ class GroupCore:
         if drives:
             np.equal(self.drive, 0, out=self._is_force)
             np.logical_not(self._is_force, out=self._is_disp)
-            self._mixed_drives = bool(self._is_force.any() and self._is_disp.any())
             np.copyto(self._cols[3], self.drive)
 
     # -- the tick ------------------------------------------------------------------------------
@@ -440,14 +438,8 @@ class GroupCore:
             vals = self._held_rows
         f_in, a_in, x_in = vals[0], vals[1], vals[2]
         # force drive uses P_zew (x_0 command 0); displacement drive the x_0 command (P_zew 0)
-        mixed = self._mixed_drives
-        if mixed:
-            ext.fill(0.0)
-            np.copyto(ext, f_in, where=self._is_force)
-        elif self._is_force[0]:
-            np.copyto(ext, f_in)
-        else:
-            ext.fill(0.0)
+        ext.fill(0.0)
+        np.copyto(ext, f_in, where=self._is_force)
         np.copyto(act, a_in)
         dyn = self.dynamics
         if dyn is not None:               # first_order muscles: a from their excitation, exactly over the tick
@@ -455,13 +447,8 @@ class GroupCore:
             np.copyto(act, dyn.step(u_in, passthrough=a_in))
             cols[APPLIED_EXCITATION].fill(0.0)
             np.copyto(cols[APPLIED_EXCITATION], u_in, where=self.dynamic)
-        if mixed:
-            xcmd.fill(0.0)
-            np.copyto(xcmd, x_in, where=self._is_disp)
-        elif self._is_force[0]:
-            xcmd.fill(0.0)
-        else:
-            np.copyto(xcmd, x_in)
+        xcmd.fill(0.0)
+        np.copyto(xcmd, x_in, where=self._is_disp)
         jn = self.joints
         if jn is not None:
             xcmd[jn.index] = jn.update(tick_ns)
