@@ -100,12 +100,7 @@ class MuscleGroupNode(TickingNode, Node):
             if self.configure_at_init:
                 self.configure()
         except BaseException:
-            # a bad parameter or msgs_spec: give the DDS entities made so far back now, before the
-            # runner shuts the context down (a node collected after that can hang the process's exit)
-            recorder = getattr(self, "recorder", None)
-            if recorder is not None:                 # a bag opened before what failed: closed complete
-                recorder.close()
-            Node.destroy_node(self)                  # (not a subclass's: a lifecycle mix-in is not set up yet)
+            self._abandon_start()
             raise
 
     def configure(self) -> None:
@@ -129,6 +124,7 @@ class MuscleGroupNode(TickingNode, Node):
         self.chains = build_chains(g)                                  # ParameterError (<muscle>.form)
         try:
             self.core = GroupCore(g, self.chains)
+            self.engine = self.core
         except ConfigError as exc:                                     # e.g. a model the batch refuses
             raise ParameterError(exc.field, str(exc), exc.allowed or "a valid model") from None
         self.contract = self.contract.for_node(joint_space=self.core.joints is not None,
@@ -400,13 +396,6 @@ class MuscleGroupNode(TickingNode, Node):
     def _metadata(self) -> GroupRecord:
         """Enough to re-simulate every muscle: chain, solver, drive, limits (inputs: applied_input)."""
         return group_record(self.get_fully_qualified_name(), self.gparams, self.chains, self.contract.version)
-
-    # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
-    def _tick_cost_ns(self, reps: int = 15) -> float:
-        """A lower bound on one tick: the batch step and copying out the outputs (median of ``reps``)."""
-        cost = self.outputs.cost_ns(self.core.step, reps)
-        self.core.rest()                        # back to rest, model time 0, before the first tick
-        return cost
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleGroupNode:

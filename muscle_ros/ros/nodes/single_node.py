@@ -84,12 +84,7 @@ class MuscleNode(TickingNode, Node):
             if self.configure_at_init:
                 self.configure()
         except BaseException:
-            # a bad parameter or msgs_spec: give the DDS entities made so far back now, before the
-            # runner shuts the context down (a node collected after that can hang the process's exit)
-            recorder = getattr(self, "recorder", None)
-            if recorder is not None:                 # a bag opened before what failed: closed complete
-                recorder.close()
-            Node.destroy_node(self)                  # (not a subclass's: a lifecycle mix-in is not set up yet)
+            self._abandon_start()
             raise
 
     def configure(self) -> None:
@@ -104,6 +99,7 @@ class MuscleNode(TickingNode, Node):
             self.get_logger().info(f"joint {p.joint!r}: displacement drive (x_0 follows {JOINT_STATES})")
         self.chain = build_chain(p)                             # ParameterError (form)
         self.core = MuscleCore(p, self.chain, self.get_name())             # a one-muscle GroupCore
+        self.engine = self.core.group
         self.lengths = single_lengths(self.chain, self.core.batch)    # None: a chain without geometry
         if self.lengths is None:
             self.get_logger().info(f"{self.chain.name} has no geometry metadata: no lengths output")
@@ -394,14 +390,6 @@ class MuscleNode(TickingNode, Node):
     def _metadata(self) -> NodeRecord:
         return node_record(self.get_fully_qualified_name(), self.params, self.chain,
                            self.core.description, self.contract.version)
-
-    # -- start-up cost (start / pause / stop: ticking.TickingNode) ---------------------------
-    def _tick_cost_ns(self, reps: int = 15) -> float:
-        """A lower bound on one tick: a model step and serialising the outputs (median of ``reps``)."""
-        core = self.core.group
-        cost = self.outputs.cost_ns(core.step, reps)
-        core.rest()                             # back to rest, model time 0, before the first tick
-        return cost
 
 
 def _managed(on_loop_fail: Callable[[], None]) -> MuscleNode:

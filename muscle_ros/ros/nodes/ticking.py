@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
+from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from ..engine.clocks import ClockJump, ClockState, StampGate
@@ -28,7 +29,9 @@ from ..engine.param_hints import PARAMS_FILES, params_file_note, unknown_paramet
 from ..engine.params import GcMode, LoopKind
 
 if TYPE_CHECKING:
+    from ..engine.group_core import GroupCore
     from ..runtime.loop import TickLoop
+    from .preserialized import TickOutputs
     from ..engine.params import NodeParams
     from ..bag.record_sink import RecordSink
 
@@ -52,6 +55,8 @@ class TickingNode:
         configured: bool
         params: NodeParams
         loop: TickLoop
+        engine: GroupCore              # the node's engine (the single node's: its one-muscle GroupCore)
+        outputs: TickOutputs
         diag_timer: Any
         recorder: RecordSink | None
         _overload: OverloadReporter
@@ -85,6 +90,23 @@ class TickingNode:
         note = params_file_note(PARAMS_FILES.get(), node.get_fully_qualified_name())
         if note:
             self.get_logger().warning(note + "; running on the parameters given with -p and the defaults")
+
+    def _abandon_start(self) -> None:
+        """Start-up failed (a bad parameter or msgs_spec): close a bag opened before what failed and
+        give the DDS entities made so far back now, before the runner shuts the context down (a node
+        collected after that can hang the process's exit).  rclpy's own ``destroy_node``, not a
+        subclass's: a lifecycle mix-in is not set up yet."""
+        recorder = getattr(self, "recorder", None)
+        if recorder is not None:
+            recorder.close()
+        Node.destroy_node(self)        # type: ignore[arg-type]
+
+    def _tick_cost_ns(self, reps: int = 15) -> float:
+        """A lower bound on one tick: the engine's step and filling and serializing the outputs
+        (median of ``reps``, no DDS); the engine goes back to rest, model time 0, before the first tick."""
+        cost = self.outputs.cost_ns(self.engine.step, reps)
+        self.engine.rest()
+        return cost
 
     def _setup_loop(self, p: NodeParams) -> None:
         """End of configure: the tick loop, the overload reporter, the diagnostics timer, the
