@@ -26,6 +26,16 @@ from .timed import ChannelTiming
 __all__ = ["APPLIED_EXCITATION", "APPLIED_LAYOUT", "APPLIED_NAMES", "Channel", "InputCounters", "MuscleCore",
            "Verdict"]
 
+class _Column:
+    """A GroupCore counter array (channels x m) seen as the one muscle's list per Channel."""
+
+    def __init__(self, attr: str) -> None:
+        self.attr = attr
+
+    def __get__(self, core: "MuscleCore", owner: type | None = None) -> list[int]:
+        return [int(v) for v in getattr(core.group, self.attr)[:, 0]]
+
+
 class MuscleCore:
     """One muscle: the latest accepted inputs, stepped once per ``step()`` by a one-muscle GroupCore."""
 
@@ -70,40 +80,15 @@ class MuscleCore:
         """The latest accepted value per Channel (a joint-space muscle's angle: ``q``)."""
         return self.group.held[:, 0].tolist()
 
-    def _col(self, arr: NDArray[np.int64]) -> list[int]:
-        return [int(v) for v in arr[:, 0]]
-
-    @property
-    def received(self) -> list[int]:
-        return self._col(self.group.received)
-
-    @property
-    def rejected_nonfinite(self) -> list[int]:
-        return self._col(self.group.rejected_nonfinite)
-
-    @property
-    def rejected_range(self) -> list[int]:
-        return self._col(self.group.rejected_range)
-
-    @property
-    def rejected_malformed(self) -> list[int]:
-        return self._col(self.group.rejected_malformed)
-
-    @property
-    def rejected_mode(self) -> list[int]:
-        return self._col(self.group.rejected_mode)
-
-    @property
-    def clamped(self) -> list[int]:
-        return self._col(self.group.clamped)
-
-    @property
-    def skewed(self) -> list[int]:
-        return self._col(self.group.rejected_skewed)
-
-    @property
-    def applied_limited(self) -> list[int]:
-        return self._col(self.group.applied_limited)
+    # per-Channel counters: the one muscle's column of the group's (channels x 1) arrays
+    received = _Column("received")
+    rejected_nonfinite = _Column("rejected_nonfinite")
+    rejected_range = _Column("rejected_range")
+    rejected_malformed = _Column("rejected_malformed")
+    rejected_mode = _Column("rejected_mode")
+    clamped = _Column("clamped")
+    skewed = _Column("rejected_skewed")
+    applied_limited = _Column("applied_limited")
 
     @property
     def missing_joint(self) -> int:
@@ -118,10 +103,9 @@ class MuscleCore:
         return self.group.resets
 
     def counters(self, channel: Channel) -> InputCounters:
-        g, c = self.group, channel.value
-        return InputCounters(int(g.received[c, 0]), int(g.rejected_nonfinite[c, 0]), int(g.rejected_range[c, 0]),
-                             int(g.rejected_malformed[c, 0]), int(g.clamped[c, 0]), int(g.rejected_skewed[c, 0]),
-                             int(g.rejected_mode[c, 0]))
+        c = channel.value
+        return InputCounters(self.received[c], self.rejected_nonfinite[c], self.rejected_range[c],
+                             self.rejected_malformed[c], self.clamped[c], self.skewed[c], self.rejected_mode[c])
 
     def timing(self, channel: Channel) -> ChannelTiming:
         """The channel's jitter buffer counters (input_delay 0: no buffer, nothing late)."""
