@@ -223,6 +223,22 @@ def test_replay_topic_selection_and_namespace_of_a_group_bag(recorded):
         ReplayOptions(namespace="h")
 
 
+def _stream(ros, domain_id, ns: str, bag: Path, param: str, seconds: float, commands: dict[str, list[float]]):
+    """A recording group node with one more parameter, fed ``commands`` every 10 ms for ``seconds``,
+    then stopped (exit 0 asserted); the node process."""
+    node = ros.node(domain_id, [*_args(ns, bag), "-p", param], module=GROUP)
+    probe = ros.group_probe(domain_id, ns, listen=("state",))
+    probe.wait_connected(timeout=120.0)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for topic, values in commands.items():
+            probe.publish(topic, values)
+        time.sleep(0.01)
+    (rc,) = ros.close()
+    assert rc == 0, node.output
+    return node
+
+
 def test_group_splits_its_recording_by_duration(ros, domain_id, tmp_path):
     """record_max_duration_s reaches the group's bag writer as the single node's: a 2 s limit over
     7 s leaves >= 3 complete MCAP files, read by rosbags, re-simulated exactly across the files."""
@@ -231,15 +247,7 @@ def test_group_splits_its_recording_by_duration(ros, domain_id, tmp_path):
     from recording_support import read_all_rosbags
 
     bag = tmp_path / "split"
-    node = ros.node(domain_id, [*_args("/gs", bag), "-p", "record_max_duration_s:=2.0"], module=GROUP)
-    probe = ros.group_probe(domain_id, "/gs", listen=("state",))
-    probe.wait_connected(timeout=120.0)
-    end = time.monotonic() + 7.0
-    while time.monotonic() < end:
-        probe.publish("activation", [0.5, 0.5, 0.5, 0.5])
-        time.sleep(0.01)
-    (rc,) = ros.close()
-    assert rc == 0, node.output
+    _stream(ros, domain_id, "/gs", bag, "record_max_duration_s:=2.0", 7.0, {"activation": [0.5, 0.5, 0.5, 0.5]})
     r = BagReader(bag)
     assert r.complete and len(r.mcap_paths) >= 3, r.mcap_paths
     assert len(read_all_rosbags(bag)) == r.message_count
@@ -256,16 +264,8 @@ def test_surface_points_at_their_own_rate_every_tenth_tick_recorded_and_compared
     from muscle_ros.resim import compare_bag
 
     bag = tmp_path / "sparse"
-    node = ros.node(domain_id, [*_args("/gp", bag), "-p", "surface_points_rate_hz:=100.0"], module=GROUP)
-    probe = ros.group_probe(domain_id, "/gp", listen=("state",))
-    probe.wait_connected(timeout=120.0)
-    end = time.monotonic() + 1.5
-    while time.monotonic() < end:
-        probe.publish("activation", [0.5, 0.2, 0.7, 1.0])
-        probe.publish("insertion_displacement", [0.0, 0.0, -0.001, 0.0005])
-        time.sleep(0.01)
-    (rc,) = ros.close()
-    assert rc == 0, node.output
+    node = _stream(ros, domain_id, "/gp", bag, "surface_points_rate_hz:=100.0", 1.5,
+                   {"activation": [0.5, 0.2, 0.7, 1.0], "insertion_displacement": [0.0, 0.0, -0.001, 0.0005]})
     assert "surface points at 100 Hz" in node.output
     r = BagReader(bag)
 
