@@ -86,6 +86,10 @@ class GroupFigures:
     receive_lag_p99_periods: float = float("nan")      # arrival - stamp
     receive_lag_growth_periods: float = float("nan")   # median lag, last tenth of the window - first tenth
     client_kept_up: bool = False      # nothing lost, lag p99 < KEPT_UP_LAG_PERIODS, not growing by 2 periods
+    # the node's tick phases (inputs, step, outputs: ``timing.PHASES``), µs: the median over the
+    # diagnostics windows of each window's p50, and the worst window's p99
+    phase_p50_us: tuple[float, ...] = ()
+    phase_p99_us: tuple[float, ...] = ()
 
 
 #: a receive lag (arrival - stamp) p99 beyond this many periods counts as not keeping up: a reader
@@ -221,6 +225,7 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
         jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]])
         stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
         last, first = (diags[-1], diags[0]) if diags else ({}, {})
+        p50, p99 = _phases(diags[1:])
         return GroupFigures(
             muscles=m, points=int(last.get("points", -1)), seconds=(t_end - t_start) / 1e9, grid_ticks=grid,
             received_ticks=int(uniq.size), published_percent=100.0 * uniq.size / grid if grid else 0.0,
@@ -236,17 +241,29 @@ def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
             run=run, node_published=published, client_received=int(steps.size),
             client_cpu_fraction=(ccpu1 - ccpu0) / (wall1 - wall0), receive_lag_p99_periods=percentile(lag, 99),
             receive_lag_growth_periods=growth,
+            phase_p50_us=p50, phase_p99_us=p99,
             client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
             and growth < 2.0 and percentile(lag, 99) < KEPT_UP_LAG_PERIODS)
     finally:
         probe.close()
 
 
+def _phases(diags: Sequence[dict[str, str]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(median of the windows' p50, worst window's p99) per tick phase, from the group's statuses."""
+    from ..ros.runtime.timing import PHASES
+
+    if not diags or any(f"tick_{n}_us_p50" not in d for d in diags for n in PHASES):
+        return (), ()
+    return (tuple(statistics.median(float(d[f"tick_{n}_us_p50"]) for d in diags) for n in PHASES),
+            tuple(max(float(d[f"tick_{n}_us_p99"]) for d in diags) for n in PHASES))
+
+
 def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str:
     head = ("| muscles | run | points | published | node p99 period error (run / worst s) | step p99 worst | "
             "CPU (one core) | latency p50 / p99 / max | overruns / skipped | rt node/client | "
-            "client: received / node published, CPU, lag p99 (growth), kept up |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|")
+            "client: received / node published, CPU, lag p99 (growth), kept up | "
+            "tick inputs / step / outputs p50 (p99) µs |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows = [f"| {f.muscles} | {f.run} | {f.points} | {f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
             f"{f.node_period_error_p99_ms_run:.3f} / {f.node_period_error_p99_ms_worst_second:.3f} ms | "
             f"{f.node_step_time_p99_us_worst_second:.0f} us | {100 * f.cpu_fraction:.0f}% | "
@@ -254,7 +271,9 @@ def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str
             f"{f.node_overruns} / {f.node_skipped} | {f.node_rt_priority}/{f.client_rt_priority} | "
             f"{f.client_received}/{f.node_published}, {100 * f.client_cpu_fraction:.0f}%, "
             f"{f.receive_lag_p99_periods:.2f} ({f.receive_lag_growth_periods:+.2f}) periods, "
-            f"{'yes' if f.client_kept_up else 'NO'} |" for f in figs]
+            f"{'yes' if f.client_kept_up else 'NO'} | "
+            + (" / ".join(f"{a:.0f} ({b:.0f})" for a, b in zip(f.phase_p50_us, f.phase_p99_us, strict=True)) or "-")
+            + " |" for f in figs]
     return "\n".join(([head] if header else []) + rows)
 
 

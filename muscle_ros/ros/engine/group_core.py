@@ -145,6 +145,8 @@ class GroupCore:
                                  f"({', '.join(self.names)}); whole message rejected")
             return Verdict.REJECTED_LENGTH
         self.received[c] += 1
+        if self._plain(channel, v):
+            return self._accept_all(c, v, now_ns, time_ns)
         ok, bad, val = self._ok, self._bad, self._val
         np.isfinite(v, out=ok)
         verdict = Verdict.ACCEPTED
@@ -182,15 +184,41 @@ class GroupCore:
                     self._problem(channel, v, out_of_range, "beyond the limit")
         np.copyto(self.held[c], val, where=ok)
         self.last_rx_ns[c][ok] = now_ns
-        if self.timed is not None:
-            if self._one[c]:
-                self._own[c][ok] = False                  # commanded by the array again
-            sample = self.held[c].copy()
-            if time_ns is None:
-                self.timed[c].push_now(sample)
-            else:
-                self.timed[c].push(time_ns, sample)
+        self._push(c, ok, time_ns)
         return verdict
+
+    def _plain(self, channel: Channel, v: NDArray[np.float64]) -> bool:
+        """Every entry finite and within its bounds, and no muscle refuses the channel: the common
+        case, which ``_accept_all`` takes without the per-entry masks (NaN fails every comparison)."""
+        refused = self._refused.get(channel)
+        if refused is not None and refused.any():
+            return False
+        if channel is Channel.ACTIVATION or channel is Channel.EXCITATION:
+            return bool(v.min() >= 0.0) and bool(v.max() <= 1.0)
+        limit = self.force_limit if channel is Channel.EXTERNAL_FORCE else self.displacement_limit
+        return bool(np.less_equal(np.abs(v), limit).all())
+
+    def _accept_all(self, c: int, v: NDArray[np.float64], now_ns: int, time_ns: int | None) -> Verdict:
+        """``offer`` of a plain command: the same effect as the masked path with every entry accepted."""
+        np.copyto(self.held[c], v)
+        self.last_rx_ns[c].fill(now_ns)
+        self._push(c, None, time_ns)
+        return Verdict.ACCEPTED
+
+    def _push(self, c: int, ok: NDArray[np.bool_] | None, time_ns: int | None) -> None:
+        """The held row of channel ``c`` into its jitter buffer (entries ``ok``, None: all, were commanded)."""
+        if self.timed is None:
+            return
+        if self._one[c]:                              # commanded by the array again
+            if ok is None:
+                self._own[c].fill(False)
+            else:
+                self._own[c][ok] = False
+        sample = self.held[c].copy()
+        if time_ns is None:
+            self.timed[c].push_now(sample)
+        else:
+            self.timed[c].push(time_ns, sample)
 
     def offer_one(self, channel: Channel, i: int, value: float, now_ns: int, time_ns: int | None = None) -> Verdict:
         """One value for muscle ``i`` (the single node's inputs, a per-muscle topic), validated as an

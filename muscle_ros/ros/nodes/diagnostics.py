@@ -9,7 +9,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from .diag_cdr import RawStatus
-from ..runtime.timing import WindowStats
+from ..runtime.timing import PHASES, WindowStats
 
 __all__ = ["Health", "HealthInputs", "assess", "build_status", "format_value", "loop_figures", "raw_status"]
 
@@ -94,6 +94,8 @@ def loop_figures(rate_hz: float, w: WindowStats, loop: Any) -> dict[str, object]
         "overruns": loop.stats.overruns,
         "skipped_ticks": loop.scheduler.skipped,
         "clock_rebases": loop.scheduler.rebases,       # the tick clock went back (e.g. /clock restarted)
+        **{f"tick_{name}_us_{q}": v for name, pq in zip(PHASES, w.phase_us, strict=False)
+           for q, v in zip(("p50", "p99"), pq, strict=True)},
     }
 
 

@@ -73,6 +73,8 @@ from ..runtime.runner import run_node
 from ..engine.timed import Dejitter
 from .ticking import TickingNode
 
+_mono = time.monotonic_ns
+
 __all__ = ["GROUP_RUNTIME_SETTABLE", "MuscleGroupNode", "main"]
 
 GROUP_DIAGNOSTICS = "diagnostics"          # the role of the group's diagnostics output (timer, not per tick)
@@ -315,21 +317,25 @@ class MuscleGroupNode(TickingNode, Node):
 
     # -- the tick ---------------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:
+        t0 = _mono()
         if self._polled:
             self._take_inputs()
         if self._queue:
             self._drain_queue()
         if self.per_muscle is not None:
             self.per_muscle.drain_emg()
+        t1 = _mono()
         self.core.step(stamp_ns)
         if self.lengths is not None:
             self.lengths.update()
+        t2 = _mono()
         self.outputs.write(stamp_ns, self.recorder)
         if self.per_muscle is not None:
             stamp = self._stamp
             stamp.sec = stamp_ns // 1_000_000_000
             stamp.nanosec = stamp_ns % 1_000_000_000
             self.per_muscle.publish(stamp)
+        self.loop.stats.phase(t1 - t0, t2 - t1, _mono() - t2)
 
     # -- services and parameters ------------------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

@@ -61,6 +61,8 @@ from ..runtime.runner import run_node
 from ..engine.signal_params import wrong_dynamics_text
 from .ticking import TickingNode
 
+_mono = time.monotonic_ns
+
 __all__ = ["MuscleNode", "main"]
 
 
@@ -262,8 +264,10 @@ class MuscleNode(TickingNode, Node):
     # -- the tick -------------------------------------------------------------------------
     def _tick(self, stamp_ns: int) -> None:
         """Step once and publish every output with ``stamp_ns`` (ROS time)."""
+        t0 = _mono()
         if self._polled:
             self._take_inputs()
+        t1 = _mono()
         core = self.core
         core.step(stamp_ns)
         if self.lengths is not None:
@@ -272,7 +276,9 @@ class MuscleNode(TickingNode, Node):
             jv = self._joint_values
             jv[0] = core.q
             jv[1] = core.torque
+        t2 = _mono()
         self.outputs.write(stamp_ns, self.recorder)
+        self.loop.stats.phase(t1 - t0, t2 - t1, _mono() - t2)
 
     # -- services and parameters --------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

@@ -16,7 +16,7 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["Scheduler", "Due", "TickStats", "WindowStats"]
+__all__ = ["PHASES", "Scheduler", "Due", "TickStats", "WindowStats"]
 
 
 @dataclass(frozen=True)
@@ -83,6 +83,13 @@ class WindowStats:
     step_time_p99_us: float        # model step + publishing of one tick
     step_time_max_us: float
     lateness_p99_ms: float         # start_k - D_k
+    # the tick's phases (``TickStats.phase``), p50 / p99 in us: taking and offering the inputs,
+    # the step (with the lengths), filling, publishing and recording the outputs; nan if not marked
+    phase_us: tuple[tuple[float, float], ...] = ()
+
+
+#: the phases of a tick, in order (diagnostics keys ``tick_<phase>_us_p50`` / ``_p99``)
+PHASES = ("inputs", "step", "outputs")
 
 
 class TickStats:
@@ -94,6 +101,7 @@ class TickStats:
         self.start = np.zeros(capacity, dtype=np.int64)      # actual start time of tick
         self.late = np.zeros(capacity, dtype=np.int64)       # start - deadline
         self.work = np.zeros(capacity, dtype=np.int64)       # end - start
+        self.phases = np.full((capacity, len(PHASES)), -1, dtype=np.int64)   # ns per phase, -1 = not marked
         self.count = 0                                       # ticks recorded so far
         self.overruns = 0                                    # ticks that ended after the next deadline
         self._read = 0
@@ -113,6 +121,13 @@ class TickStats:
             self.hist[b if b < 2000 else 2000] += 1
         self._prev_start = start_ns
         self.count += 1
+
+    def phase(self, inputs_ns: int, step_ns: int, outputs_ns: int) -> None:
+        """The tick about to be recorded (called by the tick, before ``record``): its phases' times."""
+        row = self.phases[self.count % self.capacity]
+        row[0] = inputs_ns
+        row[1] = step_ns
+        row[2] = outputs_ns
 
     def pause(self) -> None:
         """The loop pauses: the first tick after it is no period sample, and the next
@@ -144,10 +159,14 @@ class TickStats:
         seconds = (starts[-1] - starts[0]) / 1e9
         work = self.work[idx]
         late = self.late[idx]
+        ph = self.phases[idx]
+        marked = ph[ph[:, 0] >= 0]
+        phase_us = tuple((float(np.percentile(col, 50)) / 1e3, float(np.percentile(col, 99)) / 1e3)
+                         for col in marked.T) if marked.size else ()
         return WindowStats(
             ticks=n, seconds=seconds, rate_hz=(n - 1) / seconds if seconds > 0 else 0.0,
             period_error_p99_ms=float(np.percentile(err, 99)) / 1e6,
             period_error_max_ms=float(err.max()) / 1e6,
             step_time_p99_us=float(np.percentile(work, 99)) / 1e3,
             step_time_max_us=float(work.max()) / 1e3,
-            lateness_p99_ms=float(np.percentile(late, 99)) / 1e6)
+            lateness_p99_ms=float(np.percentile(late, 99)) / 1e6, phase_us=phase_us)
