@@ -22,7 +22,11 @@ import struct
 from collections.abc import Sequence
 from typing import NamedTuple
 
-__all__ = ["ColumnStatuses", "RawStatus", "diagnostic_array_cdr"]
+from ..runtime.background import Steps, drain
+
+__all__ = ["ROWS_PER_STEP", "ColumnStatuses", "RawStatus", "diagnostic_array_cdr", "diagnostic_array_cdr_steps"]
+
+ROWS_PER_STEP = 8          # column rows written between two yields (~0.1 ms at 45 keys a row here)
 
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
@@ -70,11 +74,12 @@ def _aligned(cache: dict[str, bytes], s: str) -> bytes:
     return enc
 
 
-def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> int:
-    """Append the rows of ``cols``; returns the new body offset.  Inside a status everything after the
-    level byte's padding starts aligned, so each string is written padded to 4 -- encoded once per
-    distinct value of a column (most values repeat) -- except the status's last, which the next
-    status's level byte follows: its padding is cut."""
+def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> Steps[int]:
+    """Append the rows of ``cols`` (a step per column encoded, then every ``ROWS_PER_STEP`` rows);
+    returns the new body offset.  Inside a status everything after the level byte's padding starts
+    aligned, so each string is written padded to 4 -- encoded once per distinct value of a column
+    (most values repeat) -- except the status's last, which the next status's level byte follows:
+    its padding is cut."""
     cache: dict[str, bytes] = {}
 
     def encoded(col: Sequence[str | None]) -> list[bytes | None]:
@@ -82,7 +87,10 @@ def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> int:
         return [d[v] for v in col]
 
     keys = [_aligned(cache, k) for k in cols.keys]
-    enc = [encoded(c) for c in cols.columns]
+    enc = []
+    for c in cols.columns:
+        enc.append(encoded(c))
+        yield
     # the columns before the first with a missing value are in every row: joined without a test
     first = next((j for j, c in enumerate(enc) if None in c), len(enc))
     base_keys, opt_keys = keys[:first], keys[first:]
@@ -90,8 +98,11 @@ def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> int:
     base = zip(*enc[:first], strict=True) if first else iter([()] * n)
     opt = zip(*enc[first:], strict=True) if first < len(enc) else iter([()] * n)
     chain = itertools.chain.from_iterable
-    for level, name, msg, hw, brow, orow in zip(cols.levels, encoded(cols.names), encoded(cols.messages),
-                                                encoded(cols.hardware_ids), base, opt, strict=True):
+    rows = zip(cols.levels, encoded(cols.names), encoded(cols.messages), encoded(cols.hardware_ids), base, opt,
+               strict=True)
+    for r, (level, name, msg, hw, brow, orow) in enumerate(rows):
+        if r % ROWS_PER_STEP == ROWS_PER_STEP - 1:
+            yield
         if len(level) != 1:
             raise ValueError(f"a status's level {level!r} is not one byte")
         extra = [x for kv in zip(opt_keys, orow, strict=True) if kv[1] is not None for x in kv] if orow else []
@@ -112,6 +123,12 @@ def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequen
                          columns: ColumnStatuses | None = None) -> bytes:
     """The exact CDR bytes rclpy's serializer gives for this DiagnosticArray (no trailing padding):
     ``statuses`` first, then the rows of ``columns``."""
+    return drain(diagnostic_array_cdr_steps(sec, nanosec, frame_id, statuses, columns))
+
+
+def diagnostic_array_cdr_steps(sec: int, nanosec: int, frame_id: str, statuses: Sequence[RawStatus],
+                               columns: ColumnStatuses | None = None) -> Steps[bytes]:
+    """``diagnostic_array_cdr`` in steps (see ``Steps``): the columns' rows a few at a time."""
     out: list[bytes] = [b"\x00\x01\x00\x00", _STAMP.pack(sec, nanosec)]
     pos = 8                                   # body offset (after the encapsulation header)
     cache: dict[str, bytes] = {}
@@ -150,5 +167,5 @@ def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequen
             string(k)
             string(v)
     if columns is not None and columns.names:
-        pos = _columns_cdr(out, pos, columns)
+        pos = yield from _columns_cdr(out, pos, columns)
     return b"".join(out)

@@ -9,22 +9,30 @@ Levels come from ``diagnostics.assess``, the single node's rules.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from .command_watch import diagnostic_values
 from ..engine.channels import Channel
+from ..runtime.background import Steps, drain
 from .diag_cdr import ColumnStatuses, RawStatus
 from .diagnostics import HealthInputs, assess, format_value, loop_figures, raw_status
 from .node_inputs import JOINT_STATES
 
-__all__ = ["group_statuses"]
+__all__ = ["group_statuses", "group_statuses_steps"]
 
 
 def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> tuple[RawStatus, ColumnStatuses]:
     """The group's status (row) and the muscles' statuses (by columns, for ``diagnostic_array_cdr``)."""
+    return drain(group_statuses_steps(node, rec_err, wrong_type_publishers))
+
+
+def group_statuses_steps(node: Any, rec_err: str,
+                         wrong_type_publishers: int) -> Steps[tuple[RawStatus, ColumnStatuses]]:
+    """``group_statuses`` in steps (diag_cdr.Steps): one muscle column a step.  Every figure is
+    read before the first yield, so the report is of one moment whatever runs between the steps."""
     core, loop, g = node.core, node.loop, node.gparams
     b = core.batch
     w = loop.stats.window()
@@ -79,6 +87,7 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> tuple
         "per_muscle_topics": g.per_muscle_topics,
         "record": g.node.record,
         "recording_error": rec_err,
+        "diagnostics_skipped": node._reports_skipped,   # reports not started: the previous one was pending
         **command,
     }
     for c in Channel:
@@ -104,8 +113,9 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> tuple
             values[f"{name}.torque_nm"] = float(jn.torque[j])
     fqn = node.get_fully_qualified_name()
     group = raw_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)
-    return group, _muscle_columns(node, w, d_over, d_skip, d_rej, d_faults, clock_problem, rec_err, rejected,
-                                  rej_m, stale, is_joint)
+    muscles = yield from _muscle_columns(node, w, d_over, d_skip, d_rej, d_faults, clock_problem, rec_err,
+                                         rejected, rej_m, stale, is_joint)
+    return group, muscles
 
 
 def _ints(a: Any) -> list[str]:
@@ -114,8 +124,9 @@ def _ints(a: Any) -> list[str]:
 
 
 def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_faults: Any, clock_problem: str,
-                    rec_err: str, rejected: Any, rej_m: Any, stale: Any, is_joint: Any) -> ColumnStatuses:
-    """One status per muscle, by columns: the values of all muscles of a key at once."""
+                    rec_err: str, rejected: Any, rej_m: Any, stale: Any, is_joint: Any) -> Steps[ColumnStatuses]:
+    """One status per muscle, by columns: the values of all muscles of a key at once (a column a step;
+    the arrays are copied first, so every column is of the same moment)."""
     core, g = node.core, node.gparams
     b, jn, m = core.batch, core.joints, g.m
     fqn = node.get_fully_qualified_name()
@@ -136,32 +147,34 @@ def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_f
                                 clock_problem))
         levels[i], messages[i] = h.level, h.message
     drives = ["force" if d == 0 else "displacement" for d in core.drive.tolist()]
-    cols: dict[str, Sequence[str | None]] = {
-        "group": [fqn] * m,
-        "index": _ints(np.arange(m)),
-        "form": forms,
-        "solver": [s.params.solver.value for s in g.muscles],
-        "drive": drives,
-        "points": _ints(b.n),
-        "rate_hz_achieved": [format_value(w.rate_hz)] * m,
-        "model_time_s": [f"{t:.6g}" for t in b.time.tolist()],
-        "rejected_inputs": _ints(rej_m),
-        "clamped_inputs": _ints(core.clamped.sum(axis=0)),
-        "stale_inputs": [str(len(t)) for t in st_i],
-        "stale_topics": [",".join(t) for t in st_i],
-        "model_faults": _ints(core.model_faults),
-        "activation_dynamics": [s.params.activation_dynamics.value for s in g.muscles],
-    }
+    # the moment of the report: the counters as they are now (the loop goes on between the steps)
+    counts = {name: np.array(getattr(core, name)) for name in (
+        "received", "rejected_nonfinite", "rejected_range", "rejected_length", "clamped", "applied_limited",
+        "rejected_mode", "model_faults")}
+    rejected, rej_m, times = np.array(rejected), np.array(rej_m), b.time.tolist()
+    specs: list[tuple[str, Callable[[], Sequence[str | None]]]] = [
+        ("group", lambda: [fqn] * m),
+        ("index", lambda: _ints(np.arange(m))),
+        ("form", lambda: forms),
+        ("solver", lambda: [s.params.solver.value for s in g.muscles]),
+        ("drive", lambda: drives),
+        ("points", lambda: _ints(b.n)),
+        ("rate_hz_achieved", lambda: [format_value(w.rate_hz)] * m),
+        ("model_time_s", lambda: [f"{t:.6g}" for t in times]),
+        ("rejected_inputs", lambda: _ints(rej_m)),
+        ("clamped_inputs", lambda: _ints(counts["clamped"].sum(axis=0))),
+        ("stale_inputs", lambda: [str(len(t)) for t in st_i]),
+        ("stale_topics", lambda: [",".join(t) for t in st_i]),
+        ("model_faults", lambda: _ints(counts["model_faults"])),
+        ("activation_dynamics", lambda: [s.params.activation_dynamics.value for s in g.muscles]),
+    ]
     for c in Channel:
         k, t = c.value, c.topic
-        cols[f"{t}.received"] = _ints(core.received[k])
-        cols[f"{t}.rejected"] = _ints(rejected[k])
-        cols[f"{t}.rejected_nonfinite"] = _ints(core.rejected_nonfinite[k])
-        cols[f"{t}.rejected_range"] = _ints(core.rejected_range[k])
-        cols[f"{t}.rejected_length"] = _ints(core.rejected_length[k])
-        cols[f"{t}.clamped"] = _ints(core.clamped[k])
-        cols[f"{t}.applied_limited"] = _ints(core.applied_limited[k])
-        cols[f"{t}.rejected_dynamics"] = _ints(core.rejected_mode[k])
+        specs += [(f"{t}.received", lambda k=k: _ints(counts["received"][k])),
+                  (f"{t}.rejected", lambda k=k: _ints(rejected[k])),
+                  *((f"{t}.{name}", lambda k=k, name=name: _ints(counts[name][k])) for name in (
+                      "rejected_nonfinite", "rejected_range", "rejected_length", "clamped", "applied_limited")),
+                  (f"{t}.rejected_dynamics", lambda k=k: _ints(counts["rejected_mode"][k]))]
     if jn is not None:                            # the joint keys, for the joint-space muscles only
         idx = jn.index.tolist()
 
@@ -171,11 +184,17 @@ def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_f
                 col[i] = v
             return col
 
-        cols["joint"] = joint_col([jn.joints[j] for j in jn.joint_of.tolist()])
-        cols["joint_states.missing_joint"] = joint_col(_ints(core.missing_joint[jn.index]))
-        cols["joint_states.skewed"] = joint_col(_ints(core.rejected_skewed[disp, jn.index]))
-        cols["joint_angle_rad"] = joint_col([f"{v:.6g}" for v in jn.q.tolist()])
-        cols["moment_arm_m"] = joint_col([f"{v:.6g}" for v in jn.r.tolist()])
-        cols["joint_moment_nm"] = joint_col([f"{v:.6g}" for v in jn.tau.tolist()])
+        missing, skewed = _ints(core.missing_joint[jn.index]), _ints(core.rejected_skewed[disp, jn.index])
+        q, r, tau = jn.q.tolist(), jn.r.tolist(), jn.tau.tolist()
+        specs += [("joint", lambda: joint_col([jn.joints[j] for j in jn.joint_of.tolist()])),
+                  ("joint_states.missing_joint", lambda: joint_col(missing)),
+                  ("joint_states.skewed", lambda: joint_col(skewed)),
+                  ("joint_angle_rad", lambda: joint_col([f"{v:.6g}" for v in q])),
+                  ("moment_arm_m", lambda: joint_col([f"{v:.6g}" for v in r])),
+                  ("joint_moment_nm", lambda: joint_col([f"{v:.6g}" for v in tau]))]
+    cols: dict[str, Sequence[str | None]] = {}
+    for key, make in specs:
+        cols[key] = make()
+        yield
     names = [f"{ns}/{s.name}: muscle" for s in g.muscles]
     return ColumnStatuses(levels, names, messages, forms, tuple(cols), tuple(cols.values()))

@@ -47,8 +47,8 @@ from ..errors import ContractError, ParameterError
 from .command_watch import watch_commands
 from .emg_topics import emg_callback, group_emg
 from ..engine.group_core import GroupCore
-from .diag_cdr import diagnostic_array_cdr
-from .group_diag import group_statuses
+from .diag_cdr import diagnostic_array_cdr_steps
+from .group_diag import group_statuses_steps
 from .group_joint_topics import joint_outputs, joint_states_callback
 from ..engine.group_params import (
     PER_MUSCLE_KEYS,
@@ -64,6 +64,7 @@ from .group_topics import SKEWED, PerMuscleTopics
 from .lengths_topics import any_lengths, group_lengths
 from ..runtime.loop import runs_in_thread
 from ..engine.params import RUNTIME_SETTABLE, NodeParams, TopicScope, parse_params
+from ..runtime.background import Steps
 from ..runtime.polled import PolledGroup
 from .fast_cdr import FLOAT64_ARRAY
 from .preserialized import PreSerialized, TickOutputs
@@ -201,6 +202,7 @@ class MuscleGroupNode(TickingNode, Node):
 
         # -- loop and diagnostics -------------------------------------------------------------
         self._diag_last: dict[str, Any] = {}
+        self._reports_skipped = 0               # diagnostics reports not started: the previous one still pending
         self._diag_name = self.contract.by_role(GROUP_DIAGNOSTICS, Direction.OUT).name
         self._setup_loop(p)
         self.get_logger().info(
@@ -393,10 +395,18 @@ class MuscleGroupNode(TickingNode, Node):
             self.get_logger().error(f"recording to {self.params.record} failed: {rec_err}; "
                                     "publishing continues, the bag ends here")
         sec, nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
-        # written to CDR here (diag_cdr: no 60 ms C calls holding the GIL at hundreds of muscles),
-        # published and recorded as those bytes
-        group, muscles = group_statuses(self, rec_err, self._wrong_type_publishers())
-        data = diagnostic_array_cdr(sec, nanosec, "", [group], muscles)
+        wrong = self._wrong_type_publishers()
+        # written to CDR (diag_cdr: no 60 ms C calls holding the GIL at hundreds of muscles), in
+        # steps that the loop thread runs in its slack between ticks (runtime.background), then
+        # published and recorded as those bytes; a report still pending skips this one
+        if not self.loop.submit(self._report(sec, nanosec, rec_err, wrong), self._send_report):
+            self._reports_skipped += 1
+
+    def _report(self, sec: int, nanosec: int, rec_err: str, wrong: int) -> Steps[bytes]:
+        group, muscles = yield from group_statuses_steps(self, rec_err, wrong)
+        return (yield from diagnostic_array_cdr_steps(sec, nanosec, "", [group], muscles))
+
+    def _send_report(self, data: bytes) -> None:
         self._publish_diagnostics_cdr(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], data)
 
     def _metadata(self) -> GroupRecord:

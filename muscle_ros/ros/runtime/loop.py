@@ -37,6 +37,7 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 
 from ..engine.clocks import SIM_CATCH_UP_S, ClockJump, ClockWatch
 from ..engine.params import LoopKind, NodeParams, RtAuto
+from .background import Job, Steps, drain
 from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
 from .timing import Scheduler, TickStats
 
@@ -111,6 +112,12 @@ class TickLoop:
     def make_executor(self) -> Executor:
         return executor_for(self.kind)
 
+    def submit(self, steps: Steps[Any], done: Callable[[Any], None]) -> bool:
+        """Background work (``background``): here, where ticks run in the executor, all at once
+        now; False if it was not taken (work still pending)."""
+        done(drain(steps))
+        return True
+
     def start(self) -> None:
         """Start ticking; after ``stop()`` this resumes on the same grid and state."""
         raise NotImplementedError
@@ -140,6 +147,7 @@ class ThreadLoop(TickLoop):
         self._want_priority = -1          # not decided yet (the first start decides)
         self._latency: CpuLatencyRequest | None = None
         self.demoted_count = 0            # times the saturated loop gave up SCHED_FIFO
+        self._job: Job | None = None      # background work, stepped in the slack after ticks
 
     def start(self) -> None:
         if self._thread.is_alive():
@@ -189,10 +197,31 @@ class ThreadLoop(TickLoop):
                     "CPU idle states unchanged")
             self.cpu_latency_us = us if self._latency.active else -1
 
+    def submit(self, steps: Steps[Any], done: Callable[[Any], None]) -> bool:
+        """Background work, run by the loop thread in steps after its ticks while the next deadline
+        is far enough away (``background.Job.run``); with no loop thread running, all at once now.
+        False (not taken) while earlier work is still pending."""
+        if not self._thread.is_alive():
+            return super().submit(steps, done)
+        if self._job is not None:
+            return False
+        self._job = Job(steps, done, time.monotonic_ns())
+        return True
+
+    def _background(self, job: Job) -> None:
+        try:
+            ended = job.run(time.monotonic_ns, self.scheduler.next_deadline())
+        except Exception as exc:  # noqa: BLE001 - background work must not stop the ticks
+            ended = True
+            self.node.get_logger().error(f"background work failed: {exc!r}; dropped", throttle_duration_sec=1.0)
+        if ended:
+            self._job = None
+
     def stop(self) -> None:
         self._stop.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
+        self._job = None                  # pending background work is dropped with the loop
         self.stats.pause()
         if self._latency is not None:
             self._latency.close()
@@ -245,6 +274,9 @@ class ThreadLoop(TickLoop):
                     tick(deadline + offset)
                     stats.record(deadline, start, mono())
                 batch_ns = mono() - batch_start
+                job = self._job
+                if job is not None:
+                    self._background(job)
         except BaseException as exc:  # noqa: BLE001 - report and stop the node
             self._fail(exc)
 
