@@ -28,7 +28,7 @@ def _cmd_launch(ns: argparse.Namespace) -> int:
 
     try:
         plan = plan_launch(ns.params_file, ros_args=tuple(ns.ros_args[1:]) if ns.ros_args else (),
-                           one_process=ns.one_process)
+                           one_process=ns.one_process, pin=ns.pin)
     except LaunchError as exc:
         print(f"muscle-ros launch: {exc}", file=sys.stderr)
         return 2
@@ -53,13 +53,18 @@ def register(sub: Any) -> None:
                             f"<node>/change_state (e.g. `ros2 lifecycle set {default_node} configure`)")
         p.set_defaults(func=func)
 
-    p = sub.add_parser("launch", help="start one muscle node process per section of a ROS 2 params file",
-                       description="Start one node per section of PARAMS_FILE; logs are prefixed with the "
-                                   "muscle name; Ctrl-C stops all; exits 1 (naming it) if a node dies.")
+    p = sub.add_parser("launch", help="start one node process per section of a ROS 2 params file",
+                       description="Start one node per section of PARAMS_FILE (a muscle node, or a group node "
+                                   "for a section with a 'muscles' list: a body over several processes); logs "
+                                   "are prefixed with the node name; Ctrl-C stops all; exits 1 (naming it) if a "
+                                   "node dies.")
     p.add_argument("params_file", help="ROS 2 params file, e.g. config/arm_muscles.yaml")
     p.add_argument("--dry-run", action="store_true", help="print the node command lines and exit")
     p.add_argument("--one-process", action="store_true",
                    help="run every section as one muscle of a single group node <namespace>/muscles "
                         "(each muscle keeps its topics under <namespace>/<muscle>/)")
+    p.add_argument("--pin", action="store_true",
+                   help="run node k on CPU k (mod the CPUs allowed), one core per process where the OS "
+                        "allows it; the launcher says where each runs")
     p.add_argument("--grace", type=float, default=5.0, help="seconds to wait for nodes after SIGINT")
     p.set_defaults(func=_cmd_launch)

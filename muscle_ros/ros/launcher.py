@@ -1,17 +1,21 @@
-"""One node process per muscle from one ROS 2 params file.
+"""One node process per section of one ROS 2 params file: a muscle, or a group of muscles.
 
 ``plan_launch`` is pure: it reads the params file (standard ROS 2 layout: one
 top-level key per node, ``/**`` for parameters every node shares, each with
 ``ros__parameters``), validates every node's effective parameters and returns
-the plan.  ``muscle-ros launch`` runs it with ``run_plan``;
-``launch/muscles.launch.py`` turns the same plan into launch_ros Nodes, so the
-two cannot drift apart.  Each node gets the params file itself, exactly as
-``ros2 run ... --ros-args --params-file`` would.
+the plan.  A section with a ``muscles`` list is a group node (``muscle_ros.group``, its
+muscles' keys nested under their names as in config/arm_group.yaml): a body split into
+several groups is several processes, each with its own aggregated topics under its
+namespace, and ``pin`` gives each process a core of its own where the OS allows it.
+``muscle-ros launch`` runs it with ``run_plan``; ``launch/muscles.launch.py`` turns the same
+plan into launch_ros Nodes, so the two cannot drift apart.  Each node gets the params file
+itself, exactly as ``ros2 run ... --ros-args --params-file`` would.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import re
 import signal
@@ -85,6 +89,7 @@ class NodeLaunch:
 class LaunchPlan:
     params_file: Path
     nodes: tuple[NodeLaunch, ...] = field(default_factory=tuple)
+    pin: bool = False                       # node k on CPU k mod (the CPUs this launcher may use)
 
     def names(self) -> tuple[str, ...]:
         return tuple(n.fqn for n in self.nodes)
@@ -102,10 +107,12 @@ def _split(key: str) -> tuple[str, str]:
     return "/" + "/".join(parts[:-1]), parts[-1]
 
 
-def plan_launch(params_file: str | Path, ros_args: Sequence[str] = (), one_process: bool = False) -> LaunchPlan:
+def plan_launch(params_file: str | Path, ros_args: Sequence[str] = (), one_process: bool = False,
+                pin: bool = False) -> LaunchPlan:
     """The nodes of ``params_file`` with their validated effective parameters.
 
-    ``one_process``: the same sections as the muscles of one group node (``group_plan``)."""
+    ``one_process``: the same sections as the muscles of one group node (``group_plan``);
+    ``pin``: each process on a core of its own (``run_plan``)."""
     path = Path(params_file).resolve()
     if not path.is_file():
         raise LaunchError(f"params file not found: {path}")
@@ -137,6 +144,16 @@ def plan_launch(params_file: str | Path, ros_args: Sequence[str] = (), one_proce
     for key, params in sections:
         namespace, name = _split(key)
         effective = {**shared, **params}
+        if "muscles" in effective:
+            if one_process:
+                raise LaunchError(f"{path}: section {key!r} is a group (it has 'muscles'); --one-process "
+                                  "turns single-muscle sections into one group")
+            node = _group_section(path, key, namespace, name, effective, tuple(ros_args))
+            if node.fqn in seen:
+                raise LaunchError(f"{path}: node {node.fqn} appears twice")
+            seen.add(node.fqn)
+            nodes.append(node)
+            continue
         unknown = sorted(set(effective) - known)
         if unknown:
             near = closest(unknown[0], known)
@@ -154,8 +171,27 @@ def plan_launch(params_file: str | Path, ros_args: Sequence[str] = (), one_proce
         nodes.append(node)
     _check_topic_collisions(path, nodes)
     if one_process:
-        return LaunchPlan(path, (group_plan(path, nodes, tuple(ros_args)),))
-    return LaunchPlan(path, tuple(nodes))
+        return LaunchPlan(path, (group_plan(path, nodes, tuple(ros_args)),), pin)
+    return LaunchPlan(path, tuple(nodes), pin)
+
+
+def _group_section(path: Path, key: str, namespace: str, name: str, params: Mapping[str, Any],
+                   ros_args: tuple[str, ...]) -> NodeLaunch:
+    """A group node's section, validated as the group node will read it (rclpy flattens the
+    muscles' nested mappings to ``<muscle>.<key>``)."""
+    from .engine.group_params import build_chains, parse_group
+
+    flat: dict[str, Any] = {}
+    for k, v in params.items():
+        if isinstance(v, Mapping):
+            flat.update({f"{k}.{sub}": value for sub, value in v.items()})
+        else:
+            flat[k] = v
+    try:
+        build_chains(parse_group({k: v for k, v in flat.items() if k != "use_sim_time"}))
+    except ParameterError as exc:
+        raise LaunchError(f"{path}: section {key!r} (a group): {exc}") from None
+    return NodeLaunch(name, namespace, flat, path, ros_args, GROUP_MODULE)
 
 
 def group_plan(path: Path, nodes: Sequence[NodeLaunch], ros_args: tuple[str, ...] = ()) -> NodeLaunch:
@@ -203,21 +239,31 @@ def _ros_value(value: Any) -> str:
 
 
 def _check_topic_collisions(path: Path, nodes: Sequence[NodeLaunch]) -> None:
-    """Two muscles must not share an input or output topic (relative scope in one namespace)."""
-    from .contract import load_contract
+    """Two nodes must not share an input or output topic (relative scope in one namespace): a
+    muscle's topics, a group's aggregated ones and, with per_muscle_topics, its muscles' own."""
+    from .contract import load_contract, load_group_contract
 
+    single, group = load_contract(), load_group_contract()
     owner: dict[str, str] = {}
+
+    def claim(full: str, fqn: str) -> None:
+        if full in owner:
+            raise LaunchError(
+                f"{path}: nodes {owner[full]} and {fqn} would both use {full}; give them "
+                "different namespaces or set topic_scope: private (topics under the node name)")
+        owner[full] = fqn
+
     for node in nodes:
         private = str(node.parameters.get("topic_scope", DEFAULTS.topic_scope.value)).lower() == "private"
-        for t in load_contract().topics:
-            if not t.relative:
-                continue
-            full = t.resolved(node.namespace, node.name, private)
-            if full in owner:
-                raise LaunchError(
-                    f"{path}: muscles {owner[full]} and {node.fqn} would both use {full}; give them "
-                    "different namespaces or set topic_scope: private (topics under the node name)")
-            owner[full] = node.fqn
+        is_group = node.module == GROUP_MODULE and not node.param_args
+        for t in (group if is_group else single).topics:
+            if t.relative:
+                claim(t.resolved(node.namespace, node.name, private), node.fqn)
+        if is_group and node.parameters.get("per_muscle_topics"):
+            for muscle in node.parameters.get("muscles", []):
+                for t in single.topics:
+                    if t.relative:
+                        claim(t.resolved(node.namespace, str(muscle), True), f"{node.fqn} ({muscle})")
 
 
 # -- running a plan ---------------------------------------------------------------------------
@@ -227,6 +273,27 @@ def _die_with_parent() -> None:
         ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+
+
+def _child_setup(cpu: int | None) -> None:
+    """Child pre-exec: die with the parent; with ``cpu``, run on that CPU only (where allowed)."""
+    _die_with_parent()
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+        except OSError:
+            pass                      # not allowed here: reported by _affinity after the start
+
+
+def _affinity(pid: int) -> str:
+    """Where a started process may run, as the launcher reports it."""
+    try:
+        cpus = sorted(os.sched_getaffinity(pid))
+    except OSError as exc:
+        return f"affinity unknown ({exc.strerror})"
+    if len(cpus) == 1:
+        return f"pinned to CPU {cpus[0]}"
+    return f"not pinned (may run on CPUs {','.join(map(str, cpus))}: the OS refused)"
 
 
 def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock) -> None:
@@ -253,10 +320,13 @@ def run_plan(plan: LaunchPlan, out: TextIO = sys.stdout, grace_s: float = 5.0,
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     died: list[tuple[str, int]] = []
+    cpus = sorted(os.sched_getaffinity(0))
     try:
-        for node in plan.nodes:
+        for k, node in enumerate(plan.nodes):
+            cpu = cpus[k % len(cpus)] if plan.pin else None
             p = subprocess.Popen(node.argv(python), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                 text=True, env=env, start_new_session=True, preexec_fn=_die_with_parent)
+                                 text=True, env=env, start_new_session=True,
+                                 preexec_fn=functools.partial(_child_setup, cpu))
             procs.append((node, p))
             assert p.stdout is not None
             t = threading.Thread(target=_pump, args=(node.fqn, p.stdout, out, lock), daemon=True)
@@ -264,6 +334,9 @@ def run_plan(plan: LaunchPlan, out: TextIO = sys.stdout, grace_s: float = 5.0,
             pumps.append(t)
         with lock:
             out.write(f"[launch] started {len(procs)} node(s): {', '.join(plan.names())}\n")
+            if plan.pin:
+                for node, p in procs:
+                    out.write(f"[launch] {node.fqn}: {_affinity(p.pid)}\n")
             out.flush()
         while not stop.is_set():
             for node, p in procs:

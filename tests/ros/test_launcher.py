@@ -139,3 +139,54 @@ def test_launch_exits_non_zero_naming_the_node_that_died(ros, domain_id, tmp_pat
     text = log.read_text()
     assert rc == 1, text
     assert "node /l/beta died (exit code -9)" in text
+
+
+BODY = ROOT / "config" / "body_groups.yaml"
+
+
+def test_a_section_with_muscles_is_a_group_node_with_its_own_aggregated_topics():
+    plan = plan_launch(BODY, pin=True)
+    assert plan.names() == ("/body/arm/muscles", "/body/leg/muscles") and plan.pin
+    arm, leg = plan.nodes
+    assert arm.module == leg.module == "muscle_ros.group" and arm.executable == "muscle_group"
+    assert arm.parameters["muscles"] == ["biceps", "triceps", "brachialis", "deltoid"]
+    assert arm.parameters["triceps.max_internal_force"] == 30.0        # nested keys, flattened as rclpy does
+    assert leg.parameters["soleus.drive"] == "displacement"
+    assert arm.argv("python")[3:] == ["--ros-args", "-r", "__node:=muscles", "-r", "__ns:=/body/arm",
+                                      "--params-file", str(BODY)]
+
+
+def test_two_groups_in_one_namespace_collide_and_a_bad_group_key_names_its_section(tmp_path):
+    two = ("/g/a:\n  ros__parameters:\n    muscles: [x]\n"
+           "/g/b:\n  ros__parameters:\n    muscles: [y]\n")
+    with pytest.raises(LaunchError, match=r"/g/a and /g/b would both use /g/muscles/"):
+        plan_launch(_write(tmp_path, two))
+    bad = "/g/a:\n  ros__parameters:\n    muscles: [x]\n    x: {form: M9_I_A1}\n"
+    with pytest.raises(LaunchError, match=r"section '/g/a' \(a group\): .*x\.form"):
+        plan_launch(_write(tmp_path, bad))
+    with pytest.raises(LaunchError, match="is a group"):
+        plan_launch(_write(tmp_path, bad.replace("M9", "M1")), one_process=True)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_launch_pins_each_group_process_to_its_own_cpu_and_both_publish(ros, domain_id, tmp_path):
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two CPUs")
+    log = tmp_path / "launch.log"
+    launcher = ros.node(domain_id, module="muscle_ros", extra_args=["launch", str(BODY), "--pin"], log_path=str(log))
+    probe = ros.group_probe(domain_id, "/body/arm", listen=("state",), name="arm_probe")
+    leg = ros.group_probe(domain_id, "/body/leg", listen=("state",), name="leg_probe")
+    probe.wait_connected(timeout=60.0)
+    leg.wait_connected(timeout=60.0)
+    end = time.monotonic() + 20
+    while not (probe.messages("state") and leg.messages("state")) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert len(probe.messages("state")[-1][1].name) == 4 and len(leg.messages("state")[-1][1].name) == 3
+    kids = _children(launcher.proc.pid)
+    assert sorted(len(os.sched_getaffinity(k)) for k in kids) == [1, 1]
+    assert {next(iter(os.sched_getaffinity(k))) for k in kids} == set(sorted(os.sched_getaffinity(0))[:2])
+    (rc,) = ros.close(timeout=20.0)
+    text = log.read_text()
+    assert rc == 0, text
+    assert "/body/arm/muscles: pinned to CPU" in text and "/body/leg/muscles: pinned to CPU" in text
