@@ -49,12 +49,15 @@ from .window import first_seen, percentile, stream_window
 __all__ = [
     "AppliedInputSampler",
     "GroupFigures",
+    "Shard",
     "format_group_spread",
     "format_group_table",
     "group_args",
     "group_figures_json",
     "process_cpu_seconds",
     "run_group_bench",
+    "shard_sizes",
+    "shards_yaml",
 ]
 
 
@@ -90,6 +93,7 @@ class GroupFigures:
     # diagnostics windows of each window's p50, and the worst window's p99
     phase_p50_us: tuple[float, ...] = ()
     phase_p99_us: tuple[float, ...] = ()
+    shard: str = ""                   # the group's namespace when one size is split over processes
 
 
 #: a receive lag (arrival - stamp) p99 beyond this many periods counts as not keeping up: a reader
@@ -152,23 +156,103 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+@dataclass(frozen=True)
+class Shard:
+    """One group process of a measurement: its namespace, muscles and process id."""
+
+    base: str
+    muscles: int
+    pid: int
+
+
+def shard_sizes(m: int, shards: int) -> list[int]:
+    """m muscles over ``shards`` groups, as even as can be (the first ones one more)."""
+    if not 1 <= shards <= m:
+        raise ValueError(f"{shards} shards for {m} muscles (allowed: 1 .. {m})")
+    return [m // shards + (1 if k < m % shards else 0) for k in range(shards)]
+
+
+def shards_yaml(cfg: BenchConfig, m: int, shards: int, namespace: str = "/bench") -> str:
+    """A ``muscle-ros launch`` file of ``shards`` group sections ``<namespace>/s<k>/muscles``
+    sharing m muscles of the bench's mix (as ``group_args``)."""
+    import yaml
+
+    from ..model import form_names
+
+    forms = form_names()
+    doc: dict[str, Any] = {}
+    first = 0
+    for k, n in enumerate(shard_sizes(m, shards)):
+        names = [f"m{i}" for i in range(first, first + n)]
+        p: dict[str, Any] = {"muscles": names, "rate_hz": cfg.rate_hz, "loop": cfg.loop.value,
+                             "gc_mode": cfg.gc_mode.value, "realtime_priority": _prio_yaml(cfg.realtime_priority),
+                             "cpu_dma_latency_us": _prio_yaml(cfg.cpu_dma_latency_us), "stale_timeout_s": 1.0}
+        for i in range(first, first + n):
+            mp: dict[str, Any] = {"form": forms[i % len(forms)]}
+            if i % 4 == 3:
+                mp["solver"] = "ide"
+            if i % 3 == 2:
+                mp["drive"] = "displacement"
+            p[f"m{i}"] = mp
+        for extra in cfg.extra_params:
+            key, _, value = extra.partition(":=")
+            p[key] = yaml.safe_load(value)
+        doc[f"{namespace}/s{k}/muscles"] = {"ros__parameters": p}
+        first += n
+    return str(yaml.safe_dump(doc, sort_keys=False))
+
+
 def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stderr, runs: int = 1,
-                    all_inputs: bool = False) -> list[GroupFigures]:
+                    all_inputs: bool = False, shards: int = 1) -> list[GroupFigures]:
     """``runs`` measurements per size, each with a fresh group process; ``all_inputs``: every send
-    also carries external_force and insertion_displacement arrays (zeros), as a full controller."""
+    also carries external_force and insertion_displacement arrays (zeros), as a full controller.
+    ``shards`` > 1: each size split over that many group processes (``muscle-ros launch --pin``,
+    ``shards_yaml``), one client sending to and listening to all of them; a row per shard."""
     tmp = Path(tempfile.mkdtemp(prefix="muscle_group_bench_"))
-    out = []
+    out: list[GroupFigures] = []
     with client_rt(cfg, log) as prio:
         for m in sizes:
             for run in range(1, runs + 1):
-                proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
-                                   log_path=tmp / f"group{m}_{run}.log")
+                if shards == 1:
+                    proc = NodeProcess(cfg.domain_id, group_args(cfg, m), module="muscle_ros.group",
+                                       log_path=tmp / f"group{m}_{run}.log")
+                else:
+                    launch = tmp / f"shards{m}_{run}.yaml"
+                    launch.write_text(shards_yaml(cfg, m, shards))
+                    proc = NodeProcess(cfg.domain_id, module="muscle_ros", extra_args=["launch", str(launch), "--pin"],
+                                       log_path=tmp / f"shards{m}_{run}.log")
                 try:
-                    out.append(_measure(cfg, m, proc.pid, prio, run, all_inputs))
+                    found = [Shard("/bench", m, proc.pid)] if shards == 1 else _shard_processes(proc.pid, m, shards)
+                    figs = _measure(cfg, found, prio, run, all_inputs)
+                    out += figs
                 finally:
                     proc.stop(timeout=20)
-                print(format_group_table(out[-1:], header=len(out) == 1), file=log, flush=True)
+                print(format_group_table(figs, header=len(out) == len(figs)), file=log, flush=True)
     return out
+
+
+def _shard_processes(launcher_pid: int, m: int, shards: int, timeout_s: float = 60.0) -> list[Shard]:
+    """The launcher's group processes, by the namespace in their command line."""
+    import subprocess
+
+    end = time.monotonic() + timeout_s
+    while True:
+        kids = subprocess.run(["pgrep", "-P", str(launcher_pid)], capture_output=True, text=True).stdout.split()
+        found: dict[int, int] = {}
+        for pid in map(int, kids):
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_text().split("\0")
+            except OSError:
+                continue
+            for k in range(shards):
+                if f"__ns:=/bench/s{k}" in cmd:
+                    found[k] = pid
+        if len(found) == shards:
+            sizes = shard_sizes(m, shards)
+            return [Shard(f"/bench/s{k}", sizes[k], found[k]) for k in range(shards)]
+        if time.monotonic() > end:
+            raise RuntimeError(f"the launcher started {len(found)} of {shards} group processes")
+        time.sleep(0.2)
 
 
 def _client_cpu() -> float:
@@ -176,76 +260,99 @@ def _client_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _measure(cfg: BenchConfig, m: int, pid: int, client_prio: int, run: int = 1,
-             all_inputs: bool = False) -> GroupFigures:
+def _measure(cfg: BenchConfig, shards: Sequence[Shard], client_prio: int, run: int = 1,
+             all_inputs: bool = False) -> list[GroupFigures]:
     from ..clients.group_probe import GroupProbe
 
-    sampler = AppliedInputSampler()
-    probe = GroupProbe(cfg.domain_id, "/bench", listen=(), name="group_bench", samplers={"applied_input": sampler})
+    samplers = [AppliedInputSampler() for _ in shards]
+    probes: list[Any] = []
     try:
-        probe.wait_connected(timeout=600.0)            # IDE coefficients may be derived at start-up
+        for k, (sh, sampler) in enumerate(zip(shards, samplers, strict=True)):
+            probes.append(GroupProbe(cfg.domain_id, sh.base, listen=(), name=f"group_bench{k}",
+                                     samplers={"applied_input": sampler}))
+        for probe in probes:
+            probe.wait_connected(timeout=600.0)        # IDE coefficients may be derived at start-up
         time.sleep(2.0)
-        sampler.clear()
-        probe.probe.clear()
-        period = 1.0 / cfg.rate_hz
-        sent: list[tuple[float, int]] = []
-        values = np.full(m, 0.5)
-        cpu: list[tuple[float, float, float]] = [(process_cpu_seconds(pid), time.monotonic(), _client_cpu())]
+        for probe, sampler in zip(probes, samplers, strict=True):
+            sampler.clear()
+            probe.probe.clear()
+        sent: list[list[tuple[float, int]]] = [[] for _ in shards]
+        values = [np.full(sh.muscles, 0.5) for sh in shards]
+        zeros = [np.zeros(sh.muscles) for sh in shards]
 
-        zeros = np.zeros(m)
+        def cpu_now() -> tuple[list[float], float, float]:
+            return [process_cpu_seconds(sh.pid) for sh in shards], time.monotonic(), _client_cpu()
+
+        cpu = [cpu_now()]
 
         def send(k: int) -> None:
-            values[0] = k * 1e-7
-            if all_inputs:
-                probe.publish("external_force", zeros)
-                probe.publish("insertion_displacement", zeros)
-            sent.append((float(values[0]), probe.publish("activation", values)))
+            for j, probe in enumerate(probes):
+                values[j][0] = k * 1e-7
+                if all_inputs:
+                    probe.publish("external_force", zeros[j])
+                    probe.publish("insertion_displacement", zeros[j])
+                sent[j].append((float(values[j][0]), probe.publish("activation", values[j])))
 
-        win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=probe.stop_receiving,
+        def stop_receiving() -> None:
+            for probe in probes:
+                probe.stop_receiving()
+
+        win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=stop_receiving,
                             after_s=1.2,             # the next diagnostics
-                            at_last_send=lambda: cpu.append((process_cpu_seconds(pid), time.monotonic(),
-                                                             _client_cpu())))
+                            at_last_send=lambda: cpu.append(cpu_now()))
         (cpu0, wall0, ccpu0), (cpu1, wall1, ccpu1) = cpu
-        t_start, t_end = win.t_start_ns, win.t_end_ns
-        kept = [r for r in sampler.rows if t_start <= r[0] <= t_end]
-        recv = np.array([r[0] for r in kept], dtype=np.int64)          # ns: int64 (float64 would round them)
-        stamps = np.array([r[1] for r in kept], dtype=np.int64)
-        rows = np.array([r[2:] for r in kept], dtype=np.float64).reshape(-1, 2)     # activation, step
-        uniq = np.unique(stamps)
-        p_ns = 1e9 * period
-        grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0
-        seen = first_seen(rows[:, 0].tolist())
-        lat = np.array([(recv[seen[v]] - t) / p_ns for v, t in sent if v in seen])
-        steps = np.unique(rows[:, 1])
-        published = int(steps[-1] - steps[0]) + 1 if steps.size else 0
-        lag = (recv - stamps) / p_ns
-        tenth = max(1, lag.size // 10)
-        growth = float(np.median(lag[-tenth:]) - np.median(lag[:tenth])) if lag.size else float("nan")
-        diags = [d for d in probe.statuses("/bench/muscles: muscle group")]
-        jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]])
-        stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
-        last, first = (diags[-1], diags[0]) if diags else ({}, {})
-        p50, p99 = _phases(diags[1:])
-        return GroupFigures(
-            muscles=m, points=int(last.get("points", -1)), seconds=(t_end - t_start) / 1e9, grid_ticks=grid,
-            received_ticks=int(uniq.size), published_percent=100.0 * uniq.size / grid if grid else 0.0,
-            node_period_error_p99_ms_run=float(last.get("period_jitter_p99_ms_run", "nan")),
-            node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
-            node_step_time_p99_us_worst_second=float(stp.max()) if stp.size else float("nan"),
-            node_overruns=int(last.get("overruns", -1)) - int(first.get("overruns", 0)),
-            node_skipped=int(last.get("skipped_ticks", -1)) - int(first.get("skipped_ticks", 0)),
-            cpu_fraction=(cpu1 - cpu0) / (wall1 - wall0), inputs_sent=len(sent), inputs_seen=int(lat.size),
-            latency_p50_periods=percentile(lat, 50), latency_p99_periods=percentile(lat, 99),
-            latency_max_periods=float(lat.max()) if lat.size else float("nan"),
-            node_rt_priority=int(last.get("realtime_priority", -1)), client_rt_priority=client_prio,
-            run=run, node_published=published, client_received=int(steps.size),
-            client_cpu_fraction=(ccpu1 - ccpu0) / (wall1 - wall0), receive_lag_p99_periods=percentile(lag, 99),
-            receive_lag_growth_periods=growth,
-            phase_p50_us=p50, phase_p99_us=p99,
-            client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
-            and growth < 2.0 and percentile(lag, 99) < KEPT_UP_LAG_PERIODS)
+        client = (ccpu1 - ccpu0) / (wall1 - wall0)
+        return [_figures(cfg, sh, probe, sampler, sent[j], (cpu1[j] - cpu0[j]) / (wall1 - wall0), client,
+                         win.t_start_ns, win.t_end_ns, client_prio, run)
+                for j, (sh, probe, sampler) in enumerate(zip(shards, probes, samplers, strict=True))]
     finally:
-        probe.close()
+        for probe in probes:
+            probe.close()
+
+
+def _figures(cfg: BenchConfig, sh: Shard, probe: Any, sampler: AppliedInputSampler, sent: list[tuple[float, int]],
+             cpu_fraction: float, client_cpu: float, t_start: int, t_end: int, client_prio: int,
+             run: int) -> GroupFigures:
+    """One group's figures over the window [t_start, t_end] (ns, the client's clock)."""
+    m = sh.muscles
+    period = 1.0 / cfg.rate_hz
+    kept = [r for r in sampler.rows if t_start <= r[0] <= t_end]
+    recv = np.array([r[0] for r in kept], dtype=np.int64)          # ns: int64 (float64 would round them)
+    stamps = np.array([r[1] for r in kept], dtype=np.int64)
+    rows = np.array([r[2:] for r in kept], dtype=np.float64).reshape(-1, 2)     # activation, step
+    uniq = np.unique(stamps)
+    p_ns = 1e9 * period
+    grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0
+    seen = first_seen(rows[:, 0].tolist())
+    lat = np.array([(recv[seen[v]] - t) / p_ns for v, t in sent if v in seen])
+    steps = np.unique(rows[:, 1])
+    published = int(steps[-1] - steps[0]) + 1 if steps.size else 0
+    lag = (recv - stamps) / p_ns
+    tenth = max(1, lag.size // 10)
+    growth = float(np.median(lag[-tenth:]) - np.median(lag[:tenth])) if lag.size else float("nan")
+    diags = [d for d in probe.statuses(f"{sh.base}/muscles: muscle group")]
+    jit = np.array([float(d["period_jitter_p99_ms"]) for d in diags[1:]])
+    stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
+    last, first = (diags[-1], diags[0]) if diags else ({}, {})
+    p50, p99 = _phases(diags[1:])
+    return GroupFigures(
+        muscles=m, points=int(last.get("points", -1)), seconds=(t_end - t_start) / 1e9, grid_ticks=grid,
+        received_ticks=int(uniq.size), published_percent=100.0 * uniq.size / grid if grid else 0.0,
+        node_period_error_p99_ms_run=float(last.get("period_jitter_p99_ms_run", "nan")),
+        node_period_error_p99_ms_worst_second=float(jit.max()) if jit.size else float("nan"),
+        node_step_time_p99_us_worst_second=float(stp.max()) if stp.size else float("nan"),
+        node_overruns=int(last.get("overruns", -1)) - int(first.get("overruns", 0)),
+        node_skipped=int(last.get("skipped_ticks", -1)) - int(first.get("skipped_ticks", 0)),
+        cpu_fraction=cpu_fraction, inputs_sent=len(sent), inputs_seen=int(lat.size),
+        latency_p50_periods=percentile(lat, 50), latency_p99_periods=percentile(lat, 99),
+        latency_max_periods=float(lat.max()) if lat.size else float("nan"),
+        node_rt_priority=int(last.get("realtime_priority", -1)), client_rt_priority=client_prio,
+        run=run, node_published=published, client_received=int(steps.size),
+        client_cpu_fraction=client_cpu, receive_lag_p99_periods=percentile(lag, 99),
+        receive_lag_growth_periods=growth, phase_p50_us=p50, phase_p99_us=p99,
+        client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
+        and growth < 2.0 and percentile(lag, 99) < KEPT_UP_LAG_PERIODS,
+        shard="" if sh.base == "/bench" else sh.base)
 
 
 def _phases(diags: Sequence[dict[str, str]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -264,7 +371,8 @@ def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str
             "client: received / node published, CPU, lag p99 (growth), kept up | "
             "tick inputs / step / outputs p50 (p99) µs |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|---|")
-    rows = [f"| {f.muscles} | {f.run} | {f.points} | {f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
+    rows = [f"| {f.muscles}{f' ({f.shard})' if f.shard else ''} | {f.run} | {f.points} | "
+            f"{f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
             f"{f.node_period_error_p99_ms_run:.3f} / {f.node_period_error_p99_ms_worst_second:.3f} ms | "
             f"{f.node_step_time_p99_us_worst_second:.0f} us | {100 * f.cpu_fraction:.0f}% | "
             f"{f.latency_p50_periods:.2f} / {f.latency_p99_periods:.2f} / {f.latency_max_periods:.2f} periods | "
@@ -288,13 +396,15 @@ def format_group_spread(figs: Sequence[GroupFigures]) -> str:
     head = ("| muscles | runs | " + " | ".join(name for name, _, _ in _SPREAD) + " | client kept up |\n"
             + "|---" * (len(_SPREAD) + 3) + "|")
     rows = []
-    for m in dict.fromkeys(f.muscles for f in figs):
-        fs = [f for f in figs if f.muscles == m]
+    for m, shard in dict.fromkeys((f.muscles, f.shard) for f in figs):
+        fs = [f for f in figs if (f.muscles, f.shard) == (m, shard)]
         cells = []
         for _, key, scale in _SPREAD:
             v = [scale * float(getattr(f, key)) for f in fs]
             cells.append(f"{min(v):.2f} / {statistics.median(v):.2f} / {max(v):.2f}")
-        rows.append(f"| {m} | {len(fs)} | " + " | ".join(cells) + f" | {sum(f.client_kept_up for f in fs)}/{len(fs)} |")
+        label = f"{m} ({shard})" if shard else str(m)
+        kept = sum(f.client_kept_up for f in fs)
+        rows.append(f"| {label} | {len(fs)} | " + " | ".join(cells) + f" | {kept}/{len(fs)} |")
     return "\n".join([head, *rows])
 
 

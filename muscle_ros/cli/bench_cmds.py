@@ -85,7 +85,7 @@ def _cmd_bench_node(ns: argparse.Namespace) -> int:
                           extra_params=tuple(ns.param),
                           domain_id=ns.domain if ns.domain is not None
                           else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20)))
-        gfigs = run_group_bench(cfg, ns.group, runs=ns.runs, all_inputs=ns.all_inputs)
+        gfigs = run_group_bench(cfg, ns.group, runs=ns.runs, all_inputs=ns.all_inputs, shards=ns.shards)
         print(format_group_table(gfigs), flush=True)
         if ns.runs > 1:
             print("\nspread over the runs, min / median / max:\n" + format_group_spread(gfigs), flush=True)
@@ -231,6 +231,9 @@ def register(sub: Any) -> None:
                    help="measure an already running node FQN (private topics) instead of starting nodes")
     p.add_argument("--runs", type=_runs_arg, default=1,
                    help="with --group: measurements per size, each with a fresh group (>= 3 for a spread)")
+    p.add_argument("--shards", type=_runs_arg, default=1,
+                   help="with --group: split each size over this many group processes (muscle-ros launch --pin, "
+                        "one core each where allowed); one client drives them all, a row per process")
     p.add_argument("--all-inputs", action="store_true",
                    help="with --group: send external_force and insertion_displacement arrays with each activation")
     p.add_argument("--json", default="", help="also write the figures to this JSON file")

@@ -103,3 +103,25 @@ def test_tick_phases_times_every_phase_of_a_small_group() -> None:
     assert r["surface_points bytes"] > 3 * 8 * r["points"] and r["applied_input bytes"] > 5 * 8 * 5
     quiet = phase_costs(5, ticks=20, runs=1, record=False)
     assert quiet["us"]["recording"]["best"] < r["us"]["recording"]["best"]
+
+
+def test_shards_split_the_bench_mix_into_launchable_group_sections(tmp_path) -> None:
+    from muscle_ros.bench.group import shard_sizes, shards_yaml
+    from muscle_ros.bench.nodes import BenchConfig
+    from muscle_ros.model import form_names
+    from muscle_ros.ros.launcher import plan_launch
+
+    assert shard_sizes(1400, 2) == [700, 700] and shard_sizes(7, 3) == [3, 2, 2]
+    with pytest.raises(ValueError, match="3 shards for 2 muscles"):
+        shard_sizes(2, 3)
+    f = tmp_path / "shards.yaml"
+    f.write_text(shards_yaml(BenchConfig(extra_params=("input_delay:=0.0",)), 61, 2))
+    plan = plan_launch(f, pin=True)                  # the launcher validates it as it will run it
+    assert plan.names() == ("/bench/s0/muscles", "/bench/s1/muscles")
+    a, b = plan.nodes
+    assert a.parameters["muscles"] == [f"m{i}" for i in range(31)]
+    assert b.parameters["muscles"] == [f"m{i}" for i in range(31, 61)]
+    forms = form_names()
+    assert b.parameters["m58.form"] == forms[58 % len(forms)]          # the mix of group_args, continued
+    assert b.parameters["m59.solver"] == "ide" and b.parameters["m59.drive"] == "displacement"
+    assert a.parameters["input_delay"] == 0.0
