@@ -4,7 +4,10 @@
 can tell (the load average is recorded before and after every section):
 
 - ``node1`` / ``node4``: ``bench-node`` with one node / four nodes, 10 s at 1 kHz each run;
-- ``group<m>``: ``bench-node --group m`` for m in ``GROUP_SIZES``, 8 s per run;
+- ``group<m>``: ``bench-node --group m`` for m in ``GROUP_SIZES``, 8 s per run (1,400: over two
+  pinned group processes, ``--shards 2``);
+- ``controller700`` / ``controller100_delay0``: the issue-16 targets' conditions, a controller
+  sending all three arrays at 1 kHz (``--all-inputs --input-rate 1000``; the second with input_delay 0);
 - ``ramp_float64`` / ``ramp_stamped``: ``bench-ramp`` (the isokinetic ramp streamed at 1 kHz,
   Float64 de-jittered / PointStamped), its deviation from the offline ideal ramp.
 
@@ -28,10 +31,30 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["FIGURES", "Figure", "GROUP_SIZES", "MARKER", "add_arguments", "collect", "load", "main", "quote", "render",
-           "run", "run_args", "update_readme"]
+__all__ = ["CONTROLLER_RUNS", "ControllerRun", "FIGURES", "Figure", "GROUP_SHARDS", "GROUP_SIZES", "MARKER",
+           "add_arguments", "collect", "load", "main", "quote", "render", "run", "run_args", "update_readme"]
 
-GROUP_SIZES = (1, 10, 100, 200, 400, 700)     # 1,400 needs shards over processes (issue 16 item 2)
+GROUP_SIZES = (1, 10, 100, 200, 400, 700, 1400)
+GROUP_SHARDS = {1400: 2}                       # sizes measured over several pinned group processes
+
+
+@dataclass(frozen=True)
+class ControllerRun:
+    """A group driven as a full controller drives it: all three array inputs at 1 kHz."""
+
+    muscles: int
+    params: tuple[str, ...] = ()               # more group parameters (bench-node --param)
+    title: str = ""
+
+
+#: the issue-16 targets' conditions (``bench-node --group M --all-inputs --input-rate 1000 [--param ...]``)
+CONTROLLER_RUNS = {
+    "controller700": ControllerRun(700, (), "700 muscles, a controller sending all three arrays at 1 kHz "
+                                   "(`bench-node --group 700 --all-inputs --input-rate 1000`)"),
+    "controller100_delay0": ControllerRun(100, ("input_delay:=0.0",), "100 muscles, all three arrays at 1 kHz, "
+                                          "input_delay 0 (`... --group 100 --all-inputs --input-rate 1000 "
+                                          "--param input_delay:=0.0`)"),
+}
 MARKER = re.compile(r"<!--bench:([\w.]+)-->(.*?)<!--/bench-->", re.S)
 
 
@@ -57,10 +80,16 @@ _RAMP = (Figure("max_abs_error_ramp_n", "N", ".1e", "largest deviation of P_kurc
          Figure("missing_steps", "ticks", ".0f", "ticks missing from the recording"))
 FIGURES: dict[str, tuple[Figure, ...]] = {
     "node1": _NODE, "node4": _NODE, **{f"group{m}": _GROUP for m in GROUP_SIZES},
+    **{name: _GROUP for name in CONTROLLER_RUNS},
     "ramp_float64": _RAMP, "ramp_stamped": _RAMP}
 TITLES = {"node1": "one node (`muscle-ros bench-node --duration 10`)",
           "node4": "four nodes (`muscle-ros bench-node --nodes 4 --duration 10`; every node's figures)",
-          **{f"group{m}": f"group of {m} (`muscle-ros bench-node --group {m} --duration 8`)" for m in GROUP_SIZES},
+          **{f"group{m}": f"group of {m} (`muscle-ros bench-node --group {m} --duration 8`)" for m in GROUP_SIZES
+             if m not in GROUP_SHARDS},
+          **{f"group{m}": f"{m} muscles over {k} group processes pinned one per core (`muscle-ros bench-node "
+                          f"--group {m} --shards {k} --duration 8`; every process's figures)"
+             for m, k in GROUP_SHARDS.items()},
+          **{name: run.title for name, run in CONTROLLER_RUNS.items()},
           "ramp_float64": "ramp, Float64 de-jittered (`muscle-ros bench-ramp`)",
           "ramp_stamped": "ramp, PointStamped (`muscle-ros bench-ramp --stamped`)"}
 
@@ -189,7 +218,11 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
 
     def group(m: int) -> list[dict[str, Any]]:
         cfg = BenchConfig(duration_s=8.0, domain_id=domain_id)
-        return [asdict(f) for f in run_group_bench(cfg, (m,), log, runs=runs)]
+        return [asdict(f) for f in run_group_bench(cfg, (m,), log, runs=runs, shards=GROUP_SHARDS.get(m, 1))]
+
+    def controller(run: ControllerRun) -> list[dict[str, Any]]:
+        cfg = BenchConfig(duration_s=8.0, domain_id=domain_id, input_rate_hz=1000.0, extra_params=run.params)
+        return [asdict(f) for f in run_group_bench(cfg, (run.muscles,), log, runs=runs, all_inputs=True)]
 
     def ramp(stamped: bool) -> list[dict[str, Any]]:
         return [result_dict(run_ramp(RampConfig(stamped=stamped, domain_id=domain_id), None, log))
@@ -198,6 +231,7 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
     jobs: dict[str, Callable[[], list[dict[str, Any]]]] = {
         "node1": lambda: nodes(1), "node4": lambda: nodes(4),
         **{f"group{m}": (lambda m=m: group(m)) for m in GROUP_SIZES},
+        **{name: (lambda run=run: controller(run)) for name, run in CONTROLLER_RUNS.items()},
         "ramp_float64": lambda: ramp(False), "ramp_stamped": lambda: ramp(True)}
     for name in sections:
         print(f"bench-report: {name} ({runs} runs), load {_load_avg()}", file=log, flush=True)
