@@ -138,8 +138,9 @@ def render(data: dict[str, Any]) -> str:
         sec = data["sections"].get(section)
         if sec is None:
             continue
+        when = f"measured {sec['at']} UTC at commit {sec['commit']}; " if "at" in sec else ""
         lines += [f"## {TITLES[section]}", "",
-                  f"Load average before / after: {sec['load_before']} / {sec['load_after']}; "
+                  f"{when}Load average before / after: {sec['load_before']} / {sec['load_after']}; "
                   f"{len(sec['rows'])} measurements.", "",
                   "| figure | min | median | max | unit |", "|---|---|---|---|---|"]
         for f in figs:
@@ -189,10 +190,26 @@ def _commit() -> str:
         return "unknown"
 
 
+SETTLE_LOAD = 1.0          # a section starts once the 1-minute load average is below this ...
+SETTLE_MAX_S = 90.0        # ... or after this long (the wait is recorded with the section)
+
+
+def _settle(log: Any) -> float:
+    """Wait for the previous section's processes to leave the load average; seconds waited."""
+    t0 = time.monotonic()
+    while os.getloadavg()[0] >= SETTLE_LOAD and time.monotonic() - t0 < SETTLE_MAX_S:
+        time.sleep(2.0)
+    waited = time.monotonic() - t0
+    if waited > 1.0:
+        print(f"bench-report: waited {waited:.0f} s for the load to settle ({_load_avg()})", file=log, flush=True)
+    return waited
+
+
 def _section(measure: Callable[[], list[dict[str, Any]]]) -> dict[str, Any]:
     before = _load_avg()
+    at = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
     rows = measure()
-    return {"load_before": before, "load_after": _load_avg(), "rows": rows}
+    return {"load_before": before, "load_after": _load_avg(), "at": at, "commit": _commit(), "rows": rows}
 
 
 def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple(FIGURES),
@@ -234,6 +251,7 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
         **{name: (lambda run=run: controller(run)) for name, run in CONTROLLER_RUNS.items()},
         "ramp_float64": lambda: ramp(False), "ramp_stamped": lambda: ramp(True)}
     for name in sections:
+        _settle(log)
         print(f"bench-report: {name} ({runs} runs), load {_load_avg()}", file=log, flush=True)
         out["sections"][name] = _section(jobs[name])
     out["finished"] = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
@@ -241,10 +259,26 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
 
 
 def run(runs: int = 3, out: Path = Path("docs"), readme: Path | None = None, render_only: bool = False,
-        domain_id: int = 0) -> int:
+        domain_id: int = 0, sections: tuple[str, ...] = ()) -> int:
     """Measure (or, ``render_only``, read ``out``/benchmarks.json), write benchmarks.md, rewrite
-    ``readme``'s quoted figures; the exit code (2: ``render_only`` without a benchmarks.json)."""
-    if render_only:
+    ``readme``'s quoted figures; the exit code (2: ``render_only`` without a benchmarks.json, or
+    an unknown section).  ``sections``: measure only these and keep the others of the JSON."""
+    unknown = [name for name in sections if name not in FIGURES]
+    if unknown:
+        print(f"muscle-ros bench-report: unknown section {unknown[0]!r} (allowed: {', '.join(FIGURES)})",
+              file=sys.stderr)
+        return 2
+    if sections and not render_only:
+        path = out / "benchmarks.json"
+        data = load(path) if path.is_file() else {"sections": {}}
+        fresh = collect(runs, domain_id, sections)
+        if "started" not in data:                 # no earlier report: this one's header
+            data.update({k: v for k, v in fresh.items() if k != "sections"})
+        data["sections"].update(fresh["sections"])
+        data["finished"] = fresh["finished"]
+        out.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=1) + "\n")
+    elif render_only:
         if not (out / "benchmarks.json").is_file():
             print(f"muscle-ros bench-report: --render-only needs {out / 'benchmarks.json'} (measure first: "
                   "muscle-ros bench-report --runs 3)", file=sys.stderr)
@@ -267,12 +301,15 @@ def add_arguments(ap: Any) -> None:
     ap.add_argument("--readme", type=Path, default=None, help="also rewrite the quoted figures of this README")
     ap.add_argument("--render-only", action="store_true", help="re-render benchmarks.md (and README) from the JSON")
     ap.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: env or from the pid)")
+    ap.add_argument("--sections", type=lambda v: tuple(x for x in v.split(",") if x), default=(),
+                    help="measure only these sections (comma-separated, e.g. controller700,group1400) and keep "
+                         "the others of benchmarks.json")
 
 
 def run_args(ns: Any) -> int:
     """``run`` with the parsed arguments of ``add_arguments``."""
     domain = ns.domain if ns.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", os.getpid() % 200 + 20))
-    return run(ns.runs, Path(ns.out), ns.readme, ns.render_only, domain)
+    return run(ns.runs, Path(ns.out), ns.readme, ns.render_only, domain, ns.sections)
 
 
 def main(argv: list[str] | None = None) -> int:

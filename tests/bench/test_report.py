@@ -54,3 +54,32 @@ def test_quote_is_the_spread_and_update_rewrites_only_the_markers(data):
     assert update_readme(text, d) == want
     with pytest.raises(KeyError, match="allowed"):
         quote(d, "node1.no_such_figure")
+
+
+def test_measuring_some_sections_keeps_the_others_and_dates_the_new_ones(data, tmp_path, monkeypatch):
+    import json
+
+    import muscle_ros.bench.report as report
+
+    (tmp_path / "benchmarks.json").write_text(json.dumps(data))
+    fresh_rows = copy.deepcopy(data["sections"]["group1"]["rows"])
+    for r in fresh_rows:
+        r["published_percent"] = 12.5
+    asked: list[tuple[str, ...]] = []
+
+    def fake_collect(runs, domain_id, sections=tuple(FIGURES), log=None):
+        asked.append(tuple(sections))
+        return {"started": "x", "finished": "2026-12-24 09:00", "runs": runs, "machine": {}, "commit": "c",
+                "sections": {s: {"load_before": "0", "load_after": "0", "at": "2026-12-24 09:00",
+                                 "commit": "abc", "rows": fresh_rows} for s in sections}}
+
+    monkeypatch.setattr(report, "collect", fake_collect)
+    assert report.run(3, tmp_path, None, False, 0, ("group1",)) == 0
+    merged = load(tmp_path / "benchmarks.json")
+    assert asked == [("group1",)]
+    assert quote(merged, "group1.published_percent") == "12.50 %"
+    assert merged["sections"]["node1"] == data["sections"]["node1"]          # kept as measured
+    assert merged["machine"] == data["machine"] and merged["finished"] == "2026-12-24 09:00"
+    assert "measured 2026-12-24 09:00 UTC at commit abc" in (tmp_path / "benchmarks.md").read_text()
+    assert report.run(3, tmp_path, None, False, 0, ("group9",)) == 2        # unknown: nothing measured
+    assert asked == [("group1",)]
