@@ -76,6 +76,10 @@ def _cmd_bench_node(ns: argparse.Namespace) -> int:
         return RtAuto.AUTO if v == "auto" else int(v)
 
     loops = [LoopKind(v) for v in ns.loop.split(",")]
+    if ns.shards > 1 and (not ns.group or ns.shards > min(ns.group)):
+        print(f"muscle-ros bench-node: --shards {ns.shards} needs --group sizes of at least {ns.shards} muscles "
+              "(one or more muscles per process)", file=sys.stderr)
+        return 2
     if ns.group:
         from ..bench.group import format_group_spread, format_group_table, group_figures_json, run_group_bench
 
