@@ -24,7 +24,8 @@ from typing import NamedTuple
 
 from ..runtime.background import Steps, drain
 
-__all__ = ["ROWS_PER_STEP", "ColumnStatuses", "RawStatus", "diagnostic_array_cdr", "diagnostic_array_cdr_steps"]
+__all__ = ["CACHE_LIMIT", "ROWS_PER_STEP", "ColumnStatuses", "RawStatus", "diagnostic_array_cdr",
+           "diagnostic_array_cdr_steps"]
 
 ROWS_PER_STEP = 8          # column rows written between two yields (~0.1 ms at 45 keys a row here)
 
@@ -74,13 +75,17 @@ def _aligned(cache: dict[str, bytes], s: str) -> bytes:
     return enc
 
 
-def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> Steps[int]:
+CACHE_LIMIT = 50_000        # encoded strings kept between reports (names, forms, ... repeat; counters churn)
+
+
+def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses, cache: dict[str, bytes]) -> Steps[int]:
     """Append the rows of ``cols`` (a step per column encoded, then every ``ROWS_PER_STEP`` rows);
     returns the new body offset.  Inside a status everything after the level byte's padding starts
     aligned, so each string is written padded to 4 -- encoded once per distinct value of a column
-    (most values repeat) -- except the status's last, which the next status's level byte follows:
-    its padding is cut."""
-    cache: dict[str, bytes] = {}
+    (most values repeat; ``cache`` keeps the encodings, also from one report to the next) -- except
+    the status's last, which the next status's level byte follows: its padding is cut."""
+    if len(cache) > CACHE_LIMIT:
+        cache.clear()
 
     def encoded(col: Sequence[str | None]) -> list[bytes | None]:
         d: dict[str | None, bytes | None] = {v: None if v is None else _aligned(cache, v) for v in set(col)}
@@ -88,18 +93,22 @@ def _columns_cdr(out: list[bytes], pos: int, cols: ColumnStatuses) -> Steps[int]
 
     keys = [_aligned(cache, k) for k in cols.keys]
     enc = []
-    for c in cols.columns:
+    first = len(cols.columns)        # the columns before the first with a missing value are in every row
+    for j, c in enumerate(cols.columns):
         enc.append(encoded(c))
+        if first == len(cols.columns) and None in c:
+            first = j
         yield
-    # the columns before the first with a missing value are in every row: joined without a test
-    first = next((j for j, c in enumerate(enc) if None in c), len(enc))
     base_keys, opt_keys = keys[:first], keys[first:]
     n = len(cols.names)
     base = zip(*enc[:first], strict=True) if first else iter([()] * n)
     opt = zip(*enc[first:], strict=True) if first < len(enc) else iter([()] * n)
     chain = itertools.chain.from_iterable
-    rows = zip(cols.levels, encoded(cols.names), encoded(cols.messages), encoded(cols.hardware_ids), base, opt,
-               strict=True)
+    per_row = []
+    for col in (cols.names, cols.messages, cols.hardware_ids):
+        per_row.append(encoded(col))
+        yield
+    rows = zip(cols.levels, *per_row, base, opt, strict=True)
     for r, (level, name, msg, hw, brow, orow) in enumerate(rows):
         if r % ROWS_PER_STEP == ROWS_PER_STEP - 1:
             yield
@@ -127,8 +136,10 @@ def diagnostic_array_cdr(sec: int, nanosec: int, frame_id: str, statuses: Sequen
 
 
 def diagnostic_array_cdr_steps(sec: int, nanosec: int, frame_id: str, statuses: Sequence[RawStatus],
-                               columns: ColumnStatuses | None = None) -> Steps[bytes]:
-    """``diagnostic_array_cdr`` in steps (see ``Steps``): the columns' rows a few at a time."""
+                               columns: ColumnStatuses | None = None,
+                               column_cache: dict[str, bytes] | None = None) -> Steps[bytes]:
+    """``diagnostic_array_cdr`` in steps (see ``Steps``): the columns' rows a few at a time;
+    ``column_cache``: the columns' encoded strings, kept by the caller from one report to the next."""
     out: list[bytes] = [b"\x00\x01\x00\x00", _STAMP.pack(sec, nanosec)]
     pos = 8                                   # body offset (after the encapsulation header)
     cache: dict[str, bytes] = {}
@@ -167,5 +178,6 @@ def diagnostic_array_cdr_steps(sec: int, nanosec: int, frame_id: str, statuses: 
             string(k)
             string(v)
     if columns is not None and columns.names:
-        pos = yield from _columns_cdr(out, pos, columns)
+        pos = yield from _columns_cdr(out, pos, columns, {} if column_cache is None else column_cache)
+        yield
     return b"".join(out)

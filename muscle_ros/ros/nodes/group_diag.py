@@ -31,8 +31,10 @@ def group_statuses(node: Any, rec_err: str, wrong_type_publishers: int) -> tuple
 
 def group_statuses_steps(node: Any, rec_err: str,
                          wrong_type_publishers: int) -> Steps[tuple[RawStatus, ColumnStatuses]]:
-    """``group_statuses`` in steps (diag_cdr.Steps): one muscle column a step.  Every figure is
-    read before the first yield, so the report is of one moment whatever runs between the steps."""
+    """``group_statuses`` in steps (diag_cdr.Steps): one muscle column a step.  The figures are
+    read in the first three steps (the window and the counters first, the muscles' arrays copied
+    before their columns are built), so a report is of one moment to within a few ticks, whatever
+    runs between the later steps."""
     core, loop, g = node.core, node.loop, node.gparams
     b = core.batch
     w = loop.stats.window()
@@ -46,6 +48,7 @@ def group_statuses_steps(node: Any, rec_err: str,
     d_over, d_skip = now["overruns"] - last["overruns"], now["skipped"] - last["skipped"]
     clock_problem = node._loop_window(now["ticks"] - last["ticks"], d_skip, d_over)   # as the single node
     d_rej, d_faults = now["rejected"] - last["rejected"], now["faults"] - last["faults"]
+    yield
     stale = core.stale(time.monotonic_ns())        # (3, m)
     jn = core.joints
     is_joint = np.zeros(g.m, dtype=bool)
@@ -113,6 +116,7 @@ def group_statuses_steps(node: Any, rec_err: str,
             values[f"{name}.torque_nm"] = float(jn.torque[j])
     fqn = node.get_fully_qualified_name()
     group = raw_status(f"{fqn}: muscle group", f"{g.m} muscles", health, values)
+    yield
     muscles = yield from _muscle_columns(node, w, d_over, d_skip, d_rej, d_faults, clock_problem, rec_err,
                                          rejected, rej_m, stale, is_joint)
     return group, muscles
@@ -126,7 +130,7 @@ def _ints(a: Any) -> list[str]:
 def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_faults: Any, clock_problem: str,
                     rec_err: str, rejected: Any, rej_m: Any, stale: Any, is_joint: Any) -> Steps[ColumnStatuses]:
     """One status per muscle, by columns: the values of all muscles of a key at once (a column a step;
-    the arrays are copied first, so every column is of the same moment)."""
+    the arrays are copied before the first column, so every column is of the same moment)."""
     core, g = node.core, node.gparams
     b, jn, m = core.batch, core.joints, g.m
     fqn = node.get_fully_qualified_name()
@@ -146,6 +150,7 @@ def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_f
         h = assess(HealthInputs(rate, w, d_over, d_skip, int(d_rej[i]), st_i[i], 0, rec_err, int(d_faults[i]),
                                 clock_problem))
         levels[i], messages[i] = h.level, h.message
+    yield
     drives = ["force" if d == 0 else "displacement" for d in core.drive.tolist()]
     # the moment of the report: the counters as they are now (the loop goes on between the steps)
     counts = {name: np.array(getattr(core, name)) for name in (

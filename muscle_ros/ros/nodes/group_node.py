@@ -203,6 +203,7 @@ class MuscleGroupNode(TickingNode, Node):
         # -- loop and diagnostics -------------------------------------------------------------
         self._diag_last: dict[str, Any] = {}
         self._reports_skipped = 0               # diagnostics reports not started: the previous one still pending
+        self._cdr_cache: dict[str, bytes] = {}   # the report's encoded strings (names, forms, ...), kept
         self._diag_name = self.contract.by_role(GROUP_DIAGNOSTICS, Direction.OUT).name
         self._setup_loop(p)
         self.get_logger().info(
@@ -404,7 +405,7 @@ class MuscleGroupNode(TickingNode, Node):
 
     def _report(self, sec: int, nanosec: int, rec_err: str, wrong: int) -> Steps[bytes]:
         group, muscles = yield from group_statuses_steps(self, rec_err, wrong)
-        return (yield from diagnostic_array_cdr_steps(sec, nanosec, "", [group], muscles))
+        return (yield from diagnostic_array_cdr_steps(sec, nanosec, "", [group], muscles, self._cdr_cache))
 
     def _send_report(self, data: bytes) -> None:
         self._publish_diagnostics_cdr(self._diag_name, self.pubs[GROUP_DIAGNOSTICS], data)

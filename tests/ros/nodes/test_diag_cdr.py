@@ -77,3 +77,20 @@ def test_statuses_by_columns_are_the_bytes_of_the_same_rows(statuses, cols):
     data = diagnostic_array_cdr(7, 8, "f", statuses, c)
     assert data == diagnostic_array_cdr(7, 8, "f", [*statuses, *c.rows()])
     assert data == serialize_cdr(_reference(7, 8, "f", [*statuses, *c.rows()]))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(status, max_size=3), col_rows, col_rows)
+def test_reports_in_steps_with_a_kept_cache_are_the_bytes_of_fresh_ones(statuses, cols1, cols2):
+    """The group node keeps the columns' encoded strings from one report to the next and writes each
+    report in steps: every report is still the bytes of the one-piece writer with no cache (the
+    statuses' own, unpadded strings never share that cache)."""
+    from muscle_ros.ros.nodes.diag_cdr import ColumnStatuses, diagnostic_array_cdr_steps
+    from muscle_ros.ros.runtime.background import drain
+
+    kept: dict[str, bytes] = {}
+    for levels, names, messages, hw, (keys, columns) in (cols1, cols2):
+        c = ColumnStatuses(levels, names, messages, hw, keys, columns)
+        stepped = drain(diagnostic_array_cdr_steps(3, 4, "g", statuses, c, kept))
+        assert stepped == diagnostic_array_cdr(3, 4, "g", statuses, c)
+        assert stepped == serialize_cdr(_reference(3, 4, "g", [*statuses, *c.rows()]))
