@@ -156,7 +156,7 @@ def _muscle_columns(node: Any, w: Any, d_over: int, d_skip: int, d_rej: Any, d_f
     counts = {name: np.array(getattr(core, name)) for name in (
         "received", "rejected_nonfinite", "rejected_range", "rejected_length", "clamped", "applied_limited",
         "rejected_mode", "model_faults")}
-    rejected, rej_m, times = np.array(rejected), np.array(rej_m), b.time.tolist()
+    times = b.time.tolist()          # rejected and rej_m: the caller's own arrays, computed for this report
     specs: list[tuple[str, Callable[[], Sequence[str | None]]]] = [
         ("group", lambda: [fqn] * m),
         ("index", lambda: _ints(np.arange(m))),

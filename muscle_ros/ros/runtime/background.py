@@ -5,14 +5,14 @@ thread it competes for the GIL with the loop thread (the interpreter hands the G
 switch interval), so the ~30 ticks of that stretch each take up to twice as long: measured
 with ``bench-node --group 700``, the report alone put the node's p99 period error from 0.35 ms
 (diagnostics every 5 s) to 0.65 ms (every second).  Here the report is a generator that yields
-between steps of ~0.1 ms, and the loop thread runs its steps after a tick while the next
+between short steps (most ~0.05 ms, the longest ~0.5 ms), and the loop thread runs its steps after a tick while the next
 deadline is at least ``SLACK_NEED_NS`` away: no second thread wants the GIL, and no tick waits.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Generator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 __all__ = ["SLACK_NEED_NS", "SLACK_PATIENCE_NS", "Job", "Steps", "drain"]
@@ -41,7 +41,6 @@ class Job:
     steps: Steps[Any]
     done: Callable[[Any], None]
     since_ns: int
-    steps_run: int = field(default=0)
 
     def run(self, now: Callable[[], int], deadline_ns: int, need_ns: int = SLACK_NEED_NS,
             patience_ns: int = SLACK_PATIENCE_NS) -> bool:
@@ -54,7 +53,6 @@ class Job:
             except StopIteration as end:
                 self.done(end.value)
                 return True
-            self.steps_run += 1
             if forced:
                 break
         return False

@@ -84,7 +84,7 @@ class WindowStats:
     step_time_max_us: float
     lateness_p99_ms: float         # start_k - D_k
     # the tick's phases (``TickStats.phase``), p50 / p99 in us: taking and offering the inputs,
-    # the step (with the lengths), filling, publishing and recording the outputs; nan if not marked
+    # the step (with the lengths), filling, publishing and recording the outputs; () if not marked
     phase_us: tuple[tuple[float, float], ...] = ()
 
 
@@ -161,8 +161,8 @@ class TickStats:
         late = self.late[idx]
         ph = self.phases[idx]
         marked = ph[ph[:, 0] >= 0]
-        phase_us = tuple((float(np.percentile(col, 50)) / 1e3, float(np.percentile(col, 99)) / 1e3)
-                         for col in marked.T) if marked.size else ()
+        q = np.percentile(marked, [50, 99], axis=0) / 1e3 if marked.size else np.empty((2, 0))
+        phase_us = tuple((float(p50), float(p99)) for p50, p99 in q.T)
         return WindowStats(
             ticks=n, seconds=seconds, rate_hz=(n - 1) / seconds if seconds > 0 else 0.0,
             period_error_p99_ms=float(np.percentile(err, 99)) / 1e6,
