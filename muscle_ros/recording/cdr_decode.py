@@ -2,6 +2,12 @@
 
 For offline use (compare, tests) without rclpy or rosbags: ``decode_cdr`` returns nested
 dicts, sequences of float64 as numpy arrays.  Not for real-time paths.
+
+sensor_msgs/JointState has a fast path: a group's messages carry thousands of names, the same
+in every message of a topic, and decoding them string by string cost ~10 ms a message (a
+20 s recording of 700 muscles took over 10 minutes to compare).  The frame_id and names bytes
+of the last few distinct messages are kept; a message that starts with the same bytes gets
+those names without decoding them, and its arrays are read where they then must lie.
 """
 
 from __future__ import annotations
@@ -93,10 +99,47 @@ def _message(c: _Cursor, msgtype: str) -> dict[str, Any]:
     return out
 
 
+_JOINT_STATE = "sensor_msgs/msg/JointState"
+_NAMES_KEPT = 8
+_names_seen: list[tuple[bytes, int, list[str]]] = []   # (frame_id + names bytes, their end, names)
+
+
+def _joint_state(c: _Cursor) -> dict[str, Any]:
+    """JointState: header, name (decoded once per distinct names block), position, velocity, effort."""
+    buf = c.buf
+    sec = c.prim("int32")
+    nanosec = c.prim("uint32")
+    for prefix, end, names in _names_seen:          # frame_id starts at payload offset 8
+        if buf.startswith(prefix, 12):
+            frame_id = _string_at(buf, 8)
+            c.p = end
+            name = list(names)
+            break
+    else:
+        frame_id = c.string()
+        name = [c.string() for _ in range(c.count())]
+        _names_seen.insert(0, (bytes(buf[12:c.p + 4]), c.p, name))
+        del _names_seen[_NAMES_KEPT:]
+        name = list(name)
+    out: dict[str, Any] = {"header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id},
+                           "name": name}
+    for f in ("position", "velocity", "effort"):
+        out[f] = c.array("float64", c.count())
+    return out
+
+
+def _string_at(buf: bytes, p: int) -> str:
+    (n,) = struct.unpack_from("<I", buf, p + 4)
+    return buf[p + 8:p + 8 + n - 1].decode("utf-8") if n else ""
+
+
 def decode_cdr(data: bytes, msgtype: str) -> dict[str, Any]:
     if data[:4] != b"\x00\x01\x00\x00":
         raise CdrError(f"{msgtype}: expected a little-endian CDR header 00 01 00 00")
+    msgtype = normalize_type(msgtype)
     try:
-        return _message(_Cursor(bytes(data)), normalize_type(msgtype))
+        if msgtype == _JOINT_STATE:
+            return _joint_state(_Cursor(bytes(data)))
+        return _message(_Cursor(bytes(data)), msgtype)
     except struct.error:
         raise CdrError(f"{msgtype}: CDR buffer of {len(data)} bytes is truncated") from None

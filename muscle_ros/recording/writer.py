@@ -1,22 +1,23 @@
 """``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``, ``<dir>_1.mcap``, …).
 
-The caller's ``write`` only validates and puts a tuple on a queue (~1 µs); a writer
-thread owns the ``mcap`` Writer, closes a zstd/lz4 chunk every ``chunk_size`` bytes or
-``chunk_interval_s`` seconds, whichever comes first, and writes each chunk straight to the
-file descriptor (no user-space buffering), so after a kill -9 only the open chunk is
-lost.  The thread yields the GIL every few messages so that a real-time caller is not
-held up.  An I/O error (disk full, file size limit) stops the recording; it is reported
-by ``error``, by the next ``write`` and by ``close`` as a ``RecordingError`` — never by
-an exception in the caller's thread at an arbitrary time.
+The caller's ``write`` only validates and puts a tuple on a queue (~1 µs); a writer thread
+owns the file (``mcapfile.McapFile``: a message costs it one pack of the record's head, a
+chunk one join, then compression, CRC and ``os.writev`` without the GIL), closes a zstd/lz4
+chunk every ``chunk_size`` bytes or ``chunk_interval_s`` seconds, whichever comes first, and
+writes each chunk straight to the file descriptor (no user-space buffering), so after a kill
+-9 only the open chunk is lost.  The thread wakes every few milliseconds and yields the GIL
+every few messages so that a real-time caller is not held up.  An I/O error (disk full, file
+size limit) stops the recording; it is reported by ``error``, by the next ``write`` and by
+``close`` as a ``RecordingError`` — never by an exception in the caller's thread at an
+arbitrary time.
 
 Splitting (as rosbag2's SequentialWriter does): before a message is written, the current
 file is finished and ``<dir>_<n+1>.mcap`` started when the file holds ``max_file_size``
 bytes or more, or the message is more than ``max_file_duration_s`` after the file's first
 message.  Every file is a complete MCAP (header, all schemas, channels and metadata
 records, summary, indexes and the ``rosbag2`` metadata record); metadata.yaml, written at
-close, lists them all.  Splitting is what bounds memory over long recordings: the mcap
-library keeps one ChunkIndex per chunk until the file is finished.  The writer also packs
-those indexes into bytes as it goes (``mcapio.pack_chunk_indexes``), ~1/5 of their size.
+close, lists them all.  Splitting is what bounds memory over long recordings: a file keeps
+its chunk indexes (packed, ~130 B a chunk) until it is finished.
 """
 
 from __future__ import annotations
@@ -29,14 +30,13 @@ import time
 import weakref
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, Mapping, Sequence, cast
-
-from mcap.writer import IndexType, Writer
+from typing import Any, Mapping, Sequence
 
 from .bagmeta import (FileSummary, TopicSummary, bag_metadata_dict, metadata_yaml, serialized_metadata,
                       write_metadata_yaml)
 from .errors import RecordingError, RecordingInputError
-from .mcapio import Compression, FdStream, pack_chunk_indexes
+from .mcapfile import McapFile
+from .mcapio import Compression
 from .qos import QosProfile, dump_qos_yaml, parse_qos
 from .schema import definition_text, normalize_type, type_hash
 
@@ -123,8 +123,7 @@ class BagWriter:
         self._files: list[_File] = []
         self._bytes_before = 0   # bytes of the files already finished
         self._fd = -1
-        self._stream: FdStream
-        self._mcap: Writer
+        self._mcap: McapFile
         self._open_dir()
         self._open_file()  # file 0 in the caller: a start-up error raises here
         self._chunk_interval = float(chunk_interval_s)
@@ -161,26 +160,21 @@ class BagWriter:
         return [self.path / f.name for f in self._files]
 
     def _open_file(self) -> None:
-        """Create ``<dir>_<n>.mcap`` and start an mcap Writer on it (raises RecordingError)."""
+        """Create ``<dir>_<n>.mcap`` and start its McapFile (raises RecordingError)."""
         name = mcap_file_name(self.path, len(self._files))
         path = self.path / name
         try:
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:
             raise RecordingError(f"cannot create bag file {path}: {exc.strerror or exc}") from None
-        stream = FdStream(fd)
-        # FdStream is duck-typed to what Writer uses of a file: write, tell, flush
-        mcap = Writer(cast("IO[bytes]", stream), chunk_size=self._chunk_size, compression=self.compression.mcap_type(),
-                      index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
-                      use_summary_offsets=True, enable_crcs=True)
         try:
-            mcap.start(profile="ros2", library=LIBRARY)
+            mcap = McapFile(fd, self.compression.mcap_name(), self._chunk_size, profile="ros2", library=LIBRARY)
         except OSError as exc:
             os.close(fd)
             raise RecordingError(f"cannot write bag file {path}: {exc.strerror or exc}") from None
         if self._files:
-            self._bytes_before += self._stream.pos
-        self._fd, self._stream, self._mcap = fd, stream, mcap
+            self._bytes_before += self._mcap.pos
+        self._fd, self._mcap = fd, mcap
         self._files.append(_File(name))
 
     # ---------------------------------------------------------------- caller side
@@ -272,7 +266,7 @@ class BagWriter:
 
     def stats(self) -> WriterStats:
         return WriterStats(self._put, self._written, self._dropped_caller + self._dropped_writer,
-                           self._clamped, self._chunks, self._bytes_before + self._stream.pos, len(self._files))
+                           self._clamped, self._chunks, self._bytes_before + self._mcap.pos, len(self._files))
 
     def _check_open(self) -> None:
         if self._error is not None:
@@ -315,7 +309,6 @@ class BagWriter:
             _OPEN.discard(self)
 
     def _loop(self) -> None:
-        channels: dict[int, int] = {}
         schemas: dict[str, int] = {}
         by_index: dict[int, _Topic] = {}
         texts: dict[int, str] = {}                       # topic index -> schema text
@@ -356,13 +349,13 @@ class BagWriter:
                         if not self._split(by_index, texts, metas):
                             self._dropped_writer += 1
                             continue
-                        mcap, channels, schemas = self._mcap, {}, {}
+                        mcap, schemas = self._mcap, {}
                         for topic in sorted(by_index.values(), key=lambda t: t.index):
-                            self._register(mcap, topic, texts[topic.index], channels, schemas)
+                            self._register(mcap, topic, texts[topic.index], schemas)
                         file = self._files[-1]
                         unflushed = 0
                     try:
-                        mcap.add_message(channels[index], log, data, pub, by_index[index].count)
+                        mcap.add_message(index + 1, by_index[index].count, log, pub, data)
                     except OSError as exc:
                         self._fail("write failed", exc)
                         continue
@@ -384,7 +377,7 @@ class BagWriter:
                     by_index[topic.index] = topic
                     texts[topic.index] = text
                     if self._error is None:
-                        self._register(mcap, topic, text, channels, schemas)
+                        self._register(mcap, topic, text, schemas)
                 elif kind == _META:
                     metas.append((item[1], item[2]))
                     if self._error is None:
@@ -400,31 +393,29 @@ class BagWriter:
                     mcap.flush()
                 except OSError as exc:
                     self._fail("write failed", exc)
-                pack_chunk_indexes(mcap)
                 unflushed = 0
                 last_flush = time.monotonic()
                 self._chunks += 1
             elif not unflushed:
                 last_flush = time.monotonic()
 
-    def _register(self, mcap: Writer, topic: _Topic, text: str, channels: dict[int, int],
-                  schemas: dict[str, int]) -> None:
-        """Schema (once per type) and channel of ``topic`` in the current file."""
+    def _register(self, mcap: McapFile, topic: _Topic, text: str, schemas: dict[str, int]) -> None:
+        """Schema (once per type) and channel of ``topic`` in the current file (channel id:
+        the topic's index + 1 in every file)."""
         try:
             sid = schemas.get(topic.msgtype)
             if sid is None:
-                sid = mcap.register_schema(topic.msgtype, "ros2msg", text.encode("utf-8"))
-                schemas[topic.msgtype] = sid
-            channels[topic.index] = mcap.register_channel(
-                topic.name, "cdr", sid,
-                {"offered_qos_profiles": dump_qos_yaml(topic.qos),
-                 "topic_type_hash": type_hash(topic.msgtype)})
+                sid = schemas[topic.msgtype] = len(schemas) + 1
+                mcap.add_schema(sid, topic.msgtype, "ros2msg", text.encode("utf-8"))
+            mcap.add_channel(topic.index + 1, sid, topic.name, "cdr",
+                             {"offered_qos_profiles": dump_qos_yaml(topic.qos),
+                              "topic_type_hash": type_hash(topic.msgtype)})
         except OSError as exc:
             self._fail("write failed", exc)
 
     def _split_due(self, file: _File, log_ns: int) -> bool:
         """rosbag2's rule (SequentialWriter::should_split_bagfile), checked before each message."""
-        return bool((self._max_file_size and self._stream.pos >= self._max_file_size)
+        return bool((self._max_file_size and self._mcap.pos >= self._max_file_size)
                     or (self._max_file_ns and log_ns - file.start_ns > self._max_file_ns))
 
     def _split(self, by_index: dict[int, _Topic], texts: dict[int, str],

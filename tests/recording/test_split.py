@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import os
 import signal
 import subprocess
@@ -14,10 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 from mcap.reader import make_reader
-from mcap.writer import Writer
 
 from muscle_ros.recording import BagReader, BagWriter, RecordingInputError, recover
-from muscle_ros.recording.mcapio import PackedChunkIndexes, pack_chunk_indexes
 
 from repo_paths import SUPPORT
 from recording_support import float64_cdr, joint_state_cdr, read_all_rosbags
@@ -104,31 +101,6 @@ def test_split_limits_are_validated(tmp_path):
     with pytest.raises(RecordingInputError, match="max_file_size"):
         BagWriter(tmp_path / "b", max_file_size=1000)
     assert not (tmp_path / "a").exists() or not any((tmp_path / "a").iterdir())
-
-
-def test_packed_chunk_indexes_write_identical_files():
-    """pack_chunk_indexes only changes how the Writer holds its ChunkIndex records."""
-    outs = []
-    for pack in (False, True):
-        buf = io.BytesIO()
-        w = Writer(buf, chunk_size=2048)
-        w.start(profile="ros2", library="t")
-        sid = w.register_schema("std_msgs/msg/Float64", "ros2msg", b"float64 data")
-        cids = [w.register_channel(f"/t{k}", "cdr", sid) for k in range(3)]
-        for i in range(3000):
-            w.add_message(cids[i % 3], T0 + i, float64_cdr(float(i)), T0 + i, i)
-            if pack and i % 97 == 0:
-                pack_chunk_indexes(w)
-        if pack:
-            pack_chunk_indexes(w)
-            held = w._Writer__chunk_indices
-            assert len(held) == 1 and isinstance(held[0], PackedChunkIndexes)
-        w.finish()
-        outs.append(buf.getvalue())
-    assert outs[0] == outs[1]
-    reader = make_reader(io.BytesIO(outs[1]), validate_crcs=True)
-    assert len(reader.get_summary().chunk_indexes) > 20
-    assert sum(1 for _ in reader.iter_messages()) == 3000
 
 
 CHILD = textwrap.dedent("""

@@ -228,9 +228,7 @@ def test_write_queues_for_the_background_thread(tmp_path, monkeypatch):
     recording phase; no time is measured here."""
     import threading
 
-    from mcap.writer import Writer
-
-    from muscle_ros.recording.mcapio import FdStream
+    from muscle_ros.recording.mcapfile import McapFile
 
     on: dict[str, list[str]] = {"add_message": [], "file write": []}
 
@@ -241,8 +239,8 @@ def test_write_queues_for_the_background_thread(tmp_path, monkeypatch):
         return call
 
     w = BagWriter(tmp_path / "perf")
-    monkeypatch.setattr(Writer, "add_message", spy("add_message", Writer.add_message))
-    monkeypatch.setattr(FdStream, "write", spy("file write", FdStream.write))
+    monkeypatch.setattr(McapFile, "add_message", spy("add_message", McapFile.add_message))
+    monkeypatch.setattr(McapFile, "_write", spy("file write", McapFile._write))
     w.add_topic("/sp", "sensor_msgs/msg/JointState")
     data = joint_state_cdr(3)
     for i in range(6000):
