@@ -74,8 +74,15 @@ class PartLengths:
         off = np.asarray(offsets, dtype=np.intp)
         if len(off) != len(chains) + 1:
             raise ValueError(f"{len(off)} offsets for {len(chains)} chains")
-        idx = [i for i in range(len(chains)) if has_lengths(chains[i])] if select is None else list(select)
-        geoms = [lengths_geometry(chains[i]) for i in idx]
+        memo: dict[int, MuscleGeometry | None] = {}     # per distinct chain (a series repeats one)
+
+        def geometry(c: Chain) -> MuscleGeometry | None:
+            if id(c) not in memo:
+                memo[id(c)] = lengths_geometry(c)
+            return memo[id(c)]
+
+        idx = [i for i in range(len(chains)) if geometry(chains[i]) is not None] if select is None else list(select)
+        geoms = [geometry(chains[i]) for i in idx]
         if any(g is None for g in geoms):
             raise ConfigError("metadata", "a selected chain has no geometry", "chains with geometry metadata")
         self.muscles = tuple(idx)                           # the muscles with lengths, in order
@@ -174,13 +181,16 @@ class PartLengths:
 def lengths_series(chain: Chain, x: Array, v: Array, f: Array, p_kurcz: Array) -> Array:
     """The parts of one muscle over N samples (x, v, f: N x n; p_kurcz: N): N x 9 =
     [position (3), velocity (3), effort (3)] per sample, by the very ``PartLengths.update`` a node
-    runs (so a re-simulation reproduces a recording's bits)."""
-    n = chain.n
-    buf = np.zeros(3 * n + 1)
-    pl = PartLengths([chain], [0, n], buf[0:n], buf[n:2 * n], buf[2 * n:3 * n], buf[3 * n:], [0])
-    out = np.empty((len(p_kurcz), 9))
-    for k in range(len(p_kurcz)):
-        buf[0:n], buf[n:2 * n], buf[2 * n:3 * n], buf[3 * n] = x[k], v[k], f[k], p_kurcz[k]
-        pl.update()
-        out[k, 0:3], out[k, 3:6], out[k, 6:9] = pl.position, pl.velocity, pl.effort
-    return out
+    runs (so a re-simulation reproduces a recording's bits): one update of N copies of the muscle,
+    one per sample (elementwise, so each sample's bits are those of a tick)."""
+    n, count = chain.n, len(p_kurcz)
+    if count == 0:
+        return np.empty((0, 9))
+
+    def flat(a: Array) -> Array:
+        return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+
+    pl = PartLengths([chain] * count, np.arange(count + 1) * n, flat(x), flat(v), flat(f), flat(p_kurcz))
+    pl.update()
+    return np.concatenate([pl.position.reshape(count, 3), pl.velocity.reshape(count, 3),
+                           pl.effort.reshape(count, 3)], axis=1)

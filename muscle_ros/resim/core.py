@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -29,7 +29,8 @@ from ..recording.reader import BagReader
 
 __all__ = ["LENGTHS", "MIN_SEGMENT_S", "SOLVERS", "Metrics", "Resimulation", "activation_check", "add_lengths",
            "resimulate", "resimulate_activation", "resimulate_group", "static_segments", "metrics", "clean",
-           "json_field", "stamp_values", "find_topic", "finite_counts", "solver_blocks", "worst_static"]
+           "json_field", "stamp_values", "stamped_messages", "find_topic", "finite_counts", "solver_blocks",
+           "worst_static"]
 
 MIN_SEGMENT_S = 0.2
 SOLVERS = ("des", "ide")
@@ -198,6 +199,12 @@ def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
 
 def metrics(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
     """max |a - b| and that over max |a|, over the samples where both are finite."""
+    diff = a - b
+    if np.isfinite(diff).all():             # both finite everywhere (NaN and inf carry into the difference)
+        d = float(np.max(np.abs(diff))) if diff.size else float("nan")
+        scale = float(np.max(np.abs(a))) if a.size else 0.0
+        if diff.size:
+            return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
     ok = np.isfinite(a) & np.isfinite(b)
     if not ok.any():
         return {"max_abs": float("nan"), "max_rel": float("nan")}
@@ -229,16 +236,19 @@ def stamp_values(reader: BagReader, topic: str | None, extract: Callable[[dict[s
     """Decoded values of ``topic`` by the tick's stamp: the header stamp (every output of a tick
     carries it), else the publish time (the node's own recording writes the stamp there too;
     ``muscle-ros record`` writes the DDS source time, which differs between topics)."""
+    return {key: extract(d) for key, d in stamped_messages(reader, topic)}
+
+
+def stamped_messages(reader: BagReader, topic: str | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """``(tick stamp, decoded message)`` of every message of ``topic`` in bag order (the stamp as
+    ``stamp_values`` takes it); nothing for no topic."""
     if topic is None:
-        return {}
+        return
     msgtype = reader.topics[topic].msgtype
-    out = {}
     for m in reader.messages([topic]):
         d = decode_cdr(m.data, msgtype)
         st = d.get("header", {}).get("stamp") if isinstance(d, dict) else None
-        key = int(st["sec"]) * 1_000_000_000 + int(st["nanosec"]) if st else m.publish_time
-        out[key] = extract(d)
-    return out
+        yield (int(st["sec"]) * 1_000_000_000 + int(st["nanosec"]) if st else m.publish_time), d
 
 
 def find_topic(reader: BagReader, suffix: str, what: str = "one muscle per bag expected") -> str | None:

@@ -17,7 +17,8 @@ from __future__ import annotations
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
@@ -38,7 +39,7 @@ from .core import (
     resimulate,
     resimulate_group,
     solver_blocks,
-    stamp_values,
+    stamped_messages,
     static_segments,
     worst_static,
 )
@@ -53,6 +54,8 @@ __all__ = ["GroupComparison", "GroupRecording", "GroupSummary", "MuscleSummary",
 
 APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "drive", "step")
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
+KEPT_SIMS = 12              # muscles whose re-simulation the comparison keeps (for its plot); all are compared
+BLOCK_VALUES = 20_000_000   # surface values (ticks x points) re-simulated at once: 160 MB per array
 ROLES = ("applied_input", "state", "origin_force", "surface_points", LENGTHS)
 _WHAT = "one muscle group per bag expected"
 
@@ -103,8 +106,8 @@ class GroupComparison:
     names: tuple[str, ...]
     t: np.ndarray                                   # s since the first recorded tick
     applied: np.ndarray                             # (N, m, 5)
-    recorded: tuple[dict[str, np.ndarray], ...]     # per muscle: QUANTITIES, NaN where missing
-    sim: tuple[dict[str, dict[str, np.ndarray]], ...]   # per muscle: solver -> QUANTITIES
+    recorded: Sequence[dict[str, np.ndarray]]       # per muscle: QUANTITIES, NaN where missing
+    sim: tuple[dict[str, dict[str, np.ndarray]], ...]   # the first KEPT_SIMS muscles: solver -> QUANTITIES
 
     def to_json(self) -> dict[str, Any]:
         return self.summary.to_json()
@@ -176,65 +179,133 @@ def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: 
         meta = reader.metadata.get(METADATA_NAME) or {}
         raise CompareError(missing_applied_input(path, reader, meta.get(MetaKey.NODE, ""),
                                                  json_field(meta, MetaKey.PARAMETERS, path), group=True))
-    raw = stamp_values(reader, topic, lambda d: (d["name"], d["position"]))
-    if not raw:
+    total = reader.topics[topic].message_count
+    keys = np.empty(total, dtype=np.int64)
+    first: list[str] | None = None
+    idx = np.zeros(0, dtype=np.intp)
+    fields: tuple[str, ...] = APPLIED_FIELDS
+    rows: np.ndarray | None = None
+    count = 0
+    for key, d in stamped_messages(reader, topic):
+        if first is None or d["name"] != first:        # the first message's layout (or a changed one)
+            if first is None:
+                # the five model columns, and the excitation where the bag has it (bags from before it: five)
+                fields = APPLIED_FIELDS + (("excitation",) if f"{names[0]}/excitation" in d["name"] else ())
+                rows = np.empty((total, len(names) * len(fields)))
+            first = list(d["name"])
+            idx = _rows(first, [f"{nm}/{f}" for nm in names for f in fields], "muscles/applied_input", path)
+        assert rows is not None
+        rows[count] = np.asarray(d["position"], float)[idx]
+        keys[count] = key
+        count += 1
+    if rows is None or count == 0:
         raise CompareError(f"{path}: muscles/applied_input has no messages")
-    stamps = np.array(sorted(raw), dtype=np.int64)
-    first = list(raw[int(stamps[0])][0])
-    # the five model columns, and the excitation where the bag has it (bags from before it: five)
-    fields = APPLIED_FIELDS + (("excitation",) if f"{names[0]}/excitation" in first else ())
-    want = [f"{nm}/{f}" for nm in names for f in fields]
-    idx = _rows(first, want, "muscles/applied_input", path)
-    applied = np.array([np.asarray(raw[int(s)][1], float)[idx] for s in stamps]).reshape(len(stamps), len(names),
-                                                                                            len(fields))
-    return stamps, applied
+    # by stamp, ascending; a stamp recorded twice: its last message (as a dict by stamp)
+    order = np.argsort(keys[:count], kind="stable")
+    sk = keys[:count][order]
+    last = np.r_[sk[1:] != sk[:-1], True]
+    keep = order[last]
+    stamps = keys[keep]
+    return stamps, rows[keep].reshape(len(stamps), len(names), len(fields))
+
+
+@dataclass(frozen=True)
+class _Columns:
+    """``fields`` of a JointState topic at the ticks that have it: ``rows`` (indices into the
+    ticks) and per field a K x width array, in the layout's column order."""
+    ticks: int
+    rows: np.ndarray
+    values: tuple[np.ndarray, ...]
+
+    def full(self, field: int, cols: "slice | int") -> np.ndarray:
+        """Field ``field``, columns ``cols``, at every tick (NaN where the topic has no message)."""
+        part = self.values[field][:, cols]
+        out = np.full((self.ticks,) + part.shape[1:], np.nan)
+        out[self.rows] = part
+        return out
 
 
 def _columns(reader: BagReader, topic: str | None, stamps: np.ndarray, fields: tuple[str, ...],
-             layout_names: list[str], path: Path) -> list[np.ndarray]:
-    """``fields`` of a JointState topic at every tick (N x len(layout_names)), NaN where missing."""
-    vals = stamp_values(reader, topic, lambda d: d)
+             layout_names: list[str], path: Path) -> _Columns:
+    """``fields`` of a JointState topic at the ticks it has (streamed: one decoded message at a time;
+    a message shorter than the layout counts as missing)."""
     width = len(layout_names)
-    out = [np.full((len(stamps), width), np.nan) for _ in fields]
-    if not vals:
-        return out
-    order = _rows(list(next(iter(vals.values()))["name"]), layout_names, topic or "", path)
-    for k, s in enumerate(stamps):
-        d = vals.get(int(s))
-        if d is None:
+    total = reader.topics[topic].message_count if topic is not None else 0
+    values = tuple(np.empty((total, width)) for _ in fields)
+    rows = np.empty(total, dtype=np.intp)
+    where = {int(s): k for k, s in enumerate(stamps)}
+    names: list[str] | None = None
+    order = np.zeros(0, dtype=np.intp)
+    count = 0
+    for key, d in stamped_messages(reader, topic):
+        k = where.get(key)
+        if k is None:
             continue
-        for o, f in zip(out, fields, strict=False):
+        if names is None or d["name"] != names:
+            names = list(d["name"])
+            order = _rows(names, layout_names, topic or "", path)
+        for out, f in zip(values, fields, strict=True):
             arr = np.asarray(d[f], float)
-            if len(arr) >= width:
-                o[k] = arr[order]
-    return out
+            out[count] = arr[order] if len(arr) >= width else np.nan
+        rows[count] = k
+        count += 1
+    return _Columns(len(stamps), rows[:count], tuple(v[:count] for v in values))
+
+
+class RecordedMuscles(Sequence[dict[str, np.ndarray]]):
+    """Per muscle: the recorded QUANTITIES (and lengths) at every tick, NaN where missing; built
+    for one muscle when asked (the group's columns are kept once, only at the ticks recorded)."""
+
+    def __init__(self, state: _Columns, origin: _Columns, surface: _Columns, offsets: np.ndarray,
+                 lengths: _Columns | None, with_lengths: dict[int, int]) -> None:
+        self._state, self._origin, self._surface, self._offsets = state, origin, surface, offsets
+        self._lengths, self._with_lengths = lengths, with_lengths
+
+    def __len__(self) -> int:
+        return len(self._offsets) - 1
+
+    @overload
+    def __getitem__(self, i: int) -> dict[str, np.ndarray]: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[dict[str, np.ndarray]]: ...
+
+    def __getitem__(self, i: "int | slice") -> "dict[str, np.ndarray] | list[dict[str, np.ndarray]]":
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        if not -len(self) <= i < len(self):
+            raise IndexError(i)
+        i %= len(self)
+        st, sp = self._state, self._surface
+        pts = slice(int(self._offsets[i]), int(self._offsets[i + 1]))
+        out = {"x0": st.full(0, i), "v0": st.full(1, i), "p_kurcz": st.full(2, i), "f_origin": self._origin.full(0, i),
+               "x": sp.full(0, pts), "v": sp.full(1, pts), "element_force": sp.full(2, pts)}
+        k = self._with_lengths.get(i)
+        if k is not None and self._lengths is not None:
+            cols = slice(3 * k, 3 * k + 3)
+            out[LENGTHS] = np.concatenate([self._lengths.full(f, cols) for f in range(3)], axis=1)
+        return out
 
 
 def _recorded(reader: BagReader, topics: dict[str, str | None], stamps: np.ndarray, setup: _Setup,
-              path: Path) -> list[dict[str, np.ndarray]]:
+              path: Path) -> RecordedMuscles:
     """Per muscle: the recorded QUANTITIES at every tick (NaN where missing)."""
     names, chains = setup.names, setup.chains
-    x0, v0, pk = _columns(reader, topics["state"], stamps, ("position", "velocity", "effort"), names, path)
-    (fo,) = _columns(reader, topics["origin_force"], stamps, ("effort",), names, path)
+    pvf = ("position", "velocity", "effort")
+    state = _columns(reader, topics["state"], stamps, pvf, names, path)
+    origin = _columns(reader, topics["origin_force"], stamps, ("effort",), names, path)
     point_names = [f"{nm}/x{j}" for nm, c in zip(names, chains, strict=False) for j in range(c.n)]
-    px, pv, pf = _columns(reader, topics["surface_points"], stamps, ("position", "velocity", "effort"),
-                          point_names, path)
+    surface = _columns(reader, topics["surface_points"], stamps, pvf, point_names, path)
     offsets = np.concatenate([[0], np.cumsum([c.n for c in chains])])
-    out = []
-    for i in range(len(names)):
-        lo, hi = int(offsets[i]), int(offsets[i + 1])
-        out.append({"x0": x0[:, i], "v0": v0[:, i], "p_kurcz": pk[:, i], "f_origin": fo[:, i],
-                    "x": px[:, lo:hi], "v": pv[:, lo:hi], "element_force": pf[:, lo:hi]})
+    lengths, with_lengths = None, {}
     if topics.get(LENGTHS) is not None:       # muscles/lengths: the muscles with geometry (none in older bags)
         from ..model.lengths import PART_NAMES, has_lengths
 
         with_l = [i for i, c in enumerate(chains) if has_lengths(c)]
-        lp, lv, le = _columns(reader, topics[LENGTHS], stamps, ("position", "velocity", "effort"),
-                              [f"{names[i]}/{p}" for i in with_l for p in PART_NAMES], path)
-        for k, i in enumerate(with_l):
-            out[i][LENGTHS] = np.concatenate([lp[:, 3 * k:3 * k + 3], lv[:, 3 * k:3 * k + 3],
-                                              le[:, 3 * k:3 * k + 3]], axis=1)
-    return out
+        lengths = _columns(reader, topics[LENGTHS], stamps, pvf,
+                           [f"{names[i]}/{p}" for i in with_l for p in PART_NAMES], path)
+        with_lengths = {i: k for k, i in enumerate(with_l)}
+    return RecordedMuscles(state, origin, surface, offsets, lengths, with_lengths)
 
 
 def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np.ndarray, rate_hz: float,
@@ -271,19 +342,38 @@ def _load(path: Path, batched: bool) -> GroupComparison:
     recorded = _recorded(reader, topics, stamps, setup, path)
     t = (stamps - stamps[0]) / 1e9
     chains, rate_hz = setup.chains, setup.rate_hz
-    resims: list[Resimulation] = (resimulate_group(chains, rate_hz, applied) if batched else
-                                  [resimulate(c, rate_hz, applied[:, i, :]) for i, c in enumerate(chains)])
     per_muscle, sims = [], []
-    for i, (mu, chain) in enumerate(zip(setup.muscles, chains, strict=False)):
-        summary, sim = _muscle_summary(mu, chain, applied[:, i, :], t, rate_hz, recorded[i], resims[i], path)
-        per_muscle.append(summary)
-        sims.append(sim)
+    for lo, hi in _blocks(chains, len(stamps)):
+        block = chains[lo:hi]
+        resims: list[Resimulation] = (
+            resimulate_group(block, rate_hz, applied[:, lo:hi, :]) if batched else
+            [resimulate(c, rate_hz, applied[:, lo + k, :]) for k, c in enumerate(block)])
+        for i, rs in zip(range(lo, hi), resims, strict=True):
+            summary, sim = _muscle_summary(setup.muscles[i], chains[i], applied[:, i, :], t, rate_hz, recorded[i],
+                                           rs, path)
+            per_muscle.append(summary)
+            if i < KEPT_SIMS:
+                sims.append(sim)
     group = GroupSummary(
         bag=str(path), kind="group", node=setup.meta.get("node", ""), muscles=len(setup.names), rate_hz=rate_hz,
         steps=len(stamps), duration_s=float(t[-1]),
         max_rel_recorded_vs_resim=_worst(per_muscle, "recorded_vs_resim"),
         max_rel_des_vs_ide=_worst(per_muscle, "des_vs_ide"), per_muscle=tuple(per_muscle))
-    return GroupComparison(group, tuple(setup.names), t, applied, tuple(recorded), tuple(sims))
+    return GroupComparison(group, tuple(setup.names), t, applied, recorded, tuple(sims))
+
+
+def _blocks(chains: list[Chain], ticks: int) -> list[tuple[int, int]]:
+    """Muscle ranges re-simulated together: each holds at most BLOCK_VALUES surface values over
+    the ticks per quantity and solver (a whole body over a minute would not fit at once)."""
+    out, lo, points = [], 0, 0
+    for i, c in enumerate(chains):
+        if i > lo and (points + c.n) * ticks > BLOCK_VALUES:
+            out.append((lo, i))
+            lo, points = i, 0
+        points += c.n
+    if chains:
+        out.append((lo, len(chains)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -294,7 +384,7 @@ class GroupRecording:
     rate_hz: float
     stamps: np.ndarray                              # (N,) tick stamps [ns]
     applied: np.ndarray                             # (N, m, 5)
-    recorded: tuple[dict[str, np.ndarray], ...]     # per muscle: QUANTITIES, NaN where missing
+    recorded: Sequence[dict[str, np.ndarray]]       # per muscle: QUANTITIES, NaN where missing
 
 
 def read_group_recording(path: "str | os.PathLike[str]") -> GroupRecording:
@@ -310,4 +400,4 @@ def read_group_recording(path: "str | os.PathLike[str]") -> GroupRecording:
         raise
     except RecordingError as exc:
         raise CompareError(str(exc)) from None
-    return GroupRecording(tuple(setup.names), tuple(setup.chains), setup.rate_hz, stamps, applied, tuple(recorded))
+    return GroupRecording(tuple(setup.names), tuple(setup.chains), setup.rate_hz, stamps, applied, recorded)

@@ -118,7 +118,7 @@ def group_comparison_figure(cmp: GroupComparison) -> Any:
     stride = max(1, len(t) // 60)
     floor = 1e-18
     g = Gaps(t, 1.0 / s.rate_hz)
-    for i, (nm, mu) in enumerate(zip(cmp.names, s.per_muscle, strict=False)):
+    for i, (nm, mu, _sim) in enumerate(zip(cmp.names, s.per_muscle, cmp.sim, strict=False)):  # those kept
         c = colors[i % 10]
         own = cmp.sim[i][mu.solver]
         rec = cmp.recorded[i]
@@ -129,7 +129,8 @@ def group_comparison_figure(cmp: GroupComparison) -> Any:
         dd = np.max(np.abs(cmp.sim[i]["des"]["x"] - cmp.sim[i]["ide"]["x"]), axis=1)
         axes[2].semilogy(g.t, g(np.maximum(dd, floor)), color=c, lw=1.0, label=nm)
     axes[0].set_ylabel("P_kurcz [N]\n(line: offline, o: recorded)")
-    axes[0].set_title(f"group {s.node}: {s.muscles} muscles at {s.rate_hz:g} Hz, {s.steps} ticks — "
+    shown = "" if len(cmp.sim) >= s.muscles else f" (the first {len(cmp.sim)} drawn)"
+    axes[0].set_title(f"group {s.node}: {s.muscles} muscles{shown} at {s.rate_hz:g} Hz, {s.steps} ticks — "
                       f"{'/'.join(Path(s.bag).parts[-2:])}"
                       + (f"; {g.count} gaps (lines break)" if g.count else ""))
     axes[1].set_ylabel("max(|Δx_j|, |ΔP_kurcz|)\nrecorded − own solver\n(exact 0 drawn at 1e-18)")

@@ -92,3 +92,29 @@ def test_geometry_on_a_two_point_chain_is_refused():
                            "metadata": {"belly_length": 0.2, "musculotendon_length": 0.3, "tendon_diameter": 0.004}})
     with pytest.raises(ConfigError, match="at least 3 points"):
         has_lengths(two)
+
+
+@pytest.mark.parametrize("name", ["M1_I_A1", "M3_II_C3"])
+def test_a_series_gives_each_ticks_bits(name):
+    """lengths_series (one update over all samples) = a single muscle's update per sample, bit for bit."""
+    from muscle_ros.model.lengths import lengths_series
+
+    chain = form(name)
+    st = make_stepper(chain, "des", 1000.0)
+    pl = _single(chain, st)
+    rows, xs, vs, fs, pk = [], [], [], [], []
+    for k in range(200):
+        st.step(5.0 + k % 7, 0.0 if k < 80 else 0.3 + 0.001 * k)
+        pl.update()
+        rows.append(np.concatenate([pl.position, pl.velocity, pl.effort]))
+        xs.append(st.x.copy())
+        vs.append(st.v.copy())
+        fs.append(st.element_force.copy())
+        pk.append(st.p_kurcz)
+    got = lengths_series(chain, np.array(xs), np.array(vs), np.array(fs), np.array(pk))
+    assert got.shape == (200, 9)
+    assert np.array_equal(got, np.array(rows))
+    assert lengths_series(chain, np.array(xs[:1]), np.array(vs[:1]), np.array(fs[:1]), np.array(pk[:1])).tolist() \
+        == [rows[0].tolist()]
+    assert lengths_series(chain, np.zeros((0, chain.n)), np.zeros((0, chain.n)), np.zeros((0, chain.n)),
+                          np.zeros(0)).shape == (0, 9)

@@ -107,6 +107,21 @@ def test_compare_group_bag_every_muscle_exact(recorded):
         for solver in ("des", "ide"):
             for q, arr in batched.sim[i][solver].items():
                 assert np.array_equal(arr, single.sim[i][solver][q]), (MUSCLES[i], solver, q)
+    # re-simulated in blocks of muscles (a whole body over a minute), keeping two muscles' series:
+    # the same summary, bit for bit, and the kept series are the first muscles'
+    import muscle_ros.resim.group as rg
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rg, "BLOCK_VALUES", 1)            # one muscle per block
+        mp.setattr(rg, "KEPT_SIMS", 2)
+        blocked = load_group_comparison(recorded)
+    assert blocked.summary.to_json() == batched.summary.to_json()
+    assert len(blocked.sim) == 2 and len(blocked.recorded) == 4
+    for i in range(2):
+        for q, arr in batched.sim[i]["des"].items():
+            assert np.array_equal(arr, blocked.sim[i]["des"][q], equal_nan=True), (MUSCLES[i], q)
+    for q, arr in batched.recorded[3].items():
+        assert np.array_equal(arr, blocked.recorded[-1][q], equal_nan=True), q
     # the inputs the muscles applied are the controller's, in order
     ap = _applied(recorded).reshape(-1, 4, 6)
     seq = _distinct([tuple(r) for r in ap[:, :, 1]])
