@@ -77,3 +77,24 @@ def test_an_unusable_domain_id_is_a_clear_error(value):
 
     with pytest.raises(ValueError, match="expected an integer 0..232"):
         Probe(int(value) if value.lstrip("-").isdigit() else 999)
+
+
+def test_sigusr1_prints_every_threads_stack_and_the_node_runs_on(domain_id, tmp_path):
+    """``kill -USR1`` on a node (one that hangs, say): its threads' Python stacks on stderr; it
+    keeps running and still stops in order on SIGINT."""
+    from muscle_ros.clients.process import NodeProcess
+
+    log = tmp_path / "node.log"
+    node = NodeProcess(domain_id, ["-r", "__ns:=/usr1"], module="muscle_ros.node", log_path=log)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and "loop thread" not in log.read_text():
+            time.sleep(0.2)
+        node.proc.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        assert node.alive()
+    finally:
+        rc = node.stop()
+    assert rc == 0, node.output
+    assert "Thread 0x" in node.output and "most recent call first" in node.output, node.output
+    assert "loop.py" in node.output, node.output          # the tick loop's thread among them

@@ -49,12 +49,19 @@ class NodeProcess:
         self.killed = False        # stop() had to SIGKILL it
 
     def stop(self, sig: int | None = None, timeout: float = 10.0) -> int:
-        """Signal it (SIGINT unless ``sig``), wait up to ``timeout`` s, then kill it; its exit code."""
+        """Signal it (SIGINT unless ``sig``), wait up to ``timeout`` s, then kill it (after SIGUSR1: a
+        muscle_ros node prints its threads' stacks); its exit code."""
         if self.proc.poll() is None:
             self.proc.send_signal(sig if sig is not None else signal.SIGINT)
         try:
             self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
+            # a node that ignores its stop: its threads' stacks into its output first (entry.py)
+            self.proc.send_signal(signal.SIGUSR1)
+            try:
+                self.proc.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                pass
             self.proc.kill()
             self.proc.wait()
             self.killed = True
