@@ -27,12 +27,13 @@ from ..recording.node_record import json_value
 from .errors import CompareError
 from ..recording.reader import BagReader
 
-__all__ = ["LENGTHS", "MIN_SEGMENT_S", "SOLVERS", "Metrics", "Resimulation", "activation_check", "add_lengths",
-           "resimulate", "resimulate_activation", "resimulate_group", "static_segments", "metrics", "clean",
-           "json_field", "stamp_values", "stamped_messages", "find_topic", "finite_counts", "solver_blocks",
+__all__ = ["FORCE_FLOOR", "LENGTHS", "MIN_SEGMENT_S", "SOLVERS", "Metrics", "Resimulation", "activation_check",
+           "add_lengths", "resimulate", "resimulate_activation", "resimulate_group", "static_segments", "metrics",
+           "clean", "json_field", "stamp_values", "stamped_messages", "find_topic", "finite_counts", "solver_blocks",
            "worst_static"]
 
 MIN_SEGMENT_S = 0.2
+FORCE_FLOOR = 1e-12           # x F_max: a static force below it is round-off (static_segments)
 SOLVERS = ("des", "ide")
 
 
@@ -166,9 +167,18 @@ def resimulate_group(chains: Sequence[Any], rate_hz: float, applied: np.ndarray)
 
 
 def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
-                    sim: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]]:
-    """DES vs IDE at the last sample of every stretch of constant inputs lasting >= MIN_SEGMENT_S."""
-    from ..model.compare import relative_error_percent as rel_percent
+                    sim: dict[str, dict[str, np.ndarray]], force_floor: float = 0.0) -> list[dict[str, Any]]:
+    """DES vs IDE at the last sample of every stretch of constant inputs lasting >= MIN_SEGMENT_S.
+    ``force_floor``: forces both solvers put at or below it are zero (round-off of an unloaded
+    state, where a relative error is noise: -8.7e-19 N against -4.3e-19 N would read 50 %)."""
+    from ..model.compare import relative_error_percent
+
+    def force_percent(des: float, ide: float) -> float:
+        if abs(des) <= force_floor and abs(ide) <= force_floor:
+            return 0.0
+        return relative_error_percent(des, ide)
+
+    rel_percent = relative_error_percent
 
     N = len(applied)
     change = np.any(np.diff(applied[:, :4], axis=0) != 0, axis=1)
@@ -188,8 +198,8 @@ def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
                 "ide": {"p_kurcz": float(i["p_kurcz"][e]), "f_origin": float(i["f_origin"][e]),
                         "x0": float(i["x"][e, 0])},
                 "rel_error_percent": {
-                    "p_kurcz": rel_percent(float(d["p_kurcz"][e]), float(i["p_kurcz"][e])),
-                    "f_origin": rel_percent(float(d["f_origin"][e]), float(i["f_origin"][e])),
+                    "p_kurcz": force_percent(float(d["p_kurcz"][e]), float(i["p_kurcz"][e])),
+                    "f_origin": force_percent(float(d["f_origin"][e]), float(i["f_origin"][e])),
                     "x0": rel_percent(float(d["x"][e, 0]), float(i["x"][e, 0])),
                 },
             })

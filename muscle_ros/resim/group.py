@@ -26,6 +26,7 @@ from ..recording.errors import RecordingError
 from ..recording.node_record import GROUP_KIND, METADATA_NAME, MetaKey
 from ..recording.reader import BagReader
 from .core import (
+    FORCE_FLOOR,
     LENGTHS,
     Metrics,
     Resimulation,
@@ -316,7 +317,7 @@ def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np
     solver = str(mu.get("solver", "des"))
     if solver not in sim:
         raise CompareError(f"{path}: muscle {mu['name']!r} has solver {solver!r}; allowed: des, ide")
-    segments = static_segments(applied, t, rate_hz, sim)
+    segments = static_segments(applied, t, rate_hz, sim, FORCE_FLOOR * chain.max_internal_force)
     quantities = QUANTITIES + ((LENGTHS,) if add_lengths(chain, sim, rec) else ())
     summary = MuscleSummary(
         name=mu["name"], form=chain.name, n_points=chain.n, solver=solver, drive=mu.get("drive", ""),

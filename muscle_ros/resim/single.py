@@ -23,8 +23,8 @@ import numpy as np
 
 from ..recording.errors import RecordingError
 from ..recording.reader import BagReader
-from .core import LENGTHS, Metrics, activation_check, add_lengths, clean, finite_counts, find_topic, json_field, \
-    resimulate, solver_blocks, stamp_values, static_segments, worst_static
+from .core import FORCE_FLOOR, LENGTHS, Metrics, activation_check, add_lengths, clean, finite_counts, find_topic, \
+    json_field, resimulate, solver_blocks, stamp_values, static_segments, worst_static
 from .errors import CompareError
 from ..recording.needs import COMPARED_OUTPUTS, missing_applied_input, missing_metadata
 
@@ -159,7 +159,7 @@ def _load(path: Path) -> Comparison:
     rs = resimulate(chain, rate_hz, applied)
     quantities = QUANTITIES + ((LENGTHS,) if add_lengths(chain, rs.sim, recorded) else ())
     t = (stamps - stamps[0]) / 1e9
-    segments = static_segments(applied, t, rate_hz, rs.sim)
+    segments = static_segments(applied, t, rate_hz, rs.sim, FORCE_FLOOR * chain.max_internal_force)
     summary = BagSummary(
         bag=str(path), node=meta.get("node", ""), form=chain.name, n_points=chain.n, rate_hz=rate_hz,
         recorded_solver=str(params.get("solver", "des")), steps=len(stamps), duration_s=float(t[-1]),

@@ -134,3 +134,31 @@ def test_group_plot_breaks_its_lines_at_skipped_ticks(tmp_path):
         assert len(gap) == 1 and np.isnan(np.asarray(ln.get_ydata(), float)[gap[0]])
         assert x[gap[0] - 1] == pytest.approx(0.099) and x[gap[0] + 1] == pytest.approx(0.180)
     assert "1 gaps" in fig.axes[0].get_title()
+
+
+def test_static_forces_at_round_off_are_zero_not_fifty_percent():
+    """An unloaded static state: both solvers' origin force is round-off (-8.7e-19 N against
+    -4.3e-19 N, a 700-muscle bench bag): no error below the floor; above it the study's measure."""
+    from muscle_ros.resim.core import FORCE_FLOOR, static_segments
+
+    N = 400
+    applied = np.zeros((N, 5))
+    applied[:, 1] = 0.0006
+    applied[:, 4] = np.arange(1, N + 1)
+    t = np.arange(N) / RATE
+
+    def sims(f_des: float, f_ide: float, pk: float = -1.0) -> dict:
+        out = {}
+        for s, f in (("des", f_des), ("ide", f_ide)):
+            out[s] = {"p_kurcz": np.full(N, pk), "f_origin": np.full(N, f), "x": np.full((N, 3), 6.6e-6)}
+        return out
+
+    floor = FORCE_FLOOR * 20.0
+    (seg,) = static_segments(applied, t, RATE, sims(-8.673617379884035e-19, -4.336808689942018e-19), floor)
+    assert seg["rel_error_percent"]["f_origin"] == 0.0
+    (seg,) = static_segments(applied, t, RATE, sims(-8.673617379884035e-19, -4.336808689942018e-19))
+    assert seg["rel_error_percent"]["f_origin"] == pytest.approx(50.0)       # no floor: the noise
+    (seg,) = static_segments(applied, t, RATE, sims(-2.0, -1.0), floor)
+    assert seg["rel_error_percent"]["f_origin"] == pytest.approx(50.0)       # a real difference stays
+    (seg,) = static_segments(applied, t, RATE, sims(-1.0, -1.0, pk=3e-12), floor)
+    assert seg["rel_error_percent"]["p_kurcz"] == 0.0
