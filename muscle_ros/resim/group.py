@@ -196,6 +196,8 @@ def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: 
             first = list(d["name"])
             idx = _rows(first, [f"{nm}/{f}" for nm in names for f in fields], "muscles/applied_input", path)
         assert rows is not None
+        if count == len(keys):               # more messages than the bag's statistics said
+            rows, keys = _grown(rows), _grown(keys)
         rows[count] = np.asarray(d["position"], float)[idx]
         keys[count] = key
         count += 1
@@ -208,6 +210,11 @@ def _applied_rows(reader: BagReader, topic: str | None, names: list[str], path: 
     keep = order[last]
     stamps = keys[keep]
     return stamps, rows[keep].reshape(len(stamps), len(names), len(fields))
+
+
+def _grown(a: np.ndarray) -> np.ndarray:
+    """``a`` with room for as many rows again (at least 1024 more)."""
+    return np.concatenate([a, np.empty((max(len(a), 1024),) + a.shape[1:], dtype=a.dtype)])
 
 
 @dataclass(frozen=True)
@@ -245,6 +252,8 @@ def _columns(reader: BagReader, topic: str | None, stamps: np.ndarray, fields: t
         if names is None or d["name"] != names:
             names = list(d["name"])
             order = _rows(names, layout_names, topic or "", path)
+        if count == len(rows):               # more messages than the bag's statistics said
+            values, rows = tuple(_grown(v) for v in values), _grown(rows)
         for out, f in zip(values, fields, strict=True):
             arr = np.asarray(d[f], float)
             out[count] = arr[order] if len(arr) >= width else np.nan

@@ -162,3 +162,33 @@ def test_static_forces_at_round_off_are_zero_not_fifty_percent():
     assert seg["rel_error_percent"]["f_origin"] == pytest.approx(50.0)       # a real difference stays
     (seg,) = static_segments(applied, t, RATE, sims(-1.0, -1.0, pk=3e-12), floor)
     assert seg["rel_error_percent"]["p_kurcz"] == 0.0
+
+
+def test_columns_take_every_message_whatever_the_bags_counts_say():
+    """A bag whose statistics undercount (none, from another writer): every message is still read,
+    at its tick; a tick without a message is NaN; a changed name order is followed."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from muscle_ros.resim.group import _applied_rows, _columns
+    from recording_support import stamped_joint_state_cdr
+
+    t0 = 1_700_000_000_000_000_000
+    cols = ["external_force", "activation", "insertion_displacement", "drive", "step"]
+    ticks = [t0 + k * 10**6 for k in range(1500)]
+    applied = [SimpleNamespace(data=stamped_joint_state_cdr(t, [f"a/{c}" for c in cols], [1.0, 0.5, 0.0, 0.0, k + 1]),
+                               publish_time=t) for k, t in enumerate(ticks)]
+    state = [SimpleNamespace(data=stamped_joint_state_cdr(t, ["b", "a"] if k >= 700 else ["a", "b"],
+                                                          [k, -k] if k >= 700 else [-k, k]), publish_time=t)
+             for k, t in enumerate(ticks) if k != 5]
+    msgs = {"/g/muscles/applied_input": applied, "/g/muscles/state": state}
+    reader = SimpleNamespace(
+        topics={t: SimpleNamespace(msgtype="sensor_msgs/msg/JointState", message_count=0) for t in msgs},
+        messages=lambda topics: iter(msgs[topics[0]]))
+    bag = Path("undercounted")
+    stamps, rows = _applied_rows(reader, "/g/muscles/applied_input", ["a"], bag)
+    assert len(stamps) == 1500 and rows.shape == (1500, 1, 5) and rows[-1, 0, 4] == 1500
+    c = _columns(reader, "/g/muscles/state", stamps, ("position",), ["a", "b"], bag)
+    a = c.full(0, 0)
+    assert np.isnan(a[5]) and a[4] == -4 and a[699] == -699 and a[700] == -700 and a[1499] == -1499
+    assert np.count_nonzero(np.isnan(a)) == 1
