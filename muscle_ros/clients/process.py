@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["NodeProcess", "check_domain"]
+__all__ = ["NodeProcess", "STACKS_ON_SIGUSR1", "check_domain"]
 
 
 def check_domain(domain_id: int) -> None:
@@ -20,6 +20,10 @@ def check_domain(domain_id: int) -> None:
     error = domain_id_error({"ROS_DOMAIN_ID": str(domain_id)})
     if error:
         raise ValueError(error)
+
+
+#: the entry points that print their threads' stacks on SIGUSR1 (muscle_ros.entry)
+STACKS_ON_SIGUSR1 = ("muscle_ros.node", "muscle_ros.group")
 
 
 class NodeProcess:
@@ -39,6 +43,7 @@ class NodeProcess:
         if ros:
             argv += ["--ros-args", *ros]
         self.argv = argv
+        self._stacks = module in STACKS_ON_SIGUSR1
         self._log: Any = (open(log_path, "a+" if append_log else "w+") if log_path is not None
                           else tempfile.TemporaryFile("w+"))
         self._log_start = self._log.tell()
@@ -49,19 +54,19 @@ class NodeProcess:
         self.killed = False        # stop() had to SIGKILL it
 
     def stop(self, sig: int | None = None, timeout: float = 10.0) -> int:
-        """Signal it (SIGINT unless ``sig``), wait up to ``timeout`` s, then kill it (after SIGUSR1: a
-        muscle_ros node prints its threads' stacks); its exit code."""
+        """Signal it (SIGINT unless ``sig``), wait up to ``timeout`` s, then kill it (a node of
+        STACKS_ON_SIGUSR1 first gets SIGUSR1 and prints its threads' stacks); its exit code."""
         if self.proc.poll() is None:
             self.proc.send_signal(sig if sig is not None else signal.SIGINT)
         try:
             self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            # a node that ignores its stop: its threads' stacks into its output first (entry.py)
-            self.proc.send_signal(signal.SIGUSR1)
-            try:
-                self.proc.wait(timeout=1.0)
-            except subprocess.TimeoutExpired:
-                pass
+            if self._stacks:       # a node that ignores its stop: its threads' stacks into its output first
+                self.proc.send_signal(signal.SIGUSR1)
+                try:
+                    self.proc.wait(timeout=1.0)
+                except subprocess.TimeoutExpired:
+                    pass
             self.proc.kill()
             self.proc.wait()
             self.killed = True

@@ -22,3 +22,4 @@ def test_node_process_kills_what_ignores_sigint(tmp_path) -> None:
                     preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     assert p.alive()
     assert p.stop(timeout=0.5) == -signal.SIGKILL and p.killed and not p.alive()
+
