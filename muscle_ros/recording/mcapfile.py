@@ -80,7 +80,6 @@ class McapFile:
                  profile: str = "ros2", library: str = "") -> None:
         self.fd = fd
         self.pos = 0
-        self.compression = compression
         self._compress = compressor(compression)
         self._comp = _string(compression)
         self.chunk_size = chunk_size
@@ -163,11 +162,6 @@ class McapFile:
         self.message_count += 1
         if self._size >= self.chunk_size:
             self.flush()
-
-    @property
-    def open_bytes(self) -> int:
-        """Uncompressed bytes of the chunk not yet written."""
-        return self._size
 
     def flush(self) -> None:
         """Write the open chunk (if it holds a message) and its message indexes."""

@@ -178,8 +178,6 @@ def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
             return 0.0
         return relative_error_percent(des, ide)
 
-    rel_percent = relative_error_percent
-
     N = len(applied)
     change = np.any(np.diff(applied[:, :4], axis=0) != 0, axis=1)
     ends = [int(e) for e in np.nonzero(change)[0]] + [N - 1]
@@ -200,7 +198,7 @@ def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
                 "rel_error_percent": {
                     "p_kurcz": force_percent(float(d["p_kurcz"][e]), float(i["p_kurcz"][e])),
                     "f_origin": force_percent(float(d["f_origin"][e]), float(i["f_origin"][e])),
-                    "x0": rel_percent(float(d["x"][e, 0]), float(i["x"][e, 0])),
+                    "x0": relative_error_percent(float(d["x"][e, 0]), float(i["x"][e, 0])),
                 },
             })
         start = e + 1
@@ -210,16 +208,13 @@ def static_segments(applied: np.ndarray, t: np.ndarray, rate_hz: float,
 def metrics(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
     """max |a - b| and that over max |a|, over the samples where both are finite."""
     diff = a - b
-    if np.isfinite(diff).all():             # both finite everywhere (NaN and inf carry into the difference)
-        d = float(np.max(np.abs(diff))) if diff.size else float("nan")
-        scale = float(np.max(np.abs(a))) if a.size else 0.0
-        if diff.size:
-            return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
-    ok = np.isfinite(a) & np.isfinite(b)
-    if not ok.any():
-        return {"max_abs": float("nan"), "max_rel": float("nan")}
-    d = float(np.max(np.abs(a[ok] - b[ok])))
-    scale = float(np.max(np.abs(a[ok])))
+    if diff.size and np.isfinite(diff).all():     # both finite everywhere (NaN and inf carry into diff)
+        d, scale = float(np.max(np.abs(diff))), float(np.max(np.abs(a)))
+    else:
+        ok = np.isfinite(a) & np.isfinite(b)
+        if not ok.any():
+            return {"max_abs": float("nan"), "max_rel": float("nan")}
+        d, scale = float(np.max(np.abs(a[ok] - b[ok]))), float(np.max(np.abs(a[ok])))
     return {"max_abs": d, "max_rel": d / scale if scale > 0 else (0.0 if d == 0 else float("inf"))}
 
 
