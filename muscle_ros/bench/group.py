@@ -27,6 +27,7 @@ Figures on a shared machine are noisy; the benchmark belongs on an otherwise idl
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import resource
@@ -34,7 +35,7 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -223,7 +224,11 @@ def run_group_bench(cfg: BenchConfig, sizes: Sequence[int], log: Any = sys.stder
                                        log_path=tmp / f"shards{m}_{run}.log")
                 try:
                     found = [Shard("/bench", m, proc.pid)] if shards == 1 else _shard_processes(proc.pid, m, shards)
-                    figs = _measure(cfg, found, prio, run, all_inputs)
+                    # the group stops as soon as the window is over: the client's figures (a
+                    # core's worth of Python at SCHED_FIFO) would otherwise compete with its last
+                    # ticks, and the group's bag (``record``) would end with ticks it skipped then
+                    figs = _measure(cfg, found, prio, run, all_inputs,
+                                    stop_group=functools.partial(proc.stop, timeout=20))
                     out += figs
                 finally:
                     proc.stop(timeout=20)
@@ -261,7 +266,9 @@ def _client_cpu() -> float:
 
 
 def _measure(cfg: BenchConfig, shards: Sequence[Shard], client_prio: int, run: int = 1,
-             all_inputs: bool = False) -> list[GroupFigures]:
+             all_inputs: bool = False, stop_group: Callable[[], object] | None = None) -> list[GroupFigures]:
+    """The figures of one window; ``stop_group()`` once the window's last diagnostics are in,
+    before the figures are computed."""
     from ..clients.group_probe import GroupProbe
 
     samplers = [AppliedInputSampler() for _ in shards]
@@ -300,6 +307,8 @@ def _measure(cfg: BenchConfig, shards: Sequence[Shard], client_prio: int, run: i
         win = stream_window(cfg.duration_s, cfg.input_rate_hz, send, stop_receiving=stop_receiving,
                             after_s=1.2,             # the next diagnostics
                             at_last_send=lambda: cpu.append(cpu_now()))
+        if stop_group is not None:
+            stop_group()
         (cpu0, wall0, ccpu0), (cpu1, wall1, ccpu1) = cpu
         client = (ccpu1 - ccpu0) / (wall1 - wall0)
         return [_figures(cfg, sh, probe, sampler, sent[j], (cpu1[j] - cpu0[j]) / (wall1 - wall0), client,

@@ -93,15 +93,21 @@ def _close_open_writers() -> None:
             pass
 _YIELD_EVERY = 16   # messages between GIL yields of the writer thread
 _BATCH_S = 0.005    # the writer thread sleeps this long whenever its queue runs empty
+# 4 MiB, as rosbag2's zstd_small preset.  A group's tick (~265 kB at 700 muscles) filled a
+# 256 kB chunk by itself, so zstd never saw a names block twice: over the messages of a
+# 700-muscle bag, 4 MiB chunks compress 107-121x instead of 34-38x in 0.4x the CPU time
+# (docs/performance.md, "Recording a whole body").
+CHUNK_SIZE = 4 * 1024 * 1024
 
 
 class BagWriter:
     def __init__(self, path: "str | os.PathLike[str]", compression: "str | Compression" = "zstd", *,
-                 chunk_size: int = 256 * 1024, chunk_interval_s: float = 0.25,
+                 chunk_size: int = CHUNK_SIZE, chunk_interval_s: float = 0.25,
                  max_pending: int = 200_000, max_file_duration_s: float = 0.0,
                  max_file_size: int = 0) -> None:
-        """``chunk_size``: uncompressed bytes after which a chunk is closed (the time limit
-        ``chunk_interval_s`` usually comes first: a node's full stream is ~0.7 MB/s).
+        """``chunk_size``: uncompressed bytes after which a chunk is closed (for a node the time
+        limit ``chunk_interval_s`` comes first: its full stream is ~0.7 MB/s; a 700-muscle group's
+        ~265 MB/s fills a ``CHUNK_SIZE`` chunk every ~16 ms).
         ``max_file_duration_s`` / ``max_file_size`` (bytes): split limits, 0 = no limit."""
         self.compression = Compression.parse(compression)
         if not isinstance(chunk_size, int) or chunk_size < 1024:

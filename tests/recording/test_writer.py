@@ -39,7 +39,7 @@ def write_bag(path: Path, n: int = 2000, **kw) -> BagWriter:
 @pytest.mark.parametrize("compression", ["zstd", "lz4"])
 def test_round_trip_all_readers(tmp_path, compression):
     bag = tmp_path / "run1"
-    w = write_bag(bag, compression=compression)
+    w = write_bag(bag, compression=compression, chunk_size=64 * 1024)   # several chunks
     assert w.stats().messages_written == 4000 and w.stats().messages_dropped == 0
     assert sorted(os.listdir(bag)) == ["metadata.yaml", "run1_0.mcap"]
 
