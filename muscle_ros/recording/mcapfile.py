@@ -5,9 +5,12 @@ Python call per field, the chunk buffer copied as it grows, then copied again in
 chunk record), ~15 µs of the GIL per message.  A 700-muscle group writes ~250 kB in eight
 messages a tick; its bag writer thread then held the GIL for ~15 % of the time and, since
 the loop thread's numpy calls release and retake the GIL, every such call waited for it
-(a 700-muscle recording published 45 % of its ticks).  Here a message costs one
-``struct.pack`` of its 31-byte record head and two list appends; a chunk is one join,
-then the compressor, the CRC and ``os.writev``, which all run without the GIL.
+(a 700-muscle recording published 45 % of its ticks).  Here a message is packed into the
+chunk buffer, a ``bytearray`` kept from chunk to chunk: its 31-byte record head by
+``pack_into``, its data by one copy (~30 µs of the GIL for a 123 kB message).  A chunk is
+then the compressor, the CRC and ``os.writev`` over that buffer, which all run without the
+GIL.  (Joining the messages into a fresh 4 MiB ``bytes`` per chunk held the GIL for 0.2 ms
+at best and 3-6 ms when the allocation faulted its pages in: a late tick each time.)
 
 The hot records (Message, Chunk, MessageIndex, ChunkIndex) are packed here, field by
 field as the MCAP spec (https://mcap.dev/spec) and ``mcap.records`` write them (a test
@@ -43,9 +46,9 @@ _U64 = struct.Struct("<Q")
 _MSG_INDEX = struct.Struct("<BQHI")     # opcode, length, channel id, byte length of the entries
 
 
-def compressor(name: str) -> Callable[[bytes], bytes]:
-    """The chunk compressor of MCAP compression ``name`` ("zstd", "lz4" or "" for none); both
-    libraries release the GIL while they compress."""
+def compressor(name: str) -> Callable[[memoryview], "bytes | memoryview"]:
+    """The chunk compressor of MCAP compression ``name`` ("zstd", "lz4" or "" for none: the
+    records themselves); both libraries release the GIL while they compress."""
     if name == "zstd":
         import zstandard
 
@@ -53,11 +56,15 @@ def compressor(name: str) -> Callable[[bytes], bytes]:
     if name == "lz4":
         import lz4.frame
 
-        compress: Callable[[bytes], bytes] = lz4.frame.compress
+        compress: Callable[[memoryview], bytes] = lz4.frame.compress
         return compress
     if name == "":
-        return bytes
+        return _same
     raise ValueError(f"MCAP compression {name!r}: zstd, lz4 or '' (none)")
+
+
+def _same(records: memoryview) -> memoryview:
+    return records
 
 
 def _record(rec: McapRecord) -> bytes:
@@ -93,11 +100,13 @@ class McapFile:
         self._metadata_count = 0
         self._start = 0
         self._end = 0
+        self._buf = bytearray(chunk_size + 64 * 1024)   # the open chunk's records, kept
+        self._view = memoryview(self._buf)
         self._reset_chunk()
         self._write(MAGIC + _record(Header(profile=profile, library=library)))
 
     # ------------------------------------------------------------------ data section
-    def _write(self, *parts: bytes) -> None:
+    def _write(self, *parts: "bytes | memoryview") -> None:
         """Every byte of ``parts`` to the file (os.writev: no join, no GIL while the kernel copies)."""
         views = [memoryview(p) for p in parts if len(p)]
         while views:
@@ -130,15 +139,14 @@ class McapFile:
 
     # ------------------------------------------------------------------ messages and chunks
     def _reset_chunk(self) -> None:
-        self._parts: list[bytes] = []
-        self._size = 0                                 # uncompressed bytes of the open chunk
+        self._size = 0                                 # bytes of the open chunk in _buf
         self._index: dict[int, array[int]] = {}        # channel id -> (log time, offset) pairs
         self._chunk_start = 0
         self._chunk_end = 0
 
     def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes) -> None:
         """One message into the open chunk (closed once it holds ``chunk_size`` bytes)."""
-        if not self._parts:
+        if not self._size:
             self._chunk_start = self._chunk_end = log_time
         elif log_time < self._chunk_start:
             self._chunk_start = log_time
@@ -149,10 +157,16 @@ class McapFile:
             index = self._index[channel_id] = array("Q")
         index.append(log_time)
         index.append(self._size)
-        self._parts.append(_MSG.pack(Opcode.MESSAGE, _MSG_FIXED + len(data), channel_id, sequence,
-                                     log_time, publish_time))
-        self._parts.append(data)
-        self._size += 9 + _MSG_FIXED + len(data)
+        at = self._size
+        end = at + 9 + _MSG_FIXED + len(data)
+        if end > len(self._buf):                       # a message larger than the chunk
+            self._view.release()
+            self._buf.extend(bytes(end - len(self._buf)))
+            self._view = memoryview(self._buf)
+        _MSG.pack_into(self._buf, at, Opcode.MESSAGE, _MSG_FIXED + len(data), channel_id, sequence,
+                       log_time, publish_time)
+        self._view[at + 9 + _MSG_FIXED:end] = data
+        self._size = end
         self._counts[channel_id] += 1
         if self.message_count == 0:
             self._start = self._end = log_time
@@ -165,29 +179,32 @@ class McapFile:
 
     def flush(self) -> None:
         """Write the open chunk (if it holds a message) and its message indexes."""
-        if not self._parts:
+        if not self._size:
             return
-        records = b"".join(self._parts)         # one copy (GIL held, memcpy speed)
-        data = self._compress(records)         # GIL released
-        crc = zlib.crc32(records)              # GIL released
-        length = 8 + 8 + 8 + 4 + len(self._comp) + 8 + len(data)
-        head = _CHUNK.pack(Opcode.CHUNK, length, self._chunk_start, self._chunk_end, len(records), crc)
-        chunk_start = self.pos
-        # message indexes after the chunk: one per channel in it, (log time, offset) pairs
-        index_parts: list[bytes] = []
-        offsets: list[bytes] = []
-        at = chunk_start + 9 + length
-        for cid, pairs in self._index.items():
-            entries = pairs.tobytes()
-            rec = _MSG_INDEX.pack(Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), cid, len(entries)) + entries
-            offsets.append(struct.pack("<HQ", cid, at))
-            index_parts.append(rec)
-            at += len(rec)
-        index_length = at - (chunk_start + 9 + length)
-        self._write(head, self._comp, _U64.pack(len(data)), data, *index_parts)
+        size = self._size
+        with self._view[:size] as records:     # released before the buffer may grow again
+            data = self._compress(records)     # GIL released
+            crc = zlib.crc32(records)          # GIL released
+            compressed = len(data)
+            length = 8 + 8 + 8 + 4 + len(self._comp) + 8 + compressed
+            head = _CHUNK.pack(Opcode.CHUNK, length, self._chunk_start, self._chunk_end, size, crc)
+            chunk_start = self.pos
+            # message indexes after the chunk: one per channel in it, (log time, offset) pairs
+            index_parts: list[bytes] = []
+            offsets: list[bytes] = []
+            at = chunk_start + 9 + length
+            for cid, pairs in self._index.items():
+                entries = pairs.tobytes()
+                rec = _MSG_INDEX.pack(Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), cid, len(entries)) + entries
+                offsets.append(struct.pack("<HQ", cid, at))
+                index_parts.append(rec)
+                at += len(rec)
+            index_length = at - (chunk_start + 9 + length)
+            self._write(head, self._comp, _U64.pack(compressed), data, *index_parts)
+            del data                           # (the records themselves when not compressed)
         body = (struct.pack("<QQQQ", self._chunk_start, self._chunk_end, chunk_start, 9 + length)
                 + _U32.pack(10 * len(offsets)) + b"".join(offsets) + _U64.pack(index_length)
-                + self._comp + struct.pack("<QQ", len(data), len(records)))
+                + self._comp + struct.pack("<QQ", compressed, size))
         self._chunk_index += struct.pack("<BQ", Opcode.CHUNK_INDEX, len(body)) + body
         self.chunk_count += 1
         self._reset_chunk()

@@ -32,8 +32,10 @@ def _record_at(raw: bytes, at: int) -> tuple[int, bytes]:
     return opcode, raw[at:at + 9 + length]
 
 
-def _write(path, compression: str, n: int = 900, chunk_size: int = 4096) -> list[tuple[int, int, int, int, bytes]]:
-    """n messages over 3 channels (one message out of time order per 50), file closed."""
+def _write(path, compression: str, n: int = 900, chunk_size: int = 4096,
+           big: int = 0) -> list[tuple[int, int, int, int, bytes]]:
+    """n messages over 3 channels (one message out of time order per 50; with ``big``, every
+    ``big``-th message 150 kB, more than the chunk buffer holds), file closed."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     f = McapFile(fd, compression, chunk_size, profile="ros2", library="test")
     f.add_schema(1, "std_msgs/msg/Float64", "ros2msg", b"float64 data")
@@ -45,6 +47,8 @@ def _write(path, compression: str, n: int = 900, chunk_size: int = 4096) -> list
         c = 1 + i % 3
         log = T0 + i * 1000 - (700 if i % 50 == 49 else 0)
         data = struct.pack("<4sd", b"\x00\x01\x00\x00", float(i)) + bytes(i % 7)
+        if big and i % big == 0:
+            data += os.urandom(150_000)
         f.add_message(c, i // 3, log, log - 5, data)
         sent.append((c, i // 3, log, log - 5, data))
     f.add_metadata("late", {"a": "b"})
@@ -75,6 +79,21 @@ def test_read_back_by_mcap_with_crcs(tmp_path, compression):
     assert all(ci.compression == compression for ci in summary.chunk_indexes)
     raw = path.read_bytes()
     assert raw[:8] == MAGIC and raw[-8:] == MAGIC
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", ""])
+def test_messages_larger_than_the_chunk_buffer(tmp_path, compression):
+    """The chunk buffer (chunk_size + 64 KiB, kept from chunk to chunk) grows for a larger
+    message; the chunks before and after it, written from the same buffer, read back whole."""
+    path = tmp_path / "f.mcap"
+    sent = _write(path, compression, n=300, big=37)
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        got = [(m.channel_id, m.sequence, m.log_time, m.publish_time, m.data)
+               for _s, _c, m in reader.iter_messages(log_time_order=False)]
+        chunks = reader.get_summary().chunk_indexes
+    assert got == sent
+    assert max(c.uncompressed_size for c in chunks) > 150_000 > 4096 + 64 * 1024
 
 
 def test_packed_records_are_mcaps_own(tmp_path):
