@@ -83,7 +83,7 @@ class McapFile:
     writes.  ``pos``: bytes written so far (the file's size).  OSError from any call means the
     file is incomplete (``recover`` rebuilds it from its complete chunks)."""
 
-    def __init__(self, fd: int, compression: str = "zstd", chunk_size: int = 256 * 1024,
+    def __init__(self, fd: int, compression: str = "zstd", chunk_size: int = 4 * 1024 * 1024,
                  profile: str = "ros2", library: str = "") -> None:
         self.fd = fd
         self.pos = 0

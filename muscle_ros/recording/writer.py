@@ -1,8 +1,8 @@
 """``BagWriter``: a rosbag2 bag directory (metadata.yaml + ``<dir>_0.mcap``, ``<dir>_1.mcap``, …).
 
 The caller's ``write`` only validates and puts a tuple on a queue (~1 µs); a writer thread
-owns the file (``mcapfile.McapFile``: a message costs it one pack of the record's head, a
-chunk one join, then compression, CRC and ``os.writev`` without the GIL), closes a zstd/lz4
+owns the file (``mcapfile.McapFile``: a message costs it one pack of the record's head and one
+copy into the chunk buffer, a chunk compression, CRC and ``os.writev`` without the GIL), closes a zstd/lz4
 chunk every ``chunk_size`` bytes or ``chunk_interval_s`` seconds, whichever comes first, and
 writes each chunk straight to the file descriptor (no user-space buffering), so after a kill
 -9 only the open chunk is lost.  The thread wakes every few milliseconds and yields the GIL
