@@ -159,7 +159,7 @@ class McapFile:
         index.append(self._size)
         at = self._size
         end = at + 9 + _MSG_FIXED + len(data)
-        if end > len(self._buf):                       # a message larger than the chunk
+        if end > len(self._buf):                       # does not fit (a message larger than the slack)
             self._view.release()
             self._buf.extend(bytes(end - len(self._buf)))
             self._view = memoryview(self._buf)
