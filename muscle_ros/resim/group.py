@@ -57,6 +57,7 @@ APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "dri
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
 KEPT_SIMS = 12              # muscles whose re-simulation the comparison keeps (for its plot); all are compared
 BLOCK_VALUES = 20_000_000   # surface values (ticks x points) re-simulated at once: 160 MB per array
+RECORDED_VALUES = 250_000_000   # recorded values read from the bag at once: 2 GB (a pass over it ~30 s at 700 x 60 s)
 ROLES = ("applied_input", "state", "origin_force", "surface_points", LENGTHS)
 _WHAT = "one muscle group per bag expected"
 
@@ -262,17 +263,49 @@ def _columns(reader: BagReader, topic: str | None, stamps: np.ndarray, fields: t
     return _Columns(len(stamps), rows[:count], tuple(v[:count] for v in values))
 
 
-class RecordedMuscles(Sequence[dict[str, np.ndarray]]):
-    """Per muscle: the recorded QUANTITIES (and lengths) at every tick, NaN where missing; built
-    for one muscle when asked (the group's columns are kept once, only at the ticks recorded)."""
+class _Block:
+    """The recorded columns of muscles ``lo``..``hi`` - 1 (surface points and lengths of those
+    muscles only): per muscle its QUANTITIES (and lengths) at every tick, NaN where missing."""
 
-    def __init__(self, state: _Columns, origin: _Columns, surface: _Columns, offsets: np.ndarray,
+    def __init__(self, lo: int, hi: int, state: _Columns, origin: _Columns, surface: _Columns, offsets: np.ndarray,
                  lengths: _Columns | None, with_lengths: dict[int, int]) -> None:
+        self.lo, self.hi = lo, hi
         self._state, self._origin, self._surface, self._offsets = state, origin, surface, offsets
         self._lengths, self._with_lengths = lengths, with_lengths
 
+    def muscle(self, i: int) -> dict[str, np.ndarray]:
+        k = i - self.lo
+        st, sp = self._state, self._surface
+        pts = slice(int(self._offsets[k]), int(self._offsets[k + 1]))
+        out = {"x0": st.full(0, k), "v0": st.full(1, k), "p_kurcz": st.full(2, k), "f_origin": self._origin.full(0, k),
+               "x": sp.full(0, pts), "v": sp.full(1, pts), "element_force": sp.full(2, pts)}
+        j = self._with_lengths.get(i)
+        if j is not None and self._lengths is not None:
+            cols = slice(3 * j, 3 * j + 3)
+            out[LENGTHS] = np.concatenate([self._lengths.full(f, cols) for f in range(3)], axis=1)
+        return out
+
+
+class RecordedMuscles(Sequence[dict[str, np.ndarray]]):
+    """Per muscle: the recorded QUANTITIES (and lengths) at every tick, NaN where missing.
+
+    Read from the bag one block of muscles at a time (``_read_blocks``: at most RECORDED_VALUES
+    recorded values in memory), the block of the muscle asked for, kept until a muscle of
+    another block is asked for; the first KEPT_SIMS muscles' series are kept once built (the
+    plot draws them after the comparison has gone through every block)."""
+
+    def __init__(self, reader: BagReader, topics: dict[str, str | None], stamps: np.ndarray, setup: _Setup,
+                 path: Path) -> None:
+        self._reader, self._topics, self._stamps, self._setup, self._path = reader, topics, stamps, setup, path
+        self._geometry = _with_geometry(setup.chains) if topics.get(LENGTHS) is not None else []
+        self.blocks = _read_blocks(setup.chains, set(self._geometry), len(stamps))
+        self._block: _Block | None = None
+        self._kept: dict[int, dict[str, np.ndarray]] = {}
+        if self.blocks:                             # a bag that does not fit its layout fails here
+            self._load_block(0)
+
     def __len__(self) -> int:
-        return len(self._offsets) - 1
+        return len(self._setup.chains)
 
     @overload
     def __getitem__(self, i: int) -> dict[str, np.ndarray]: ...
@@ -286,36 +319,70 @@ class RecordedMuscles(Sequence[dict[str, np.ndarray]]):
         if not -len(self) <= i < len(self):
             raise IndexError(i)
         i %= len(self)
-        st, sp = self._state, self._surface
-        pts = slice(int(self._offsets[i]), int(self._offsets[i + 1]))
-        out = {"x0": st.full(0, i), "v0": st.full(1, i), "p_kurcz": st.full(2, i), "f_origin": self._origin.full(0, i),
-               "x": sp.full(0, pts), "v": sp.full(1, pts), "element_force": sp.full(2, pts)}
-        k = self._with_lengths.get(i)
-        if k is not None and self._lengths is not None:
-            cols = slice(3 * k, 3 * k + 3)
-            out[LENGTHS] = np.concatenate([self._lengths.full(f, cols) for f in range(3)], axis=1)
+        kept = self._kept.get(i)
+        if kept is not None:
+            return kept
+        b = self._block
+        if b is None or not b.lo <= i < b.hi:
+            b = self._load_block(i)
+        out = b.muscle(i)
+        if i < KEPT_SIMS:
+            self._kept[i] = out
         return out
 
+    def _load_block(self, i: int) -> _Block:
+        """The block of muscle ``i``, read (CompareError if the bag does not fit its layout)."""
+        lo, hi = next((lo, hi) for lo, hi in self.blocks if lo <= i < hi)
+        self._block = None                          # the old block's columns go before the new ones come
+        try:
+            self._block = _block(self._reader, self._topics, self._stamps, self._setup, self._path, lo, hi,
+                                 self._geometry)
+        except RecordingError as exc:
+            raise CompareError(str(exc)) from None
+        return self._block
 
-def _recorded(reader: BagReader, topics: dict[str, str | None], stamps: np.ndarray, setup: _Setup,
-              path: Path) -> RecordedMuscles:
-    """Per muscle: the recorded QUANTITIES at every tick (NaN where missing)."""
+
+def _with_geometry(chains: "list[Chain]") -> list[int]:
+    """The muscles that ``muscles/lengths`` carries (those whose chain has geometry), in order."""
+    from ..model.lengths import has_lengths
+
+    return [i for i, c in enumerate(chains) if has_lengths(c)]
+
+
+def _read_blocks(chains: "list[Chain]", geometry: set[int], ticks: int) -> list[tuple[int, int]]:
+    """Muscle ranges read from the bag together: each at most RECORDED_VALUES recorded values
+    (state 3, origin force 1, surface points 3 per point, lengths 9 a muscle, per tick)."""
+    out, lo, values = [], 0, 0
+    for i, c in enumerate(chains):
+        v = (4 + 3 * c.n + (9 if i in geometry else 0)) * ticks
+        if i > lo and values + v > RECORDED_VALUES:
+            out.append((lo, i))
+            lo, values = i, 0
+        values += v
+    if chains:
+        out.append((lo, len(chains)))
+    return out
+
+
+def _block(reader: BagReader, topics: dict[str, str | None], stamps: np.ndarray, setup: _Setup, path: Path,
+           lo: int, hi: int, geometry: list[int]) -> _Block:
+    """The recorded columns of muscles lo..hi - 1: one pass over the four recorded topics."""
     names, chains = setup.names, setup.chains
     pvf = ("position", "velocity", "effort")
-    state = _columns(reader, topics["state"], stamps, pvf, names, path)
-    origin = _columns(reader, topics["origin_force"], stamps, ("effort",), names, path)
-    point_names = [f"{nm}/x{j}" for nm, c in zip(names, chains, strict=False) for j in range(c.n)]
+    state = _columns(reader, topics["state"], stamps, pvf, names[lo:hi], path)
+    origin = _columns(reader, topics["origin_force"], stamps, ("effort",), names[lo:hi], path)
+    point_names = [f"{names[i]}/x{j}" for i in range(lo, hi) for j in range(chains[i].n)]
     surface = _columns(reader, topics["surface_points"], stamps, pvf, point_names, path)
-    offsets = np.concatenate([[0], np.cumsum([c.n for c in chains])])
+    offsets = np.concatenate([[0], np.cumsum([c.n for c in chains[lo:hi]])])
     lengths, with_lengths = None, {}
-    if topics.get(LENGTHS) is not None:       # muscles/lengths: the muscles with geometry (none in older bags)
-        from ..model.lengths import PART_NAMES, has_lengths
+    here = [i for i in geometry if lo <= i < hi]
+    if here:                                  # muscles/lengths: the muscles with geometry (none in older bags)
+        from ..model.lengths import PART_NAMES
 
-        with_l = [i for i, c in enumerate(chains) if has_lengths(c)]
-        lengths = _columns(reader, topics[LENGTHS], stamps, pvf,
-                           [f"{names[i]}/{p}" for i in with_l for p in PART_NAMES], path)
-        with_lengths = {i: k for k, i in enumerate(with_l)}
-    return RecordedMuscles(state, origin, surface, offsets, lengths, with_lengths)
+        lengths = _columns(reader, topics[LENGTHS], stamps, pvf, [f"{names[i]}/{p}" for i in here for p in PART_NAMES],
+                           path)
+        with_lengths = {i: k for k, i in enumerate(here)}
+    return _Block(lo, hi, state, origin, surface, offsets, lengths, with_lengths)
 
 
 def _muscle_summary(mu: dict[str, Any], chain: Chain, applied: np.ndarray, t: np.ndarray, rate_hz: float,
@@ -349,7 +416,7 @@ def _load(path: Path, batched: bool) -> GroupComparison:
     setup = _setup(reader, path)
     topics = {r: find_topic(reader, f"muscles/{r}", _WHAT) for r in ROLES}
     stamps, applied = _applied_rows(reader, topics["applied_input"], setup.names, path)
-    recorded = _recorded(reader, topics, stamps, setup, path)
+    recorded = RecordedMuscles(reader, topics, stamps, setup, path)
     t = (stamps - stamps[0]) / 1e9
     chains, rate_hz = setup.chains, setup.rate_hz
     per_muscle, sims = [], []
@@ -405,7 +472,7 @@ def read_group_recording(path: "str | os.PathLike[str]") -> GroupRecording:
         setup = _setup(reader, p)
         topics = {r: find_topic(reader, f"muscles/{r}", _WHAT) for r in ROLES}
         stamps, applied = _applied_rows(reader, topics["applied_input"], setup.names, p)
-        recorded = _recorded(reader, topics, stamps, setup, p)
+        recorded = RecordedMuscles(reader, topics, stamps, setup, p)
     except CompareError:
         raise
     except RecordingError as exc:

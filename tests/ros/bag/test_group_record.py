@@ -107,21 +107,27 @@ def test_compare_group_bag_every_muscle_exact(recorded):
         for solver in ("des", "ide"):
             for q, arr in batched.sim[i][solver].items():
                 assert np.array_equal(arr, single.sim[i][solver][q]), (MUSCLES[i], solver, q)
-    # re-simulated in blocks of muscles (a whole body over a minute), keeping two muscles' series:
-    # the same summary, bit for bit, and the kept series are the first muscles'
+    # re-simulated in blocks of muscles and its recording read from the bag per block (a whole
+    # body over a minute), keeping two muscles' series: the same summary, bit for bit, the kept
+    # series are the first muscles', every muscle's recorded series the same, in any order asked
     import muscle_ros.resim.group as rg
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(rg, "BLOCK_VALUES", 1)            # one muscle per block
+        mp.setattr(rg, "RECORDED_VALUES", 1)         # one muscle per pass over the bag
         mp.setattr(rg, "KEPT_SIMS", 2)
         blocked = load_group_comparison(recorded)
     assert blocked.summary.to_json() == batched.summary.to_json()
     assert len(blocked.sim) == 2 and len(blocked.recorded) == 4
+    assert batched.recorded.blocks == [(0, 4)] and blocked.recorded.blocks == [(0, 1), (1, 2), (2, 3), (3, 4)]
     for i in range(2):
         for q, arr in batched.sim[i]["des"].items():
             assert np.array_equal(arr, blocked.sim[i]["des"][q], equal_nan=True), (MUSCLES[i], q)
-    for q, arr in batched.recorded[3].items():
-        assert np.array_equal(arr, blocked.recorded[-1][q], equal_nan=True), q
+    for i in (3, 0, 2, 1, -1):
+        got, want = blocked.recorded[i], batched.recorded[i]
+        assert got.keys() == want.keys() and "lengths" in got
+        for q, arr in want.items():
+            assert np.array_equal(arr, got[q], equal_nan=True), (i, q)
     # the inputs the muscles applied are the controller's, in order
     ap = _applied(recorded).reshape(-1, 4, 6)
     seq = _distinct([tuple(r) for r in ap[:, :, 1]])
