@@ -298,7 +298,8 @@ class RecordedMuscles(Sequence[dict[str, np.ndarray]]):
                  path: Path) -> None:
         self._reader, self._topics, self._stamps, self._setup, self._path = reader, topics, stamps, setup, path
         self._geometry = _with_geometry(setup.chains) if topics.get(LENGTHS) is not None else []
-        self.blocks = _read_blocks(setup.chains, set(self._geometry), len(stamps))
+        counts = {r: reader.topics[t].message_count if t is not None else 0 for r, t in topics.items()}
+        self.blocks = _read_blocks(setup.chains, set(self._geometry), counts)
         self._block: _Block | None = None
         self._kept: dict[int, dict[str, np.ndarray]] = {}
         if self.blocks:                             # a bag that does not fit its layout fails here
@@ -349,12 +350,13 @@ def _with_geometry(chains: "list[Chain]") -> list[int]:
     return [i for i, c in enumerate(chains) if has_lengths(c)]
 
 
-def _read_blocks(chains: "list[Chain]", geometry: set[int], ticks: int) -> list[tuple[int, int]]:
+def _read_blocks(chains: "list[Chain]", geometry: set[int], counts: dict[str, int]) -> list[tuple[int, int]]:
     """Muscle ranges read from the bag together: each at most RECORDED_VALUES recorded values
-    (state 3, origin force 1, surface points 3 per point, lengths 9 a muscle, per tick)."""
+    (per message of its topic: state 3, origin force 1, surface points 3 a point, lengths 9 a muscle)."""
     out, lo, values = [], 0, 0
     for i, c in enumerate(chains):
-        v = (4 + 3 * c.n + (9 if i in geometry else 0)) * ticks
+        v = (3 * counts["state"] + counts["origin_force"] + 3 * c.n * counts["surface_points"]
+             + (9 * counts[LENGTHS] if i in geometry else 0))
         if i > lo and values + v > RECORDED_VALUES:
             out.append((lo, i))
             lo, values = i, 0
