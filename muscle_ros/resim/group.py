@@ -57,7 +57,7 @@ APPLIED_FIELDS = ("external_force", "activation", "insertion_displacement", "dri
 QUANTITIES = ("x0", "v0", "p_kurcz", "f_origin", "x", "v", "element_force")
 KEPT_SIMS = 12              # muscles whose re-simulation the comparison keeps (for its plot); all are compared
 BLOCK_VALUES = 20_000_000   # surface values (ticks x points) re-simulated at once: 160 MB per array
-RECORDED_VALUES = 250_000_000   # recorded values read from the bag at once: 2 GB (a pass over it ~30 s at 700 x 60 s)
+RECORDED_VALUES = 250_000_000   # recorded values read at once: 2 GB; a pass over the bag per block (31 s: 700 x 60 s)
 ROLES = ("applied_input", "state", "origin_force", "surface_points", LENGTHS)
 _WHAT = "one muscle group per bag expected"
 
