@@ -90,8 +90,15 @@ def test_sigusr1_prints_every_threads_stack_and_the_node_runs_on(domain_id, tmp_
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and "loop thread" not in log.read_text():
             time.sleep(0.2)
-        node.proc.send_signal(signal.SIGUSR1)
-        time.sleep(1.0)
+        # "loop thread" is logged just before the thread starts: a signal in between finds only the
+        # main thread (seen once in CI, during start()'s gc), so ask again until the loop's stack is there
+        for _ in range(20):
+            node.proc.send_signal(signal.SIGUSR1)
+            time.sleep(0.5)
+            assert node.alive()
+            if "loop.py" in log.read_text():
+                break
+        time.sleep(0.5)
         assert node.alive()
     finally:
         rc = node.stop()

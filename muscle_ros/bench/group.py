@@ -12,6 +12,9 @@ activations whose first entry is unique per message, listens to
 - inputs: an activation array per send (``input_rate_hz``), with ``all_inputs`` also
   external_force and insertion_displacement arrays;
 - latency: from sending an input to receiving the first applied_input that used it, in periods;
+  of it the node's part, "the tick" (the stamp of that applied_input - the send time: input_delay
+  plus the wait for the first tick at or after it, 0-1 period for a sender not locked to the
+  ticks), the rest is the output's delivery (the receive lag);
 - whether the client kept up: the client never converts a message (at 700 muscles an
   applied_input is ~100 kB): its receive thread reads the stamp, muscle 0's activation and
   its step index from the CDR bytes (``bench.cdr``) and drops the bytes.  The node skips no
@@ -95,6 +98,10 @@ class GroupFigures:
     phase_p50_us: tuple[float, ...] = ()
     phase_p99_us: tuple[float, ...] = ()
     shard: str = ""                   # the group's namespace when one size is split over processes
+    # the node's share of the latency: the stamp (tick time) of the first applied_input that used an
+    # input - its send time (input_delay + the wait for the next tick); latency = this + delivery
+    applied_after_p50_periods: float = float("nan")
+    applied_after_p99_periods: float = float("nan")
 
 
 #: a receive lag (arrival - stamp) p99 beyond this many periods counts as not keeping up: a reader
@@ -334,6 +341,7 @@ def _figures(cfg: BenchConfig, sh: Shard, probe: Any, sampler: AppliedInputSampl
     grid = round((uniq[-1] - uniq[0]) / p_ns) + 1 if uniq.size else 0
     seen = first_seen(rows[:, 0].tolist())
     lat = np.array([(recv[seen[v]] - t) / p_ns for v, t in sent if v in seen])
+    after = np.array([(stamps[seen[v]] - t) / p_ns for v, t in sent if v in seen])
     steps = np.unique(rows[:, 1])
     published = int(steps[-1] - steps[0]) + 1 if steps.size else 0
     lag = (recv - stamps) / p_ns
@@ -359,6 +367,7 @@ def _figures(cfg: BenchConfig, sh: Shard, probe: Any, sampler: AppliedInputSampl
         run=run, node_published=published, client_received=int(steps.size),
         client_cpu_fraction=client_cpu, receive_lag_p99_periods=percentile(lag, 99),
         receive_lag_growth_periods=growth, phase_p50_us=p50, phase_p99_us=p99,
+        applied_after_p50_periods=percentile(after, 50), applied_after_p99_periods=percentile(after, 99),
         client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
         and growth < 2.0 and percentile(lag, 99) < KEPT_UP_LAG_PERIODS,
         shard="" if sh.base == "/bench" else sh.base)
@@ -376,7 +385,8 @@ def _phases(diags: Sequence[dict[str, str]]) -> tuple[tuple[float, ...], tuple[f
 
 def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str:
     head = ("| muscles | run | points | published | node p99 period error (run / worst s) | step p99 worst | "
-            "CPU (one core) | latency p50 / p99 / max | overruns / skipped | rt node/client | "
+            "CPU (one core) | latency p50 / p99 / max (of it the tick: p50 / p99) | overruns / skipped | "
+            "rt node/client | "
             "client: received / node published, CPU, lag p99 (growth), kept up | "
             "tick inputs / step / outputs p50 (p99) µs |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -384,7 +394,8 @@ def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str
             f"{f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
             f"{f.node_period_error_p99_ms_run:.3f} / {f.node_period_error_p99_ms_worst_second:.3f} ms | "
             f"{f.node_step_time_p99_us_worst_second:.0f} us | {100 * f.cpu_fraction:.0f}% | "
-            f"{f.latency_p50_periods:.2f} / {f.latency_p99_periods:.2f} / {f.latency_max_periods:.2f} periods | "
+            f"{f.latency_p50_periods:.2f} / {f.latency_p99_periods:.2f} / {f.latency_max_periods:.2f} periods "
+            f"({f.applied_after_p50_periods:.2f} / {f.applied_after_p99_periods:.2f}) | "
             f"{f.node_overruns} / {f.node_skipped} | {f.node_rt_priority}/{f.client_rt_priority} | "
             f"{f.client_received}/{f.node_published}, {100 * f.client_cpu_fraction:.0f}%, "
             f"{f.receive_lag_p99_periods:.2f} ({f.receive_lag_growth_periods:+.2f}) periods, "
