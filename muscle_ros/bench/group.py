@@ -12,9 +12,10 @@ activations whose first entry is unique per message, listens to
 - inputs: an activation array per send (``input_rate_hz``), with ``all_inputs`` also
   external_force and insertion_displacement arrays;
 - latency: from sending an input to receiving the first applied_input that used it, in periods;
-  of it the node's part, "the tick" (the stamp of that applied_input - the send time: input_delay
-  plus the wait for the first tick at or after it, 0-1 period for a sender not locked to the
-  ticks), the rest is the output's delivery (the receive lag);
+  of it "the tick" (the stamp of that applied_input - the send time): the input's delivery and
+  input_delay (the node applies an input at the first tick at or after its receive time, de-jittered,
+  + input_delay), so input_delay plus 0-1 period for a sender not locked to the ticks, more when the
+  input arrived late; the rest is the output's delivery (the receive lag);
 - whether the client kept up: the client never converts a message (at 700 muscles an
   applied_input is ~100 kB): its receive thread reads the stamp, muscle 0's activation and
   its step index from the CDR bytes (``bench.cdr``) and drops the bytes.  The node skips no
@@ -98,8 +99,8 @@ class GroupFigures:
     phase_p50_us: tuple[float, ...] = ()
     phase_p99_us: tuple[float, ...] = ()
     shard: str = ""                   # the group's namespace when one size is split over processes
-    # the node's share of the latency: the stamp (tick time) of the first applied_input that used an
-    # input - its send time (input_delay + the wait for the next tick); latency = this + delivery
+    # the stamp (tick time) of the first applied_input that used an input - its send time: the input's
+    # delivery + input_delay + the wait for the next tick; latency = this + the output's delivery
     applied_after_p50_periods: float = float("nan")
     applied_after_p99_periods: float = float("nan")
 
