@@ -356,6 +356,7 @@ class MuscleNode(TickingNode, Node):
             "activation_dynamics": self.params.activation_dynamics.value,
             "loop": loop.kind.value,
             "realtime_priority": loop.realtime_priority,
+            "realtime_dropped": loop.demoted_count,
             "cpu_dma_latency_us": loop.cpu_latency_us,
             "record": self.params.record,
             "recording_error": rec_err,

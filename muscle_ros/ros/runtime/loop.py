@@ -31,6 +31,7 @@ import os
 import sys
 import threading
 import time
+from enum import IntEnum
 from typing import Any, Callable
 
 from rclpy.executors import Executor, SingleThreadedExecutor
@@ -57,31 +58,66 @@ BEHIND_SHARE = 0.1
 # thread that has been behind for SATURATED_S gives up SCHED_FIFO (normal scheduling) until
 # it has kept up again for RECOVERED_S: a rate this machine cannot hold gains nothing from
 # real-time priority, and SIGINT/SIGTERM must still reach the executor.
+# Dropped, the loop is below every real-time thread of the machine (its own executor and DDS
+# threads, a controller at SCHED_FIFO), which can keep it behind for good after an overload
+# that has passed (seen with `bench-node --group 700 --all-inputs`: every run that dropped never
+# kept up for RECOVERED_S again and ran at 540-900 Hz to the end).  So a dropped loop also
+# retakes SCHED_FIFO after RETRY_S whatever it does, to see: if it is behind again for
+# SATURATED_S it drops again and waits twice as long before the next try (at most RETRY_MAX_S),
+# so a rate that cannot be held keeps real-time priority for ~SATURATED_S in RETRY_MAX_S.
 SATURATED_S = 0.5
 RECOVERED_S = 2.0
+RETRY_S = 2.0
+RETRY_MAX_S = 60.0
+
+
+class PriorityChange(IntEnum):
+    """What ``SaturationGuard.update`` asks of the loop thread (KEEP is false)."""
+
+    KEEP = 0
+    DROP = -1            # behind for SATURATED_S: normal scheduling
+    RETAKE = 1           # dropped and kept up for RECOVERED_S: SCHED_FIFO again
+    RETRY = 2            # dropped for the retry time: SCHED_FIFO again, to see whether it keeps up
 
 
 class SaturationGuard:
-    """Pure: when a real-time loop thread should drop (-1) or retake (+1) its priority."""
+    """Pure: when a real-time loop thread should drop or retake its priority (``PriorityChange``)."""
 
-    def __init__(self, saturated_s: float = SATURATED_S, recovered_s: float = RECOVERED_S) -> None:
+    def __init__(self, saturated_s: float = SATURATED_S, recovered_s: float = RECOVERED_S,
+                 retry_s: float = RETRY_S, retry_max_s: float = RETRY_MAX_S) -> None:
         self.saturated_ns = int(saturated_s * 1e9)
         self.recovered_ns = int(recovered_s * 1e9)
+        self.first_retry_ns = int(retry_s * 1e9)
+        self.retry_max_ns = int(retry_max_s * 1e9)
+        self.retry_ns = self.first_retry_ns   # the wait of the next try, once dropped
         self.demoted = False
         self._since = 0                  # start of the current behind (or, demoted, keeping-up) stretch
+        self._dropped_at = 0
+        self._tried_at = 0               # when a try retook the priority (0: not on a try)
 
-    def update(self, now_ns: int, behind: bool) -> int:
+    def update(self, now_ns: int, behind: bool) -> PriorityChange:
+        if self.demoted and now_ns - self._dropped_at >= self.retry_ns:
+            self.demoted, self._since, self._tried_at = False, 0, now_ns
+            return PriorityChange.RETRY
         if self.demoted == behind:       # demoted and still behind, or real-time and keeping up
             self._since = 0
-            return 0
+            if self._tried_at and now_ns - self._tried_at >= self.saturated_ns + self.recovered_ns:
+                self._tried_at, self.retry_ns = 0, self.first_retry_ns     # the try held: start afresh
+            return PriorityChange.KEEP
         if not self._since:
             self._since = now_ns
-            return 0
+            return PriorityChange.KEEP
         if now_ns - self._since < (self.recovered_ns if self.demoted else self.saturated_ns):
-            return 0
+            return PriorityChange.KEEP
         self._since = 0
         self.demoted = not self.demoted
-        return -1 if self.demoted else 1
+        if not self.demoted:             # kept up while dropped
+            self._tried_at, self.retry_ns = 0, self.first_retry_ns
+            return PriorityChange.RETAKE
+        if self._tried_at:               # a try that fell behind again: wait longer next time
+            self.retry_ns = min(2 * self.retry_ns, self.retry_max_ns)
+        self._dropped_at, self._tried_at = now_ns, 0
+        return PriorityChange.DROP
 
 
 def _set_timer_slack_ns(ns: int) -> bool:
@@ -103,6 +139,7 @@ class TickLoop:
         self.stats = TickStats(self.scheduler.period_ns, capacity=max(4096, int(4 * params.rate_hz)))
         self.error: BaseException | None = None
         self.realtime_priority = 0
+        self.demoted_count = 0            # times the saturated loop gave up SCHED_FIFO (ThreadLoop)
         self.cpu_latency_us = -1          # the CPU latency request held (-1 = none)
         self.on_fail: Callable[[], None] | None = None   # how a failed tick stops the process
         self.sim_time = sim_time
@@ -146,7 +183,6 @@ class ThreadLoop(TickLoop):
         self._offset_ns = 0
         self._want_priority = -1          # not decided yet (the first start decides)
         self._latency: CpuLatencyRequest | None = None
-        self.demoted_count = 0            # times the saturated loop gave up SCHED_FIFO
         self._job: Job | None = None      # background work, stepped in the slack after ticks
 
     def start(self) -> None:
@@ -228,18 +264,23 @@ class ThreadLoop(TickLoop):
             self._latency = None
             self.cpu_latency_us = -1
 
-    def _change_priority(self, change: int, prio: int) -> None:
-        """Loop thread: drop SCHED_FIFO while saturated (-1), take it back once keeping up (+1)."""
+    def _change_priority(self, change: PriorityChange, prio: int, guard: SaturationGuard) -> None:
+        """Loop thread: drop SCHED_FIFO while saturated, take it back once keeping up or to try again."""
         log = self.node.get_logger()
         try:
-            if change < 0:
+            if change is PriorityChange.DROP:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
                 self.demoted_count += 1
                 log.warning(f"loop behind for {SATURATED_S:g} s: SCHED_FIFO {prio} dropped while this rate "
-                            "cannot be held (real-time priority would starve every other thread)")
+                            "cannot be held (real-time priority would starve every other thread); "
+                            f"tried again in {guard.retry_ns / 1e9:g} s")
             else:
                 set_fifo(0, prio)
-                log.info(f"loop kept up for {RECOVERED_S:g} s: SCHED_FIFO {prio} again")
+                if change is PriorityChange.RETAKE:
+                    log.info(f"loop kept up for {RECOVERED_S:g} s: SCHED_FIFO {prio} again")
+                else:
+                    log.info(f"loop: SCHED_FIFO {prio} again after {guard.retry_ns / 1e9:g} s without it, "
+                             "to see whether the overload has passed")
         except OSError as exc:
             log.error(f"loop priority change refused: {exc}")
 
@@ -264,7 +305,7 @@ class ThreadLoop(TickLoop):
                 now = mono()
                 wait = sched.next_deadline() - now
                 if prio > 0 and self.realtime_priority and (change := guard.update(now, wait <= 0)):
-                    self._change_priority(change, prio)
+                    self._change_priority(change, prio, guard)
                 sleep(wait * 1e-9 if wait > 0 else max(BEHIND_PAUSE_S, BEHIND_SHARE * 1e-9 * batch_ns))
                 batch_start = mono()
                 due = sched.due(batch_start)

@@ -90,7 +90,7 @@ def test_overload_lines_log_at_both_severities_through_a_real_rclpy_logger(capfd
 def test_saturation_guard_drops_and_retakes_realtime_priority():
     from muscle_ros.ros.runtime.loop import SaturationGuard
 
-    g = SaturationGuard(saturated_s=0.5, recovered_s=2.0)
+    g = SaturationGuard(saturated_s=0.5, recovered_s=2.0, retry_s=60.0)
     ms = 1_000_000
     assert [g.update(t * ms, behind=True) for t in range(0, 500, 10)] == [0] * 50   # behind < 0.5 s
     assert g.update(400 * ms, behind=False) == 0                                    # kept up once: restart
@@ -99,3 +99,53 @@ def test_saturation_guard_drops_and_retakes_realtime_priority():
     assert g.update(920 * ms, behind=True) == 0                                      # stays dropped
     assert all(g.update(t * ms, behind=False) == 0 for t in range(930, 2930, 10))    # < 2 s keeping up
     assert g.update(2930 * ms, behind=False) == 1 and not g.demoted                  # 2 s: retake
+
+
+def test_a_dropped_loop_tries_realtime_again_and_backs_off_while_the_rate_cannot_be_held():
+    """Dropped below every real-time thread a loop may never keep up for recovered_s, even once
+    the overload has passed: it retakes SCHED_FIFO after retry_s regardless, and waits twice as
+    long after each try that ends behind again (up to retry_max_s); a try that holds starts afresh."""
+    from muscle_ros.ros.runtime.loop import PriorityChange, SaturationGuard
+
+    ms = 1_000_000
+    g = SaturationGuard(saturated_s=0.5, recovered_s=2.0, retry_s=2.0, retry_max_s=5.0)
+
+    def behind_until_dropped(t0: int) -> int:
+        """ms of the drop, behind every 10 ms from t0."""
+        for t in range(t0, t0 + 10_000, 10):
+            change = g.update(t * ms, behind=True)
+            if change is PriorityChange.DROP:
+                return t
+            assert change is PriorityChange.KEEP
+        raise AssertionError("never dropped")
+
+    drops, tries = [], []
+    t = 0
+    for _ in range(5):                                   # a rate that cannot be held: behind throughout
+        drops.append(behind_until_dropped(t))
+        t = drops[-1] + 10
+        while (change := g.update(t * ms, behind=True)) is PriorityChange.KEEP:
+            t += 10
+        assert change is PriorityChange.RETRY and not g.demoted
+        tries.append(t)
+        t += 10
+    # dropped after 0.5 s behind, tried after 2, 4, 5 (the cap), 5, 5 s without SCHED_FIFO
+    assert [b - a for a, b in zip(drops, tries, strict=True)] == [2000, 4000, 5000, 5000, 5000]
+    # each try: behind from its next wake-up (10 ms later) for 0.5 s, dropped again
+    assert [b - a for a, b in zip(tries, drops[1:], strict=False)] == [510, 510, 510, 510]
+    assert g.retry_ns == 5000 * ms
+    # the overload has passed: the last try keeps up, and after saturated + recovered the wait is 2 s again
+    assert all(g.update(u * ms, behind=False) is PriorityChange.KEEP for u in range(t, t + 3000, 10))
+    assert g.retry_ns == 2000 * ms and not g.demoted
+    t += 3000
+    drop = behind_until_dropped(t)
+    t = drop + 10
+    while g.update(t * ms, behind=True) is PriorityChange.KEEP:
+        t += 10
+    assert t - drop == 2000
+    # dropped and keeping up for recovered_s (below retry_s): retaken as kept up, not as a try
+    g2 = SaturationGuard(saturated_s=0.5, recovered_s=2.0, retry_s=60.0)
+    behind = [g2.update(u * ms, behind=True) for u in range(10, 520, 10)]
+    assert behind[-1] is PriorityChange.DROP
+    kept = [g2.update(u * ms, behind=False) for u in range(520, 2530, 10)]
+    assert kept[-1] is PriorityChange.RETAKE and set(kept[:-1]) == {PriorityChange.KEEP}
