@@ -89,8 +89,9 @@ def test_group_bench_short_run_client_counts_what_the_node_published(domain_id) 
         assert f.client_received == f.node_published, format_group_table([f])
         assert 0.0 < f.client_cpu_fraction < 2.0 and f.inputs_seen > 0
         assert f.received_ticks <= f.grid_ticks
-        # up to the tick: the first tick at or after receive + input_delay (2 periods)
-        assert 2.0 - 0.05 <= f.applied_after_p50_periods <= 3.5 and f.applied_after_p50_periods <= f.latency_p50_periods
+        # up to the tick: the first tick at or after receive (de-jittered, which may place a late send on
+        # the sender's grid a little before it was sent) + input_delay (2 periods); then the delivery
+        assert 1.5 <= f.applied_after_p50_periods <= 3.5 and f.applied_after_p50_periods < f.latency_p50_periods
     assert "| 4 | 2 |" in format_group_spread(figs)
 
 
