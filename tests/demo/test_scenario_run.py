@@ -125,10 +125,12 @@ def test_a_replay_of_the_demo_bag_reproduces_its_events_and_inputs(demo, domain_
         tick = np.round(cmp.t * 1000.0).astype(np.int64)
         r = int(np.flatnonzero(cmp.applied[:, 4] == 1)[1])
         rows.append(dict(zip((tick[r:] - tick[r]).tolist(), cmp.applied[r:], strict=True)))
-    # aligned at the first reset, give or take the tick by which a service call's latency can move
-    # it (the stamped x_0 path is placed by its stamps, the reset by when the call arrives)
+    # aligned at the first reset, give or take the ticks by which a service call's latency can move
+    # it (the stamped x_0 path is placed by its stamps, the reset by when the call arrives): 3, and
+    # as many more as the replayer was late (a reset called 4.6 ms late landed 4 ticks off, once in CI)
+    reach = 3 + int(np.ceil(stats["max_lateness_ms"]))
     best = None
-    for shift in range(-3, 4):
+    for shift in range(-reach, reach + 1):
         common = sorted(set(rows[0]) & {k - shift for k in rows[1]} & set(range(5000)))
         # equal, x_0 to rounding (the same line through other knots when a sample came late)
         same = np.array([np.array_equal(rows[0][k][[0, 1, 3]], rows[1][k + shift][[0, 1, 3]])
