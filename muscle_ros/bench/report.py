@@ -6,8 +6,9 @@ can tell (the load average is recorded before and after every section):
 - ``node1`` / ``node4``: ``bench-node`` with one node / four nodes, 10 s at 1 kHz each run;
 - ``group<m>``: ``bench-node --group m`` for m in ``GROUP_SIZES``, 8 s per run (1,400: over two
   pinned group processes, ``--shards 2``);
-- ``controller700`` / ``controller100_delay0``: the issue-16 targets' conditions, a controller
-  sending all three arrays at 1 kHz (``--all-inputs --input-rate 1000``; the second with input_delay 0);
+- ``controller700`` / ``controller700_delay0`` / ``controller100_delay0``: the issue-16 targets'
+  conditions, a controller sending all three arrays at 1 kHz (``--all-inputs --input-rate 1000``;
+  the last two with input_delay 0), with the part of the latency up to the tick beside it;
 - ``ramp_float64`` / ``ramp_stamped``: ``bench-ramp`` (the isokinetic ramp streamed at 1 kHz,
   Float64 de-jittered / PointStamped), its deviation from the offline ideal ramp.
 
@@ -31,6 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from .speed import PROBE_MUSCLES
+
 __all__ = ["CONTROLLER_RUNS", "ControllerRun", "FIGURES", "Figure", "GROUP_SHARDS", "GROUP_SIZES", "MARKER",
            "add_arguments", "collect", "load", "main", "quote", "render", "run", "run_args", "update_readme"]
 
@@ -51,6 +54,9 @@ class ControllerRun:
 CONTROLLER_RUNS = {
     "controller700": ControllerRun(700, (), "700 muscles, a controller sending all three arrays at 1 kHz "
                                    "(`bench-node --group 700 --all-inputs --input-rate 1000`)"),
+    "controller700_delay0": ControllerRun(700, ("input_delay:=0.0",), "700 muscles, all three arrays at 1 kHz, "
+                                          "input_delay 0 (`... --group 700 --all-inputs --input-rate 1000 "
+                                          "--param input_delay:=0.0`)"),
     "controller100_delay0": ControllerRun(100, ("input_delay:=0.0",), "100 muscles, all three arrays at 1 kHz, "
                                           "input_delay 0 (`... --group 100 --all-inputs --input-rate 1000 "
                                           "--param input_delay:=0.0`)"),
@@ -76,11 +82,15 @@ _RUN = (Figure("published_percent", "%", ".2f", "ticks published"),
 _NODE = (*_RUN, Figure("node_step_time_p99_us_worst_second", "µs", ".0f", "step time p99 (worst second)"),
          Figure("client_period_error_p99_ms", "ms", ".2f", "client-side p99 period error"))
 _GROUP = (*_RUN, Figure("cpu_fraction", "% of a core", ".0f", "CPU of the group process"))
+#: a controller's latency in its two parts: up to the stamp of the first output that used the command
+#: (delivery, input_delay, the wait for the tick), and the rest (the output's delivery)
+_CONTROLLER = (*_GROUP, Figure("applied_after_p99_periods", "periods", ".2f",
+                               "of the latency p99, the part up to the tick"))
 _RAMP = (Figure("max_abs_error_ramp_n", "N", ".1e", "largest deviation of P_kurcz from the ideal ramp"),
          Figure("missing_steps", "ticks", ".0f", "ticks missing from the recording"))
 FIGURES: dict[str, tuple[Figure, ...]] = {
     "node1": _NODE, "node4": _NODE, **{f"group{m}": _GROUP for m in GROUP_SIZES},
-    **{name: _GROUP for name in CONTROLLER_RUNS},
+    **{name: _CONTROLLER for name in CONTROLLER_RUNS},
     "ramp_float64": _RAMP, "ramp_stamped": _RAMP}
 TITLES = {"node1": "one node (`muscle-ros bench-node --duration 10`)",
           "node4": "four nodes (`muscle-ros bench-node --nodes 4 --duration 10`; every node's figures)",
@@ -133,14 +143,20 @@ def render(data: dict[str, Any]) -> str:
              f"- software: Python {m['python']}, {m['rmw']}, commit {data['commit']}",
              "- node and client as the commands start them: SCHED_FIFO 20 / 10 where permitted, GC frozen,",
              "  loop thread; one client process on the same 2 cores as the nodes (its load is part of the figures)",
+             "- speed probe (sections measured since 2026-12-25): CPU µs of one `BatchStepper.step` of the bench's",
+             f"  {PROBE_MUSCLES}-muscle group, best of 5 x 200 steps, just before and after the section",
+             "  (muscle_ros/bench/speed.py): the same code measures up to twice as slow on this VM when its",
+             "  neighbours load the shared caches and memory, and the load average does not show it",
              ""]
     for section, figs in FIGURES.items():
         sec = data["sections"].get(section)
         if sec is None:
             continue
         when = f"measured {sec['at']} UTC at commit {sec['commit']}; " if "at" in sec else ""
+        speed = (f"; speed probe before / after: {sec['probe_us_before']:.1f} / {sec['probe_us_after']:.1f} µs"
+                 if "probe_us_before" in sec else "")
         lines += [f"## {TITLES[section]}", "",
-                  f"{when}Load average before / after: {sec['load_before']} / {sec['load_after']}; "
+                  f"{when}Load average before / after: {sec['load_before']} / {sec['load_after']}{speed}; "
                   f"{len(sec['rows'])} measurements.", "",
                   "| figure | min | median | max | unit |", "|---|---|---|---|---|"]
         for f in figs:
@@ -205,11 +221,18 @@ def _settle(log: Any) -> float:
     return waited
 
 
-def _section(measure: Callable[[], list[dict[str, Any]]]) -> dict[str, Any]:
+def _section(measure: Callable[[], list[dict[str, Any]]], probe: Callable[[], float] | None = None) -> dict[str, Any]:
+    """One section's runs with the load average and, with ``probe`` (``SpeedProbe.measure``), the
+    machine's speed before and after them."""
+    speed_before = probe() if probe is not None else 0.0
     before = _load_avg()
     at = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
     rows = measure()
-    return {"load_before": before, "load_after": _load_avg(), "at": at, "commit": _commit(), "rows": rows}
+    sec: dict[str, Any] = {"load_before": before, "load_after": _load_avg(), "at": at, "commit": _commit(),
+                           "rows": rows}
+    if probe is not None:
+        sec["probe_us_before"], sec["probe_us_after"] = round(speed_before, 1), round(probe(), 1)
+    return sec
 
 
 def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple(FIGURES),
@@ -221,6 +244,7 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
     from .nodes import BenchConfig, run_bench
     from .group import run_group_bench
     from .ramp import RampConfig, result_dict, run_ramp
+    from .speed import SpeedProbe
 
     started = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
     out: dict[str, Any] = {"started": started, "runs": runs, "machine": _machine(), "commit": _commit(),
@@ -250,10 +274,11 @@ def collect(runs: int = 3, domain_id: int = 0, sections: tuple[str, ...] = tuple
         **{f"group{m}": (lambda m=m: group(m)) for m in GROUP_SIZES},
         **{name: (lambda run=run: controller(run)) for name, run in CONTROLLER_RUNS.items()},
         "ramp_float64": lambda: ramp(False), "ramp_stamped": lambda: ramp(True)}
+    probe = SpeedProbe()
     for name in sections:
         _settle(log)
         print(f"bench-report: {name} ({runs} runs), load {_load_avg()}", file=log, flush=True)
-        out["sections"][name] = _section(jobs[name])
+        out["sections"][name] = _section(jobs[name], probe.measure)
     out["finished"] = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
     return out
 

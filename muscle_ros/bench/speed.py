@@ -1,0 +1,60 @@
+"""How fast the machine is right now, as the group's hot path sees it: a probe for bench-report.
+
+On the 2-vCPU test VM the same code and the same command measured 44-84 % of a core at 700
+muscles within one hour (docs/performance.md): the machine's speed moves with what its
+neighbours do to the shared caches and memory, and a load average of 0.3 does not show it.  So
+every bench-report section records, before and after its runs, the CPU time of one step of the
+bench's 700-muscle group (``BatchStepper.step``, best of ``repeats`` blocks of ``steps`` steps):
+the operation that reads ~2.6 MB of maps per tick and dominates the tick (a slower memory system
+shows here first).  A figure measured with the probe at 180 µs and one at 90 µs are not the same
+machine; comparisons across sections or boots belong next to their probes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["PROBE_MUSCLES", "SpeedProbe"]
+
+#: the bench group's size the probe steps (bench-node --group's mix: forms cycling over the 54,
+#: every 4th IDE, every 3rd in displacement drive)
+PROBE_MUSCLES = 700
+
+
+@dataclass
+class SpeedProbe:
+    """A ``BatchStepper`` of the bench mix, built once; ``measure()`` times it again."""
+
+    muscles: int = PROBE_MUSCLES
+    steps: int = 200
+    repeats: int = 5
+
+    def __post_init__(self) -> None:
+        from ..model import BatchStepper, form, form_names, make_stepper
+
+        if self.muscles < 1 or self.steps < 1 or self.repeats < 1:
+            raise ValueError(f"muscles, steps, repeats: {self.muscles}, {self.steps}, {self.repeats} (all >= 1)")
+        names = form_names()
+        m = self.muscles
+        chains = {name: form(name) for name in names}
+        self._batch = BatchStepper([make_stepper(chains[names[i % len(names)]], "ide" if i % 4 == 3 else "des",
+                                                 1000.0) for i in range(m)])
+        self._f = np.full(m, -1.0)
+        self._a = np.full(m, 0.5)
+        self._x = np.zeros(m)
+        self._d = (np.arange(m) % 3 == 2).astype(np.int8)
+
+    def measure(self) -> float:
+        """µs of CPU (this thread) per step, the best of ``repeats`` blocks; the state is reset first."""
+        b = self._batch
+        b.reset()
+        best = float("inf")
+        for _ in range(self.repeats):
+            t0 = time.thread_time_ns()
+            for _ in range(self.steps):
+                b.step(self._f, self._a, self._x, self._d)
+            best = min(best, (time.thread_time_ns() - t0) / self.steps / 1e3)
+        return best
