@@ -6,8 +6,9 @@ neighbours do to the shared caches and memory, and a load average of 0.3 does no
 every bench-report section records, before and after its runs, the CPU time of one step of the
 bench's 700-muscle group (``BatchStepper.step``, best of ``repeats`` blocks of ``steps`` steps):
 the operation that reads ~2.6 MB of maps per tick and dominates the tick (a slower memory system
-shows here first).  A figure measured with the probe at 180 µs and one at 90 µs are not the same
-machine; comparisons across sections or boots belong next to their probes.
+shows here first).  It is a sample, taken in about a second around minutes of runs: on
+2026-12-25 it read 88 to 177 µs within ten minutes, and between two consecutive sections
+from 155 to 92 µs, so it says how far the machine moved, not a factor to divide the figures by.
 """
 
 from __future__ import annotations
