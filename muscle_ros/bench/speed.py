@@ -1,6 +1,6 @@
 """How fast the machine is right now, as the group's hot path sees it: a probe for bench-report.
 
-On the 2-vCPU test VM the same code and the same command measured 44-84 % of a core at 700
+On the 2-vCPU test VM the same code and the same command measured 41-84 % of a core at 700
 muscles within one hour (docs/performance.md): the machine's speed moves with what its
 neighbours do to the shared caches and memory, and a load average of 0.3 does not show it.  So
 every bench-report section records, before and after its runs, the CPU time of one step of the

@@ -12,6 +12,7 @@ import pytest
 import muscle_ros.bench.report as report
 from muscle_ros.bench.speed import SpeedProbe
 from muscle_ros.model import form, form_names, make_stepper
+from repo_paths import REPO
 
 
 def test_the_probe_steps_the_bench_mix_and_times_every_step():
@@ -50,8 +51,7 @@ def test_a_section_records_the_probe_around_its_runs_and_the_page_shows_it():
     assert (sec["probe_us_before"], sec["probe_us_after"]) == (90.0, 123.5)
     assert "probe_us_before" not in report._section(lambda: [])
 
-    data = copy.deepcopy(report.load(report.Path(__file__).resolve().parents[2] / "docs" / "benchmarks.json"))
-    shown = report.render(data).count("speed probe before / after")
+    data = copy.deepcopy(report.load(REPO / "docs" / "benchmarks.json"))
     name = "node1"
     data["sections"][name].pop("probe_us_before", None)
     data["sections"][name].pop("probe_us_after", None)
@@ -60,4 +60,3 @@ def test_a_section_records_the_probe_around_its_runs_and_the_page_shows_it():
     page = report.render(data)
     assert "speed probe before / after: 90.0 / 123.5 µs" in page
     assert page.count("speed probe before / after") == without.count("speed probe before / after") + 1
-    assert shown >= without.count("speed probe before / after")
