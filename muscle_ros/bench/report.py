@@ -146,7 +146,7 @@ def render(data: dict[str, Any]) -> str:
              "- speed probe (sections measured since 2026-12-25): CPU µs of one `BatchStepper.step` of the bench's",
              f"  {PROBE_MUSCLES}-muscle group, best of 5 x 200 steps, just before and after the section",
              "  (muscle_ros/bench/speed.py): on this VM the same code measured up to twice as slow within an",
-             "  hour with the load average below 1.1 (0 % steal where vmstat watched): the load does not show it",
+             "  hour, the load average at most 1.08 where read (0 % steal where vmstat watched): load does not show it",
              ""]
     for section, figs in FIGURES.items():
         sec = data["sections"].get(section)

@@ -1,8 +1,8 @@
 """How fast the machine is right now, as the group's hot path sees it: a probe for bench-report.
 
 On the 2-vCPU test VM the same code and the same command measured 41-84 % of a core at 700
-muscles within one hour (docs/performance.md), with a load average below 1.1 (0 % steal in
-the batch vmstat watched):
+muscles within one hour (docs/performance.md), the load average at most 1.08 where it was
+read (0 % steal in the batch vmstat watched):
 the machine's speed moves, presumably with what its neighbours on the host do to the shared
 caches and memory, and the load average does not show it.  So
 every bench-report section records, before and after its runs, the CPU time of one step of the
