@@ -184,7 +184,8 @@ def register(sub: Any) -> None:
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
                    help="topics to publish (default: a muscle recording's inputs, else all)")
     p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
-                   help="publish /clock at HZ (default 40, as ros2 bag play --clock)")
+                   help="publish /clock at HZ (default 40, as ros2 bag play --clock); it never passes a "
+                        "message still to be sent and ends at the bag's last one")
     p.add_argument("--wait", type=float, default=2.0, metavar="S",
                    help="wait up to S seconds for subscribers before starting (default 2)")
     p.add_argument("--namespace", default=None, metavar="NS",

@@ -121,8 +121,9 @@ def test_replay_clock_drives_a_sim_time_node(ros, domain_id, tmp_path, rate):
     stamps = [decode_cdr(m.data, "geometry_msgs/msg/WrenchStamped")["header"]["stamp"]
               for m in r.messages([f"{ns}/contractile_force"])]
     t = [s["sec"] * 1_000_000_000 + s["nanosec"] for s in stamps]
-    # stamps on the bag's (sim) time (replay's /clock follows its wall clock: a late last message runs it on a bit)
-    assert t and T0 - P <= t[0] and t[-1] <= T_END + 300_000_000, (t[:3], t[-3:])
+    # stamps on the bag's (sim) time: replay's /clock follows its wall clock but never passes a message
+    # still to be sent, so it ends at the bag's last message even when the replay was held up
+    assert t and T0 - P <= t[0] and t[-1] <= T_END + P, (t[:3], t[-3:])
     # one tick per sim period: none doubled; a tick missing only where the node, slower than the sim
     # on a loaded machine, met a /clock step above the 1 s catch-up limit, and then counted
     skipped = _grid(t)

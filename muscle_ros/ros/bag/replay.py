@@ -3,7 +3,9 @@
 Messages go out raw (the recorded CDR bytes) in log-time order at
 ``start + (log_time - first_log_time) / rate``.  With ``clock_hz`` the bag time is
 published on /clock (rosgraph_msgs/Clock, best effort, keep last 1 — rclcpp's ClockQoS,
-as ``ros2 bag play --clock`` does) so ``use_sim_time`` nodes follow the recording.
+as ``ros2 bag play --clock`` does) so ``use_sim_time`` nodes follow the recording; it
+never runs past the next message still to be published (a replay held up holds /clock at
+that message's time until it is out), so it ends at the bag's last message.
 Default topics: a muscle node's recording replays only its input topics (so the bag
 drives a live node again): a single node's Float64 ``external_force``, ``activation``,
 ``insertion_displacement``; a muscle group's (metadata kind 'group') Float64MultiArray
@@ -241,7 +243,10 @@ def replay_bag(node: Any, bag: "str | Path", options: ReplayOptions,
                     return stats
                 now = time.monotonic()
                 if clock_pub is not None and now >= next_clock:
-                    bag_ns = t_first + int((now - start) * options.rate * 1e9)
+                    # the bag's time at this wall time, but never past the message not yet out: a
+                    # replay held up (a loaded machine) must not let /clock pass an input (or, at
+                    # the end, the bag) before that input is published
+                    bag_ns = min(t_first + int((now - start) * options.rate * 1e9), m.log_time)
                     clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
                     clock_pub.publish(clock_msg)
                     stats.clock_messages += 1

@@ -223,3 +223,60 @@ def test_replay_drives_a_live_muscle_node(ros, domain_id, tmp_path):
     for signal_name in ("p_kurcz", "f_origin", "x"):
         assert summary["des_vs_recorded"][signal_name]["max_abs"] == 0.0, summary["des_vs_recorded"]
     assert summary["des_vs_ide"]["x"]["max_rel"] < 1e-6
+
+
+class _StallingNode:
+    """Just enough of an rclpy node for ``replay_bag``: publishers that record what they send
+    (and when, in bag time) and that stall the replay once, as a descheduled process would."""
+
+    class _Pub:
+        def __init__(self, node, topic):
+            self.node, self.topic = node, topic
+
+        def publish(self, msg):
+            # the replay reuses one Clock message: keep its time as it is now
+            self.node.sent.append((self.topic, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+                                   if self.topic == "/clock" else msg))
+            if self.topic != "/clock" and self.node.stall_s > 0:
+                time.sleep(self.node.stall_s)         # the first input's publish holds the replay up
+                self.node.stall_s = 0.0
+
+        def get_subscription_count(self):
+            return 1
+
+    def __init__(self, stall_s):
+        self.stall_s = stall_s
+        self.sent: list[tuple[str, object]] = []
+
+    def create_publisher(self, cls, topic, qos):
+        return self._Pub(self, topic)
+
+    def get_clock(self):
+        class _Now:
+            nanoseconds = time.time_ns()
+
+        return type("C", (), {"now": lambda self: _Now()})()
+
+    def get_logger(self):
+        return type("L", (), {"info": lambda self, s: None, "warning": lambda self, s: None})()
+
+
+def test_a_held_up_replay_never_lets_clock_pass_an_input_or_the_bag_end(bag):
+    """The first input's publish stalls the replay for 0.4 s (its next input was due 50 ms later):
+    /clock waits at each input's time until that input is out, and its last value is the bag's end."""
+    from muscle_ros.ros.bag.replay import ReplayOptions, replay_bag
+
+    node = _StallingNode(stall_s=0.4)
+    stats = replay_bag(node, bag, ReplayOptions(clock_hz=200.0, wait_s=0.0))
+    assert stats.published == {"/m1/activation": len(OFFSETS_MS)} and stats.clock_messages > 10
+    pending = 0                                        # the inputs already out when each /clock was sent
+    for topic, t in node.sent:
+        if topic == "/clock":
+            if pending < len(OFFSETS_MS):              # never past the next input still to go out
+                assert t <= T0 + OFFSETS_MS[pending] * 1_000_000, (pending, t - T0)
+        else:
+            pending += 1
+    clocks = [t for tp, t in node.sent if tp == "/clock"]
+    assert clocks == sorted(clocks) and clocks[-1] <= T0 + OFFSETS_MS[-1] * 1_000_000
+    # the stall is real: wall-derived bag time ran ahead of the second input, and /clock sat at it
+    assert T0 + OFFSETS_MS[1] * 1_000_000 in clocks
