@@ -79,6 +79,19 @@ def test_an_unusable_domain_id_is_a_clear_error(value):
         Probe(int(value) if value.lstrip("-").isdigit() else 999)
 
 
+def _loop_thread_runs(pid: int) -> bool:
+    """The loop thread runs: it has set its own real-time priority, one above every other thread
+    of the process (field 40 of /proc/<pid>/task/<tid>/stat, rt_priority: 20 against 19)."""
+    prios = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                prios.append(int(f.read().rsplit(")", 1)[1].split()[37]))
+        except (OSError, IndexError, ValueError):     # a thread gone meanwhile
+            pass
+    return bool(prios) and max(prios) > 0 and prios.count(max(prios)) == 1
+
+
 def test_sigusr1_prints_every_threads_stack_and_the_node_runs_on(domain_id, tmp_path):
     """``kill -USR1`` on a node (one that hangs, say): its threads' Python stacks on stderr; it
     keeps running and still stops in order on SIGINT."""
@@ -90,16 +103,23 @@ def test_sigusr1_prints_every_threads_stack_and_the_node_runs_on(domain_id, tmp_
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and "loop thread" not in log.read_text():
             time.sleep(0.2)
-        # "loop thread" is logged just before the thread starts: a signal in between finds only the
-        # main thread (seen once in CI, during start()'s gc), so ask again until the loop's stack is there
+        # "loop thread" is logged just before the thread starts, and faulthandler's dump of every
+        # thread reads the interpreter's thread list unlocked: a signal while a thread is being
+        # created found only the main thread once in CI, and a node died under one once. So wait
+        # until the loop thread runs (it takes its SCHED_FIFO priority where permitted: 10 s at most
+        # otherwise) and ask again until its stack is there.
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not _loop_thread_runs(node.proc.pid):
+            time.sleep(0.1)
+        time.sleep(0.5)
         for _ in range(20):
             node.proc.send_signal(signal.SIGUSR1)
             time.sleep(0.5)
-            assert node.alive()
+            assert node.alive(), (node.proc.returncode, node.output)
             if "loop.py" in log.read_text():
                 break
         time.sleep(0.5)
-        assert node.alive()
+        assert node.alive(), (node.proc.returncode, node.output)
     finally:
         rc = node.stop()
     assert rc == 0, node.output
