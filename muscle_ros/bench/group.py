@@ -55,6 +55,7 @@ __all__ = [
     "AppliedInputSampler",
     "GroupFigures",
     "Shard",
+    "bench_muscles",
     "format_group_spread",
     "format_group_table",
     "group_args",
@@ -137,22 +138,34 @@ class AppliedInputSampler:
         self.rows = []
 
 
-def group_args(cfg: BenchConfig, m: int, namespace: str = "/bench") -> list[str]:
-    """--ros-args of a group of m mixed muscles (forms cycling over the 54)."""
+def bench_muscles(m: int, first: int = 0) -> list[dict[str, str]]:
+    """The bench's mix, muscles ``first`` .. ``first + m - 1``: forms cycling over the 54, every
+    4th muscle on IDE, every 3rd in displacement drive; per muscle its ``<muscle>.`` parameters
+    (form, then solver and drive where they are not the defaults)."""
     from ..model import form_names
 
     forms = form_names()
+    out = []
+    for i in range(first, first + m):
+        mp = {"form": forms[i % len(forms)]}
+        if i % 4 == 3:
+            mp["solver"] = "ide"
+        if i % 3 == 2:
+            mp["drive"] = "displacement"
+        out.append(mp)
+    return out
+
+
+def group_args(cfg: BenchConfig, m: int, namespace: str = "/bench") -> list[str]:
+    """--ros-args of a group of m mixed muscles (``bench_muscles``)."""
     args = ["-r", f"__ns:={namespace}", "-r", "__node:=muscles",
             "-p", f"muscles:=[{','.join(f'm{i}' for i in range(m))}]",
             "-p", f"rate_hz:={cfg.rate_hz}", "-p", f"loop:={cfg.loop.value}", "-p", f"gc_mode:={cfg.gc_mode.value}",
             "-p", f"realtime_priority:={_prio_yaml(cfg.realtime_priority)}",
             "-p", f"cpu_dma_latency_us:={_prio_yaml(cfg.cpu_dma_latency_us)}", "-p", "stale_timeout_s:=1.0"]
-    for i in range(m):
-        args += ["-p", f"m{i}.form:={forms[i % len(forms)]}"]
-        if i % 4 == 3:
-            args += ["-p", f"m{i}.solver:=ide"]
-        if i % 3 == 2:
-            args += ["-p", f"m{i}.drive:=displacement"]
+    for i, mp in enumerate(bench_muscles(m)):
+        for key, value in mp.items():
+            args += ["-p", f"m{i}.{key}:={value}"]
     for extra in cfg.extra_params:                   # e.g. input_delay:=0.0, surface_points_rate_hz:=100.0
         args += ["-p", extra]
     return args
@@ -183,12 +196,9 @@ def shard_sizes(m: int, shards: int) -> list[int]:
 
 def shards_yaml(cfg: BenchConfig, m: int, shards: int, namespace: str = "/bench") -> str:
     """A ``muscle-ros launch`` file of ``shards`` group sections ``<namespace>/s<k>/muscles``
-    sharing m muscles of the bench's mix (as ``group_args``)."""
+    sharing m muscles of the bench's mix (``bench_muscles``)."""
     import yaml
 
-    from ..model import form_names
-
-    forms = form_names()
     doc: dict[str, Any] = {}
     first = 0
     for k, n in enumerate(shard_sizes(m, shards)):
@@ -196,12 +206,7 @@ def shards_yaml(cfg: BenchConfig, m: int, shards: int, namespace: str = "/bench"
         p: dict[str, Any] = {"muscles": names, "rate_hz": cfg.rate_hz, "loop": cfg.loop.value,
                              "gc_mode": cfg.gc_mode.value, "realtime_priority": _prio_yaml(cfg.realtime_priority),
                              "cpu_dma_latency_us": _prio_yaml(cfg.cpu_dma_latency_us), "stale_timeout_s": 1.0}
-        for i in range(first, first + n):
-            mp: dict[str, Any] = {"form": forms[i % len(forms)]}
-            if i % 4 == 3:
-                mp["solver"] = "ide"
-            if i % 3 == 2:
-                mp["drive"] = "displacement"
+        for i, mp in enumerate(bench_muscles(n, first), start=first):
             p[f"m{i}"] = mp
         for extra in cfg.extra_params:
             key, _, value = extra.partition(":=")

@@ -22,8 +22,7 @@ import numpy as np
 
 __all__ = ["PROBE_MUSCLES", "SpeedProbe"]
 
-#: the bench group's size the probe steps (bench-node --group's mix: forms cycling over the 54,
-#: every 4th IDE, every 3rd in displacement drive)
+#: the bench group's size the probe steps (bench-node --group's mix, ``group.bench_muscles``)
 PROBE_MUSCLES = 700
 
 
@@ -36,19 +35,19 @@ class SpeedProbe:
     repeats: int = 5
 
     def __post_init__(self) -> None:
-        from ..model import BatchStepper, form, form_names, make_stepper
+        from ..model import DRIVE_CODES, BatchStepper, Drive, form, make_stepper
+        from .group import bench_muscles
 
         if self.muscles < 1 or self.steps < 1 or self.repeats < 1:
             raise ValueError(f"muscles, steps, repeats: {self.muscles}, {self.steps}, {self.repeats} (all >= 1)")
-        names = form_names()
         m = self.muscles
-        chains = {name: form(name) for name in names}
-        self._batch = BatchStepper([make_stepper(chains[names[i % len(names)]], "ide" if i % 4 == 3 else "des",
-                                                 1000.0) for i in range(m)])
+        mix = bench_muscles(m)
+        chains = {mp["form"]: form(mp["form"]) for mp in mix}
+        self._batch = BatchStepper([make_stepper(chains[mp["form"]], mp.get("solver", "des"), 1000.0) for mp in mix])
         self._f = np.full(m, -1.0)
         self._a = np.full(m, 0.5)
         self._x = np.zeros(m)
-        self._d = (np.arange(m) % 3 == 2).astype(np.int8)
+        self._d = np.array([DRIVE_CODES[Drive(mp.get("drive", "force"))] for mp in mix], dtype=np.int8)
 
     def measure(self) -> float:
         """µs of CPU (this thread) per step, the best of ``repeats`` blocks; the state is reset first."""

@@ -38,16 +38,11 @@ __all__ = ["phase_costs", "main"]
 
 
 def _raw(m: int) -> dict[str, Any]:
-    from ..model import form_names
+    from .group import bench_muscles
 
-    forms = form_names()
     raw: dict[str, Any] = {"muscles": [f"m{i}" for i in range(m)], "stale_timeout_s": 1.0}
-    for i in range(m):
-        raw[f"m{i}.form"] = forms[i % len(forms)]
-        if i % 4 == 3:
-            raw[f"m{i}.solver"] = "ide"
-        if i % 3 == 2:
-            raw[f"m{i}.drive"] = "displacement"
+    for i, mp in enumerate(bench_muscles(m)):
+        raw.update({f"m{i}.{key}": value for key, value in mp.items()})
     return raw
 
 
