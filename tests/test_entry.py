@@ -15,6 +15,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from ros_support import thread_scheduling  # noqa: E402
+
 pytestmark = [pytest.mark.ros]
 
 def _signal_after(domain: int, module: str, delay_s: float, sig: signal.Signals) -> tuple[int, str]:
@@ -81,14 +83,8 @@ def test_an_unusable_domain_id_is_a_clear_error(value):
 
 def _loop_thread_runs(pid: int) -> bool:
     """The loop thread runs: it has set its own real-time priority, one above every other thread
-    of the process (field 40 of /proc/<pid>/task/<tid>/stat, rt_priority: 20 against 19)."""
-    prios = []
-    for tid in os.listdir(f"/proc/{pid}/task"):
-        try:
-            with open(f"/proc/{pid}/task/{tid}/stat") as f:
-                prios.append(int(f.read().rsplit(")", 1)[1].split()[37]))
-        except (OSError, IndexError, ValueError):     # a thread gone meanwhile
-            pass
+    of the process (20 against 19)."""
+    prios = [prio for _policy, prio in thread_scheduling(pid).values()]
     return bool(prios) and max(prios) > 0 and prios.count(max(prios)) == 1
 
 

@@ -1,8 +1,10 @@
-"""Shared pieces of the ROS tests (no tests here): holding inputs for a while, and the fields a
-topic of the contract names existing on its message type."""
+"""Shared pieces of the ROS tests (no tests here): holding inputs for a while, the fields a
+topic of the contract names existing on its message type, and a node process's threads'
+scheduling."""
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
@@ -27,3 +29,17 @@ def assert_fields_exist(topic: Any) -> None:
         for part in path.split("."):
             assert hasattr(obj, part), f"{topic.name}: {topic.type} has no field {path}"
             obj = getattr(obj, part)
+
+
+def thread_scheduling(pid: int) -> dict[str, tuple[int, int]]:
+    """(policy, real-time priority) of every thread of process ``pid``, keyed ``<name>/<tid>``
+    (``os.SCHED_OTHER`` 0, ``os.SCHED_FIFO`` 1); a thread that ends meanwhile is left out."""
+    out: dict[str, tuple[int, int]] = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/comm") as f:
+                name = f.read().strip()
+            out[f"{name}/{tid}"] = (os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)).sched_priority)
+        except OSError:
+            continue
+    return out

@@ -8,6 +8,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -252,13 +253,10 @@ class _StallingNode:
         return self._Pub(self, topic)
 
     def get_clock(self):
-        class _Now:
-            nanoseconds = time.time_ns()
-
-        return type("C", (), {"now": lambda self: _Now()})()
+        return SimpleNamespace(now=lambda: SimpleNamespace(nanoseconds=time.time_ns()))
 
     def get_logger(self):
-        return type("L", (), {"info": lambda self, s: None, "warning": lambda self, s: None})()
+        return SimpleNamespace(info=lambda s: None, warning=lambda s: None)
 
 
 def test_a_held_up_replay_never_lets_clock_pass_an_input_or_the_bag_end(bag):

@@ -3,25 +3,11 @@
 
 from __future__ import annotations
 
-import os
 import time
 
 import pytest
 
-
-def _policy_of_threads(pid: int) -> dict[str, int]:
-    """Scheduling policy (field 41 of /proc/<pid>/task/<tid>/stat, 0 = SCHED_OTHER, 1 = SCHED_FIFO) per thread."""
-    out: dict[str, int] = {}
-    for tid in os.listdir(f"/proc/{pid}/task"):
-        try:
-            with open(f"/proc/{pid}/task/{tid}/stat") as f:
-                stat = f.read()
-            with open(f"/proc/{pid}/task/{tid}/comm") as f:
-                name = f.read().strip()
-        except OSError:
-            continue
-        out[f"{name}/{tid}"] = int(stat.rsplit(")", 1)[1].split()[38])
-    return out
+from ros_support import thread_scheduling
 
 
 @pytest.mark.ros
@@ -48,7 +34,7 @@ def test_a_saturated_loop_drops_realtime_tries_again_and_backs_off(domain_id, tm
         assert lines[1] == "loop: SCHED_FIFO 20 again after 2 s without it, to see whether the overload has passed"
         assert lines[2].startswith("loop behind for 0.5 s") and lines[2].endswith("tried again in 4 s"), lines
         # dropped now: the loop thread runs at normal scheduling (0), the executor stays SCHED_FIFO (1)
-        policies = _policy_of_threads(node.pid)
+        policies = {k: policy for k, (policy, _prio) in thread_scheduling(node.pid).items()}
         assert 0 in policies.values() and 1 in policies.values(), policies
     finally:
         rc = node.stop()
