@@ -3,9 +3,12 @@
 For each N it starts ``muscle_ros.group`` with N muscles (forms cycling
 over the 54, every 4th on IDE, every 3rd in displacement drive), streams array
 activations whose first entry is unique per message, listens to
-``muscles/applied_input`` and reports:
+``muscles/applied_input`` and, as a controller reads the state and the forces, to
+``muscles/state`` and ``muscles/origin_force`` (``CONTROLLER_READS``; the node sends
+surface_points and lengths to no one when no one subscribes) and reports:
 
 - published: distinct tick stamps received / grid ticks between the first and the last;
+  ``state_percent`` the same of the state and the forces (the fewer of the two);
 - node-side period error p99: the group's own whole-run figure and its worst second (/diagnostics);
 - CPU: the group process's utime + stime over the window (/proc/<pid>/stat, all threads)
   as a fraction of one core;
@@ -53,8 +56,10 @@ from .window import first_seen, percentile, stream_window
 
 __all__ = [
     "AppliedInputSampler",
+    "CONTROLLER_READS",
     "GroupFigures",
     "Shard",
+    "StampSampler",
     "bench_muscles",
     "format_group_spread",
     "format_group_table",
@@ -104,12 +109,20 @@ class GroupFigures:
     # delivery + input_delay + the wait for the next tick; latency = this + the output's delivery
     applied_after_p50_periods: float = float("nan")
     applied_after_p99_periods: float = float("nan")
+    # muscles/state and muscles/origin_force (the state and the forces), which the client also takes
+    # as a controller would: the fewer distinct stamps of the two received within applied_input's
+    # span, and that against its tick grid (-1: not listened to)
+    state_received_ticks: int = -1
+    state_percent: float = float("nan")
 
 
 #: a receive lag (arrival - stamp) p99 beyond this many periods counts as not keeping up: a reader
 #: with a stable backlog is behind even when it loses nothing (and a reliable writer whose
 #: history is full then blocks the node)
 KEPT_UP_LAG_PERIODS = 100.0
+#: the outputs the client takes besides applied_input, as a controller would (the state and the
+#: forces); the node does not send the others (surface_points, lengths) to nobody
+CONTROLLER_READS = ("state", "origin_force")
 
 
 class AppliedInputSampler:
@@ -128,6 +141,28 @@ class AppliedInputSampler:
             if lay is None or not lay.fits(data):
                 lay = self._layout = JointStateLayout.of(data)
             self.rows.append((t, stamp_ns(data), lay.position(data, 1), lay.position(data, 4)))
+        except (CdrError, IndexError):
+            self.undecodable += 1
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def clear(self) -> None:
+        self.rows = []
+
+
+class StampSampler:
+    """Receive time and stamp of each message of a topic with a header (the group's
+    muscles/state and origin_force: what a controller reads), from the bytes."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[int, int]] = []     # (recv ns, stamp ns)
+        self.undecodable = 0
+
+    def __call__(self, data: bytes) -> None:
+        t = time.time_ns()
+        try:
+            self.rows.append((t, stamp_ns(data)))
         except (CdrError, IndexError):
             self.undecodable += 1
 
@@ -285,16 +320,20 @@ def _measure(cfg: BenchConfig, shards: Sequence[Shard], client_prio: int, run: i
     from ..clients.group_probe import GroupProbe
 
     samplers = [AppliedInputSampler() for _ in shards]
+    # a controller reads the state and the forces (the node sends an output only to a subscriber)
+    states = [{r: StampSampler() for r in CONTROLLER_READS} for _ in shards]
     probes: list[Any] = []
     try:
-        for k, (sh, sampler) in enumerate(zip(shards, samplers, strict=True)):
+        for k, (sh, sampler, st) in enumerate(zip(shards, samplers, states, strict=True)):
             probes.append(GroupProbe(cfg.domain_id, sh.base, listen=(), name=f"group_bench{k}",
-                                     samplers={"applied_input": sampler}))
+                                     samplers={"applied_input": sampler, **st}))
         for probe in probes:
             probe.wait_connected(timeout=600.0)        # IDE coefficients may be derived at start-up
         time.sleep(2.0)
-        for probe, sampler in zip(probes, samplers, strict=True):
+        for probe, sampler, st in zip(probes, samplers, states, strict=True):
             sampler.clear()
+            for x in st.values():
+                x.clear()
             probe.probe.clear()
         sent: list[list[tuple[float, int]]] = [[] for _ in shards]
         values = [np.full(sh.muscles, 0.5) for sh in shards]
@@ -325,7 +364,7 @@ def _measure(cfg: BenchConfig, shards: Sequence[Shard], client_prio: int, run: i
         (cpu0, wall0, ccpu0), (cpu1, wall1, ccpu1) = cpu
         client = (ccpu1 - ccpu0) / (wall1 - wall0)
         return [_figures(cfg, sh, probe, sampler, sent[j], (cpu1[j] - cpu0[j]) / (wall1 - wall0), client,
-                         win.t_start_ns, win.t_end_ns, client_prio, run)
+                         win.t_start_ns, win.t_end_ns, client_prio, run, states[j])
                 for j, (sh, probe, sampler) in enumerate(zip(shards, probes, samplers, strict=True))]
     finally:
         for probe in probes:
@@ -334,7 +373,7 @@ def _measure(cfg: BenchConfig, shards: Sequence[Shard], client_prio: int, run: i
 
 def _figures(cfg: BenchConfig, sh: Shard, probe: Any, sampler: AppliedInputSampler, sent: list[tuple[float, int]],
              cpu_fraction: float, client_cpu: float, t_start: int, t_end: int, client_prio: int,
-             run: int) -> GroupFigures:
+             run: int, state: dict[str, StampSampler] | None = None) -> GroupFigures:
     """One group's figures over the window [t_start, t_end] (ns, the client's clock)."""
     m = sh.muscles
     period = 1.0 / cfg.rate_hz
@@ -358,6 +397,11 @@ def _figures(cfg: BenchConfig, sh: Shard, probe: Any, sampler: AppliedInputSampl
     stp = np.array([float(d["step_time_p99_us"]) for d in diags[1:]])
     last, first = (diags[-1], diags[0]) if diags else ({}, {})
     p50, p99 = _phases(diags[1:])
+    state_ticks = -1
+    for x in (state or {}).values():     # each output's stamps within applied_input's received span
+        st = np.unique(np.array([r[1] for r in x.rows if t_start <= r[0] <= t_end], dtype=np.int64))
+        n = int(((st >= uniq[0]) & (st <= uniq[-1])).sum()) if uniq.size else 0
+        state_ticks = n if state_ticks < 0 else min(state_ticks, n)
     return GroupFigures(
         muscles=m, points=int(last.get("points", -1)), seconds=(t_end - t_start) / 1e9, grid_ticks=grid,
         received_ticks=int(uniq.size), published_percent=100.0 * uniq.size / grid if grid else 0.0,
@@ -376,7 +420,8 @@ def _figures(cfg: BenchConfig, sh: Shard, probe: Any, sampler: AppliedInputSampl
         applied_after_p50_periods=percentile(after, 50), applied_after_p99_periods=percentile(after, 99),
         client_kept_up=bool(steps.size) and published == steps.size and sampler.undecodable == 0
         and growth < 2.0 and percentile(lag, 99) < KEPT_UP_LAG_PERIODS,
-        shard="" if sh.base == "/bench" else sh.base)
+        shard="" if sh.base == "/bench" else sh.base, state_received_ticks=state_ticks,
+        state_percent=100.0 * state_ticks / grid if grid and state_ticks >= 0 else float("nan"))
 
 
 def _phases(diags: Sequence[dict[str, str]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -390,14 +435,16 @@ def _phases(diags: Sequence[dict[str, str]]) -> tuple[tuple[float, ...], tuple[f
 
 
 def format_group_table(figs: Sequence[GroupFigures], header: bool = True) -> str:
-    head = ("| muscles | run | points | published | node p99 period error (run / worst s) | step p99 worst | "
+    head = ("| muscles | run | points | published (state and origin_force received) | "
+            "node p99 period error (run / worst s) | step p99 worst | "
             "CPU (one core) | latency p50 / p99 / max (of it the tick: p50 / p99) | overruns / skipped | "
             "rt node/client | "
             "client: received / node published, CPU, lag p99 (growth), kept up | "
             "tick inputs / step / outputs p50 (p99) µs |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows = [f"| {f.muscles}{f' ({f.shard})' if f.shard else ''} | {f.run} | {f.points} | "
-            f"{f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks}) | "
+            f"{f.published_percent:.2f}% ({f.received_ticks}/{f.grid_ticks})"
+            + (f", state {f.state_percent:.2f}%" if f.state_received_ticks >= 0 else "") + " | "
             f"{f.node_period_error_p99_ms_run:.3f} / {f.node_period_error_p99_ms_worst_second:.3f} ms | "
             f"{f.node_step_time_p99_us_worst_second:.0f} us | {100 * f.cpu_fraction:.0f}% | "
             f"{f.latency_p50_periods:.2f} / {f.latency_p99_periods:.2f} / {f.latency_max_periods:.2f} periods "

@@ -149,6 +149,7 @@ class MuscleGroupNode(TickingNode, Node):
         for t in self.contract.outputs():
             self.pubs[role(t)] = self.create_publisher(message_class(t.type), t.ros_name(private), t.qos.to_rclpy())
         points_topic = self.contract.by_role("surface_points", Direction.OUT).name
+        self._lengths_topic = self.contract.by_role("lengths", Direction.OUT).name
         self.outputs = TickOutputs([(self.pubs[r], ps, self.contract.by_role(r, Direction.OUT).name)
                                     for r, ps in tick_msgs.items()], self._copies,
                                    {points_topic: g.surface_points_every})
@@ -329,8 +330,9 @@ class MuscleGroupNode(TickingNode, Node):
             self.per_muscle.drain_emg()
         t1 = _mono()
         self.core.step(stamp_ns)
-        if self.lengths is not None:
-            self.lengths.update()
+        self.outputs.plan(self.recorder is not None)
+        if self.lengths is not None and (self.per_muscle is not None or self.outputs.wants(self._lengths_topic)):
+            self.lengths.update()                  # only for a tick that sends or records them
         t2 = _mono()
         self.outputs.write(stamp_ns, self.recorder)
         if self.per_muscle is not None:

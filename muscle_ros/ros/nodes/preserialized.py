@@ -25,9 +25,10 @@ from ...recording import serialize_cdr
 
 from ..engine.buffers import float_view
 
-__all__ = ["PreSerialized", "TickOutputs"]
+__all__ = ["RECORD", "SEND", "PreSerialized", "TickOutputs"]
 
 _STAMP = (0x5A5A5A5A, 0x3C3C3C3C)
+SEND, RECORD = 1, 2          # what TickOutputs.plan says of an output this tick (bits)
 
 
 def _get(msg: Any, path: str) -> Any:
@@ -91,7 +92,16 @@ class TickOutputs:
     """The per-tick output stage of both nodes: ``(publisher, PreSerialized, bag topic)`` per
     output and the ``(destination view, source view)`` copies that fill them.  ``write`` stamps
     every message, copies the new numbers in, publishes the bytes and records the same bytes
-    (serialized once: neither rclpy's per-field conversion nor a second serialization for the bag)."""
+    (serialized once: neither rclpy's per-field conversion nor a second serialization for the bag).
+
+    An output is written on a tick when it is due (``every``) and somebody takes it: a matched
+    subscription (``get_subscription_count``) or the node's own recording ("lazy publishers",
+    mikeferguson/ros2_cookbook rclcpp/workarounds.md).  Nobody subscribed to a 700-muscle
+    group's surface points means no 126 kB copy and no DDS write for them; whoever subscribes
+    gets them a few ticks after the match (outputs are volatile, msgs_spec ``qos: output``: a
+    late joiner has no claim on earlier ticks).
+    ``plan`` decides this before the tick's work, so the work only an output needs (the parts'
+    lengths) can be skipped too (``wants``)."""
 
     def __init__(self, outputs: Sequence[tuple[Any, PreSerialized, str]],
                  copies: Sequence[tuple[memoryview[float], memoryview[float]]],
@@ -103,7 +113,42 @@ class TickOutputs:
         self.every = tuple((every or {}).get(name, 1) for _pub, _ps, name in self.outputs)
         if any(n < 1 for n in self.every):
             raise ValueError(f"every: a whole number of ticks >= 1, not {every}")
+        self._index = {name: i for i, (_pub, _ps, name) in enumerate(self.outputs)}
+        # each copy filled only when its message goes out (its destination is a view of that buffer)
+        owner = {id(ps.buffer): i for i, (_pub, ps, _name) in enumerate(self.outputs)}
+        self._copies_of = tuple(tuple((d, s) for d, s in self.copies if owner.get(id(d.obj)) == i)
+                                for i in range(len(self.outputs)))
+        stray = [d for d, _s in self.copies if id(d.obj) not in owner]
+        if stray:
+            raise ValueError(f"{len(stray)} copies into no output's buffer")
         self._k = -1                       # writes so far - 1
+        self._readers = [False] * len(self.outputs)  # per output: a subscription matched (as last read)
+        self._due: tuple[int, ...] | None = None     # this tick's plan, until it is written
+
+    def plan(self, recording: bool) -> tuple[int, ...]:
+        """What the next ``write`` does with each output: 0 nothing, else ``SEND`` (a matched
+        subscription) | ``RECORD`` (``recording``), for the outputs due this tick.  One output's
+        subscription count is read per tick, in turn (a count costs ~2.5 µs of CPU with a reader in
+        another process, measured), every output's on the first tick, so a reader that comes or
+        goes is seen within as many ticks as there are outputs."""
+        self._k = k = self._k + 1
+        readers = self._readers
+        if k == 0:
+            turn: Sequence[int] = range(len(readers))
+        else:
+            turn = (k % len(readers),) if readers else ()
+        for j in turn:
+            readers[j] = self.outputs[j][0].get_subscription_count() > 0
+        rec = RECORD if recording else 0
+        self._due = due = tuple(((SEND if sub else 0) | rec) if every == 1 or k % every == 0 else 0
+                                for sub, every in zip(readers, self.every, strict=True))
+        return due
+
+    def wants(self, name: str) -> bool:
+        """Whether the planned tick sends or records output ``name`` (bag topic); False for one
+        this stage lacks."""
+        i = self._index.get(name)
+        return i is not None and self._due is not None and self._due[i] != 0
 
     def fill(self, stamp_ns: int) -> None:
         sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
@@ -113,16 +158,22 @@ class TickOutputs:
             dst[:] = src
 
     def write(self, stamp_ns: int, recorder: Any) -> None:
-        """Fill, publish, and record with ``recorder`` (a RecordSink, or None)."""
-        self.fill(stamp_ns)
+        """Fill, publish, and record with ``recorder`` (a RecordSink, or None) the outputs planned
+        (``plan`` first when this tick was not planned); an output not written is not filled."""
+        due = self._due if self._due is not None else self.plan(recorder is not None)
+        self._due = None
+        sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
         t = time.time_ns() if recorder is not None else 0
-        self._k = k = self._k + 1
-        for (pub, ps, name), every in zip(self.outputs, self.every, strict=True):
-            if every > 1 and k % every:
+        for (pub, ps, name), what, copies in zip(self.outputs, due, self._copies_of, strict=True):
+            if not what:
                 continue
+            ps.set_stamp(sec, nanosec)
+            for dst, src in copies:
+                dst[:] = src
             data = ps.data()
-            pub.publish(data)
-            if recorder is not None:
+            if what & SEND:
+                pub.publish(data)
+            if what & RECORD:
                 recorder.write_raw(name, data, t, stamp_ns)
 
     def cost_ns(self, step: Any, reps: int = 15) -> float:

@@ -270,8 +270,9 @@ class MuscleNode(TickingNode, Node):
         t1 = _mono()
         core = self.core
         core.step(stamp_ns)
-        if self.lengths is not None:
-            self.lengths.update()
+        self.outputs.plan(self.recorder is not None)
+        if self.lengths is not None and self.outputs.wants("lengths"):
+            self.lengths.update()                  # only for a tick that sends or records them
         if core.joint is not None:
             jv = self._joint_values
             jv[0] = core.q

@@ -23,6 +23,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
 from muscle_ros.ros.contract import (
     CONTRACT_FILE,
@@ -227,7 +228,16 @@ def test_a_chain_without_geometry_has_no_lengths_and_a_group_lists_only_the_musc
         single._tick(1_000_000)                       # and it still ticks
         assert group.lengths is not None and group.lengths.muscles == (1,)
         assert group.lengths.names(["a", "b"]) == ["b/musculotendon", "b/belly", "b/tendon"]
-        group._tick(1_000_000)
+        turn = len(group.outputs.outputs)             # ticks until each output's readers are counted again
+        for k in range(turn):                         # nobody reads muscles/lengths: not computed
+            group._tick((k + 1) * 1_000_000)
+        assert group.lengths.position[0] == 0.0
+        group.create_subscription(JointState, group.pubs["lengths"].topic_name, lambda _m: None, 10)
+        end = time.monotonic() + 10.0
+        while group.pubs["lengths"].get_subscription_count() == 0 and time.monotonic() < end:
+            time.sleep(0.01)
+        for k in range(turn):                         # a reader: from its turn on
+            group._tick((turn + k + 1) * 1_000_000)
         assert group.lengths.position[0] == 0.328 - float(group.core.batch.x0[1])
     finally:
         single.destroy_node()

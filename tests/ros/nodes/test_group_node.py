@@ -8,6 +8,7 @@ import math
 import signal
 import subprocess
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -404,36 +405,117 @@ def test_preserialized_scalar_fields_single_node_and_sender_messages(typ, field,
         store.deserialize_cdr(ps.data(), typ)            # exact length: rosbags accepts it
 
 
+class _Pub:
+    """A publisher stand-in: what it was sent, and a settable matched-subscription count."""
+
+    def __init__(self, sent: list[bytes], readers: int = 1) -> None:
+        self.sent, self.readers = sent, readers
+
+    def get_subscription_count(self) -> int:
+        return self.readers
+
+    def publish(self, data: bytes) -> None:
+        self.sent.append(bytes(data))
+
+
+class _Rec:
+    def __init__(self) -> None:
+        self.written: list[tuple[str, int, bytes]] = []
+
+    def write_raw(self, name: str, data: bytes, t: int, stamp: int) -> None:
+        self.written.append((name, stamp, bytes(data)))
+
+
+def _one_value_state() -> Any:
+    from sensor_msgs.msg import JointState
+
+    from muscle_ros.ros.nodes.preserialized import PreSerialized
+
+    m = JointState()
+    m.name, m.position = ["x"], [0.0]
+    return PreSerialized(m, ("position",))
+
+
 def test_tick_outputs_publish_an_output_every_nth_write_on_the_tick_grid():
     """TickOutputs' ``every`` (surface_points_rate_hz): that output goes out (published and recorded)
     on the first write and every N-th after it, with that tick's stamp; the others on every write."""
-    from sensor_msgs.msg import JointState
-
-    from muscle_ros.ros.nodes.preserialized import PreSerialized, TickOutputs
+    from muscle_ros.ros.nodes.preserialized import TickOutputs
 
     sent: dict[str, list[bytes]] = {"a": [], "b": []}
-    recorded: list[tuple[str, int]] = []
+    rec = _Rec()
+    out = TickOutputs([(_Pub(sent["a"]), _one_value_state(), "ta"), (_Pub(sent["b"]), _one_value_state(), "tb")],
+                      [], {"tb": 3})
+    for i in range(7):
+        out.write(i * 1_000_000, rec)
+    assert len(sent["a"]) == 7 and len(sent["b"]) == 3
+    assert [s for n, s, _d in rec.written if n == "tb"] == [0, 3_000_000, 6_000_000]
+    with pytest.raises(ValueError):
+        TickOutputs([(_Pub([]), _one_value_state(), "ta")], [], {"ta": 0})
 
-    class Pub:
-        def __init__(self, key: str) -> None:
+
+def test_tick_outputs_send_only_to_subscribers_and_record_regardless():
+    """An output nobody subscribes to is not published (nor filled) unless the node records;
+    it is published from the tick its first reader is matched, with that tick's values, and
+    recorded on every tick while recording whoever reads.  ``wants`` says so before the tick's
+    work, for the work only that output needs (the parts' lengths)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from muscle_ros.ros.engine.buffers import float_view
+    from muscle_ros.ros.nodes.preserialized import RECORD, SEND, TickOutputs
+
+    sent: list[bytes] = []
+    pub = _Pub(sent, readers=0)
+    ps = _one_value_state()
+    src = np.zeros(1)
+    out = TickOutputs([(pub, ps, "ta")], [(ps.views["position"], float_view(src))])
+    for k in range(3):                                 # no reader, not recording: nothing goes out
+        src[0] = k
+        assert out.plan(False) == (0,) and not out.wants("ta")
+        out.write(k * 1_000_000, None)
+    assert sent == [] and ps.views["position"][0] == 0.0       # not even copied into its message
+    with pytest.raises(ValueError, match="into no output"):
+        TickOutputs([(pub, ps, "ta")], [(_one_value_state().views["position"], float_view(src))])
+    pub.readers = 1                                    # a reader matched: from this tick on
+    src[0] = 3.0
+    assert out.plan(False) == (SEND,) and out.wants("ta") and not out.wants("other")
+    out.write(3_000_000, None)
+    assert len(sent) == 1 and list(deserialize_message(sent[0], JointState).position) == [3.0]
+    rec = _Rec()
+    pub.readers = 0                                    # recording without a reader: recorded only
+    out.write(4_000_000, rec)                          # (planned by write itself)
+    assert len(sent) == 1 and [(n, s) for n, s, _d in rec.written] == [("ta", 4_000_000)]
+    pub.readers = 2
+    assert out.plan(True) == (SEND | RECORD,)
+    out.write(5_000_000, rec)
+    assert len(sent) == 2 and rec.written[-1][2] == sent[-1]
+
+
+def test_tick_outputs_count_readers_of_every_output_first_then_one_output_a_tick():
+    """The first tick counts every output's readers; then one output's a tick, in turn, so a
+    reader that comes or goes is seen within as many ticks as there are outputs."""
+    from muscle_ros.ros.nodes.preserialized import SEND, TickOutputs
+
+    calls: list[str] = []
+
+    class Counted(_Pub):
+        def __init__(self, key: str, readers: int) -> None:
+            super().__init__([], readers)
             self.key = key
 
-        def publish(self, data: bytes) -> None:
-            sent[self.key].append(bytes(data))
+        def get_subscription_count(self) -> int:
+            calls.append(self.key)
+            return self.readers
 
-    class Rec:
-        def write_raw(self, name: str, data: bytes, t: int, stamp: int) -> None:
-            recorded.append((name, stamp))
-
-    def ps() -> PreSerialized:
-        m = JointState()
-        m.name, m.position = ["x"], [0.0]
-        return PreSerialized(m, ("position",))
-
-    out = TickOutputs([(Pub("a"), ps(), "ta"), (Pub("b"), ps(), "tb")], [], {"tb": 3})
-    for i in range(7):
-        out.write(i * 1_000_000, Rec())
-    assert len(sent["a"]) == 7 and len(sent["b"]) == 3
-    assert [s for n, s in recorded if n == "tb"] == [0, 3_000_000, 6_000_000]
-    with pytest.raises(ValueError):
-        TickOutputs([(Pub("a"), ps(), "ta")], [], {"ta": 0})
+    a, b, c = Counted("a", 1), Counted("b", 0), Counted("c", 0)
+    out = TickOutputs([(p, _one_value_state(), p.key) for p in (a, b, c)], [])
+    assert out.plan(False) == (SEND, 0, 0) and calls == ["a", "b", "c"]
+    out.write(0, None)
+    c.readers, a.readers = 1, 0
+    seen = []
+    for k in range(1, 4):
+        seen.append(out.plan(False))
+        out.write(k, None)
+    assert calls[3:] == ["b", "c", "a"]                  # ticks 1, 2, 3: one count each
+    assert seen == [(SEND, 0, 0), (SEND, 0, SEND), (0, 0, SEND)]
+    assert len(a.sent) == 3 and len(b.sent) == 0 and len(c.sent) == 2
