@@ -81,7 +81,8 @@ _RUN = (Figure("published_percent", "%", ".2f", "ticks published"),
         Figure("latency_p99_periods", "periods", ".2f", "input-to-output latency p99"))
 _NODE = (*_RUN, Figure("node_step_time_p99_us_worst_second", "µs", ".0f", "step time p99 (worst second)"),
          Figure("client_period_error_p99_ms", "ms", ".2f", "client-side p99 period error"))
-_GROUP = (*_RUN, Figure("cpu_fraction", "% of a core", ".0f", "CPU of the group process"))
+_GROUP = (*_RUN, Figure("cpu_fraction", "% of a core", ".0f", "CPU of the group process"),
+          Figure("state_percent", "%", ".2f", "ticks of muscles/state and origin_force received"))
 #: a controller's latency in its two parts: up to the stamp of the first output that used the command
 #: (delivery, input_delay, the wait for the tick), and the rest (the output's delivery)
 _CONTROLLER = (*_GROUP, Figure("applied_after_p99_periods", "periods", ".2f",
@@ -160,6 +161,8 @@ def render(data: dict[str, Any]) -> str:
                   f"{len(sec['rows'])} measurements.", "",
                   "| figure | min | median | max | unit |", "|---|---|---|---|---|"]
         for f in figs:
+            if not all(f.field in r for r in sec["rows"]):     # measured before the figure existed
+                continue
             _, vals = _values(data, f"{section}.{f.field}")
             lines.append(f"| {f.what} | {_fmt(min(vals), f.fmt)} | {_fmt(statistics.median(vals), f.fmt)} | "
                          f"{_fmt(max(vals), f.fmt)} | {f.unit} |")
