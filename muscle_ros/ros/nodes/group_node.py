@@ -330,11 +330,12 @@ class MuscleGroupNode(TickingNode, Node):
             self.per_muscle.drain_emg()
         t1 = _mono()
         self.core.step(stamp_ns)
-        self.outputs.plan(self.recorder is not None)
+        recorder = self.recorder                   # one reading for the plan and the write
+        self.outputs.plan(recorder is not None)
         if self.lengths is not None and (self.per_muscle is not None or self.outputs.wants(self._lengths_topic)):
             self.lengths.update()                  # only for a tick that sends or records them
         t2 = _mono()
-        self.outputs.write(stamp_ns, self.recorder)
+        self.outputs.write(stamp_ns, recorder)
         if self.per_muscle is not None:
             stamp = self._stamp
             stamp.sec = stamp_ns // 1_000_000_000

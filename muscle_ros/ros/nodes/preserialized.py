@@ -173,7 +173,7 @@ class TickOutputs:
             data = ps.data()
             if what & SEND:
                 pub.publish(data)
-            if what & RECORD:
+            if what & RECORD and recorder is not None:
                 recorder.write_raw(name, data, t, stamp_ns)
 
     def cost_ns(self, step: Any, reps: int = 15) -> float:

@@ -270,7 +270,8 @@ class MuscleNode(TickingNode, Node):
         t1 = _mono()
         core = self.core
         core.step(stamp_ns)
-        self.outputs.plan(self.recorder is not None)
+        recorder = self.recorder                   # one reading for the plan and the write
+        self.outputs.plan(recorder is not None)
         if self.lengths is not None and self.outputs.wants("lengths"):
             self.lengths.update()                  # only for a tick that sends or records them
         if core.joint is not None:
@@ -278,7 +279,7 @@ class MuscleNode(TickingNode, Node):
             jv[0] = core.q
             jv[1] = core.torque
         t2 = _mono()
-        self.outputs.write(stamp_ns, self.recorder)
+        self.outputs.write(stamp_ns, recorder)
         self.loop.stats.phase(t1 - t0, t2 - t1, _mono() - t2)
 
     # -- services and parameters --------------------------------------------------------
