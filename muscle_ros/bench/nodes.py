@@ -2,7 +2,8 @@
 
 Starts N node processes (one directly, several through ``muscle-ros launch``),
 streams activation values that are unique per message to each, and listens to
-``applied_input``.  Per node it reports:
+``applied_input`` and, as a controller reads the force, to ``contractile_force``
+(``CONTROLLER_READS``; a node sends an output only to a subscriber).  Per node it reports:
 
 - published: distinct tick stamps received / grid ticks between the first
   and the last (skipped ticks and lost messages both count as missing);
@@ -32,7 +33,12 @@ from ..clients.process import NodeProcess
 from ..clients.rt import fifo
 from .window import first_seen, percentile, stream_window
 
-__all__ = ["BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures", "figures_json"]
+__all__ = ["CONTROLLER_READS", "BenchConfig", "NodeFigures", "run_bench", "measure", "format_figures",
+           "figures_json"]
+
+#: what the client takes besides applied_input, as a controller would (the force at the insertion);
+#: a node does not send its other outputs (origin_force, surface_points, lengths) to nobody
+CONTROLLER_READS = ("contractile_force",)
 
 _FORMS = ("M1_I_A1", "M2_II_B2", "M3_I_C3", "M1_II_A1")
 
@@ -173,7 +179,8 @@ def measure(cfg: BenchConfig, nodes: Sequence[tuple[str, str]]) -> list[NodeFigu
 
     n_listen = cfg.listen or len(nodes)
     with client_rt(cfg) as prio:
-        probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input",), name="muscle_bench",
+        probe = Probe(cfg.domain_id, bases=[b for _, b in nodes], listen=("applied_input", *CONTROLLER_READS),
+                      name="muscle_bench",
                       listen_bases=[b for _, b in nodes[:n_listen]], fast_receive=True)
         try:
             figs = _measure(cfg, nodes, probe, n_listen, prio)
