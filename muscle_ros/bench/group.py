@@ -45,7 +45,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -125,52 +125,54 @@ KEPT_UP_LAG_PERIODS = 100.0
 CONTROLLER_READS = ("state", "origin_force")
 
 
-class AppliedInputSampler:
-    """Receive time, stamp, muscle 0's activation and step index of each group applied_input,
-    read from the serialized bytes in the receive thread (no message object is built)."""
+Row = TypeVar("Row", bound=tuple[Any, ...])
+
+
+class _RawSampler(Generic[Row]):
+    """One row read from the serialized bytes of each message of a topic, in the receive thread
+    (no message object is built); a message it cannot read is counted in ``undecodable``."""
 
     def __init__(self) -> None:
-        self.rows: list[tuple[int, int, float, float]] = []     # (recv ns, stamp ns, activation, step)
+        self.rows: list[Row] = []
         self.undecodable = 0
+
+    def _row(self, t: int, data: bytes) -> Row:
+        raise NotImplementedError
+
+    def __call__(self, data: bytes) -> None:
+        t = time.time_ns()
+        try:
+            self.rows.append(self._row(t, data))
+        except (CdrError, IndexError):
+            self.undecodable += 1
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def clear(self) -> None:
+        self.rows = []
+
+
+class AppliedInputSampler(_RawSampler[tuple[int, int, float, float]]):
+    """Receive time, stamp, muscle 0's activation and step index of each group applied_input."""
+
+    def __init__(self) -> None:
+        super().__init__()
         self._layout: JointStateLayout | None = None
 
-    def __call__(self, data: bytes) -> None:
-        t = time.time_ns()
+    def _row(self, t: int, data: bytes) -> tuple[int, int, float, float]:
         lay = self._layout
-        try:
-            if lay is None or not lay.fits(data):
-                lay = self._layout = JointStateLayout.of(data)
-            self.rows.append((t, stamp_ns(data), lay.position(data, 1), lay.position(data, 4)))
-        except (CdrError, IndexError):
-            self.undecodable += 1
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def clear(self) -> None:
-        self.rows = []
+        if lay is None or not lay.fits(data):
+            lay = self._layout = JointStateLayout.of(data)
+        return t, stamp_ns(data), lay.position(data, 1), lay.position(data, 4)
 
 
-class StampSampler:
+class StampSampler(_RawSampler[tuple[int, int]]):
     """Receive time and stamp of each message of a topic with a header (the group's
-    muscles/state and origin_force: what a controller reads), from the bytes."""
+    muscles/state and origin_force: what a controller reads)."""
 
-    def __init__(self) -> None:
-        self.rows: list[tuple[int, int]] = []     # (recv ns, stamp ns)
-        self.undecodable = 0
-
-    def __call__(self, data: bytes) -> None:
-        t = time.time_ns()
-        try:
-            self.rows.append((t, stamp_ns(data)))
-        except (CdrError, IndexError):
-            self.undecodable += 1
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def clear(self) -> None:
-        self.rows = []
+    def _row(self, t: int, data: bytes) -> tuple[int, int]:
+        return t, stamp_ns(data)
 
 
 def bench_muscles(m: int, first: int = 0) -> list[dict[str, str]]:
