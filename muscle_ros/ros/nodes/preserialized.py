@@ -109,16 +109,15 @@ class TickOutputs:
         """``every``: bag topic -> publish (and record) that output every N-th write only (the first
         write, then every N-th: its stamps stay on the tick grid); the others every write."""
         self.outputs = tuple(outputs)
-        self.copies = tuple(copies)
         self.every = tuple((every or {}).get(name, 1) for _pub, _ps, name in self.outputs)
         if any(n < 1 for n in self.every):
             raise ValueError(f"every: a whole number of ticks >= 1, not {every}")
         self._index = {name: i for i, (_pub, _ps, name) in enumerate(self.outputs)}
         # each copy filled only when its message goes out (its destination is a view of that buffer)
         owner = {id(ps.buffer): i for i, (_pub, ps, _name) in enumerate(self.outputs)}
-        self._copies_of = tuple(tuple((d, s) for d, s in self.copies if owner.get(id(d.obj)) == i)
+        self._copies_of = tuple(tuple((d, s) for d, s in copies if owner.get(id(d.obj)) == i)
                                 for i in range(len(self.outputs)))
-        stray = [d for d, _s in self.copies if id(d.obj) not in owner]
+        stray = [d for d, _s in copies if id(d.obj) not in owner]
         if stray:
             raise ValueError(f"{len(stray)} copies into no output's buffer")
         self._k = -1                       # writes so far - 1
@@ -150,12 +149,19 @@ class TickOutputs:
         i = self._index.get(name)
         return i is not None and self._due is not None and self._due[i] != 0
 
-    def fill(self, stamp_ns: int) -> None:
-        sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
-        for _pub, ps, _name in self.outputs:
-            ps.set_stamp(sec, nanosec)
-        for dst, src in self.copies:
+    def _fill(self, i: int, sec: int, nanosec: int) -> PreSerialized:
+        """Output i's message stamped and its numbers copied in."""
+        ps = self.outputs[i][1]
+        ps.set_stamp(sec, nanosec)
+        for dst, src in self._copies_of[i]:
             dst[:] = src
+        return ps
+
+    def fill(self, stamp_ns: int) -> None:
+        """Every output's message filled, whether or not it would be written."""
+        sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
+        for i in range(len(self.outputs)):
+            self._fill(i, sec, nanosec)
 
     def write(self, stamp_ns: int, recorder: Any) -> None:
         """Fill, publish, and record with ``recorder`` (a RecordSink, or None) the outputs planned
@@ -164,13 +170,10 @@ class TickOutputs:
         self._due = None
         sec, nanosec = stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
         t = time.time_ns() if recorder is not None else 0
-        for (pub, ps, name), what, copies in zip(self.outputs, due, self._copies_of, strict=True):
+        for i, ((pub, _ps, name), what) in enumerate(zip(self.outputs, due, strict=True)):
             if not what:
                 continue
-            ps.set_stamp(sec, nanosec)
-            for dst, src in copies:
-                dst[:] = src
-            data = ps.data()
+            data = self._fill(i, sec, nanosec).data()
             if what & SEND:
                 pub.publish(data)
             if what & RECORD and recorder is not None:
