@@ -39,7 +39,8 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from ..engine.clocks import SIM_CATCH_UP_S, ClockJump, ClockWatch
 from ..engine.params import LoopKind, NodeParams, RtAuto
 from .background import Job, Steps, drain
-from .realtime import CpuLatencyRequest, lift_executor_and_dds, requested_priority, set_fifo
+from .realtime import (CpuLatencyRequest, IdleMeter, dropped_priority, lift_executor_and_dds, requested_priority,
+                       set_fifo)
 from .timing import Scheduler, TickStats
 
 __all__ = ["TickLoop", "ThreadLoop", "TimerLoop", "executor_for", "make_loop", "runs_in_thread"]
@@ -55,9 +56,11 @@ _PR_SET_TIMERSLACK = 29
 BEHIND_PAUSE_S = 50e-6
 BEHIND_SHARE = 0.1
 # With more saturated real-time loops than cores those pauses rarely line up, so a loop
-# thread that has been behind for SATURATED_S gives up SCHED_FIFO (normal scheduling) until
-# it has kept up again for RECOVERED_S: a rate this machine cannot hold gains nothing from
-# real-time priority, and SIGINT/SIGTERM must still reach the executor.
+# thread that has been behind for SATURATED_S gives up its priority until it has kept up again
+# for RECOVERED_S: a rate this machine cannot hold gains nothing from it, and SIGINT/SIGTERM
+# must still reach the executor.  It drops to ``realtime.dropped_priority``: two below its own,
+# under its executor and DDS threads, while the machine has idle CPU; normal scheduling only
+# when the machine had none over the stretch (then normal threads may be starving).
 # Dropped, the loop is below every real-time thread of the machine (its own executor and DDS
 # threads, a controller at SCHED_FIFO), which can keep it behind for good after an overload
 # that has passed (seen with `bench-node --group 700 --all-inputs`: every run that dropped never
@@ -264,15 +267,25 @@ class ThreadLoop(TickLoop):
             self._latency = None
             self.cpu_latency_us = -1
 
-    def _change_priority(self, change: PriorityChange, prio: int, guard: SaturationGuard) -> None:
-        """Loop thread: drop SCHED_FIFO while saturated, take it back once keeping up or to try again."""
+    def _change_priority(self, change: PriorityChange, prio: int, guard: SaturationGuard,
+                         idle: float | None) -> None:
+        """Loop thread: drop the priority while saturated (``idle``: the machine's idle CPU share
+        over the stretch), take it back once keeping up or to try again."""
         log = self.node.get_logger()
         try:
             if change is PriorityChange.DROP:
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+                target = dropped_priority(prio, idle)
+                idle_text = "unknown" if idle is None else f"{100 * idle:.0f} %"
+                if target:
+                    set_fifo(0, target)
+                    what = (f"to SCHED_FIFO {target}, below this node's executor and DDS threads and above "
+                            f"lower real-time priorities such as a controller's (machine CPU idle {idle_text})")
+                else:
+                    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+                    what = (f"to normal scheduling: the machine had no idle CPU ({idle_text}), and real-time "
+                            "priority would starve every other thread")
                 self.demoted_count += 1
-                log.warning(f"loop behind for {SATURATED_S:g} s: SCHED_FIFO {prio} dropped while this rate "
-                            "cannot be held (real-time priority would starve every other thread); "
+                log.warning(f"loop behind for {SATURATED_S:g} s: SCHED_FIFO {prio} dropped {what}; "
                             f"tried again in {guard.retry_ns / 1e9:g} s")
             else:
                 set_fifo(0, prio)
@@ -300,12 +313,15 @@ class ThreadLoop(TickLoop):
         stop = self._stop
         batch_ns = 0
         guard = SaturationGuard()
+        meter = IdleMeter() if prio > 0 else None
         try:
             while not stop.is_set():
                 now = mono()
                 wait = sched.next_deadline() - now
-                if prio > 0 and self.realtime_priority and (change := guard.update(now, wait <= 0)):
-                    self._change_priority(change, prio, guard)
+                if meter is not None and self.realtime_priority:
+                    meter.poll(now)
+                    if change := guard.update(now, wait <= 0):
+                        self._change_priority(change, prio, guard, meter.fraction(now))
                 sleep(wait * 1e-9 if wait > 0 else max(BEHIND_PAUSE_S, BEHIND_SHARE * 1e-9 * batch_ns))
                 batch_start = mono()
                 due = sched.due(batch_start)
@@ -320,6 +336,9 @@ class ThreadLoop(TickLoop):
                     self._background(job)
         except BaseException as exc:  # noqa: BLE001 - report and stop the node
             self._fail(exc)
+        finally:
+            if meter is not None:
+                meter.close()
 
 
 class TimerLoop(TickLoop):

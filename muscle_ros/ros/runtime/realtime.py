@@ -10,14 +10,18 @@ from __future__ import annotations
 import os
 import struct
 import threading
+from collections import deque
 from dataclasses import dataclass
 
 from ..engine.params import AUTO_RT_PRIORITY, NodeParams, RtAuto
 
 __all__ = ["RtSetup", "requested_priority", "set_fifo", "lift_process_threads", "lift_executor_and_dds",
-           "CpuLatencyRequest"]
+           "CpuLatencyRequest", "SATURATED_IDLE", "dropped_priority", "IdleMeter"]
 
 _DMA_LATENCY = "/dev/cpu_dma_latency"
+#: a machine with less idle CPU than this share of all its CPUs, over a loop's behind stretch, is
+#: saturated: beside real-time threads its normal threads (a shell, the launcher) may get none
+SATURATED_IDLE = 0.05
 
 
 def requested_priority(p: NodeParams) -> int:
@@ -95,3 +99,71 @@ def lift_executor_and_dds(loop_priority: int) -> RtSetup:
         return RtSetup(0, str(getattr(exc, "strerror", None) or exc))
     lift_process_threads(below, frozenset({threading.get_native_id()}))
     return RtSetup(loop_priority)
+
+
+def dropped_priority(loop_priority: int, idle_fraction: float | None) -> int:
+    """The SCHED_FIFO priority a loop thread that has fallen behind drops to (0 = normal scheduling).
+
+    Two below its own: under the process's executor and DDS threads (one below,
+    ``lift_executor_and_dds``), which then get the CPU first (signals, diagnostics, inputs), and
+    still above a controller at a lower real-time priority and every normal thread.  Dropped to
+    normal scheduling instead, the loop sat below that controller and its own threads and
+    collapsed (40-50 % of the ticks published; docs/performance.md, "Where a loop that falls
+    behind drops to").  Normal scheduling only when the machine had (almost) no idle CPU over the
+    stretch (``idle_fraction`` < SATURATED_IDLE, or unknown): then real-time threads may be
+    starving every other thread, as more saturated real-time loops than cores do."""
+    if idle_fraction is None or idle_fraction < SATURATED_IDLE or loop_priority - 2 < 1:
+        return 0
+    return loop_priority - 2
+
+
+class IdleMeter:
+    """The whole machine's idle CPU share over the last ``window_s`` or so, for the loop thread.
+
+    ``poll(now)`` samples /proc/stat's first line (idle + iowait of all CPUs) every ``every_s``
+    (one ``pread`` of a kept descriptor, a few µs); ``fraction(now)`` reads it once more and
+    returns the idle share of all CPUs since the oldest kept sample, None without /proc/stat or
+    a sample at least ``every_s`` old."""
+
+    def __init__(self, path: str = "/proc/stat", every_s: float = 0.25, keep: int = 3) -> None:
+        self.every_ns = int(every_s * 1e9)
+        self._samples: deque[tuple[int, int]] = deque(maxlen=keep)
+        self._next_ns = 0
+        self._tick_ns = 1e9 / os.sysconf("SC_CLK_TCK")
+        self.ncpu = 0
+        try:
+            self._fd = os.open(path, os.O_RDONLY)
+            text = os.pread(self._fd, 1 << 16, 0).decode()
+            self.ncpu = sum(1 for ln in text.splitlines() if ln.startswith("cpu") and ln[3:4].isdigit())
+        except (OSError, UnicodeDecodeError):
+            self._fd = -1
+
+    def _idle_ns(self) -> int | None:
+        if self._fd < 0 or self.ncpu <= 0:
+            return None
+        try:
+            fields = os.pread(self._fd, 256, 0).split(b"\n", 1)[0].split()
+            return int((int(fields[4]) + int(fields[5])) * self._tick_ns)     # cpu user nice system idle iowait
+        except (OSError, ValueError, IndexError):
+            return None
+
+    def poll(self, now_ns: int) -> None:
+        if now_ns >= self._next_ns:
+            self._next_ns = now_ns + self.every_ns
+            idle = self._idle_ns()
+            if idle is not None:
+                self._samples.append((now_ns, idle))
+
+    def fraction(self, now_ns: int) -> float | None:
+        idle = self._idle_ns()
+        if idle is None or not self._samples:
+            return None
+        t0, idle0 = self._samples[0]
+        if now_ns - t0 < self.every_ns:
+            return None
+        return max(0.0, min(1.0, (idle - idle0) / (self.ncpu * (now_ns - t0))))
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1

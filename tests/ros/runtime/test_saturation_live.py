@@ -1,8 +1,10 @@
-"""A real node at a rate it cannot hold: its loop thread gives SCHED_FIFO up, tries again after
-2 s, and waits twice as long after a try that falls behind again (``SaturationGuard``)."""
+"""A real node at a rate it cannot hold: its loop thread gives SCHED_FIFO 20 up, tries again after
+2 s, and waits twice as long after a try that falls behind again (``SaturationGuard``).  With the
+machine's other CPU idle it drops to SCHED_FIFO 18, under its executor and DDS threads (19)."""
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
@@ -33,9 +35,19 @@ def test_a_saturated_loop_drops_realtime_tries_again_and_backs_off(domain_id, tm
             "tried again in 2 s"), lines
         assert lines[1] == "loop: SCHED_FIFO 20 again after 2 s without it, to see whether the overload has passed"
         assert lines[2].startswith("loop behind for 0.5 s") and lines[2].endswith("tried again in 4 s"), lines
-        # dropped now: the loop thread runs at normal scheduling (0), the executor stays SCHED_FIFO (1)
-        policies = {k: policy for k, (policy, _prio) in thread_scheduling(node.pid).items()}
-        assert 0 in policies.values() and 1 in policies.values(), policies
+        # dropped now (for 4 s).  One saturated loop on a machine of >= 2 CPUs leaves idle CPU, so
+        # the loop thread is at SCHED_FIFO 18, under the executor and DDS threads (19); only a
+        # machine without idle CPU (< 5 %) sends it to normal scheduling
+        idle = re.search(r"idle (\d+) %", lines[2])
+        assert idle, lines[2]
+        sched = thread_scheduling(node.pid).values()
+        if int(idle.group(1)) >= 5:
+            assert "dropped to SCHED_FIFO 18, below this node's executor and DDS threads" in lines[2], lines
+            assert sorted(prio for policy, prio in sched if policy == 1).count(18) == 1, sched   # the loop
+            assert all(prio in (18, 19) for policy, prio in sched if policy == 1), sched
+        else:
+            assert "dropped to normal scheduling: the machine had no idle CPU" in lines[2], lines
+            assert (0, 0) in sched and any(policy == 1 for policy, _ in sched), sched
     finally:
         rc = node.stop()
     assert rc == 0, node.output
