@@ -61,10 +61,11 @@ BEHIND_SHARE = 0.1
 # must still reach the executor.  It drops to ``realtime.dropped_priority``: two below its own,
 # under its executor and DDS threads, while the machine has idle CPU; normal scheduling only
 # when the machine had none over the stretch (then normal threads may be starving).
-# Dropped, the loop is below every real-time thread of the machine (its own executor and DDS
-# threads, a controller at SCHED_FIFO), which can keep it behind for good after an overload
-# that has passed (seen with `bench-node --group 700 --all-inputs`: every run that dropped never
-# kept up for RECOVERED_S again and ran at 540-900 Hz to the end).  So a dropped loop also
+# Dropped, the loop is below other real-time threads (at normal scheduling below all of them: its
+# own executor and DDS threads, a controller at SCHED_FIFO), which can keep it behind for good after
+# an overload that has passed (seen with `bench-node --group 700 --all-inputs` when it dropped to
+# normal: every run that dropped never kept up for RECOVERED_S again and ran at 540-900 Hz to the
+# end).  So a dropped loop also
 # retakes SCHED_FIFO after RETRY_S whatever it does, to see: if it is behind again for
 # SATURATED_S it drops again and waits twice as long before the next try (at most RETRY_MAX_S),
 # so a rate that cannot be held keeps real-time priority for ~SATURATED_S in RETRY_MAX_S.
@@ -321,7 +322,8 @@ class ThreadLoop(TickLoop):
                 if meter is not None and self.realtime_priority:
                     meter.poll(now)
                     if change := guard.update(now, wait <= 0):
-                        self._change_priority(change, prio, guard, meter.fraction(now))
+                        idle = meter.fraction(now) if change is PriorityChange.DROP else None
+                        self._change_priority(change, prio, guard, idle)
                 sleep(wait * 1e-9 if wait > 0 else max(BEHIND_PAUSE_S, BEHIND_SHARE * 1e-9 * batch_ns))
                 batch_start = mono()
                 due = sched.due(batch_start)
