@@ -1,5 +1,7 @@
 """Where a loop that falls behind drops to (``dropped_priority``) and the machine's idle share
-it decides by (``IdleMeter``, on a /proc/stat of our own)."""
+it decides by (``IdleMeter``, on a /proc/stat of our own).  The module's other tests (the
+requested priority, SCHED_FIFO for the process's threads, the CPU latency request) are in
+tests/ros/engine/test_params.py, beside the parameters they read."""
 
 from __future__ import annotations
 
