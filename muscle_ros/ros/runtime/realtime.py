@@ -108,7 +108,7 @@ def dropped_priority(loop_priority: int, idle_fraction: float | None) -> int:
     ``lift_executor_and_dds``), which then get the CPU first (signals, diagnostics, inputs), and
     still above a controller at a lower real-time priority and every normal thread.  Dropped to
     normal scheduling instead, the loop sat below that controller and its own threads and
-    collapsed (40-50 % of the ticks published; docs/performance.md, "Where a loop that falls
+    collapsed (40-55 % of the ticks published; docs/performance.md, "Where a loop that falls
     behind drops to").  Normal scheduling only when the machine had (almost) no idle CPU over the
     stretch (``idle_fraction`` < SATURATED_IDLE, or unknown): then real-time threads may be
     starving every other thread, as more saturated real-time loops than cores do."""
@@ -118,12 +118,13 @@ def dropped_priority(loop_priority: int, idle_fraction: float | None) -> int:
 
 
 class IdleMeter:
-    """The whole machine's idle CPU share over the last ``window_s`` or so, for the loop thread.
+    """The whole machine's idle CPU share over the last ``keep`` samples' span (0.5-0.75 s with
+    the defaults), for the loop thread.
 
     ``poll(now)`` samples /proc/stat's first line (idle + iowait of all CPUs) every ``every_s``
-    (one ``pread`` of a kept descriptor, a few µs); ``fraction(now)`` reads it once more and
-    returns the idle share of all CPUs since the oldest kept sample, None without /proc/stat or
-    a sample at least ``every_s`` old."""
+    (one ``pread`` of a kept descriptor: ~13 µs on the test VM, the kernel formats the whole
+    file); ``fraction(now)`` reads it once more and returns the idle share of all CPUs since the
+    oldest kept sample, None without /proc/stat or without a sample at least ``every_s`` old."""
 
     def __init__(self, path: str = "/proc/stat", every_s: float = 0.25, keep: int = 3) -> None:
         self.every_ns = int(every_s * 1e9)
