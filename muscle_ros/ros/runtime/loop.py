@@ -61,12 +61,10 @@ BEHIND_SHARE = 0.1
 # must still reach the executor.  It drops to ``realtime.dropped_priority``: two below its own,
 # under its executor and DDS threads, while the machine has idle CPU; normal scheduling only
 # when the machine had none over the stretch (then normal threads may be starving).
-# Dropped, the loop is below other real-time threads (at normal scheduling below all of them: its
-# own executor and DDS threads, a controller at SCHED_FIFO), which can keep it behind for good after
-# an overload that has passed (seen with `bench-node --group 700 --all-inputs` when it dropped to
-# normal: every run that dropped never kept up for RECOVERED_S again and ran at 540-900 Hz to the
-# end).  So a dropped loop also
-# retakes SCHED_FIFO after RETRY_S whatever it does, to see: if it is behind again for
+# Dropped, the loop is below other real-time threads, which can keep it behind for good after an
+# overload that has passed (seen with `bench-node --group 700 --all-inputs` when the drop went to
+# normal scheduling: no run that dropped kept up for RECOVERED_S again, 540-900 Hz to the end).
+# So a dropped loop also retakes SCHED_FIFO after RETRY_S whatever it does, to see: if it is behind again for
 # SATURATED_S it drops again and waits twice as long before the next try (at most RETRY_MAX_S),
 # so a rate that cannot be held keeps real-time priority for ~SATURATED_S in RETRY_MAX_S.
 SATURATED_S = 0.5
